@@ -1,0 +1,53 @@
+"""Shared pieces of the sub-commands: JSON output, progress bars on stderr, errors."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+import numpy as np
+
+T = TypeVar("T")
+
+json_option = click.option("--json", "as_json", is_flag=True,
+                           help="Print the headline numbers as one JSON object on stdout.")
+
+
+def _default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def emit_json(obj: Any) -> None:
+    """Print ``obj`` as one line of JSON on stdout (NaN written as null)."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float | np.floating) and not np.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return clean(v.tolist())
+        return v
+
+    click.echo(json.dumps(clean(obj), default=_default))
+
+
+def progress(items: Iterable[T], label: str, *, length: int | None = None, quiet: bool = False) -> Iterator[T]:
+    """A click progress bar over ``items`` drawn on stderr (stdout stays clean for --json)."""
+    if quiet:
+        yield from items
+        return
+    with click.progressbar(items, label=label, length=length, file=sys.stderr, show_pos=True) as bar:
+        yield from bar

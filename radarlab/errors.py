@@ -1,0 +1,42 @@
+"""Exceptions that reach the user as one clear line.
+
+Every error raised for bad input names what was wrong (the file, the argument, the key path)
+and, where one is known, the fix. The command line prints ``str(error)`` and exits non-zero.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class RadarlabError(Exception):
+    """Base class of every error radarlab raises on purpose."""
+
+
+class InputError(RadarlabError, ValueError):
+    """A file, manifest or argument that radarlab cannot use as given.
+
+    ``path`` names the offending file (if any) and ``fix`` says what to do about it; both are
+    folded into the message so that a bare ``str(err)`` is a complete, actionable line.
+    """
+
+    def __init__(self, message: str, *, path: str | Path | None = None, fix: str | None = None):
+        self.path = Path(path) if path is not None else None
+        self.fix = fix
+        text = f"{self.path}: {message}" if self.path is not None else message
+        if fix:
+            text = f"{text} ({fix})"
+        super().__init__(text)
+
+
+class SchemaError(RadarlabError, ValueError):
+    """A dataset that does not follow radarlab's data model (see :mod:`radarlab.datasets`)."""
+
+
+class ManifestError(InputError):
+    """A session manifest with one or more problems, each given with its key path."""
+
+    def __init__(self, path: str | Path, problems: list[str]):
+        self.problems = list(problems)
+        listing = "; ".join(self.problems)
+        super().__init__(f"{len(self.problems)} problem(s) in the manifest: {listing}", path=path)
