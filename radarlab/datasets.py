@@ -120,7 +120,9 @@ def adc_dataset(
     """Build an ADC dataset from a (frame, chirp, channel, sample) complex cube.
 
     ``adc`` may be a numpy or dask array (it is not computed). ``frame_time_s`` defaults to
-    ``frame / frame_rate_hz``; ``chirp_time_s`` is ``chirp * pri_s`` and ``fast_time_s`` is
+    ``frame / frame_rate_hz``; ``chirp_time_s`` is ``chirp * pri_s`` (``chirp * n_tx * pri_s``
+    for a TDM-MIMO cube whose chirp axis holds ``n_loops`` loops and whose channels are the
+    ``n_tx * n_rx`` virtual channels) and ``fast_time_s`` is
     ``adc_start_s + sample / sample_rate_hz``. ``tx``/``rx`` label each channel (default: TDM
     order, all RX of TX0, then TX1 ...). ``active_interferers`` defaults to -1 (unknown).
     """
@@ -133,6 +135,9 @@ def adc_dataset(
         raise SchemaError(f"adc has {n_sample} samples per chirp, the waveform says {waveform.n_samples}")
     if source not in SOURCES:
         raise SchemaError(f"source must be one of {SOURCES}, got {source!r}")
+    # TDM-MIMO cubes hold one row per loop (all TX fired), with the TX folded into channels
+    tdm = waveform.n_tx > 1 and n_chirp == waveform.n_loops and n_channel % waveform.n_tx == 0
+    chirp_period_s = waveform.doppler_period_s if tdm else waveform.pri_s
     frame_arr = np.arange(n_frame) if frame is None else _as_array("frame", frame, n_frame, np.int64)
     if frame_time_s is None:
         t = frame_arr / waveform.frame_rate_hz
@@ -156,8 +161,8 @@ def adc_dataset(
         "frame": ("frame", frame_arr, {"units": "1", "long_name": "frame number"}),
         "frame_time_s": ("frame", t, {"units": "s", "long_name": "frame start time"}),
         "chirp": ("chirp", np.arange(n_chirp), {"units": "1"}),
-        "chirp_time_s": ("chirp", np.arange(n_chirp) * waveform.pri_s,
-                         {"units": "s", "long_name": "chirp start within the frame"}),
+        "chirp_time_s": ("chirp", np.arange(n_chirp) * chirp_period_s,
+                         {"units": "s", "long_name": "chirp (TDM loop) start within the frame"}),
         "channel": ("channel", np.arange(n_channel), {"units": "1", "long_name": "virtual channel"}),
         "tx": ("channel", tx_arr.astype(np.int32), {"units": "1", "long_name": "transmitter"}),
         "rx": ("channel", rx_arr.astype(np.int32), {"units": "1", "long_name": "receiver"}),
