@@ -1,0 +1,11 @@
+"""Readers of radar recordings into radarlab's xarray data model.
+
+``open_recording(path)`` opens any supported file or a session folder; each format has its
+own module (``dca1000``, ``pcap``, ``mmwcas``, ``csvlog`` ...) registered in
+:mod:`ingest.formats`, and an ``xr.open_dataset(path, engine="radarlab_<format>")`` backend.
+"""
+
+from ingest.recording import open_recording, open_session
+from ingest.session import Session, load_session
+
+__all__ = ["Session", "load_session", "open_recording", "open_session"]

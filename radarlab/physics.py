@@ -161,14 +161,16 @@ def field_range_m(sim_range_m: ArrayLike, field_power_dbm: ArrayLike, sim_power_
     """R_field = R_sim * sqrt(P_field / P_sim), m: where a radar of power P_field must stand to
     deliver the power of a radar of power P_sim at R_sim (one-way Friis)."""
     r = _positive("sim_range_m", sim_range_m)
-    ratio = 10.0 ** ((_finite("field_power_dbm", field_power_dbm) - _finite("sim_power_dbm", sim_power_dbm)) / 10)
+    p_field = _finite("field_power_dbm", field_power_dbm)
+    ratio = 10.0 ** ((p_field - _finite("sim_power_dbm", sim_power_dbm)) / 10)
     return _out(r * np.sqrt(ratio))
 
 
 def sim_range_m(field_range_m: ArrayLike, field_power_dbm: ArrayLike, sim_power_dbm: ArrayLike):
     """Inverse of :func:`field_range_m`: R_sim = R_field * sqrt(P_sim / P_field), m."""
     r = _positive("field_range_m", field_range_m)
-    ratio = 10.0 ** ((_finite("sim_power_dbm", sim_power_dbm) - _finite("field_power_dbm", field_power_dbm)) / 10)
+    p_sim = _finite("sim_power_dbm", sim_power_dbm)
+    ratio = 10.0 ** ((p_sim - _finite("field_power_dbm", field_power_dbm)) / 10)
     return _out(r * np.sqrt(ratio))
 
 

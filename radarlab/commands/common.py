@@ -44,7 +44,8 @@ def emit_json(obj: Any) -> None:
     click.echo(json.dumps(clean(obj), default=_default))
 
 
-def progress(items: Iterable[T], label: str, *, length: int | None = None, quiet: bool = False) -> Iterator[T]:
+def progress(items: Iterable[T], label: str, *, length: int | None = None,
+             quiet: bool = False) -> Iterator[T]:
     """A click progress bar over ``items`` drawn on stderr (stdout stays clean for --json)."""
     if quiet:
         yield from items

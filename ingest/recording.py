@@ -1,0 +1,98 @@
+"""One entry point for every recording: ``open_recording(path)`` opens a raw file, one of
+radarlab's own files or a whole session, and returns a dataset of radarlab's data model."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from ingest.formats import FORMATS, get_opener, guess_format
+from ingest.session import Session, apply_activation, is_session, load_session
+from radarlab.datasets import is_adc, validate_adc, validate_detections
+from radarlab.errors import InputError
+from radarlab.waveform import Waveform
+
+__all__ = ["open_recording", "open_session"]
+
+
+def _check_manifest_against_data(ds: xr.Dataset, session: Session) -> None:
+    """A manifest that contradicts its files is an error naming both."""
+    if session.waveform is None or not is_adc(ds):
+        return
+    w = session.waveform
+    n_samples = ds.sizes["sample"]
+    if n_samples != w.n_samples:
+        raise InputError(f"the manifest's waveform says {w.n_samples} samples per chirp but the "
+                         f"recording has {n_samples}", path=session.manifest,
+                         fix="correct [waveform] n_samples or the recording's layout")
+
+
+def open_session(session: Session, *, partial: bool = False, chunks: Mapping[str, int] | None = None,
+                 format: str | None = None) -> xr.Dataset:
+    """Open the recording of a validated session, with its activation plan applied."""
+    if session.recording is None:
+        raise InputError("the session has no [recording] table", path=session.manifest,
+                         fix="add [recording] with format and files, or use 'radarlab simulate' for a layout")
+    rec = session.recording
+    fmt = format or rec.format
+    opener = get_opener(fmt)
+    ds = opener(list(rec.files), waveform=session.waveform, config=rec.waveform_file,
+                options=dict(rec.options), partial=partial)
+    _check_manifest_against_data(ds, session)
+    ds = apply_activation(ds, session)
+    if "frame" in ds.dims and session.activation:
+        n_frames = ds.sizes["frame"]
+        first = min((s.start_frame for s in session.activation if s.start_frame is not None), default=0)
+        if first >= n_frames:
+            warnings.warn(f"{session.manifest}: the activation plan starts at frame {first} but the "
+                          f"recording has only {n_frames} frames", stacklevel=2)
+    if chunks is not None:
+        ds = ds.chunk(dict(chunks))
+    return ds
+
+
+def open_recording(
+    path: str | Path,
+    *,
+    format: str | None = None,
+    config: str | Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    waveform: Waveform | None = None,
+    partial: bool = False,
+    chunks: Mapping[str, int] | None = None,
+) -> xr.Dataset:
+    """Open a recording lazily as an ADC or detection dataset.
+
+    ``path`` is a raw file (format from ``format`` or the file name), a radarlab netCDF/HDF5
+    file, or a session (folder or ``session.toml``; its manifest gives the format, files,
+    waveform, layout and activation plan). ``config`` is a waveform configuration file (SDK
+    .cfg, Studio .lua or .json); ``options`` the format options (the manifest's
+    ``[recording]`` keys such as ``layout`` or ``columns``); ``partial`` keeps a trailing
+    partial frame (its missing chirps marked invalid). With ``chunks`` the data are dask arrays.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError("no such file or folder", path=p)
+    if is_session(p):
+        session = load_session(p)
+        return open_session(session, partial=partial, chunks=chunks, format=format)
+    if p.is_dir():
+        raise InputError("a folder without session.toml", path=p,
+                         fix="point at a file, or add a session.toml describing the recording")
+    fmt = format or guess_format(p)
+    if fmt not in FORMATS:
+        raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
+    opener = get_opener(fmt)
+    ds = opener([p], waveform=waveform, config=Path(config) if config else None,
+                options=dict(options or {}), partial=partial)
+    if is_adc(ds):
+        validate_adc(ds)
+    elif "detection" in ds.dims:
+        validate_detections(ds)
+    if chunks is not None:
+        ds = ds.chunk(dict(chunks))
+    return ds

@@ -1,0 +1,559 @@
+"""Session manifests (``session.toml``): a recorded (or simulated) experiment described once.
+
+A session is a folder with its raw files and a ``session.toml`` (see ARCHITECTURE.md):
+``name``, ``environment`` ("anechoic" | "field"), ``radar``; ``[recording]`` (format, files,
+waveform_file, ``[recording.layout]``, ``[recording.columns]``, ``[recording.units]`` and other
+format options); ``[waveform]``; ``[receiver]``; ``[[targets]]``; ``[[interferers]]`` (with
+``emulates`` for power-scaled field placements); ``[[activation]]``; and the free-form
+``[simulation]`` and ``[analysis]`` tables read by the simulator and the analyses.
+
+:func:`load_session` validates everything and reports every problem at once with its key path.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from radarlab.errors import InputError, ManifestError
+from radarlab.physics import field_range_m
+from radarlab.waveform import RADAR_TYPES, WAVEFORM_KEYS, Waveform
+
+__all__ = [
+    "ActivationStep",
+    "Emulation",
+    "Interferer",
+    "Receiver",
+    "RecordingSpec",
+    "Session",
+    "Target",
+    "apply_activation",
+    "find_manifest",
+    "is_session",
+    "load_session",
+    "parse_session",
+    "write_session",
+]
+
+MANIFEST_NAME = "session.toml"
+ENVIRONMENTS = ("anechoic", "field")
+_TOP_KEYS = {"name", "environment", "radar", "description", "recording", "waveform", "receiver",
+             "targets", "interferers", "activation", "simulation", "analysis"}
+_RECORDING_KEYS = {"format", "files", "waveform_file"}  # + format options passed through
+_RECEIVER_KEYS = ("tx_power_dbm", "tx_gain_dbi", "rx_gain_dbi", "noise_figure_db")
+_TARGET_KEYS = {"name", "rcs_dbsm", "range_m", "azimuth_deg", "velocity_mps", "elevation_deg"}
+_INTERFERER_KEYS = {"id", "array", "range_m", "azimuth_deg", "erp_dbm", "waveform", "emulates",
+                    "boresight_deg", "polarization", "name", "elevation_deg"}
+_ACTIVATION_KEYS = {"start_frame", "start_time_s", "active"}
+
+
+@dataclass(frozen=True)
+class RecordingSpec:
+    """The ``[recording]`` table: format, absolute file paths, waveform file and format options."""
+
+    format: str
+    files: tuple[Path, ...]
+    waveform_file: Path | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Receiver:
+    """What the simulated twin needs of the host radar (``[receiver]``); dB values.
+
+    ``extra`` holds the simulator's further keys (LPF, ADC bits, ...), validated there.
+    """
+
+    tx_power_dbm: float = 10.0
+    tx_gain_dbi: float = 14.0
+    rx_gain_dbi: float = 14.0
+    noise_figure_db: float = 14.0
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Target:
+    """A reference reflector: RCS in dBsm, position in host polar coordinates."""
+
+    name: str
+    rcs_dbsm: float
+    range_m: float
+    azimuth_deg: float = 0.0
+    velocity_mps: float = 0.0
+    elevation_deg: float = 0.0
+
+    @property
+    def x_m(self) -> float:
+        """Along the host boresight, m."""
+        return self.range_m * math.cos(math.radians(self.azimuth_deg))
+
+    @property
+    def y_m(self) -> float:
+        """Across the boresight (positive to the left for positive azimuth), m."""
+        return self.range_m * math.sin(math.radians(self.azimuth_deg))
+
+
+@dataclass(frozen=True)
+class Emulation:
+    """The far radar that a near, weaker field interferer stands in for."""
+
+    range_m: float
+    erp_dbm: float
+
+
+@dataclass(frozen=True)
+class Interferer:
+    """An interfering radar of the experiment.
+
+    ``waveform`` is a preset name ("LRR", "SRR", "SBZA", "USRR": drawn from the paper's ranges)
+    or a mapping of :class:`~radarlab.waveform.Waveform` keys. ``boresight_deg`` is its pointing
+    relative to the line towards the host (0 = facing the host).
+    """
+
+    id: int
+    range_m: float
+    azimuth_deg: float
+    erp_dbm: float
+    waveform: str | Mapping[str, Any] = "LRR"
+    array: int = 0
+    emulates: Emulation | None = None
+    boresight_deg: float = 0.0
+    polarization: str = "vertical"
+    name: str = ""
+    elevation_deg: float = 0.0
+
+    @property
+    def x_m(self) -> float:
+        """Along the host boresight, m."""
+        return self.range_m * math.cos(math.radians(self.azimuth_deg))
+
+    @property
+    def y_m(self) -> float:
+        """Across the host boresight, m."""
+        return self.range_m * math.sin(math.radians(self.azimuth_deg))
+
+    @property
+    def emulated_field_range_m(self) -> float | None:
+        """Where R_field = R_sim sqrt(P_field/P_sim) puts this radar for what it emulates, m."""
+        if self.emulates is None:
+            return None
+        return float(field_range_m(self.emulates.range_m, self.erp_dbm, self.emulates.erp_dbm))
+
+
+@dataclass(frozen=True)
+class ActivationStep:
+    """From ``start_frame`` (or ``start_time_s``) on, exactly the interferers ``active`` are on."""
+
+    active: tuple[int, ...]
+    start_frame: int | None = None
+    start_time_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Session:
+    """A validated session manifest. Paths are absolute."""
+
+    root: Path
+    manifest: Path
+    name: str
+    environment: str
+    radar: str
+    recording: RecordingSpec | None
+    waveform: Waveform | None
+    receiver: Receiver
+    targets: tuple[Target, ...]
+    interferers: tuple[Interferer, ...]
+    activation: tuple[ActivationStep, ...]
+    simulation: Mapping[str, Any] = field(default_factory=dict)
+    analysis: Mapping[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+    def interferer(self, interferer_id: int) -> Interferer:
+        """The interferer with this id."""
+        for itf in self.interferers:
+            if itf.id == interferer_id:
+                return itf
+        raise KeyError(interferer_id)
+
+    def active_sets(self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None
+                    ) -> list[tuple[int, ...]]:
+        """The set of active interferer ids for each frame (empty before the first step).
+
+        Steps are applied in order of their start; a step given by time is matched against
+        ``frame_time_s`` (required then).
+        """
+        frames = np.asarray(frame)
+        times = None if frame_time_s is None else np.asarray(frame_time_s, dtype=float)
+        out: list[tuple[int, ...]] = [() for _ in range(frames.shape[0])]
+        for step in self.activation:
+            if step.start_frame is not None:
+                on = frames >= step.start_frame
+            else:
+                if times is None:
+                    raise InputError("the activation plan is given in time but the data has no frame times",
+                                     path=self.manifest, fix="use start_frame in [[activation]]")
+                on = times >= float(step.start_time_s)  # type: ignore[arg-type]
+            for i in np.flatnonzero(on):
+                out[i] = step.active
+        return out
+
+    def active_count(self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None) -> np.ndarray:
+        """Number of active interferers per frame (int32)."""
+        return np.array([len(s) for s in self.active_sets(frame, frame_time_s)], dtype=np.int32)
+
+
+def is_session(path: str | Path) -> bool:
+    """True for a folder holding a ``session.toml`` or a path to a ``.toml`` manifest."""
+    p = Path(path)
+    return (p.is_dir() and (p / MANIFEST_NAME).is_file()) or (p.suffix == ".toml" and p.is_file())
+
+
+def find_manifest(path: str | Path) -> Path:
+    """The manifest file of a session folder or manifest path."""
+    p = Path(path)
+    if p.is_dir():
+        m = p / MANIFEST_NAME
+        if not m.is_file():
+            raise InputError(f"no {MANIFEST_NAME} in this folder", path=p,
+                             fix="point at a session folder or its session.toml")
+        return m.resolve()
+    if not p.is_file():
+        raise InputError("no such file or folder", path=p)
+    return p.resolve()
+
+
+def load_session(path: str | Path) -> Session:
+    """Read and validate a session from its folder or its ``session.toml``.
+
+    Raises :class:`~radarlab.errors.ManifestError` listing every problem with its key path.
+    """
+    manifest = find_manifest(path)
+    try:
+        data = tomllib.loads(manifest.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"not valid TOML: {err}", path=manifest) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", path=manifest) from None
+    return parse_session(data, manifest)
+
+
+class _Problems:
+    def __init__(self) -> None:
+        self.items: list[str] = []
+
+    def add(self, key: str, message: str) -> None:
+        self.items.append(f"{key}: {message}")
+
+    def number(self, table: Mapping[str, Any], key: str, path: str, *, required: bool = True,
+               default: float | None = None, positive: bool = False, minimum: float | None = None
+               ) -> float | None:
+        if key not in table:
+            if required:
+                self.add(f"{path}.{key}", "missing")
+            return default
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            self.add(f"{path}.{key}", f"must be a finite number, got {value!r}")
+            return default
+        if positive and value <= 0:
+            self.add(f"{path}.{key}", f"must be positive, got {value!r}")
+            return default
+        if minimum is not None and value < minimum:
+            self.add(f"{path}.{key}", f"must be >= {minimum}, got {value!r}")
+            return default
+        return float(value)
+
+    def unknown(self, table: Mapping[str, Any], allowed: set[str], path: str) -> None:
+        for key in table:
+            if key not in allowed:
+                self.add(f"{path}.{key}", f"unknown key (known: {', '.join(sorted(allowed))})")
+
+
+def _waveform_from_table(table: Mapping[str, Any], path: str, problems: _Problems) -> Waveform | None:
+    for key in table:
+        if key not in WAVEFORM_KEYS and key not in ("name",):
+            problems.add(f"{path}.{key}", f"unknown waveform key (known: {', '.join(WAVEFORM_KEYS)})")
+    try:
+        return Waveform.from_attrs(table)
+    except (ValueError, TypeError) as err:
+        problems.add(path, str(err))
+        return None
+
+
+def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
+    """Validate a manifest already parsed from TOML; ``manifest`` anchors relative paths."""
+    manifest = Path(manifest).resolve()
+    root = manifest.parent
+    p = _Problems()
+    p.unknown(data, _TOP_KEYS, "session")
+
+    name = str(data.get("name", root.name))
+    environment = data.get("environment", "field")
+    if environment not in ENVIRONMENTS:
+        p.add("environment", f"must be one of {ENVIRONMENTS}, got {environment!r}")
+    radar = str(data.get("radar", "A"))
+
+    recording: RecordingSpec | None = None
+    rec = data.get("recording")
+    waveform_file: Path | None = None
+    if rec is not None:
+        if not isinstance(rec, dict):
+            p.add("recording", "must be a table")
+        else:
+            fmt = rec.get("format")
+            if not isinstance(fmt, str):
+                p.add("recording.format", "missing (e.g. format = \"dca1000\")")
+            else:
+                from ingest.formats import FORMATS
+
+                if fmt not in FORMATS:
+                    p.add("recording.format", f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+            files = rec.get("files", [])
+            if isinstance(files, str):
+                files = [files]
+            if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
+                p.add("recording.files", "must be a non-empty list of file names")
+                files = []
+            paths = []
+            for i, f in enumerate(files):
+                fp = (root / f).resolve()
+                if not fp.exists():
+                    p.add(f"recording.files[{i}]", f"{f!r} does not exist in {root}")
+                paths.append(fp)
+            wf = rec.get("waveform_file")
+            if wf is not None:
+                waveform_file = (root / str(wf)).resolve()
+                if not waveform_file.is_file():
+                    p.add("recording.waveform_file", f"{wf!r} does not exist in {root}")
+                    waveform_file = None
+            options = {k: v for k, v in rec.items() if k not in _RECORDING_KEYS}
+            recording = RecordingSpec(str(fmt), tuple(paths), waveform_file, options)
+
+    waveform: Waveform | None = None
+    if "waveform" in data:
+        if not isinstance(data["waveform"], dict):
+            p.add("waveform", "must be a table")
+        else:
+            waveform = _waveform_from_table(data["waveform"], "waveform", p)
+    elif waveform_file is not None:
+        from ingest.tiprofile import read_waveform_config
+
+        try:
+            waveform, _ = read_waveform_config(waveform_file)
+        except (InputError, ValueError) as err:
+            p.add("recording.waveform_file", str(err))
+
+    rx_table = data.get("receiver", {})
+    receiver = Receiver()
+    if not isinstance(rx_table, dict):
+        p.add("receiver", "must be a table")
+    else:
+        values = {k: p.number(rx_table, k, "receiver", required=False, default=getattr(receiver, k))
+                  for k in _RECEIVER_KEYS}
+        extra = {k: v for k, v in rx_table.items() if k not in _RECEIVER_KEYS}
+        receiver = Receiver(**values, extra=extra)  # type: ignore[arg-type]
+
+    targets: list[Target] = []
+    for i, t in enumerate(data.get("targets", [])):
+        key = f"targets[{i}]"
+        if not isinstance(t, dict):
+            p.add(key, "must be a table")
+            continue
+        p.unknown(t, _TARGET_KEYS, key)
+        rng_m = p.number(t, "range_m", key, positive=True)
+        rcs = p.number(t, "rcs_dbsm", key, required=False, default=10.0)
+        az = p.number(t, "azimuth_deg", key, required=False, default=0.0)
+        vel = p.number(t, "velocity_mps", key, required=False, default=0.0)
+        el = p.number(t, "elevation_deg", key, required=False, default=0.0)
+        if rng_m is not None:
+            targets.append(Target(str(t.get("name", f"target{i}")), rcs, rng_m, az, vel, el))  # type: ignore[arg-type]
+    names = [t.name for t in targets]
+    if len(set(names)) != len(names):
+        p.add("targets", f"target names must be unique, got {names}")
+
+    interferers: list[Interferer] = []
+    for i, it in enumerate(data.get("interferers", [])):
+        key = f"interferers[{i}]"
+        if not isinstance(it, dict):
+            p.add(key, "must be a table")
+            continue
+        p.unknown(it, _INTERFERER_KEYS, key)
+        iid = it.get("id")
+        if isinstance(iid, bool) or not isinstance(iid, int):
+            p.add(f"{key}.id", f"must be an integer, got {iid!r}")
+            continue
+        rng_m = p.number(it, "range_m", key, positive=True)
+        az = p.number(it, "azimuth_deg", key, required=False, default=0.0)
+        erp = p.number(it, "erp_dbm", key)
+        wf = it.get("waveform", "LRR")
+        if isinstance(wf, str):
+            if wf.upper() not in RADAR_TYPES:
+                p.add(f"{key}.waveform", f"unknown preset {wf!r} (known: {', '.join(RADAR_TYPES)}, "
+                      "or an inline table of waveform keys)")
+        elif isinstance(wf, dict):
+            _waveform_from_table(wf, f"{key}.waveform", p)
+        else:
+            p.add(f"{key}.waveform", "must be a preset name or a table")
+        emulates = None
+        if "emulates" in it:
+            em = it["emulates"]
+            if not isinstance(em, dict):
+                p.add(f"{key}.emulates", "must be a table { range_m = ..., erp_dbm = ... }")
+            else:
+                p.unknown(em, {"range_m", "erp_dbm"}, f"{key}.emulates")
+                er = p.number(em, "range_m", f"{key}.emulates", positive=True)
+                ep = p.number(em, "erp_dbm", f"{key}.emulates")
+                if er is not None and ep is not None:
+                    emulates = Emulation(er, ep)
+        array = it.get("array", 0)
+        if isinstance(array, bool) or not isinstance(array, int):
+            p.add(f"{key}.array", f"must be an integer, got {array!r}")
+            array = 0
+        pol = it.get("polarization", "vertical")
+        if pol not in ("vertical", "horizontal"):
+            p.add(f"{key}.polarization", f"must be 'vertical' or 'horizontal', got {pol!r}")
+        bore = p.number(it, "boresight_deg", key, required=False, default=0.0)
+        el = p.number(it, "elevation_deg", key, required=False, default=0.0)
+        if rng_m is not None and erp is not None:
+            interferers.append(Interferer(iid, rng_m, az, erp, wf, array, emulates, bore,  # type: ignore[arg-type]
+                                          str(pol), str(it.get("name", "")), el))  # type: ignore[arg-type]
+    ids = [it.id for it in interferers]
+    dup = sorted({x for x in ids if ids.count(x) > 1})
+    if dup:
+        p.add("interferers", f"duplicate ids {dup}")
+
+    activation: list[ActivationStep] = []
+    known = set(ids)
+    for i, st in enumerate(data.get("activation", [])):
+        key = f"activation[{i}]"
+        if not isinstance(st, dict):
+            p.add(key, "must be a table")
+            continue
+        p.unknown(st, _ACTIVATION_KEYS, key)
+        active = st.get("active", [])
+        if not isinstance(active, list) or not all(isinstance(a, int) and not isinstance(a, bool)
+                                                   for a in active):
+            p.add(f"{key}.active", "must be a list of interferer ids")
+            active = []
+        unknown = [a for a in active if a not in known]
+        if unknown:
+            p.add(f"{key}.active", f"names unknown interferer id(s) {unknown} (known: {sorted(known)})")
+        has_f, has_t = "start_frame" in st, "start_time_s" in st
+        if has_f == has_t:
+            p.add(key, "give exactly one of start_frame or start_time_s")
+            continue
+        if has_f:
+            sf = st["start_frame"]
+            if isinstance(sf, bool) or not isinstance(sf, int) or sf < 0:
+                p.add(f"{key}.start_frame", f"must be an integer >= 0, got {sf!r}")
+                continue
+            activation.append(ActivationStep(tuple(active), start_frame=sf))
+        else:
+            ts = p.number(st, "start_time_s", key, minimum=0.0)
+            if ts is not None:
+                activation.append(ActivationStep(tuple(active), start_time_s=ts))
+    kinds = {s.start_frame is None for s in activation}
+    if len(kinds) > 1:
+        p.add("activation", "mixes start_frame and start_time_s; use one of them throughout")
+    starts = [s.start_frame if s.start_frame is not None else s.start_time_s for s in activation]
+    if any(b <= a for a, b in zip(starts, starts[1:])):  # type: ignore[operator]
+        p.add("activation", f"steps must start in increasing order, got {starts}")
+
+    for key in ("simulation", "analysis"):
+        if key in data and not isinstance(data[key], dict):
+            p.add(key, "must be a table")
+
+    if p.items:
+        raise ManifestError(manifest, p.items)
+    return Session(
+        root=root, manifest=manifest, name=name, environment=str(environment), radar=radar,
+        recording=recording, waveform=waveform, receiver=receiver, targets=tuple(targets),
+        interferers=tuple(interferers), activation=tuple(activation),
+        simulation=dict(data.get("simulation", {})), analysis=dict(data.get("analysis", {})),
+        description=str(data.get("description", "")),
+    )
+
+
+def apply_activation(ds: xr.Dataset, session: Session) -> xr.Dataset:
+    """Set the ``active_interferers`` coordinate of a dataset from the session's activation
+    plan, and record the session in the attributes. Frames before the first step have 0
+    interferers when a plan exists; without a plan the values are left as they are."""
+    out = ds
+    if session.activation:
+        frame = ds["frame"].values
+        t = ds["frame_time_s"].values if "frame_time_s" in ds.variables else None
+        counts = session.active_count(frame, t)
+        attrs_act = {"units": "1", "long_name": "active interferers",
+                     "comment": "from the session's activation plan"}
+        out = out.assign_coords(active_interferers=("frame", counts, attrs_act))
+    attrs = dict(out.attrs)
+    attrs.update({"session": session.name, "environment": session.environment, "radar": session.radar,
+                  "session_manifest": str(session.manifest)})
+    return out.assign_attrs(attrs)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    if isinstance(value, str | Path):
+        text = str(value).replace("\\", "\\\\").replace('"', '\\"')
+        return f'"{text}"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def write_session(data: Mapping[str, Any], path: str | Path) -> Path:
+    """Write a manifest (the same structure :func:`parse_session` reads) to ``path`` atomically.
+
+    Scalars come first, then tables (``recording`` with its sub-tables, ``waveform``,
+    ``receiver``, ``simulation``, ``analysis``), then arrays of tables (``targets``,
+    ``interferers``, ``activation``).
+    """
+    from radarlab.io import atomic_path
+
+    lines: list[str] = []
+    scalars = {k: v for k, v in data.items() if not isinstance(v, Mapping | list)
+               or (isinstance(v, list) and not (v and isinstance(v[0], Mapping)))}
+    for k, v in scalars.items():
+        lines.append(f"{k} = {_toml_value(v)}")
+
+    def table(name: str, tbl: Mapping[str, Any]) -> None:
+        lines.append("")
+        lines.append(f"[{name}]")
+        subs = {}
+        for k, v in tbl.items():
+            if isinstance(v, Mapping):
+                subs[k] = v
+            else:
+                lines.append(f"{k} = {_toml_value(v)}")
+        for k, v in subs.items():
+            table(f"{name}.{k}", v)
+
+    for k, v in data.items():
+        if isinstance(v, Mapping):
+            table(k, v)
+    for k, v in data.items():
+        if isinstance(v, list) and v and isinstance(v[0], Mapping):
+            for item in v:
+                lines.append("")
+                lines.append(f"[[{k}]]")
+                for kk, vv in item.items():
+                    lines.append(f"{kk} = {_toml_value(vv)}")
+    target = Path(path)
+    with atomic_path(target, suffix=".toml.part") as tmp:
+        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return target
