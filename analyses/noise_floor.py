@@ -1,0 +1,74 @@
+"""Noise-floor rise against the number of active interferers.
+
+Input: the per-frame noise floor in dB (dim ``frame``, coordinate ``active_interferers``), as
+the chain's :func:`radarlab.chain.pipeline.process` writes it (``noise_floor_db``). Output, per
+activation step (:mod:`analyses.steps`): the step's floor, the spread of its frames, and the
+rise over the reference step.
+
+Averaging across frames follows ``../shared/notes/physics.md``: by default the **power**
+(linear) is averaged and converted to dB (``how="power"``); ``how="db"`` averages the dB
+values instead, which gives a lower rise when most frames are hit by nothing. The method used
+is stored in the ``averaging`` attribute of the result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from analyses.steps import baseline_step, per_step
+
+__all__ = ["average_db", "noise_floor_steps"]
+
+AVERAGING = ("power", "db")
+
+
+def average_db(values_db: xr.DataArray, dim: str = "frame", how: str = "power") -> xr.DataArray:
+    """Average dB values over ``dim``: power mean converted to dB (``how="power"``) or the
+    plain mean of the dB values (``how="db"``). NaNs are skipped."""
+    if how not in AVERAGING:
+        raise ValueError(f"how must be one of {AVERAGING}, got {how!r}")
+    if how == "db":
+        return values_db.mean(dim, skipna=True)
+    return 10.0 * np.log10((10.0 ** (values_db / 10.0)).mean(dim, skipna=True))
+
+
+def noise_floor_steps(
+    noise_floor_db: xr.DataArray,
+    *,
+    how: str = "power",
+    baseline: str | int = "clean",
+) -> xr.Dataset:
+    """Per-step noise floor, spread and rise, dB.
+
+    ``noise_floor_db``: per-frame floor in dB with the ``active_interferers`` coordinate.
+    ``how``: ``"power"`` (default) or ``"db"`` averaging across the frames of a step.
+    ``baseline``: reference step for the rise (see :func:`analyses.steps.baseline_step`;
+    ``"clean"`` raises :class:`analyses.steps.NoCleanStepError` when no frame is free of
+    interference).
+
+    Returns a Dataset with dim ``step`` (coords ``n_active``, ``n_frames``) holding
+    ``noise_floor_db`` (averaged as ``how`` says), ``noise_floor_std_db`` (standard deviation of
+    the per-frame dB values), ``noise_floor_min_db``/``noise_floor_max_db`` and
+    ``noise_rise_db`` (floor minus the reference step's floor).
+    """
+    if noise_floor_db.dims != ("frame",):
+        raise ValueError(f"noise_floor_db must have the single dim 'frame', got {noise_floor_db.dims}")
+    ref = baseline_step(noise_floor_db, baseline)
+    floor = per_step(noise_floor_db, lambda x: average_db(x, "frame", how))
+    out = xr.Dataset(
+        {
+            "noise_floor_db": floor.assign_attrs(units="dB", long_name=f"noise floor ({how}-averaged)"),
+            "noise_floor_std_db": per_step(noise_floor_db, lambda x: x.std("frame", skipna=True))
+            .assign_attrs(units="dB", long_name="spread of the per-frame floor (1 sigma)"),
+            "noise_floor_min_db": per_step(noise_floor_db, lambda x: x.min("frame", skipna=True))
+            .assign_attrs(units="dB"),
+            "noise_floor_max_db": per_step(noise_floor_db, lambda x: x.max("frame", skipna=True))
+            .assign_attrs(units="dB"),
+        }
+    )
+    ref_floor = out["noise_floor_db"].where(out["n_active"] == ref, drop=True).item()
+    out["noise_rise_db"] = (out["noise_floor_db"] - ref_floor).assign_attrs(
+        units="dB", long_name=f"noise-floor rise over the step with {ref} active")
+    out.attrs = {"averaging": how, "baseline_n_active": int(ref)}
+    return out

@@ -1,0 +1,63 @@
+"""Reference-target SNR against the number of active interferers.
+
+Input: the SNR of every reference target in every frame, dB, as a DataArray with dims
+(``frame``, ``target``) and the ``active_interferers`` coordinate; NaN where the target was
+not seen in that frame. ADC sessions get it from the chain
+(:func:`radarlab.chain.pipeline.process` writes ``reference_snr_db``); detection sessions from
+the logged SNR of the detection associated with each target (:func:`target_snr_from_log`).
+
+Averaging across the frames of a step: by default the mean of the dB values (``how="db"``,
+what a radar's logged SNR is averaged as); ``how="power"`` averages linear SNR. Frames where a
+target was not seen are skipped in the average and counted in ``seen_fraction``. The loss is
+the reference step's SNR minus the step's SNR (positive = worse).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from analyses.noise_floor import average_db
+from analyses.steps import baseline_step, per_step
+
+__all__ = ["snr_steps", "target_snr_from_log"]
+
+
+def snr_steps(
+    snr_db: xr.DataArray,
+    *,
+    how: str = "db",
+    baseline: str | int = "clean",
+    target_dim: str = "target",
+) -> xr.Dataset:
+    """Per-step reference-target SNR and its loss, dB.
+
+    Returns a Dataset with dims (``step``, ``target``): ``snr_db`` (averaged as ``how``
+    says over the frames where the target was seen), ``snr_std_db``, ``seen_fraction`` (frames
+    with a finite SNR) and ``snr_loss_db`` (reference step minus this step). Coordinates of the
+    target dim (names, ranges) are kept.
+    """
+    if set(snr_db.dims) != {"frame", target_dim}:
+        raise ValueError(f"snr_db must have dims ('frame', '{target_dim}'), got {snr_db.dims}")
+    snr_db = snr_db.transpose("frame", target_dim)
+    ref = baseline_step(snr_db, baseline)
+    snr = per_step(snr_db, lambda x: average_db(x, "frame", how))
+    out = xr.Dataset(
+        {
+            "snr_db": snr.assign_attrs(units="dB", long_name=f"reference-target SNR ({how}-averaged)"),
+            "snr_std_db": per_step(snr_db, lambda x: x.std("frame", skipna=True)).assign_attrs(units="dB"),
+            "seen_fraction": per_step(snr_db, lambda x: np.isfinite(x).mean("frame"))
+            .assign_attrs(units="1", long_name="fraction of frames with an SNR for the target"),
+        }
+    )
+    ref_snr = out["snr_db"].where(out["n_active"] == ref, drop=True).squeeze("step", drop=True)
+    out["snr_loss_db"] = (ref_snr - out["snr_db"]).assign_attrs(
+        units="dB", long_name=f"SNR loss against the step with {ref} active")
+    out.attrs = {"averaging": how, "baseline_n_active": int(ref)}
+    return out
+
+
+def target_snr_from_log(detected: xr.DataArray, snr_db: xr.DataArray) -> xr.DataArray:
+    """The logged SNR of each reference target per frame: ``snr_db`` where ``detected``,
+    NaN elsewhere (both (frame, target), e.g. from :func:`analyses.association`)."""
+    return snr_db.where(detected.astype(bool)).assign_attrs(units="dB")

@@ -1,0 +1,101 @@
+"""Activation steps: frames grouped by how many interferers were on.
+
+Every curve of the comparison (noise floor, SNR, range, detector behaviour) is a function of
+the *step*, i.e. of the number of active interferers given per frame by the
+``active_interferers`` coordinate (see :mod:`radarlab.datasets`). Frames whose count is
+unknown (-1) are left out. The step with ``n_active == 0`` is the interference-free
+reference; :class:`NoCleanStepError` says so when it is missing.
+
+A step dataset has the dimension ``step`` with the integer coordinate ``n_active`` (sorted
+ascending) and ``n_frames`` (frames averaged in that step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import xarray as xr
+
+from radarlab.datasets import UNKNOWN_INTERFERERS
+from radarlab.errors import InputError
+
+__all__ = [
+    "NoCleanStepError",
+    "baseline_step",
+    "frame_steps",
+    "per_step",
+    "step_counts",
+]
+
+
+class NoCleanStepError(InputError):
+    """The data have no frame with zero active interferers, so a rise cannot be taken
+    relative to the interference-free state."""
+
+
+def frame_steps(obj: xr.Dataset | xr.DataArray) -> xr.DataArray:
+    """The ``active_interferers`` count of every frame whose count is known (int, dim frame).
+
+    Raises :class:`InputError` when the coordinate is missing or no frame has a known count.
+    """
+    if "active_interferers" not in obj.coords:
+        raise InputError("the data have no 'active_interferers' coordinate",
+                         fix="open the recording through its session.toml so the activation plan is applied")
+    act = obj.coords["active_interferers"]
+    if act.dims != ("frame",):
+        raise InputError(f"'active_interferers' has dims {act.dims}, expected ('frame',)")
+    known = act.where(act != UNKNOWN_INTERFERERS, drop=True).astype(np.int64)
+    if known.size == 0:
+        raise InputError("no frame has a known number of active interferers",
+                         fix="add an [[activation]] plan to the session manifest")
+    return known
+
+
+def step_counts(obj: xr.Dataset | xr.DataArray) -> np.ndarray:
+    """Sorted distinct numbers of active interferers in the data (int array)."""
+    return np.unique(frame_steps(obj).values)
+
+
+def baseline_step(obj: xr.Dataset | xr.DataArray, baseline: str | int = "clean") -> int:
+    """The ``n_active`` of the reference step.
+
+    ``baseline="clean"`` requires a step with no interferer on (else :class:`NoCleanStepError`);
+    ``"lowest"`` takes the step with the fewest active interferers; an int names the step.
+    """
+    counts = step_counts(obj)
+    if baseline == "clean":
+        if 0 not in counts:
+            raise NoCleanStepError(
+                f"no interference-free step: the fewest active interferers in any frame is {counts[0]}",
+                fix="record some frames with every interferer off, or pass baseline='lowest'")
+        return 0
+    if baseline == "lowest":
+        return int(counts[0])
+    if isinstance(baseline, int | np.integer) and not isinstance(baseline, bool):
+        if int(baseline) not in counts:
+            raise InputError(f"baseline step {baseline} is not one of the steps {counts.tolist()}")
+        return int(baseline)
+    raise ValueError(f"baseline must be 'clean', 'lowest' or an int, got {baseline!r}")
+
+
+def per_step(da: xr.DataArray, reduce: Callable[[xr.DataArray], xr.DataArray]) -> xr.DataArray:
+    """Apply ``reduce`` (a function of one step's frames, reducing dim ``frame``) to every step.
+
+    Returns the result with dim ``step``, coord ``n_active`` (ascending) and ``n_frames``.
+    Frames whose interferer count is unknown are left out.
+    """
+    steps = frame_steps(da)
+    sel = da.sel(frame=steps.frame)
+    sel = sel.assign_coords(active_interferers=("frame", steps.values))
+    grouped = sel.groupby("active_interferers")
+    out = grouped.map(reduce)
+    _, n_frames = np.unique(steps.values, return_counts=True)
+    out = out.assign_coords(n_frames=("active_interferers", n_frames.astype(np.int64)))
+    out = out.rename({"active_interferers": "step"})
+    out = out.assign_coords(n_active=("step", out["step"].values.astype(np.int64)))
+    out = out.drop_vars("step").assign_coords(step=np.arange(out.sizes["step"]))
+    out["n_active"].attrs = {"units": "1", "long_name": "active interferers"}
+    out["n_frames"].attrs = {"units": "1", "long_name": "frames in the step"}
+    out["step"].attrs = {"units": "1"}
+    return out
