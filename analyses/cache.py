@@ -1,0 +1,145 @@
+"""A content-addressed cache of intermediate results (processed maps, per-step curves).
+
+An entry's key is the SHA-256 of everything its value depends on: the input files (their
+content hash for files up to :data:`HASH_LIMIT_BYTES`, size and modification time above that),
+the session manifest's text, the parameters of the step that made it, a ``kind`` label and the
+radarlab version. A changed input, parameter or version therefore misses; the same inputs hit
+and give back the very numbers that were stored. Entries are netCDF files (datasets) or JSON
+files (plain values) written atomically (:mod:`radarlab.io`), so a crash never leaves a torn
+entry behind.
+
+The cache folder is ``$RADARLAB_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/radarlab`` or
+``~/.cache/radarlab``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from radarlab import __version__
+from radarlab.io import read_netcdf, write_json, write_netcdf
+
+__all__ = ["HASH_LIMIT_BYTES", "Cache", "default_cache_dir", "file_fingerprint"]
+
+#: Files up to this size are keyed by their content hash, bigger ones by size + mtime.
+HASH_LIMIT_BYTES = 64 * 1024 * 1024
+
+
+def default_cache_dir() -> Path:
+    """``$RADARLAB_CACHE_DIR``, else ``$XDG_CACHE_HOME/radarlab``, else ``~/.cache/radarlab``."""
+    env = os.environ.get("RADARLAB_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "radarlab"
+
+
+def file_fingerprint(path: str | Path) -> dict[str, Any]:
+    """What identifies a file's content: its name, size and SHA-256 (or mtime for big files)."""
+    p = Path(path)
+    st = p.stat()
+    out: dict[str, Any] = {"name": p.name, "size": st.st_size}
+    if st.st_size <= HASH_LIMIT_BYTES:
+        h = hashlib.sha256()
+        with p.open("rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        out["sha256"] = h.hexdigest()
+    else:
+        out["mtime_ns"] = st.st_mtime_ns
+    return out
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, float | int | str | bool) or value is None:
+        return value
+    return repr(value)
+
+
+class Cache:
+    """Intermediate results stored under ``root`` by content key. ``enabled=False`` turns
+    every lookup into a miss and stores nothing."""
+
+    def __init__(self, root: str | Path | None = None, *, enabled: bool = True):
+        self.root = Path(root) if root is not None else default_cache_dir()
+        self.enabled = enabled
+        self.hits = 0
+        self.misses = 0
+
+    def key(self, kind: str, *, files: Iterable[str | Path] = (), texts: Iterable[str] = (),
+            params: Mapping[str, Any] | None = None) -> str:
+        """The content key of a result of ``kind`` made from ``files``, ``texts`` (e.g. the
+        manifest) and ``params``."""
+        doc = {
+            "kind": kind,
+            "radarlab_version": __version__,
+            "files": [file_fingerprint(f) for f in files],
+            "texts": [hashlib.sha256(t.encode("utf-8")).hexdigest() for t in texts],
+            "params": _jsonable(dict(params or {})),
+        }
+        blob = json.dumps(doc, sort_keys=True, separators=(",", ":")).encode("utf-8")
+        return hashlib.sha256(blob).hexdigest()
+
+    def _path(self, key: str, suffix: str) -> Path:
+        return self.root / key[:2] / f"{key}{suffix}"
+
+    def get_dataset(self, key: str) -> xr.Dataset | None:
+        """The stored dataset (loaded into memory), or None."""
+        path = self._path(key, ".nc")
+        if not self.enabled or not path.is_file():
+            return None
+        with read_netcdf(path) as ds:
+            return ds.load()
+
+    def put_dataset(self, key: str, ds: xr.Dataset) -> Path | None:
+        """Store ``ds`` under ``key`` (atomically)."""
+        if not self.enabled:
+            return None
+        return write_netcdf(ds, self._path(key, ".nc"))
+
+    def get_json(self, key: str) -> Any:
+        """The stored JSON value, or None."""
+        path = self._path(key, ".json")
+        if not self.enabled or not path.is_file():
+            return None
+        return json.loads(path.read_text(encoding="utf-8"))
+
+    def put_json(self, key: str, value: Any) -> Path | None:
+        """Store a JSON-serialisable value under ``key`` (atomically)."""
+        if not self.enabled:
+            return None
+        return write_json(value, self._path(key, ".json"))
+
+    def dataset(self, key: str, compute: Callable[[], xr.Dataset]) -> xr.Dataset:
+        """The dataset stored under ``key``; computed with ``compute()`` and stored on a miss.
+        The returned dataset is the stored one read back, so a hit and a miss give identical
+        numbers."""
+        ds = self.get_dataset(key)
+        if ds is not None:
+            self.hits += 1
+            return ds
+        self.misses += 1
+        computed = compute()
+        if not self.enabled:
+            return computed
+        self.put_dataset(key, computed)
+        stored = self.get_dataset(key)
+        return computed if stored is None else stored

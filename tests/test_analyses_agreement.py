@@ -1,0 +1,66 @@
+"""Agreement of measured and simulated curves, and the content-addressed cache."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from analyses.cache import Cache
+from analyses.compare import agreement
+
+
+def _curve(values, n_active):
+    return xr.DataArray(np.asarray(values, dtype=float), dims="step",
+                        coords={"step": np.arange(len(values)), "n_active": ("step", n_active)})
+
+
+def test_difference_max_mean_and_verdict():
+    m = _curve([0.0, 2.5, 5.1, 7.0], [0, 5, 10, 15])
+    s = _curve([0.0, 2.0, 5.0, 8.0, 9.0], [0, 5, 10, 15, 20])
+    a = agreement(m, s, name="noise_rise_db")
+    assert a.table["difference_db"].values == pytest.approx([0.0, 0.5, 0.1, -1.0])
+    assert a.max_abs_difference_db == pytest.approx(1.0)
+    assert a.mean_difference_db == pytest.approx(-0.1)
+    assert a.mean_abs_difference_db == pytest.approx(0.4)
+    assert a.passed and a.tolerance_db == 1.5
+    assert a.missing_in_measurement == (20,) and a.missing_in_simulation == ()
+    assert not agreement(m, s, tolerance_db=0.9).passed
+    rows = a.summary()["steps"]
+    assert [r["n_active"] for r in rows] == [0, 5, 10, 15]
+
+
+def test_agreement_rejects_curves_without_common_steps():
+    with pytest.raises(ValueError, match="share no step"):
+        agreement(_curve([1.0], [3]), _curve([1.0], [4]))
+    with pytest.raises(ValueError, match="tolerance"):
+        agreement(_curve([1.0], [3]), _curve([1.0], [3]), tolerance_db=-1)
+
+
+def test_cache_hits_on_same_inputs_and_misses_on_changed_ones(tmp_path):
+    data = tmp_path / "adc.bin"
+    data.write_bytes(b"\x01\x02" * 100)
+    cache = Cache(tmp_path / "cache")
+    params = {"window": "hann", "pfa": 1e-4}
+    key = cache.key("maps", files=[data], texts=["name = 'x'"], params=params)
+    assert key == cache.key("maps", files=[data], texts=["name = 'x'"], params=dict(reversed(params.items())))
+    assert key != cache.key("maps", files=[data], texts=["name = 'y'"], params=params)
+    assert key != cache.key("maps", files=[data], texts=["name = 'x'"], params={**params, "pfa": 1e-5})
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return xr.Dataset({"floor_db": ("frame", np.array([1.0, 2.0]) / 3.0, {"units": "dB"})})
+
+    first = cache.dataset(key, compute)
+    second = cache.dataset(key, compute)
+    assert len(calls) == 1 and cache.hits == 1 and cache.misses == 1
+    np.testing.assert_array_equal(first["floor_db"].values, second["floor_db"].values)
+    data.write_bytes(b"\x01\x03" * 100)
+    assert cache.key("maps", files=[data], texts=["name = 'x'"], params=params) != key
+    cache.put_json(key, {"rise_db": 3.0})
+    assert cache.get_json(key) == {"rise_db": 3.0}
+    assert not list((tmp_path / "cache").rglob("*.part"))
+    off = Cache(tmp_path / "off", enabled=False)
+    off.dataset(key, compute)
+    assert len(calls) == 2 and not (tmp_path / "off").exists()
