@@ -1,0 +1,398 @@
+"""Analytic dechirped interference at the host radar's IF, synthesised only where it exists.
+
+Model (paper, section "Interference phenomenology"; ``../shared/notes/physics.md``). Host chirp
+``k`` starts at ``T_k``; an interferer chirp ``m`` reaches the host at ``s_m``; with
+``tau = s_m - T_k`` and ``u`` the time since the host ramp start, the dechirped signal is
+
+    x(u) = A * H(f_b(u)) * exp(j 2 pi (f_m u + alpha_m u^2 / 2 + f_i tau - alpha_i tau^2 / 2))
+    f_m = f_v - f_i + alpha_i tau,   alpha_m = alpha_v - alpha_i,   f_b(u) = f_m + alpha_m u
+
+present only while both radars ramp (``0 <= u - tau < T_c,i`` inside the host's ADC window)
+and where the instantaneous beat ``f_b`` lies inside the IF filter support; ``H`` is the
+filter's amplitude response (:class:`radarlab.sim.host.IFFilter`), ``A = sqrt(P_r * receive
+gain)``. Each burst lasts about ``B_LPF / |alpha_m|`` around the time the beat crosses the band.
+The constant phase ``f_i tau - alpha_i tau^2 / 2`` follows from both ramps restarting at phase
+zero; it changes from chirp to chirp as tau walks, so bursts add with effectively random phase.
+Per RX channel the burst carries the one-way steering phase of the interferer's azimuth.
+
+Timing: interferer ``i`` has its own PRI, chirps per frame and frame period, all stretched by
+``1 + drift_ppm * 1e-6`` (clock drift), and ``start_s``: the arrival time at the host of its
+frame-0 chirp-0 (random frame phase plus propagation delay). The host's periods are stretched by
+its own drift (:attr:`Host.clock_scale`). Carriers: ``carrier_policy = "fixed"`` keeps the
+waveform's ``carrier_hz`` (one hardware realisation); ``"per_frame"`` redraws the ramp start
+uniformly inside ``carrier_band_hz`` for every host frame (:func:`frame_carriers_hz`).
+
+Public API (stable; the highway study builds on it):
+
+* :class:`Interferer` — waveform, received power at the host (W, after path loss, both antenna
+  patterns and polarisation), ``start_s``, ``drift_ppm``, ``carrier_policy``,
+  ``carrier_band_hz``, ``azimuth_deg`` (for per-channel phase), ``id``.
+* :func:`draw_timing` — a random frame phase and clock drift for one interferer.
+* :func:`frame_carriers_hz` — the ramp starts for one frame under each interferer's policy.
+* :func:`interference_bursts` — every in-band burst of one host frame: a :class:`Bursts` table
+  (interferer, chirp, first/last sample, f_m, alpha_m, tau); its cost grows with the number of
+  (host chirp, interferer chirp) pairs, not with samples.
+* :func:`synthesize_interference` — the interference samples of one host frame,
+  ``(n_chirps, n_rx, n_samples)`` complex128 in chirp time order (``Host.to_dataset_layout``
+  turns them into the dataset's (chirp, channel, sample)); ``channels=False`` gives
+  ``(n_chirps, n_samples)`` on one antenna. Cost grows with the number of in-band samples.
+* :func:`expected_inr` / :func:`expected_noise_rise_db` — the closed form of physics.md:
+  ``INR_i = P_r,i eta_i B_ov,i / (k T0 F B_i B_v)`` (exact version: the filter's |H|^2 and the
+  host's sampled sweep and range window), ``dNF = 10 log10(1 + sum INR_i)``.
+
+:mod:`radarlab.sim.dense` evaluates the same model at every sample of every interferer; tests
+check that this module reproduces it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from radarlab.sim.host import Host
+from radarlab.waveform import Waveform
+
+__all__ = [
+    "CARRIER_POLICIES",
+    "DEFAULT_CARRIER_BAND_HZ",
+    "Bursts",
+    "Interferer",
+    "burst_values",
+    "draw_timing",
+    "expected_inr",
+    "expected_noise_rise_db",
+    "frame_carriers_hz",
+    "interference_bursts",
+    "interferer_chirp_starts_s",
+    "synthesize_interference",
+]
+
+CARRIER_POLICIES = ("fixed", "per_frame")
+#: The paper's interferer band: ramps start and end inside 77-81 GHz.
+DEFAULT_CARRIER_BAND_HZ = (77e9, 81e9)
+
+
+@dataclass(frozen=True)
+class Interferer:
+    """One interfering radar as the host receives it.
+
+    ``power_w``: received power at the host antenna port, W (one-way Friis with both antenna
+    patterns and the polarisation loss already applied). ``start_s``: host-clock time at which
+    its frame-0 chirp-0 arrives. ``drift_ppm``: its clock rate error. ``carrier_band_hz``:
+    where ``per_frame`` redraws put the ramp (start, end), Hz. ``azimuth_deg``: direction of
+    arrival at the host (per-channel phase).
+    """
+
+    waveform: Waveform
+    power_w: float
+    start_s: float = 0.0
+    drift_ppm: float = 0.0
+    carrier_policy: str = "fixed"
+    carrier_band_hz: tuple[float, float] = DEFAULT_CARRIER_BAND_HZ
+    azimuth_deg: float = 0.0
+    id: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.waveform, Waveform):
+            raise ValueError(f"interferer {self.id}: waveform must be a radarlab.waveform.Waveform")
+        if not (math.isfinite(self.power_w) and self.power_w >= 0):
+            raise ValueError(f"interferer {self.id}: power_w must be finite and >= 0, got {self.power_w!r}")
+        for key in ("start_s", "drift_ppm", "azimuth_deg"):
+            if not math.isfinite(getattr(self, key)):
+                raise ValueError(f"interferer {self.id}: {key} must be finite")
+        if self.carrier_policy not in CARRIER_POLICIES:
+            raise ValueError(f"interferer {self.id}: carrier_policy must be one of {CARRIER_POLICIES}, "
+                             f"got {self.carrier_policy!r}")
+        lo, hi = self.carrier_band_hz
+        if not hi - lo >= self.waveform.sweep_bandwidth_hz * (1 - 1e-9):
+            raise ValueError(f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} is narrower than "
+                             f"its sweep ({self.waveform.sweep_bandwidth_hz / 1e6:.1f} MHz)")
+
+    @property
+    def clock_scale(self) -> float:
+        return 1.0 + 1e-6 * self.drift_ppm
+
+    @property
+    def duty_cycle(self) -> float:
+        """eta_i = T_c * n_chirps * FPS: probability of ramping at a random instant."""
+        return self.waveform.transmit_duty_cycle
+
+
+def draw_timing(waveform: Waveform, rng: np.random.Generator, *, drift_ppm_std: float = 20.0,
+                propagation_delay_s: float = 0.0) -> tuple[float, float]:
+    """A random frame phase (uniform over one frame period) and clock drift (normal, std
+    ``drift_ppm_std``) for one interferer: ``(start_s, drift_ppm)``."""
+    start = rng.uniform(0.0, waveform.frame_period_s) + propagation_delay_s
+    drift = rng.normal(0.0, drift_ppm_std)
+    return float(start), float(drift)
+
+
+def frame_carriers_hz(interferers: Sequence[Interferer], rng: np.random.Generator) -> np.ndarray:
+    """Ramp start of every interferer for one host frame: the waveform's carrier for
+    ``fixed``, a uniform draw inside ``carrier_band_hz`` (sweep kept inside) for ``per_frame``."""
+    out = np.empty(len(interferers))
+    for j, itf in enumerate(interferers):
+        if itf.carrier_policy == "per_frame":
+            lo, hi = itf.carrier_band_hz
+            out[j] = rng.uniform(lo, max(lo, hi - itf.waveform.sweep_bandwidth_hz))
+        else:
+            out[j] = itf.waveform.carrier_hz
+    return out
+
+
+def interferer_chirp_starts_s(itf: Interferer, t0_s: float, t1_s: float) -> np.ndarray:
+    """Arrival times (host clock) of every chirp of ``itf`` whose ramp overlaps [t0_s, t1_s), s."""
+    w = itf.waveform
+    period = w.frame_period_s * itf.clock_scale
+    pri = w.pri_s * itf.clock_scale
+    frame_len = (w.n_chirps - 1) * pri + w.chirp_duration_s
+    j0 = math.floor((t0_s - itf.start_s - frame_len) / period)
+    j1 = math.floor((t1_s - itf.start_s) / period)
+    if j1 < j0:
+        return np.empty(0)
+    frames = itf.start_s + np.arange(j0, j1 + 1) * period
+    starts = (frames[:, None] + np.arange(w.n_chirps)[None, :] * pri).ravel()
+    keep = (starts < t1_s) & (starts + w.chirp_duration_s > t0_s)
+    return starts[keep]
+
+
+def burst_values(u_s: np.ndarray, tau_s: np.ndarray, f_m_hz: np.ndarray, alpha_m: np.ndarray,
+                 carrier_hz: np.ndarray, alpha_i: np.ndarray) -> np.ndarray:
+    """Unit-amplitude dechirped interference at host fast time ``u_s`` (see the module
+    docstring): exp(j 2 pi (f_m u + alpha_m u^2 / 2 + f_i tau - alpha_i tau^2 / 2))."""
+    const = carrier_hz * tau_s - 0.5 * alpha_i * tau_s * tau_s
+    const = const - np.floor(const)
+    cycles = f_m_hz * u_s + 0.5 * alpha_m * u_s * u_s
+    cycles = cycles - np.floor(cycles) + const
+    return np.exp(2j * np.pi * cycles)
+
+
+@dataclass(frozen=True)
+class Bursts:
+    """All in-band bursts of one host frame (one row per burst, arrays of equal length).
+
+    ``interferer`` indexes the list given; ``chirp`` is the host chirp (time order);
+    ``first``/``stop`` the sample range [first, stop); ``f_m_hz``, ``alpha_m`` (Hz/s) and
+    ``tau_s`` the dechirp parameters; ``carrier_hz`` the interferer's ramp start."""
+
+    interferer: np.ndarray
+    chirp: np.ndarray
+    first: np.ndarray
+    stop: np.ndarray
+    f_m_hz: np.ndarray
+    alpha_m: np.ndarray
+    tau_s: np.ndarray
+    carrier_hz: np.ndarray
+    alpha_i: np.ndarray
+
+    @property
+    def n_samples(self) -> np.ndarray:
+        return self.stop - self.first
+
+    def __len__(self) -> int:
+        return int(self.chirp.shape[0])
+
+    @property
+    def total_samples(self) -> int:
+        return int(np.sum(self.n_samples))
+
+
+def _empty_bursts() -> Bursts:
+    z = np.empty(0)
+    zi = np.empty(0, dtype=np.int64)
+    return Bursts(zi, zi, zi, zi, z, z, z, z, z)
+
+
+def _carriers(interferers: Sequence[Interferer], carriers_hz: Sequence[float] | None) -> np.ndarray:
+    if carriers_hz is None:
+        return np.array([itf.waveform.carrier_hz for itf in interferers], dtype=np.float64)
+    arr = np.asarray(carriers_hz, dtype=np.float64)
+    if arr.shape != (len(interferers),):
+        raise ValueError(f"carriers_hz must have one entry per interferer ({len(interferers)}), "
+                         f"got shape {arr.shape}")
+    return arr
+
+
+def interference_bursts(host: Host, interferers: Sequence[Interferer], *, frame_start_s: float = 0.0,
+                        carriers_hz: Sequence[float] | None = None) -> Bursts:
+    """Every burst of one host frame starting at ``frame_start_s`` (true time, s): the sample
+    ranges where an interferer chirp overlaps a host chirp's ADC window and the beat lies
+    inside the filter support."""
+    w = host.waveform
+    fs = w.sample_rate_hz
+    n = w.n_samples
+    u = host.fast_time_s()
+    u_first, u_last = float(u[0]), float(u[-1])
+    host_starts = host.chirp_starts_s(frame_start_s)
+    sup_lo, sup_hi = host.if_filter.support_hz()
+    carriers = _carriers(interferers, carriers_hz)
+    parts: list[tuple[np.ndarray, ...]] = []
+    t0 = float(host_starts[0]) + u_first
+    t1 = float(host_starts[-1]) + u_last + 1.0 / fs
+    for j, itf in enumerate(interferers):
+        if itf.power_w <= 0:
+            continue
+        wi = itf.waveform
+        starts = interferer_chirp_starts_s(itf, t0, t1)
+        if starts.size == 0:
+            continue
+        tc_i = wi.chirp_duration_s
+        # host chirp k meets interferer chirps m with s_m in (T_k + u_first - T_c,i, T_k + u_last]
+        m_lo = np.searchsorted(starts, host_starts + u_first - tc_i, side="right")
+        m_hi = np.searchsorted(starts, host_starts + u_last, side="right")
+        counts = m_hi - m_lo
+        if not counts.any():
+            continue
+        k = np.repeat(np.arange(w.n_chirps), counts)
+        offs = np.arange(k.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        m = m_lo[k] + offs
+        tau = starts[m] - host_starts[k]
+        alpha_i = wi.slope_hz_per_s
+        alpha_m = w.slope_hz_per_s - alpha_i
+        f_m = (w.carrier_hz - carriers[j]) + alpha_i * tau
+        # time interval (fast time u) where both ramp and the beat is inside the support
+        lo = np.maximum(u_first, tau)
+        hi = np.minimum(u_last, tau + tc_i)
+        if alpha_m != 0.0:
+            a = (sup_lo - f_m) / alpha_m
+            b = (sup_hi - f_m) / alpha_m
+            lo = np.maximum(lo, np.minimum(a, b))
+            hi = np.minimum(hi, np.maximum(a, b))
+        else:
+            inside = (f_m >= sup_lo) & (f_m < sup_hi)
+            hi = np.where(inside, hi, lo - 1.0)
+        ok = hi >= lo - 2.0 / fs
+        if not ok.any():
+            continue
+        k, tau, f_m, lo, hi = k[ok], tau[ok], f_m[ok], lo[ok], hi[ok]
+        # candidate samples with a one-sample margin, refined by the exact per-sample test
+        first = np.clip(np.floor((lo - u_first) * fs).astype(np.int64) - 1, 0, n)
+        stop = np.clip(np.ceil((hi - u_first) * fs).astype(np.int64) + 2, 0, n)
+        first, stop = _refine(u, first, stop, tau, tc_i, f_m, alpha_m, host)
+        keep = stop > first
+        if keep.any():
+            cnt = int(keep.sum())
+            parts.append((np.full(cnt, j), k[keep], first[keep], stop[keep], f_m[keep],
+                          np.full(cnt, alpha_m), tau[keep], np.full(cnt, carriers[j]), np.full(cnt, alpha_i)))
+    if not parts:
+        return _empty_bursts()
+    cols = [np.concatenate([p[c] for p in parts]) for c in range(9)]
+    return Bursts(*cols)
+
+
+def _active(u: np.ndarray, tau: np.ndarray, tc_i: float, beat: np.ndarray, host: Host) -> np.ndarray:
+    """The exact per-sample presence test shared with the dense reference."""
+    v = u - tau
+    return (v >= 0.0) & (v < tc_i) & (host.if_filter.response(beat) > 0.0)
+
+
+def _refine(u: np.ndarray, first: np.ndarray, stop: np.ndarray, tau: np.ndarray, tc_i: float,
+            f_m: np.ndarray, alpha_m: float, host: Host) -> tuple[np.ndarray, np.ndarray]:
+    """Shrink each candidate range [first, stop) to the samples that pass :func:`_active`.
+
+    The presence set of one burst is an interval (ramp overlap and beat-in-support are both
+    intervals in u), so only the ends need testing; the margin makes the analytic ends safe."""
+    length = np.maximum(stop - first, 0)
+    if length.size == 0:
+        return first, stop
+    rows = np.repeat(np.arange(length.size), length)
+    idx = np.arange(rows.size) - np.repeat(np.cumsum(length) - length, length) + first[rows]
+    uu = u[idx]
+    act = _active(uu, tau[rows], tc_i, f_m[rows] + alpha_m * uu, host)
+    big = np.iinfo(np.int64).max
+    new_first = np.full(length.size, big)
+    new_stop = np.zeros(length.size, dtype=np.int64)
+    np.minimum.at(new_first, rows[act], idx[act])
+    np.maximum.at(new_stop, rows[act], idx[act] + 1)
+    new_first = np.where(new_first == big, 0, new_first)
+    return new_first, new_stop
+
+
+def synthesize_interference(host: Host, interferers: Sequence[Interferer], *, frame_start_s: float = 0.0,
+                            carriers_hz: Sequence[float] | None = None, channels: bool = True,
+                            bursts: Bursts | None = None) -> np.ndarray:
+    """Interference samples of one host frame: ``(n_chirps, n_rx, n_samples)`` complex128 in
+    chirp time order (``channels=False``: ``(n_chirps, n_samples)``, no steering phase), in the
+    host's sample units (amplitude sqrt(P_r * receive_gain) times the filter response)."""
+    w = host.waveform
+    n = w.n_samples
+    if bursts is None:
+        bursts = interference_bursts(host, interferers, frame_start_s=frame_start_s, carriers_hz=carriers_hz)
+    shape = (w.n_chirps, w.n_rx, n) if channels else (w.n_chirps, n)
+    if len(bursts) == 0:
+        return np.zeros(shape, dtype=np.complex128)
+    length = bursts.n_samples
+    rows = np.repeat(np.arange(len(bursts)), length)
+    sample = np.arange(rows.size) - np.repeat(np.cumsum(length) - length, length) + bursts.first[rows]
+    u = host.fast_time_s()[sample]
+    f_m = bursts.f_m_hz[rows]
+    alpha_m = bursts.alpha_m[rows]
+    beat = f_m + alpha_m * u
+    amp = np.sqrt(np.array([itf.power_w for itf in interferers]) * host.receive_gain)
+    vals = burst_values(u, bursts.tau_s[rows], f_m, alpha_m, bursts.carrier_hz[rows], bursts.alpha_i[rows])
+    vals *= amp[bursts.interferer[rows]] * host.if_filter.response(beat)
+    flat = bursts.chirp[rows] * n + sample
+    size = w.n_chirps * n
+    if not channels:
+        out = np.bincount(flat, weights=vals.real, minlength=size) + 1j * np.bincount(
+            flat, weights=vals.imag, minlength=size)
+        return out.reshape(shape)
+    steer = np.stack([host.rx_steering(itf.azimuth_deg) for itf in interferers])  # (I, n_rx)
+    out = np.empty(shape, dtype=np.complex128)
+    s_rows = steer[bursts.interferer[rows]]
+    for r in range(w.n_rx):
+        v = vals * s_rows[:, r]
+        out[:, r, :] = (np.bincount(flat, weights=v.real, minlength=size)
+                        + 1j * np.bincount(flat, weights=v.imag, minlength=size)).reshape(w.n_chirps, n)
+    return out
+
+
+# --- closed form -----------------------------------------------------------------------------
+def _overlap_power(host: Host, carrier_hz: np.ndarray, sweep_hz: float, weights: np.ndarray) -> np.ndarray:
+    """Weighted mean over the host samples of integral_{sweep_i} |H(f_host(u) - f)|^2 df, Hz,
+    for every interferer ramp start in ``carrier_hz``."""
+    w = host.waveform
+    f_host = w.carrier_hz + w.slope_hz_per_s * host.fast_time_s()  # (N,)
+    x = f_host[None, :] - np.asarray(carrier_hz, dtype=np.float64)[:, None]
+    g = host.if_filter.power_integral
+    s = g(x) - g(x - sweep_hz)
+    return s @ weights / weights.sum()
+
+
+def expected_inr(host: Host, interferer: Interferer, *, random_carrier: bool | None = None,
+                 range_window: np.ndarray | None = None, n_carriers: int = 4001) -> float:
+    """Expected interference-to-noise ratio of one interferer in the range-Doppler map (linear).
+
+    ``INR = P_r * eta_i * S / (k T0 F * f_s * B_i)``, with ``S`` the mean over the host's samples
+    (weighted by ``range_window**2``) of the interferer sweep's overlap with the filter, which is
+    ``f_s * B_ov / B_v`` for the ideal filter: the physics notes' ``P_r eta B_ov / (k T0 F B_i B_v)``.
+    ``random_carrier`` (default: the interferer's policy is ``per_frame``) averages ``S`` over
+    ramp starts uniform in ``carrier_band_hz``; otherwise the waveform's carrier is used.
+    """
+    wi = interferer.waveform
+    n = host.waveform.n_samples
+    weights = np.ones(n) if range_window is None else np.asarray(range_window, dtype=float) ** 2
+    if weights.shape != (host.waveform.n_samples,):
+        raise ValueError(f"range_window must have {host.waveform.n_samples} entries")
+    if random_carrier is None:
+        random_carrier = interferer.carrier_policy == "per_frame"
+    sweep = wi.sweep_bandwidth_hz
+    if random_carrier:
+        lo, hi = interferer.carrier_band_hz
+        carriers = np.linspace(lo, max(lo, hi - sweep), n_carriers)
+        s = float(np.trapezoid(_overlap_power(host, carriers, sweep, weights), carriers)
+                  / max(carriers[-1] - carriers[0], 1e-300)) if carriers[-1] > carriers[0] else float(
+                      _overlap_power(host, carriers[:1], sweep, weights)[0])
+    else:
+        s = float(_overlap_power(host, np.array([wi.carrier_hz]), sweep, weights)[0])
+    noise_in = host.noise_density_w_per_hz * host.waveform.sample_rate_hz
+    return interferer.power_w * interferer.duty_cycle * s / (noise_in * sweep)
+
+
+def expected_noise_rise_db(host: Host, interferers: Sequence[Interferer], **kwargs) -> float:
+    """Closed-form expected noise-floor rise, dB: 10 log10(1 + sum_i INR_i)."""
+    total = sum(expected_inr(host, itf, **kwargs) for itf in interferers)
+    return 10.0 * math.log10(1.0 + total)
