@@ -1,0 +1,51 @@
+"""Tapering windows for the range, Doppler and angle FFTs (float32, periodic / DFT-even).
+
+Names: ``"hann"``, ``"hamming"``, ``"blackman"``, ``"chebyshev"`` (Dolph-Chebyshev with a
+sidelobe level ``sidelobe_db`` below the main lobe) and ``"none"`` / ``"rect"`` (all ones).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.signal.windows as sw
+
+__all__ = ["WINDOW_NAMES", "get_window", "window_gains"]
+
+WINDOW_NAMES = ("hann", "hamming", "blackman", "chebyshev", "none", "rect")
+
+
+def get_window(name: str | None, n: int, *, sidelobe_db: float = 80.0) -> np.ndarray:
+    """A length-``n`` float32 window.
+
+    ``name`` is one of :data:`WINDOW_NAMES` (``None`` means ``"none"``); ``sidelobe_db`` (dB,
+    positive) is the Chebyshev sidelobe attenuation. Raises ``ValueError`` naming the argument.
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"window length n must be a positive integer, got {n!r}")
+    key = "none" if name is None else str(name).lower()
+    if key in ("none", "rect", "rectangular", "boxcar"):
+        return np.ones(int(n), dtype=np.float32)
+    if key in ("hann", "hanning"):
+        w = sw.hann(int(n), sym=False)
+    elif key == "hamming":
+        w = sw.hamming(int(n), sym=False)
+    elif key == "blackman":
+        w = sw.blackman(int(n), sym=False)
+    elif key in ("chebyshev", "chebwin", "cheb"):
+        if not math.isfinite(sidelobe_db) or sidelobe_db <= 0:
+            raise ValueError(f"sidelobe_db must be a positive finite number of dB, got {sidelobe_db!r}")
+        w = sw.chebwin(int(n), at=float(sidelobe_db), sym=False) if n > 1 else np.ones(1)
+    else:
+        raise ValueError(f"unknown window name {name!r}; expected one of {', '.join(WINDOW_NAMES)}")
+    return np.asarray(w, dtype=np.float32)
+
+
+def window_gains(w: np.ndarray) -> tuple[float, float]:
+    """``(coherent_gain, noise_gain)`` of window ``w``: ``mean(w)`` (amplitude gain of a tone
+    on a bin centre, relative to no window) and ``mean(w**2)`` (power gain of white noise)."""
+    arr = np.asarray(w, dtype=np.float64)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"window w must be a non-empty 1-D array, got shape {arr.shape}")
+    return float(arr.mean()), float(np.mean(arr * arr))
