@@ -1,0 +1,141 @@
+"""Detector behaviour under interference: CA-CFAR against a fixed threshold (the paper's Radar
+B against Radar C).
+
+Both detectors run on the same channel-integrated range-Doppler maps (frame, doppler, range) in
+dB, as the chain writes them (``range_doppler``):
+
+* **CA-CFAR** (:func:`radarlab.chain.cfar.ca_cfar`, 2-D over Doppler and range) adapts its
+  threshold to the local noise, so a raised floor costs SNR but raises few false alarms;
+* **fixed threshold** (:mod:`radarlab.chain.threshold`) is calibrated once on the
+  interference-free frames: their power-averaged floor plus ``margin_db``, which defaults to
+  the level at which a Gamma(n_looks) noise cell exceeds it with the CFAR's design P_fa. When
+  interference raises the floor, noise crosses it everywhere.
+
+Detected cells are grouped into peaks (:func:`radarlab.chain.peaks.group_peaks`). A peak
+within ``gate_m`` of a reference target's range belongs to that target (it is *detected* when
+such a peak lies within ``doppler_gate_bins`` of zero Doppler, the targets being static);
+every other peak is a false detection.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.special as sps
+import xarray as xr
+
+from analyses.pd import detection_rate_steps, false_detections_steps
+from analyses.steps import baseline_step, frame_steps
+from radarlab.chain.cfar import ca_cfar
+from radarlab.chain.peaks import group_peaks
+from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
+
+__all__ = ["DETECTORS", "detector_outcomes", "detector_steps", "fixed_margin_db"]
+
+DETECTORS = ("ca_cfar", "fixed")
+
+
+def fixed_margin_db(pfa: float, n_looks: int = 1) -> float:
+    """Margin over the mean noise power at which one Gamma(n_looks) noise cell (the mean of
+    ``n_looks`` exponential powers) exceeds the threshold with probability ``pfa``, dB."""
+    if not 0 < pfa < 1:
+        raise ValueError(f"pfa must lie in (0, 1), got {pfa!r}")
+    looks = int(n_looks)
+    return float(10.0 * np.log10(sps.gammaincinv(looks, 1.0 - pfa) / looks))
+
+
+def _doppler_offsets(rd: xr.DataArray) -> np.ndarray:
+    if "velocity_mps" in rd.coords:
+        v = np.asarray(rd["velocity_mps"].values, dtype=float)
+        return np.arange(v.size) - int(np.argmin(np.abs(v)))
+    n = rd.sizes["doppler"]
+    return np.arange(n) - n // 2
+
+
+def detector_outcomes(
+    range_doppler_db: xr.DataArray,
+    noise_floor_db: xr.DataArray,
+    target_range_m: Sequence[float],
+    *,
+    target_names: Sequence[str] | None = None,
+    pfa: float = 1e-4,
+    guard: tuple[int, int] = (2, 2),
+    train: tuple[int, int] = (4, 8),
+    n_looks: int | None = None,
+    margin_db: float | None = None,
+    gate_m: float = 1.5,
+    doppler_gate_bins: int = 1,
+    baseline: str | int = "clean",
+) -> xr.Dataset:
+    """Per frame and detector: false detections (``n_false``, (detector, frame)) and whether
+    each reference target was detected (``detected``, (detector, frame, target)).
+
+    ``range_doppler_db``: (frame, doppler, range) dB with coords ``range_m`` and
+    ``velocity_mps`` and the ``active_interferers`` coordinate; ``noise_floor_db``: its
+    per-frame floor (the fixed threshold is calibrated on the frames of the ``baseline`` step).
+    ``n_looks`` defaults to the map's ``n_looks`` attribute (channels integrated), else 1.
+    The attribute ``fixed_level_db`` records the calibrated fixed threshold.
+    """
+    rd = range_doppler_db.transpose("frame", "doppler", "range")
+    looks = int(n_looks if n_looks is not None else rd.attrs.get("n_looks", 1))
+    ref = baseline_step(noise_floor_db, baseline)
+    steps = frame_steps(noise_floor_db)
+    ref_frames = steps.frame.values[steps.values == ref]
+    margin = fixed_margin_db(pfa, looks) if margin_db is None else float(margin_db)
+    level = calibrate_fixed_threshold(noise_floor_db.sel(frame=ref_frames).values, margin)
+    power_db = np.asarray(rd.values, dtype=np.float64)
+    power = 10.0 ** (power_db / 10.0)
+    ranges = np.asarray(rd["range_m"].values, dtype=float)
+    t_ranges = np.asarray(target_range_m, dtype=float)
+    names = [str(n) for n in (target_names if target_names is not None else
+                              [f"target_{r:g}m" for r in t_ranges])]
+    near = np.abs(ranges[None, :] - t_ranges[:, None]) <= gate_m          # (target, range)
+    on_target = near.any(axis=0)                                          # (range,)
+    slow = np.abs(_doppler_offsets(rd)) <= doppler_gate_bins              # (doppler,)
+    masks = {
+        "ca_cfar": ca_cfar(power, guard=guard, train=train, pfa=pfa, axes=(-2, -1), n_looks=looks)[0],
+        "fixed": fixed_threshold(power_db, level),
+    }
+    n_false = []
+    detected = []
+    for name in DETECTORS:
+        peaks = group_peaks(masks[name], power, axes=(-2, -1))            # (frame, doppler, range)
+        n_false.append(peaks[:, :, ~on_target].sum(axis=(1, 2)))
+        hit = peaks[:, slow, :].any(axis=1)                               # (frame, range)
+        detected.append((hit[:, None, :] & near[None, :, :]).any(axis=2))  # (frame, target)
+    frame_coords = {k: v for k, v in rd.coords.items() if v.dims == ("frame",)}
+    return xr.Dataset(
+        {
+            "n_false": (("detector", "frame"), np.asarray(n_false, dtype=np.int64),
+                        {"units": "1", "long_name": "false detections"}),
+            "detected": (("detector", "frame", "target"), np.asarray(detected, dtype=bool),
+                         {"units": "1", "long_name": "reference target detected"}),
+        },
+        coords={**frame_coords, "detector": list(DETECTORS), "target": names,
+                "target_range_m": ("target", t_ranges, {"units": "m"})},
+        attrs={"fixed_level_db": level, "fixed_margin_db": margin, "pfa": pfa, "n_looks": looks,
+               "gate_m": gate_m, "baseline_n_active": int(ref)},
+    )
+
+
+def detector_steps(outcomes: xr.Dataset) -> xr.Dataset:
+    """Per detector and step: ``det_false_per_frame`` (detector, step) and
+    ``det_detection_rate`` (detector, step, target), from :func:`detector_outcomes`."""
+    false_rows = []
+    rate_rows = []
+    for det in outcomes["detector"].values:
+        n_false = outcomes["n_false"].sel(detector=det, drop=True)
+        false_rows.append(false_detections_steps(n_false)["false_per_frame"])
+        rate_rows.append(detection_rate_steps(outcomes["detected"].sel(detector=det, drop=True)))
+    out = xr.Dataset(
+        {
+            "det_false_per_frame": xr.concat(false_rows, dim="detector").assign_attrs(
+                units="1", long_name="false detections per frame"),
+            "det_detection_rate": xr.concat(rate_rows, dim="detector").assign_attrs(
+                units="1", long_name="reference-target detection rate"),
+        }
+    )
+    out = out.assign_coords(detector=list(outcomes["detector"].values))
+    out.attrs = dict(outcomes.attrs)
+    return out
