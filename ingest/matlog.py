@@ -1,0 +1,216 @@
+"""MATLAB .mat detection logs: v5 (and v4/v6/v7) through ``scipy.io.loadmat``, v7.3 (HDF5)
+through h5py. :mod:`ingest.columns` does the column map (which names fields or variables),
+units and frames.
+
+What a log may hold (reader option ``variable`` names the variable; default: the only struct
+variable, else the file's top-level numeric vectors):
+
+* column arrays: top-level numeric vectors of equal length, or a scalar struct whose fields are
+  such vectors (``dets.range``, ``dets.azimuth`` ...): one row per detection;
+* a struct array with one element per **detection** (every field a scalar): one row per element;
+* a struct array with one element per **frame** (fields are vectors, one entry per detection of
+  that frame; empty elements are frames without detections): the container frames. A field that
+  is a scalar in every element is a per-frame value (e.g. its time stamp) and is repeated for
+  each detection of the frame; if it is the time column it gives the frame times.
+
+Reader option ``layout``: "detections" or "frames" forces how a struct array is read (default:
+"detections" where every field of every element is a scalar, else "frames").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import xarray as xr
+
+from ingest.columns import (
+    ColumnOptions,
+    ColumnTable,
+    check_reader_paths,
+    concat_tables,
+    detections_from_table,
+    parse_options,
+    plan_columns,
+)
+from radarlab.errors import InputError
+from radarlab.waveform import Waveform
+
+__all__ = ["MAT_OPTIONS", "open_mat"]
+
+MAT_OPTIONS: dict[str, str] = {
+    "variable": "the variable holding the detections (default: the only struct, else the top-level vectors)",
+    "layout": "'detections' or 'frames': one struct-array element per detection or per frame",
+}
+
+
+# ------------------------------------------------------------------ the two MAT flavours -> python
+
+
+def _load_v5(path: Path) -> dict[str, Any]:
+    """Variables as numpy arrays, structs as dicts, struct arrays as lists of dicts."""
+    from scipy.io import loadmat
+
+    try:
+        raw = loadmat(path, squeeze_me=False, struct_as_record=True, chars_as_strings=True)
+    except (ValueError, TypeError, OSError) as err:
+        raise InputError(f"not a readable MATLAB file ({err})", path=path) from None
+    return {k: _v5_value(v) for k, v in raw.items() if not k.startswith("__")}
+
+
+def _v5_value(v: Any) -> Any:
+    if isinstance(v, np.ndarray) and v.dtype.names:
+        elements = [{n: _v5_value(e[n]) for n in v.dtype.names} for e in v.reshape(-1, order="F")]
+        return elements[0] if v.size == 1 else elements
+    if isinstance(v, np.ndarray) and v.dtype == object:
+        return np.array(
+            [
+                np.asarray(_v5_value(x), dtype=np.float64).reshape(-1)[0] if np.size(x) else np.nan
+                for x in v.reshape(-1, order="F")
+            ]
+        )
+    return np.asarray(v).reshape(-1, order="F")
+
+
+def _load_v73(path: Path) -> dict[str, Any]:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise InputError(f"not a readable MATLAB v7.3 (HDF5) file ({err})", path=path) from None
+    with f:
+        return {k: _v73_value(f, obj) for k, obj in f.items() if not k.startswith("#")}
+
+
+def _v73_value(f: h5py.File, obj: Any) -> Any:
+    if isinstance(obj, h5py.Group):
+        fields = {k: v for k, v in obj.items()}
+        ref_fields = {
+            k: v for k, v in fields.items() if isinstance(v, h5py.Dataset) and h5py.check_ref_dtype(v.dtype)
+        }
+        if ref_fields:  # a struct array: each field holds one reference per element
+            n = next(iter(ref_fields.values())).size
+            return [
+                {k: _v73_value(f, f[v[()].reshape(-1)[i]]) for k, v in ref_fields.items()} for i in range(n)
+            ]
+        return {k: _v73_value(f, v) for k, v in fields.items()}
+    data = obj[()]
+    if obj.attrs.get("MATLAB_empty", 0):
+        return np.zeros(0)
+    return np.asarray(data).reshape(-1)  # MATLAB is column-major: an N x 1 vector is stored (1, N)
+
+
+# -------------------------------------------------------------------------- python -> the table
+
+
+def _pick(variables: dict[str, Any], opts: ColumnOptions, path: Path) -> tuple[str, Any]:
+    name = opts.reader.get("variable")
+    if name is not None:
+        if name not in variables:
+            raise InputError(
+                f"no variable {name!r}; the file has: {', '.join(variables) or 'none'}", path=path
+            )
+        return str(name), variables[name]
+    structs = [k for k, v in variables.items() if isinstance(v, dict | list)]
+    if len(structs) == 1:
+        return structs[0], variables[structs[0]]
+    if len(structs) > 1:
+        raise InputError(
+            f"several struct variables: {', '.join(structs)}",
+            path=path,
+            fix="name the one with the detections: variable = '...' in [recording]",
+        )
+    vectors = {k: v for k, v in variables.items() if isinstance(v, np.ndarray)}
+    return "", vectors
+
+
+def _columns_table(cols: Mapping[str, Any], path: Path) -> ColumnTable:
+    arrays = {k: np.asarray(v).reshape(-1) for k, v in cols.items() if isinstance(v, np.ndarray)}
+    lengths = {k: a.shape[0] for k, a in arrays.items()}
+    if not arrays:
+        raise InputError("no numeric column arrays found", path=path)
+    common = max(set(lengths.values()), key=list(lengths.values()).count)
+    return ColumnTable({k: a for k, a in arrays.items() if a.shape[0] == common})
+
+
+def _elements_table(elements: list[dict[str, Any]], opts: ColumnOptions, path: Path) -> ColumnTable:
+    names = list(dict.fromkeys(k for e in elements for k in e))
+    sizes = np.array([[np.size(e.get(k, ())) for k in names] for e in elements], dtype=np.int64).reshape(
+        len(elements), len(names)
+    )
+    layout = opts.reader.get("layout") or ("detections" if sizes.size == 0 or sizes.max() <= 1 else "frames")
+    if layout not in ("detections", "frames"):
+        raise InputError(f"option layout must be 'detections' or 'frames', got {layout!r}", path=path)
+    if layout == "detections":
+        cols = {
+            k: np.array(
+                [
+                    np.asarray(e[k], dtype=np.float64).reshape(-1)[0] if np.size(e.get(k, ())) else np.nan
+                    for e in elements
+                ]
+            )
+            for k in names
+        }
+        return ColumnTable(cols)
+    scalar = np.all(sizes == 1, axis=0)
+    per_frame = [k for j, k in enumerate(names) if scalar[j]] if not scalar.all() else []
+    detail = sizes[:, ~scalar] if not scalar.all() else sizes
+    n_per = detail.max(axis=1) if detail.size else np.zeros(len(elements), np.int64)
+    for j, k in enumerate(names):
+        if k in per_frame:
+            continue
+        wrong = sizes[:, j] != n_per
+        if wrong.any():
+            i = int(np.argmax(wrong))
+            raise InputError(
+                f"struct element {i} has {sizes[i, j]} values of {k!r} but {n_per[i]} detections", path=path
+            )
+    cols: dict[str, np.ndarray] = {}
+    for k in names:
+        if k in per_frame:
+            cols[k] = np.repeat([np.asarray(e[k], dtype=np.float64).reshape(-1)[0] for e in elements], n_per)
+        else:
+            parts = [np.asarray(e[k], dtype=np.float64).reshape(-1) for e in elements]
+            cols[k] = np.concatenate(parts) if parts else np.zeros(0)
+    frame_time = None
+    plan = plan_columns([k for k in names if k not in per_frame] + per_frame, opts, container=True, path=path)
+    if plan.get("time_s") in per_frame:
+        frame_time = np.array(
+            [np.asarray(e[plan["time_s"]], dtype=np.float64).reshape(-1)[0] for e in elements]
+        )
+    return ColumnTable(
+        cols,
+        row_frame=np.repeat(np.arange(len(elements)), n_per),
+        frame_time_s=frame_time,
+        n_frames=len(elements),
+        time_source=f"per-frame field {plan.get('time_s')!r}" if frame_time is not None else None,
+    )
+
+
+def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
+    v73 = h5py.is_hdf5(path)
+    variables = _load_v73(path) if v73 else _load_v5(path)
+    name, value = _pick(variables, opts, path)
+    table = _elements_table(value, opts, path) if isinstance(value, list) else _columns_table(value, path)
+    table.attrs.update({"mat_version": "7.3" if v73 else "5", "mat_variable": name or "(top-level vectors)"})
+    return table
+
+
+def open_mat(
+    paths: list[Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
+    """Open MATLAB detection log(s) (in the order of ``paths``) as a detection dataset.
+    ``config`` and ``partial`` do not apply; ``waveform``, if given, is recorded in the attributes."""
+    files = check_reader_paths(paths)
+    opts = parse_options(options, MAT_OPTIONS, path=files[0])
+    tables = [_read_one(p, opts) for p in files]
+    return detections_from_table(
+        concat_tables(tables, paths=files), opts, paths=files, format="mat", waveform=waveform
+    )
