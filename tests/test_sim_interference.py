@@ -28,8 +28,18 @@ def _random_layout(rng, n, *, band=(76.6e9, 77.8e9)):
         start, drift = draw_timing(wf, rng, drift_ppm_std=30.0)
         # start inside the host frame so that every interferer has chirps in it
         start = rng.uniform(-wf.frame_duration_s * 0.5, HOST_WF.frame_duration_s * 0.5)
-        out.append(Interferer(wf, float(10 ** rng.uniform(-9, -7)), start, drift, "per_frame", band,
-                              azimuth_deg=float(rng.uniform(-40, 40)), id=i))
+        out.append(
+            Interferer(
+                wf,
+                float(10 ** rng.uniform(-9, -7)),
+                start,
+                drift,
+                "per_frame",
+                band,
+                azimuth_deg=float(rng.uniform(-40, 40)),
+                id=i,
+            )
+        )
     return out
 
 
@@ -65,8 +75,9 @@ def test_bursts_at_chirp_and_band_edges():
     cases = []
     for tau in (-10e-6, -1e-9, 0.0, 3e-6, 18.0e-6, 18.87e-6):
         for f_off in (0.0, 25e6, -5e6, 1e6):
-            wf = w.replace(slope_hz_per_s=20e12, carrier_hz=w.carrier_hz + f_off, n_chirps=64,
-                           pri_s=w.pri_s * 1.001)
+            wf = w.replace(
+                slope_hz_per_s=20e12, carrier_hz=w.carrier_hz + f_off, n_chirps=64, pri_s=w.pri_s * 1.001
+            )
             cases.append(Interferer(wf, 1e-8, tau, 0.0, azimuth_deg=10.0))
     for itf in cases:
         sparse = synthesize_interference(host, [itf])
@@ -81,18 +92,18 @@ def test_burst_duration_and_position():
     """One interferer: the burst lasts B_LPF / |alpha_m| and sits where the beat crosses the band."""
     w = RADAR_A.replace(n_chirps=4)
     host = Host(w)
-    alpha_m = -4e12                                        # host 26 MHz/us, interferer 30 MHz/us
+    alpha_m = -4e12  # host 26 MHz/us, interferer 30 MHz/us
     wf = w.replace(slope_hz_per_s=w.slope_hz_per_s - alpha_m, n_chirps=4, carrier_hz=w.carrier_hz - 40e6)
     x = synthesize_interference(host, [Interferer(wf, 1e-8, 0.0)], channels=False)
     nz = np.flatnonzero(np.abs(x[0]) > 0)
-    f_m = 40e6                                             # tau = 0: f_v - f_i
-    u_enter = (25e6 - f_m) / alpha_m                       # the beat falls through f_s at 3.75 us
-    u_leave = (0.0 - f_m) / alpha_m                        # and through 0 Hz at 10 us
+    f_m = 40e6  # tau = 0: f_v - f_i
+    u_enter = (25e6 - f_m) / alpha_m  # the beat falls through f_s at 3.75 us
+    u_leave = (0.0 - f_m) / alpha_m  # and through 0 Hz at 10 us
     ts = 1 / w.sample_rate_hz
     assert nz[0] * ts == pytest.approx(u_enter, abs=ts)
     assert (nz[-1] + 1) * ts == pytest.approx(u_leave, abs=ts)
     assert (nz[-1] + 1 - nz[0]) * ts == pytest.approx(25e6 / abs(alpha_m), abs=1.01 * ts)
-    assert np.all(np.abs(x[0, nz[0]:nz[-1] + 1]) > 0)      # one contiguous burst
+    assert np.all(np.abs(x[0, nz[0] : nz[-1] + 1]) > 0)  # one contiguous burst
     # 20 MHz above the host the beat starts at -20 MHz and falls: never in band, nothing synthesised
     wf_above = wf.replace(carrier_hz=w.carrier_hz + 20e6)
     assert not np.any(synthesize_interference(host, [Interferer(wf_above, 1e-8, 0.0)], channels=False))
@@ -101,8 +112,15 @@ def test_burst_duration_and_position():
 def test_expected_inr_matches_physics_notes_form():
     """Ideal filter, sweep fully inside the host's: INR = P eta B_ov / (k T0 F B_i B_v)."""
     host = Host(RADAR_A)
-    wf = RADAR_A.replace(slope_hz_per_s=10e12, chirp_duration_s=15e-6, pri_s=19e-6, n_chirps=400,
-                         frame_rate_hz=25.0, n_samples=375, carrier_hz=RADAR_A.carrier_hz + 100e6)
+    wf = RADAR_A.replace(
+        slope_hz_per_s=10e12,
+        chirp_duration_s=15e-6,
+        pri_s=19e-6,
+        n_chirps=400,
+        frame_rate_hz=25.0,
+        n_samples=375,
+        carrier_hz=RADAR_A.carrier_hz + 100e6,
+    )
     itf = Interferer(wf, 1e-9)
     b_i = wf.sweep_bandwidth_hz
     b_v = RADAR_A.sweep_bandwidth_hz

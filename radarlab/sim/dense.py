@@ -20,16 +20,20 @@ from radarlab.sim.interference import Interferer, burst_values, interferer_chirp
 __all__ = ["synthesize_interference_dense"]
 
 
-def synthesize_interference_dense(host: Host, interferers: Sequence[Interferer], *,
-                                  frame_start_s: float = 0.0,
-                                  carriers_hz: Sequence[float] | None = None,
-                                  channels: bool = True) -> np.ndarray:
+def synthesize_interference_dense(
+    host: Host,
+    interferers: Sequence[Interferer],
+    *,
+    frame_start_s: float = 0.0,
+    carriers_hz: Sequence[float] | None = None,
+    channels: bool = True,
+) -> np.ndarray:
     """Interference of one host frame, ``(n_chirps, n_rx, n_samples)`` complex128 (or
     ``(n_chirps, n_samples)`` with ``channels=False``), by brute force over every sample."""
     w = host.waveform
-    u = host.fast_time_s()[None, :]                            # (1, N)
+    u = host.fast_time_s()[None, :]  # (1, N)
     host_starts = host.chirp_starts_s(frame_start_s)[:, None]  # (K, 1)
-    t = host_starts + u                                         # (K, N) true time of every sample
+    t = host_starts + u  # (K, N) true time of every sample
     t0 = float(t.min())
     t1 = float(t.max()) + 1.0 / w.sample_rate_hz
     if carriers_hz is None:
@@ -44,9 +48,9 @@ def synthesize_interference_dense(host: Host, interferers: Sequence[Interferer],
         starts = interferer_chirp_starts_s(itf, t0, t1)
         if starts.size == 0:
             continue
-        m = np.searchsorted(starts, t, side="right") - 1       # latest chirp started at or before t
+        m = np.searchsorted(starts, t, side="right") - 1  # latest chirp started at or before t
         valid = m >= 0
-        tau = starts[np.maximum(m, 0)] - host_starts           # (K, N)
+        tau = starts[np.maximum(m, 0)] - host_starts  # (K, N)
         v = u - tau
         ramping = valid & (v >= 0.0) & (v < wi.chirp_duration_s)
         alpha_m = w.slope_hz_per_s - wi.slope_hz_per_s
@@ -54,8 +58,14 @@ def synthesize_interference_dense(host: Host, interferers: Sequence[Interferer],
         beat = f_m + alpha_m * u
         h = np.where(ramping, host.if_filter.response(beat), 0.0)
         uu = np.broadcast_to(u, t.shape)
-        x = burst_values(uu, tau, f_m, np.full(t.shape, alpha_m), np.full(t.shape, carriers[j]),
-                         np.full(t.shape, wi.slope_hz_per_s))
+        x = burst_values(
+            uu,
+            tau,
+            f_m,
+            np.full(t.shape, alpha_m),
+            np.full(t.shape, carriers[j]),
+            np.full(t.shape, wi.slope_hz_per_s),
+        )
         x = x * h * np.sqrt(itf.power_w * host.receive_gain)
         if channels:
             out += x[:, None, :] * host.rx_steering(itf.azimuth_deg)[None, :, None]

@@ -61,8 +61,9 @@ class IFFilter:
         if not (math.isfinite(self.band_low_hz) and math.isfinite(self.band_high_hz)):
             raise ValueError("if_filter band_low_hz / band_high_hz must be finite")
         if self.band_high_hz <= self.band_low_hz:
-            raise ValueError(f"if_filter band_high_hz ({self.band_high_hz}) must exceed band_low_hz "
-                             f"({self.band_low_hz})")
+            raise ValueError(
+                f"if_filter band_high_hz ({self.band_high_hz}) must exceed band_low_hz ({self.band_low_hz})"
+            )
         if self.shape not in FILTER_SHAPES:
             raise ValueError(f"if_filter shape must be one of {FILTER_SHAPES}, got {self.shape!r}")
         if isinstance(self.order, bool) or int(self.order) != self.order or self.order < 1:
@@ -109,8 +110,9 @@ class IFFilter:
         return np.interp(x, grid, cum, left=0.0, right=cum[-1])
 
 
-def gaussian_pattern(beamwidth_deg: float, *, sidelobe_db: float = -25.0,
-                     boresight_deg: float = 0.0) -> Pattern:
+def gaussian_pattern(
+    beamwidth_deg: float, *, sidelobe_db: float = -25.0, boresight_deg: float = 0.0
+) -> Pattern:
     """A Gaussian main beam with a flat sidelobe floor: gain relative to peak (dB) at azimuth
     ``az`` is ``max(-12 ((az - boresight) / beamwidth)^2, sidelobe_db)`` (-3 dB at half the
     ``beamwidth_deg`` either side)."""
@@ -147,16 +149,21 @@ class Host:
     def __post_init__(self) -> None:
         if not isinstance(self.waveform, Waveform):
             raise ValueError("host waveform must be a radarlab.waveform.Waveform")
-        for key in ("tx_power_dbm", "tx_gain_dbi", "rx_gain_dbi", "noise_figure_db", "receive_gain_db",
-                    "drift_ppm"):
+        for key in (
+            "tx_power_dbm",
+            "tx_gain_dbi",
+            "rx_gain_dbi",
+            "noise_figure_db",
+            "receive_gain_db",
+            "drift_ppm",
+        ):
             value = getattr(self, key)
             if not isinstance(value, int | float | np.floating) or not math.isfinite(value):
                 raise ValueError(f"host {key} must be a finite number, got {value!r}")
         if self.noise_figure_db < 0:
             raise ValueError(f"host noise_figure_db must be >= 0, got {self.noise_figure_db!r}")
         if self.if_filter is None:
-            object.__setattr__(self, "if_filter",
-                               IFFilter(0.0, self.waveform.if_bandwidth_hz))
+            object.__setattr__(self, "if_filter", IFFilter(0.0, self.waveform.if_bandwidth_hz))
         bits = self.adc_bits
         if bits is not None and (isinstance(bits, bool) or not 2 <= int(bits) <= 32):
             raise ValueError(f"host adc_bits must be an integer in [2, 32] or None, got {self.adc_bits!r}")
@@ -166,17 +173,23 @@ class Host:
             raise ValueError("host adc_bits needs adc_full_scale (the amplitude of a full-scale rail)")
         half_lambda = 0.5 * self.waveform.wavelength_m
         if self.rx_positions_m is None:
-            object.__setattr__(self, "rx_positions_m",
-                               tuple(half_lambda * np.arange(self.waveform.n_rx)))
+            object.__setattr__(self, "rx_positions_m", tuple(half_lambda * np.arange(self.waveform.n_rx)))
         if self.tx_positions_m is None:
-            object.__setattr__(self, "tx_positions_m",
-                               tuple(half_lambda * self.waveform.n_rx * np.arange(self.waveform.n_tx)))
+            object.__setattr__(
+                self,
+                "tx_positions_m",
+                tuple(half_lambda * self.waveform.n_rx * np.arange(self.waveform.n_tx)),
+            )
         if len(self.rx_positions_m) != self.waveform.n_rx:
-            raise ValueError(f"host rx_positions_m has {len(self.rx_positions_m)} entries, the waveform has "
-                             f"n_rx = {self.waveform.n_rx}")
+            raise ValueError(
+                f"host rx_positions_m has {len(self.rx_positions_m)} entries, the waveform has "
+                f"n_rx = {self.waveform.n_rx}"
+            )
         if len(self.tx_positions_m) != self.waveform.n_tx:
-            raise ValueError(f"host tx_positions_m has {len(self.tx_positions_m)} entries, the waveform has "
-                             f"n_tx = {self.waveform.n_tx}")
+            raise ValueError(
+                f"host tx_positions_m has {len(self.tx_positions_m)} entries, the waveform has "
+                f"n_tx = {self.waveform.n_tx}"
+            )
 
     # --- link budget ---------------------------------------------------------------------
     @property
@@ -280,13 +293,18 @@ class Host:
 
 _RECEIVER_FILTER_KEYS = ("if_band_low_hz", "if_band_high_hz", "lpf_shape", "lpf_order", "lpf_floor_db")
 _RECEIVER_EXTRA_KEYS = set(_RECEIVER_FILTER_KEYS) | {
-    "receive_gain_db", "adc_bits", "adc_full_scale", "drift_ppm", "rx_beamwidth_deg", "tx_beamwidth_deg",
-    "rx_positions_m", "tx_positions_m",
+    "receive_gain_db",
+    "adc_bits",
+    "adc_full_scale",
+    "drift_ppm",
+    "rx_beamwidth_deg",
+    "tx_beamwidth_deg",
+    "rx_positions_m",
+    "tx_positions_m",
 }
 
 
-def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A",
-                       manifest: Any = None) -> Host:
+def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A", manifest: Any = None) -> Host:
     """Build a :class:`Host` from a session's ``[receiver]`` table (an
     ``ingest.session.Receiver``) and waveform. Extra keys (``receiver.extra``):
     ``if_band_low_hz``, ``if_band_high_hz``, ``lpf_shape`` ("ideal" | "butterworth"),
@@ -296,18 +314,27 @@ def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A",
     extra: Mapping[str, Any] = dict(getattr(receiver, "extra", {}) or {})
     unknown = sorted(set(extra) - _RECEIVER_EXTRA_KEYS)
     if unknown:
-        raise InputError(f"receiver.{unknown[0]} is not a simulator key",
-                         path=manifest, fix=f"use one of {', '.join(sorted(_RECEIVER_EXTRA_KEYS))}")
+        raise InputError(
+            f"receiver.{unknown[0]} is not a simulator key",
+            path=manifest,
+            fix=f"use one of {', '.join(sorted(_RECEIVER_EXTRA_KEYS))}",
+        )
     try:
         lo = float(extra.get("if_band_low_hz", 0.0))
         hi = float(extra.get("if_band_high_hz", waveform.if_bandwidth_hz))
-        filt = IFFilter(lo, hi, shape=str(extra.get("lpf_shape", "ideal")),
-                        order=int(extra.get("lpf_order", 4)),
-                        floor_db=float(extra.get("lpf_floor_db", -80.0)))
+        filt = IFFilter(
+            lo,
+            hi,
+            shape=str(extra.get("lpf_shape", "ideal")),
+            order=int(extra.get("lpf_order", 4)),
+            floor_db=float(extra.get("lpf_floor_db", -80.0)),
+        )
     except (TypeError, ValueError) as err:
-        raise InputError(f"receiver IF filter keys: {err}", path=manifest,
-                         fix="check receiver.if_band_low_hz / if_band_high_hz / lpf_shape / lpf_order",
-                         ) from None
+        raise InputError(
+            f"receiver IF filter keys: {err}",
+            path=manifest,
+            fix="check receiver.if_band_low_hz / if_band_high_hz / lpf_shape / lpf_order",
+        ) from None
     kwargs: dict[str, Any] = {}
     for key in ("rx_positions_m", "tx_positions_m"):
         if key in extra:

@@ -104,12 +104,16 @@ class Interferer:
             if not math.isfinite(getattr(self, key)):
                 raise ValueError(f"interferer {self.id}: {key} must be finite")
         if self.carrier_policy not in CARRIER_POLICIES:
-            raise ValueError(f"interferer {self.id}: carrier_policy must be one of {CARRIER_POLICIES}, "
-                             f"got {self.carrier_policy!r}")
+            raise ValueError(
+                f"interferer {self.id}: carrier_policy must be one of {CARRIER_POLICIES}, "
+                f"got {self.carrier_policy!r}"
+            )
         lo, hi = self.carrier_band_hz
         if not hi - lo >= self.waveform.sweep_bandwidth_hz * (1 - 1e-9):
-            raise ValueError(f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} is narrower than "
-                             f"its sweep ({self.waveform.sweep_bandwidth_hz / 1e6:.1f} MHz)")
+            raise ValueError(
+                f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} is narrower than "
+                f"its sweep ({self.waveform.sweep_bandwidth_hz / 1e6:.1f} MHz)"
+            )
 
     @property
     def clock_scale(self) -> float:
@@ -121,8 +125,13 @@ class Interferer:
         return self.waveform.transmit_duty_cycle
 
 
-def draw_timing(waveform: Waveform, rng: np.random.Generator, *, drift_ppm_std: float = 20.0,
-                propagation_delay_s: float = 0.0) -> tuple[float, float]:
+def draw_timing(
+    waveform: Waveform,
+    rng: np.random.Generator,
+    *,
+    drift_ppm_std: float = 20.0,
+    propagation_delay_s: float = 0.0,
+) -> tuple[float, float]:
     """A random frame phase (uniform over one frame period) and clock drift (normal, std
     ``drift_ppm_std``) for one interferer: ``(start_s, drift_ppm)``."""
     start = rng.uniform(0.0, waveform.frame_period_s) + propagation_delay_s
@@ -159,8 +168,14 @@ def interferer_chirp_starts_s(itf: Interferer, t0_s: float, t1_s: float) -> np.n
     return starts[keep]
 
 
-def burst_values(u_s: np.ndarray, tau_s: np.ndarray, f_m_hz: np.ndarray, alpha_m: np.ndarray,
-                 carrier_hz: np.ndarray, alpha_i: np.ndarray) -> np.ndarray:
+def burst_values(
+    u_s: np.ndarray,
+    tau_s: np.ndarray,
+    f_m_hz: np.ndarray,
+    alpha_m: np.ndarray,
+    carrier_hz: np.ndarray,
+    alpha_i: np.ndarray,
+) -> np.ndarray:
     """Unit-amplitude dechirped interference at host fast time ``u_s`` (see the module
     docstring): exp(j 2 pi (f_m u + alpha_m u^2 / 2 + f_i tau - alpha_i tau^2 / 2))."""
     const = carrier_hz * tau_s - 0.5 * alpha_i * tau_s * tau_s
@@ -211,13 +226,19 @@ def _carriers(interferers: Sequence[Interferer], carriers_hz: Sequence[float] | 
         return np.array([itf.waveform.carrier_hz for itf in interferers], dtype=np.float64)
     arr = np.asarray(carriers_hz, dtype=np.float64)
     if arr.shape != (len(interferers),):
-        raise ValueError(f"carriers_hz must have one entry per interferer ({len(interferers)}), "
-                         f"got shape {arr.shape}")
+        raise ValueError(
+            f"carriers_hz must have one entry per interferer ({len(interferers)}), got shape {arr.shape}"
+        )
     return arr
 
 
-def interference_bursts(host: Host, interferers: Sequence[Interferer], *, frame_start_s: float = 0.0,
-                        carriers_hz: Sequence[float] | None = None) -> Bursts:
+def interference_bursts(
+    host: Host,
+    interferers: Sequence[Interferer],
+    *,
+    frame_start_s: float = 0.0,
+    carriers_hz: Sequence[float] | None = None,
+) -> Bursts:
     """Every burst of one host frame starting at ``frame_start_s`` (true time, s): the sample
     ranges where an interferer chirp overlaps a host chirp's ADC window and the beat lies
     inside the filter support."""
@@ -275,8 +296,19 @@ def interference_bursts(host: Host, interferers: Sequence[Interferer], *, frame_
         keep = stop > first
         if keep.any():
             cnt = int(keep.sum())
-            parts.append((np.full(cnt, j), k[keep], first[keep], stop[keep], f_m[keep],
-                          np.full(cnt, alpha_m), tau[keep], np.full(cnt, carriers[j]), np.full(cnt, alpha_i)))
+            parts.append(
+                (
+                    np.full(cnt, j),
+                    k[keep],
+                    first[keep],
+                    stop[keep],
+                    f_m[keep],
+                    np.full(cnt, alpha_m),
+                    tau[keep],
+                    np.full(cnt, carriers[j]),
+                    np.full(cnt, alpha_i),
+                )
+            )
     if not parts:
         return _empty_bursts()
     cols = [np.concatenate([p[c] for p in parts]) for c in range(9)]
@@ -289,8 +321,16 @@ def _active(u: np.ndarray, tau: np.ndarray, tc_i: float, beat: np.ndarray, host:
     return (v >= 0.0) & (v < tc_i) & (host.if_filter.response(beat) > 0.0)
 
 
-def _refine(u: np.ndarray, first: np.ndarray, stop: np.ndarray, tau: np.ndarray, tc_i: float,
-            f_m: np.ndarray, alpha_m: float, host: Host) -> tuple[np.ndarray, np.ndarray]:
+def _refine(
+    u: np.ndarray,
+    first: np.ndarray,
+    stop: np.ndarray,
+    tau: np.ndarray,
+    tc_i: float,
+    f_m: np.ndarray,
+    alpha_m: float,
+    host: Host,
+) -> tuple[np.ndarray, np.ndarray]:
     """Shrink each candidate range [first, stop) to the samples that pass :func:`_active`.
 
     The presence set of one burst is an interval (ramp overlap and beat-in-support are both
@@ -311,9 +351,15 @@ def _refine(u: np.ndarray, first: np.ndarray, stop: np.ndarray, tau: np.ndarray,
     return new_first, new_stop
 
 
-def synthesize_interference(host: Host, interferers: Sequence[Interferer], *, frame_start_s: float = 0.0,
-                            carriers_hz: Sequence[float] | None = None, channels: bool = True,
-                            bursts: Bursts | None = None) -> np.ndarray:
+def synthesize_interference(
+    host: Host,
+    interferers: Sequence[Interferer],
+    *,
+    frame_start_s: float = 0.0,
+    carriers_hz: Sequence[float] | None = None,
+    channels: bool = True,
+    bursts: Bursts | None = None,
+) -> np.ndarray:
     """Interference samples of one host frame: ``(n_chirps, n_rx, n_samples)`` complex128 in
     chirp time order (``channels=False``: ``(n_chirps, n_samples)``, no steering phase), in the
     host's sample units (amplitude sqrt(P_r * receive_gain) times the filter response)."""
@@ -338,15 +384,18 @@ def synthesize_interference(host: Host, interferers: Sequence[Interferer], *, fr
     size = w.n_chirps * n
     if not channels:
         out = np.bincount(flat, weights=vals.real, minlength=size) + 1j * np.bincount(
-            flat, weights=vals.imag, minlength=size)
+            flat, weights=vals.imag, minlength=size
+        )
         return out.reshape(shape)
     steer = np.stack([host.rx_steering(itf.azimuth_deg) for itf in interferers])  # (I, n_rx)
     out = np.empty(shape, dtype=np.complex128)
     s_rows = steer[bursts.interferer[rows]]
     for r in range(w.n_rx):
         v = vals * s_rows[:, r]
-        out[:, r, :] = (np.bincount(flat, weights=v.real, minlength=size)
-                        + 1j * np.bincount(flat, weights=v.imag, minlength=size)).reshape(w.n_chirps, n)
+        out[:, r, :] = (
+            np.bincount(flat, weights=v.real, minlength=size)
+            + 1j * np.bincount(flat, weights=v.imag, minlength=size)
+        ).reshape(w.n_chirps, n)
     return out
 
 
@@ -362,8 +411,14 @@ def _overlap_power(host: Host, carrier_hz: np.ndarray, sweep_hz: float, weights:
     return s @ weights / weights.sum()
 
 
-def expected_inr(host: Host, interferer: Interferer, *, random_carrier: bool | None = None,
-                 range_window: np.ndarray | None = None, n_carriers: int = 4001) -> float:
+def expected_inr(
+    host: Host,
+    interferer: Interferer,
+    *,
+    random_carrier: bool | None = None,
+    range_window: np.ndarray | None = None,
+    n_carriers: int = 4001,
+) -> float:
     """Expected interference-to-noise ratio of one interferer in the range-Doppler map (linear).
 
     ``INR = P_r * eta_i * S / (k T0 F * f_s * B_i)``, with ``S`` the mean over the host's samples
@@ -383,9 +438,14 @@ def expected_inr(host: Host, interferer: Interferer, *, random_carrier: bool | N
     if random_carrier:
         lo, hi = interferer.carrier_band_hz
         carriers = np.linspace(lo, max(lo, hi - sweep), n_carriers)
-        s = float(np.trapezoid(_overlap_power(host, carriers, sweep, weights), carriers)
-                  / max(carriers[-1] - carriers[0], 1e-300)) if carriers[-1] > carriers[0] else float(
-                      _overlap_power(host, carriers[:1], sweep, weights)[0])
+        s = (
+            float(
+                np.trapezoid(_overlap_power(host, carriers, sweep, weights), carriers)
+                / max(carriers[-1] - carriers[0], 1e-300)
+            )
+            if carriers[-1] > carriers[0]
+            else float(_overlap_power(host, carriers[:1], sweep, weights)[0])
+        )
     else:
         s = float(_overlap_power(host, np.array([wi.carrier_hz]), sweep, weights)[0])
     noise_in = host.noise_density_w_per_hz * host.waveform.sample_rate_hz

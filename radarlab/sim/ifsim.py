@@ -1,0 +1,303 @@
+"""Host IF synthesis: targets + thermal noise + interference -> an ADC dataset exactly like the
+ones ingest produces (``source = "simulation"``), and its detection-level twin for radars that
+only report detections.
+
+* Thermal noise: circular complex Gaussian with power ``k T0 F f_s * receive_gain`` per sample
+  (:attr:`radarlab.sim.host.Host.noise_power_w`).
+* Everything random comes from the one ``numpy.random.Generator`` passed in: it seeds a
+  :class:`numpy.random.SeedSequence` whose children give every frame its own noise stream and
+  its own interference stream (carrier redraws). A run with the interferers switched off
+  therefore sees the same noise, frame by frame: the noise-floor rise is measured against that.
+* ``active_interferers`` per frame comes from the scene's activation plan.
+* The ADC (clipping at full scale, quantisation) acts on the sum.
+
+Entry points: :func:`simulate_adc` (a whole run, in memory), :func:`iter_frames` (one frame at
+a time, bounded memory), :func:`compose_frame` (targets + noise + caller-made interference for
+one frame; the highway study uses it), :func:`simulate_detections` (the ADC run through the
+processing chain's CA-CFAR or fixed-threshold detector).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from radarlab.datasets import adc_dataset
+from radarlab.physics import w_to_dbm
+from radarlab.sim.host import Host
+from radarlab.sim.interference import Interferer, frame_carriers_hz, synthesize_interference
+from radarlab.sim.targets import PointTarget, synthesize_targets
+
+__all__ = [
+    "FrameStreams",
+    "Scene",
+    "compose_frame",
+    "iter_frames",
+    "simulate_adc",
+    "simulate_detections",
+    "thermal_noise",
+]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the host sees: targets, interferers (with received powers already computed, see
+    :mod:`radarlab.sim.layouts`) and the activation plan ``((start_frame, active ids), ...)``
+    (sorted by start frame; before the first step nothing is on). ``activation=None`` means
+    every interferer is on in every frame."""
+
+    targets: tuple[PointTarget, ...] = ()
+    interferers: tuple[Interferer, ...] = ()
+    activation: tuple[tuple[int, frozenset[int]], ...] | None = None
+    name: str = "scene"
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        ids = [itf.id for itf in self.interferers]
+        if len(set(ids)) != len(ids):
+            raise ValueError("scene interferer ids must be unique")
+        if self.activation is not None:
+            starts = [s for s, _ in self.activation]
+            if starts != sorted(starts):
+                raise ValueError("scene activation steps must be sorted by start frame")
+            known = set(ids)
+            for start, active in self.activation:
+                unknown = sorted(set(active) - known)
+                if unknown:
+                    raise ValueError(
+                        f"activation step at frame {start} names unknown interferer(s) {unknown}"
+                    )
+
+    def active_ids(self, frame: int) -> frozenset[int]:
+        """Ids of the interferers that are on in ``frame``."""
+        if self.activation is None:
+            return frozenset(itf.id for itf in self.interferers)
+        current: frozenset[int] = frozenset()
+        for start, active in self.activation:
+            if frame >= start:
+                current = frozenset(active)
+            else:
+                break
+        return current
+
+    def active_interferers(self, frame: int) -> list[Interferer]:
+        ids = self.active_ids(frame)
+        return [itf for itf in self.interferers if itf.id in ids]
+
+
+class FrameStreams:
+    """Per-frame random streams derived from one Generator: ``noise(f)`` and ``interference(f)``
+    are independent Generators, the same for a given seed whatever else is switched on."""
+
+    def __init__(self, rng: np.random.Generator):
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError("rng must be a numpy.random.Generator (seed it for reproducible runs)")
+        self.entropy = int(rng.integers(0, 2**63 - 1))
+
+    def _child(self, kind: int, frame: int) -> np.random.Generator:
+        return np.random.default_rng(np.random.SeedSequence([self.entropy, kind, int(frame)]))
+
+    def noise(self, frame: int) -> np.random.Generator:
+        return self._child(0, frame)
+
+    def interference(self, frame: int) -> np.random.Generator:
+        return self._child(1, frame)
+
+
+def thermal_noise(host: Host, rng: np.random.Generator, shape: Sequence[int] | None = None) -> np.ndarray:
+    """Complex Gaussian noise of power ``host.noise_power_w`` per sample, complex64, in the
+    dataset layout (chirp, channel, sample) unless ``shape`` says otherwise."""
+    w = host.waveform
+    if shape is None:
+        shape = (w.n_loops, w.n_virtual, w.n_samples) if w.n_tx > 1 else (w.n_chirps, w.n_rx, w.n_samples)
+    sigma = np.float32(np.sqrt(host.noise_power_w / 2.0))
+    out = np.empty(tuple(shape), dtype=np.complex64)
+    out.real = rng.standard_normal(out.shape, dtype=np.float32) * sigma
+    out.imag = rng.standard_normal(out.shape, dtype=np.float32) * sigma
+    return out
+
+
+def compose_frame(
+    host: Host,
+    *,
+    targets: Sequence[PointTarget] = (),
+    interference: np.ndarray | None = None,
+    frame_start_s: float = 0.0,
+    rng: np.random.Generator | None = None,
+    digitise: bool = True,
+) -> np.ndarray:
+    """One frame in the dataset layout (chirp, channel, sample), complex64: echoes of
+    ``targets`` + ``interference`` (time-order ``(n_chirps, n_rx, n_samples)`` as returned by
+    :func:`radarlab.sim.interference.synthesize_interference`, or already in dataset layout) +
+    thermal noise drawn from ``rng`` (None: no noise), then the ADC."""
+    signal = synthesize_targets(host, targets, frame_start_s=frame_start_s)
+    if interference is not None:
+        itf = np.asarray(interference)
+        if itf.shape == signal.shape:
+            signal += itf
+        else:
+            cube = host.to_dataset_layout(signal)
+            if itf.shape != cube.shape:
+                raise ValueError(
+                    f"interference has shape {itf.shape}; expected {signal.shape} (time order) "
+                    f"or {cube.shape} (dataset layout)"
+                )
+            signal = cube + itf
+            return _finish(host, signal, rng, digitise)
+    return _finish(host, host.to_dataset_layout(signal), rng, digitise)
+
+
+def _finish(host: Host, cube: np.ndarray, rng: np.random.Generator | None, digitise: bool) -> np.ndarray:
+    out = cube.astype(np.complex64)
+    if rng is not None:
+        out += thermal_noise(host, rng, out.shape)
+    if digitise and host.adc_full_scale is not None:
+        out = host.digitise(out)
+    return out
+
+
+def _frame(
+    host: Host, scene: Scene, frame: int, streams: FrameStreams, *, noise: bool, interference: bool
+) -> tuple[np.ndarray, int]:
+    start = host.frame_start_s(frame)
+    active = scene.active_interferers(frame)
+    itf = None
+    if interference and active:
+        carriers = frame_carriers_hz(active, streams.interference(frame))
+        itf = synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers)
+    cube = compose_frame(
+        host,
+        targets=scene.targets,
+        interference=itf,
+        frame_start_s=start,
+        rng=streams.noise(frame) if noise else None,
+    )
+    return cube, len(active)
+
+
+def iter_frames(
+    host: Host,
+    scene: Scene,
+    *,
+    n_frames: int,
+    rng: np.random.Generator,
+    noise: bool = True,
+    interference: bool = True,
+    frames: Iterable[int] | None = None,
+) -> Iterator[tuple[int, np.ndarray, int]]:
+    """Yield ``(frame, cube, n_active)`` for every frame; ``cube`` is (chirp, channel, sample)
+    complex64. ``interference=False`` gives the same run with every interferer off."""
+    streams = FrameStreams(rng)
+    for f in range(int(n_frames)) if frames is None else frames:
+        cube, n_active = _frame(host, scene, int(f), streams, noise=noise, interference=interference)
+        yield int(f), cube, n_active
+
+
+def simulate_adc(
+    host: Host,
+    scene: Scene,
+    *,
+    n_frames: int,
+    rng: np.random.Generator,
+    noise: bool = True,
+    interference: bool = True,
+    progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+    attrs: dict[str, Any] | None = None,
+) -> xr.Dataset:
+    """Simulate ``n_frames`` frames and return an ADC dataset (:func:`radarlab.datasets.adc_dataset`,
+    ``source="simulation"``, ``format="simulation"``) with ``active_interferers`` per frame.
+
+    ``progress`` wraps the frame iterator (e.g. :func:`radarlab.commands.common.progress`)."""
+    if isinstance(n_frames, bool) or int(n_frames) < 1:
+        raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}")
+    w = host.waveform
+    n_frames = int(n_frames)
+    first = (w.n_loops, w.n_virtual, w.n_samples) if w.n_tx > 1 else (w.n_chirps, w.n_rx, w.n_samples)
+    cube = np.empty((n_frames, *first), dtype=np.complex64)
+    active = np.zeros(n_frames, dtype=np.int32)
+    it: Iterable[tuple[int, np.ndarray, int]] = iter_frames(
+        host, scene, n_frames=n_frames, rng=rng, noise=noise, interference=interference
+    )
+    if progress is not None:
+        it = progress(it)
+    for f, frame_cube, n_active in it:
+        cube[f] = frame_cube
+        active[f] = n_active
+    frame_time = np.array([host.frame_start_s(f) for f in range(n_frames)])
+    all_attrs = {
+        "simulation_scene": scene.name,
+        "noise_figure_db": host.noise_figure_db,
+        "tx_power_dbm": host.tx_power_dbm,
+        "tx_gain_dbi": host.tx_gain_dbi,
+        "rx_gain_dbi": host.rx_gain_dbi,
+        "receive_gain_db": host.receive_gain_db,
+        "noise_power_dbm": float(w_to_dbm(host.noise_power_w)),
+        "if_band_low_hz": host.if_filter.band_low_hz,
+        "if_band_high_hz": host.if_filter.band_high_hz,
+        "lpf_shape": host.if_filter.shape,
+        "lpf_order": host.if_filter.order,
+        "n_interferers": len(scene.interferers),
+        "simulation_noise": int(noise),
+        "simulation_interference": int(interference),
+    }
+    if host.adc_bits is not None:
+        all_attrs["adc_bits"] = int(host.adc_bits)
+    all_attrs.update(scene.attrs)
+    if attrs:
+        all_attrs.update(attrs)
+    return adc_dataset(
+        cube,
+        w,
+        frame_time_s=frame_time,
+        active_interferers=active,
+        radar=host.radar,
+        source="simulation",
+        format="simulation",
+        source_files=(),
+        attrs=all_attrs,
+    )
+
+
+def simulate_detections(
+    host: Host,
+    scene: Scene,
+    *,
+    n_frames: int,
+    rng: np.random.Generator,
+    detector: str = "ca_cfar",
+    config: Any = None,
+    adc: xr.Dataset | None = None,
+    progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+) -> xr.Dataset:
+    """The detection-level twin for radars that report only detections (B: CA-CFAR, C: fixed
+    threshold): simulate the ADC run (or take ``adc``) and run it through
+    :func:`radarlab.chain.pipeline.process` with ``detector`` (or a full ``config``); return a
+    detection dataset like an ingested B/C log (``source="simulation"``)."""
+    from radarlab.chain.pipeline import ChainConfig, process
+    from radarlab.datasets import DETECTION_OPTIONAL, DETECTION_REQUIRED, detection_dataset
+
+    if adc is None:
+        adc = simulate_adc(host, scene, n_frames=n_frames, rng=rng, progress=progress)
+    cfg = config if config is not None else ChainConfig(detector=detector)
+    out = process(adc, cfg)
+    cols = {k: out[k].values for k in DETECTION_REQUIRED if k in out}
+    extra = {k: out[k].values for k in DETECTION_OPTIONAL if k in out and out[k].dims == ("detection",)}
+    det_frame = cols.pop("detection_frame")
+    cols.pop("time_s", None)
+    frames = adc["frame"].values
+    return detection_dataset(
+        det_frame,
+        frame=frames,
+        frame_time_s=adc["frame_time_s"].values,
+        active_interferers=adc["active_interferers"].values,
+        radar=host.radar,
+        source="simulation",
+        format="simulation",
+        attrs={"detector": getattr(cfg, "detector", detector), "simulation_scene": scene.name},
+        **cols,
+        **extra,
+    )

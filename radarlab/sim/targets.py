@@ -1,0 +1,88 @@
+"""Point reflectors at the host's IF: radar-equation echoes with their beat frequency, Doppler
+phase progression and per-channel phase.
+
+An echo of a reflector at range ``R(t) = R0 + v t`` (``v`` > 0 receding, ``R0`` at t = 0 of
+the simulation) returns with delay ``tau = 2 R / c``; in the dechirped IF ``tx * conj(rx)`` of
+a chirp starting at ``T`` it is
+
+    A * exp(j 2 pi (f_v tau + alpha_v u tau - alpha_v tau^2 / 2)) * steering(tx, rx)
+
+with ``u`` the time since the ramp start, beat ``alpha_v tau`` (inside [0, f_s) up to the
+IF-limited range) and a phase ``f_v tau`` that advances by ``2 f_v v T_loop / c`` per loop
+(Doppler). ``A = sqrt(P_r * receive_gain)`` with ``P_r`` from the monostatic radar equation
+(:func:`radarlab.physics.radar_received_power_w`) with the host's TX and RX gains toward the
+target's azimuth. The virtual-channel phase is ``exp(-j 2 pi (x_tx + x_rx) sin(az) / lambda)``
+(:meth:`radarlab.sim.host.Host.virtual_steering`), the TX being the one that fired the chirp.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, radar_received_power_w, undb
+from radarlab.sim.host import Host
+
+__all__ = ["PointTarget", "synthesize_targets", "target_power_w"]
+
+
+@dataclass(frozen=True)
+class PointTarget:
+    """A point reflector: RCS (dBsm), range at t = 0 (m), azimuth (deg, positive toward +x of
+    the array), radial velocity (m/s, positive receding)."""
+
+    range_m: float
+    rcs_dbsm: float = 10.0
+    azimuth_deg: float = 0.0
+    velocity_mps: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        for key in ("range_m", "rcs_dbsm", "azimuth_deg", "velocity_mps"):
+            if not math.isfinite(getattr(self, key)):
+                raise ValueError(f"target {self.name or ''} {key} must be finite".replace("  ", " "))
+        if self.range_m <= 0:
+            raise ValueError(f"target {self.name!r} range_m must be positive, got {self.range_m!r}")
+        if not -90.0 <= self.azimuth_deg <= 90.0:
+            raise ValueError(
+                f"target {self.name!r} azimuth_deg must lie in [-90, 90], got {self.azimuth_deg!r}"
+            )
+
+
+def target_power_w(host: Host, target: PointTarget, range_m: float | None = None) -> float:
+    """Echo power at the host antenna port, W (radar equation with the gains toward the target)."""
+    r = target.range_m if range_m is None else range_m
+    g_t = float(undb(host.tx_gain_dbi_toward(target.azimuth_deg)))
+    g_r = float(undb(host.rx_gain_dbi_toward(target.azimuth_deg)))
+    return float(
+        radar_received_power_w(
+            host.tx_power_w, g_t, g_r, host.waveform.wavelength_m, undb(target.rcs_dbsm), r
+        )
+    )
+
+
+def synthesize_targets(
+    host: Host, targets: Sequence[PointTarget], *, frame_start_s: float = 0.0
+) -> np.ndarray:
+    """Echoes of ``targets`` for one host frame: ``(n_chirps, n_rx, n_samples)`` complex128 in
+    chirp time order (``Host.to_dataset_layout`` gives the dataset's (chirp, channel, sample))."""
+    w = host.waveform
+    out = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex128)
+    if not targets:
+        return out
+    chirp_t = host.chirp_starts_s(frame_start_s)[:, None]  # (K, 1)
+    u = host.fast_time_s()[None, :]  # (1, N)
+    tx = host.chirp_tx()
+    c = SPEED_OF_LIGHT_M_PER_S
+    for tgt in targets:
+        amp = math.sqrt(target_power_w(host, tgt) * host.receive_gain)
+        r = tgt.range_m + tgt.velocity_mps * (chirp_t + u)  # (K, N)
+        tau = 2.0 * r / c
+        cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
+        x = amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))
+        steer = host.virtual_steering(tgt.azimuth_deg)[tx]  # (K, n_rx)
+        out += x[:, None, :] * steer[:, :, None]
+    return out
