@@ -203,8 +203,9 @@ def training_counts(
         bshape = [1] * ndim
         bshape[a] = n
         if w:
-            c_out = np.full(n, 2 * (g + t) + 1.0)
-            c_in = np.full(n, 2 * g + 1.0)
+            c_out = np.full(1, 2 * (g + t) + 1.0)
+            c_in = np.full(1, 2 * g + 1.0)
+            bshape[a] = 1
         else:
             idx = np.arange(n)
             c_out = (np.minimum(idx + g + t, n - 1) - np.maximum(idx - g - t, 0) + 1).astype(np.float64)
@@ -237,7 +238,8 @@ def ca_cfar(
     outer = _box_sum(arr, ax, tuple(gi + ti for gi, ti in zip(g, t)), wraps)
     inner = _box_sum(arr, ax, g, wraps)
     counts = training_counts(arr.shape, ax, g, t, wraps)
-    alpha = cfar_threshold_factor(counts, pfa, n_looks=looks)
+    uniq, inverse = np.unique(counts, return_inverse=True)
+    alpha = np.asarray(cfar_threshold_factor(uniq, pfa, n_looks=looks))[inverse].reshape(counts.shape)
     threshold = np.maximum(outer - inner, 0.0) * (alpha / counts)
     return arr > threshold, threshold
 

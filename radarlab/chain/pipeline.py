@@ -135,9 +135,10 @@ def range_doppler_block(
     elif n_range < range_n_fft:
         spec = spec[..., :n_range]
     spec = scipy.fft.fft(spec, n=doppler_n_fft, axis=1, workers=-1, overwrite_x=True)
+    # |X|^2 summed over channels on the float32 (re, im) view: one pass, no temporaries
     flat = spec.view(np.float32)
-    sq = np.square(flat)
-    power = sq.reshape(*spec.shape, 2).sum(axis=-1).mean(axis=2, dtype=np.float32)
+    power = np.einsum("fdcr,fdcr->fdr", flat, flat)
+    power = power.reshape(*power.shape[:-1], -1, 2).sum(axis=-1) / np.float32(spec.shape[2])
     return spec, scipy.fft.fftshift(power, axes=1)
 
 
