@@ -1,0 +1,226 @@
+"""The three signal maps of a frame, as the viewer and the figures show them.
+
+For every frame of an ADC dataset:
+
+* **time–chirp**: ``|adc|`` of one channel, (chirp, sample), ADC units (linear magnitude);
+* **range–chirp**: ``20 log10 |range FFT|`` of the same channel, (chirp, range), dB;
+* **range–Doppler**: the chain's map (:func:`radarlab.chain.pipeline.process`, channels
+  integrated non-coherently), (doppler, range), dB.
+
+The maps come from the project's chain, so what is drawn is exactly what is processed. The
+colour scale of each map is fixed once per recording (:func:`map_scales`), from the noise floor
+of an interference-free reference frame plus a dynamic range, so that frames can be compared by
+eye while scrubbing (an interfered frame looks brighter, not re-normalised).
+
+Display convention (shared by :mod:`radarlab.viz.figures` and :mod:`radarlab.viz.rerun`): slow
+time (chirp, Doppler) runs along x, fast time (sample, range) along y with the first sample /
+nearest range at the bottom. A chirp hit by interference is then a vertical stripe in the
+time–chirp and range–chirp maps, and its energy spreads into horizontal bands after the
+Doppler FFT.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from radarlab.chain.integrate import abs2
+from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.datasets import is_adc
+
+__all__ = [
+    "FrameMaps",
+    "MapScales",
+    "colorize",
+    "display_array",
+    "frame_blocks",
+    "frame_maps",
+    "map_scales",
+    "pick_compare_frames",
+]
+
+#: Names of the three stages, in chain order.
+STAGES = ("time_chirp", "range_chirp", "range_doppler")
+STAGE_TITLES = {
+    "time_chirp": "time–chirp |ADC|",
+    "range_chirp": "range–chirp (dB)",
+    "range_doppler": "range–Doppler (dB)",
+}
+
+
+@dataclass(frozen=True)
+class MapScales:
+    """Fixed colour-scale limits of the three maps for one recording.
+
+    ``time_chirp`` in ADC magnitude units (linear), the other two in dB.
+    """
+
+    time_chirp: tuple[float, float]
+    range_chirp_db: tuple[float, float]
+    range_doppler_db: tuple[float, float]
+    reference_frame: int = -1
+
+    def of(self, stage: str) -> tuple[float, float]:
+        """The limits of ``stage`` (one of :data:`STAGES`)."""
+        return {"time_chirp": self.time_chirp, "range_chirp": self.range_chirp_db,
+                "range_doppler": self.range_doppler_db}[stage]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (lists of two floats)."""
+        return {"time_chirp": list(self.time_chirp), "range_chirp_db": list(self.range_chirp_db),
+                "range_doppler_db": list(self.range_doppler_db), "reference_frame": self.reference_frame}
+
+
+@dataclass(frozen=True)
+class FrameMaps:
+    """The maps of one frame (float32 DataArrays) and the chain's per-frame results."""
+
+    frame: int
+    frame_time_s: float
+    active_interferers: int
+    channel: int
+    time_chirp: xr.DataArray        # (chirp, sample), |adc|, ADC units
+    range_chirp_db: xr.DataArray    # (chirp, range), dB
+    range_doppler_db: xr.DataArray  # (doppler, range), dB, the chain's output
+    noise_floor_db: float
+    detections: xr.Dataset | None = None  # the chain's detections of this frame (dim "detection")
+
+    def stage(self, name: str) -> xr.DataArray:
+        """The map of stage ``name`` (one of :data:`STAGES`)."""
+        return {"time_chirp": self.time_chirp, "range_chirp": self.range_chirp_db,
+                "range_doppler": self.range_doppler_db}[name]
+
+
+def frame_blocks(n: int, block: int) -> Iterator[slice]:
+    """Consecutive slices of at most ``block`` positions covering ``range(n)``."""
+    if block < 1:
+        raise ValueError(f"block must be >= 1, got {block!r}")
+    for start in range(0, n, block):
+        yield slice(start, min(start + block, n))
+
+
+def _frame_detections(proc: xr.Dataset, frame: int) -> xr.Dataset:
+    det = detections_of(proc)
+    keep = np.flatnonzero(np.asarray(det["detection_frame"].values) == frame)
+    det_vars = [k for k, v in det.data_vars.items() if v.dims == ("detection",)]
+    return det[det_vars].isel(detection=keep)
+
+
+def frame_maps(ds: xr.Dataset, config: ChainConfig | None = None, *, channel: int = 0,
+               target_ranges_m: Sequence[float] | None = None) -> list[FrameMaps]:
+    """The maps of every frame of ``ds`` (an ADC dataset; load only the frames you want:
+    ``ds.isel(frame=...)``), computed by the project's chain with ``config``.
+
+    ``channel`` is the position along ``channel`` used for the single-channel maps.
+    """
+    if not is_adc(ds):
+        raise ValueError("frame_maps needs an ADC dataset (variable 'adc'); detection logs have no maps")
+    n_channel = ds.sizes["channel"]
+    if not 0 <= channel < n_channel:
+        raise ValueError(f"channel must be in 0..{n_channel - 1}, got {channel!r}")
+    ds = ds.load()
+    proc = process(ds, config or ChainConfig(), keep_range_profile=True,
+                   target_ranges_m=list(target_ranges_m) if target_ranges_m else None)
+    rp = proc["range_profile"].isel(channel=channel)
+    rc_db = (10.0 * np.log10(np.maximum(abs2(rp.values), np.float32(1e-30)))).astype(np.float32)
+    mag = np.abs(ds["adc"].isel(channel=channel).values).astype(np.float32)
+    out = []
+    for i in range(ds.sizes["frame"]):
+        frame = int(ds["frame"].values[i])
+        tc = xr.DataArray(mag[i], dims=("chirp", "sample"),
+                          coords={"chirp": ds["chirp"].values,
+                                  "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
+                                  "sample": ds["sample"].values,
+                                  "fast_time_s": ("sample", ds["fast_time_s"].values)},
+                          name="time_chirp", attrs={"units": "1", "long_name": "|ADC|"})
+        rc = xr.DataArray(rc_db[i], dims=("chirp", "range"),
+                          coords={"chirp": ds["chirp"].values, "range_m": ("range", rp["range_m"].values)},
+                          name="range_chirp_db", attrs={"units": "dB", "long_name": "range profile power"})
+        rd = proc["range_doppler"].isel(frame=i)
+        rd = rd.astype(np.float32).drop_vars([c for c in rd.coords if c not in ("doppler", "range",
+                                                                               "velocity_mps", "range_m")])
+        out.append(FrameMaps(
+            frame=frame,
+            frame_time_s=float(ds["frame_time_s"].values[i]),
+            active_interferers=int(ds["active_interferers"].values[i]),
+            channel=int(ds["channel"].values[channel]),
+            time_chirp=tc,
+            range_chirp_db=rc,
+            range_doppler_db=rd,
+            noise_floor_db=float(proc["noise_floor_db"].values[i]),
+            detections=_frame_detections(proc, frame),
+        ))
+    return out
+
+
+def map_scales(reference: FrameMaps, *, dynamic_range_db: float = 60.0, below_floor_db: float = 10.0,
+               magnitude_factor: float = 4.0) -> MapScales:
+    """Fixed colour limits from an interference-free reference frame.
+
+    range–Doppler: [noise floor - ``below_floor_db``, noise floor + ``dynamic_range_db``];
+    range–chirp: the same span about the map's median (its noise level, dB);
+    time–chirp: [0, ``magnitude_factor`` x the RMS magnitude], so noise and targets sit in the
+    lower part and an interference burst saturates.
+    """
+    if not np.isfinite(dynamic_range_db) or dynamic_range_db <= 0:
+        raise ValueError(f"dynamic_range_db must be positive, got {dynamic_range_db!r}")
+    nf = reference.noise_floor_db
+    if not np.isfinite(nf):
+        nf = float(np.median(reference.range_doppler_db.values))
+    rc_level = float(np.median(reference.range_chirp_db.values))
+    rms = float(np.sqrt(np.mean(np.square(reference.time_chirp.values, dtype=np.float64))))
+    top = magnitude_factor * rms if rms > 0 else 1.0
+    return MapScales(
+        time_chirp=(0.0, top),
+        range_chirp_db=(rc_level - below_floor_db, rc_level + dynamic_range_db),
+        range_doppler_db=(nf - below_floor_db, nf + dynamic_range_db),
+        reference_frame=reference.frame,
+    )
+
+
+def pick_compare_frames(active_interferers: np.ndarray, noise_floor_db: np.ndarray | None = None
+                        ) -> tuple[int | None, int | None]:
+    """Positions of the interference-free and the interfered frame to compare.
+
+    Known activation: the first frame with none active, and the first frame with the most
+    active (``None`` where there is no such frame). Unknown activation (all -1): the frames of
+    the lowest and the highest noise floor when ``noise_floor_db`` is given.
+    """
+    act = np.asarray(active_interferers)
+    if act.size == 0:
+        return None, None
+    known = act >= 0
+    if known.any():
+        clean = np.flatnonzero(act == 0)
+        top = int(act[known].max())
+        hit = np.flatnonzero(act == top) if top > 0 else np.array([], dtype=int)
+        return (int(clean[0]) if clean.size else None), (int(hit[0]) if hit.size else None)
+    if noise_floor_db is None:
+        return None, None
+    nf = np.asarray(noise_floor_db, dtype=float)
+    if not np.isfinite(nf).any() or nf.size < 2:
+        return None, None
+    return int(np.nanargmin(nf)), int(np.nanargmax(nf))
+
+
+def display_array(map2d: xr.DataArray) -> np.ndarray:
+    """A (slow, fast) map as an image array: rows = fast time / range with the first bin at the
+    bottom (last row), columns = chirp / Doppler."""
+    return np.ascontiguousarray(np.asarray(map2d.values).T[::-1])
+
+
+def colorize(img: np.ndarray, limits: tuple[float, float], cmap: str = "turbo") -> np.ndarray:
+    """An (H, W) value image as (H, W, 3) uint8 RGB through a matplotlib colour map, values
+    clipped to ``limits``."""
+    import matplotlib
+
+    lo, hi = float(limits[0]), float(limits[1])
+    if not hi > lo:
+        raise ValueError(f"limits must be increasing, got {limits!r}")
+    norm = np.clip((np.asarray(img, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
+    rgba = matplotlib.colormaps[cmap](norm, bytes=True)
+    return np.ascontiguousarray(rgba[..., :3])

@@ -1,0 +1,140 @@
+"""Starting rerun viewers for a written ``.rrd``: the native viewer where a display exists, or
+the web viewer served on the loopback interface only.
+
+The web viewer is served by the ``rerun`` binary shipped in the rerun-sdk wheel with
+``--bind 127.0.0.1``: in rerun-sdk 0.41 ``rr.serve_grpc`` and ``rr.serve_web_viewer`` take no
+bind address and listen on 0.0.0.0 (checked with ``ss -ltn``), which would expose the
+recording to the network.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import time
+import urllib.parse
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from radarlab.errors import InputError
+
+__all__ = ["ServedViewer", "free_port", "has_display", "rerun_binary", "serve_rrd", "spawn_viewer",
+           "wait_until_interrupted"]
+
+LOOPBACK = "127.0.0.1"
+
+
+def has_display() -> bool:
+    """True when an X11 or Wayland display is available ($DISPLAY / $WAYLAND_DISPLAY)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def rerun_binary() -> Path:
+    """The real ``rerun`` viewer binary (not the Python wrapper script, whose death would leave
+    the server running)."""
+    try:
+        import rerun_cli
+
+        candidate = Path(rerun_cli.__file__).parent / "rerun"
+        if candidate.is_file():
+            return candidate
+    except ImportError:
+        pass
+    found = shutil.which("rerun")
+    if found is None:
+        raise InputError("the rerun viewer binary was not found", fix="pip install 'rerun-sdk>=0.41,<0.42'")
+    return Path(found)
+
+
+def free_port(host: str = LOOPBACK) -> int:
+    """A TCP port that is free on ``host`` right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass
+class ServedViewer:
+    """A running web-viewer server (a child process we started) and its URLs."""
+
+    process: subprocess.Popen
+    web_port: int
+    grpc_port: int
+
+    @property
+    def url(self) -> str:
+        """The address to open in a browser."""
+        grpc = f"rerun+http://{LOOPBACK}:{self.grpc_port}/proxy"
+        return f"http://{LOOPBACK}:{self.web_port}/?url={urllib.parse.quote(grpc, safe='')}"
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Terminate the server (only this child process)."""
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=timeout_s)
+
+
+def _wait_listening(port: int, proc: subprocess.Popen, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the rerun web viewer exited with code {proc.returncode} before serving")
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.settimeout(0.2)
+            if s.connect_ex((LOOPBACK, port)) == 0:
+                return
+        time.sleep(0.1)
+    raise RuntimeError(f"the rerun web viewer did not start listening on {LOOPBACK}:{port} "
+                       f"within {timeout_s:.0f} s")
+
+
+def serve_rrd(rrd_path: str | Path, *, web_port: int | None = None, grpc_port: int | None = None,
+              server_memory_limit: str = "25%", startup_timeout_s: float = 30.0) -> ServedViewer:
+    """Serve ``rrd_path`` in the web viewer on 127.0.0.1 only; returns once it listens.
+    Stop it with :meth:`ServedViewer.stop`."""
+    path = Path(rrd_path)
+    if not path.is_file():
+        raise InputError("no such .rrd file", path=path)
+    web = web_port or free_port()
+    grpc = grpc_port or free_port()
+    cmd = [str(rerun_binary()), "--serve-web", "--bind", LOOPBACK, "--port", str(grpc),
+           "--web-viewer-port", str(web), "--server-memory-limit", server_memory_limit, str(path)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    served = ServedViewer(process=proc, web_port=web, grpc_port=grpc)
+    try:
+        _wait_listening(web, proc, startup_timeout_s)
+    except BaseException:
+        served.stop()
+        raise
+    return served
+
+
+def wait_until_interrupted(served: ServedViewer, *, duration_s: float | None = None,
+                           sleep: Callable[[float], None] = time.sleep) -> None:
+    """Block until Ctrl-C (or ``duration_s`` seconds, or the server exits), then stop it."""
+    start = time.monotonic()
+    try:
+        while served.process.poll() is None:
+            if duration_s is not None and time.monotonic() - start >= duration_s:
+                break
+            sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        served.stop()
+
+
+def spawn_viewer(rrd_path: str | Path) -> subprocess.Popen:
+    """Open ``rrd_path`` in the native viewer, detached (it outlives this process)."""
+    path = Path(rrd_path)
+    if not path.is_file():
+        raise InputError("no such .rrd file", path=path)
+    return subprocess.Popen([str(rerun_binary()), str(path)], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
