@@ -86,8 +86,10 @@ def _adc_array(adc: xr.DataArray | xr.Dataset, name: str = "adc") -> xr.DataArra
     if not isinstance(arr, xr.DataArray):
         raise InputError(f"{name} must be an ADC xarray.DataArray or Dataset, got {type(adc).__name__}")
     if tuple(arr.dims) != ADC_DIMS:
-        raise InputError(f"{name} has dims {tuple(arr.dims)}, expected {ADC_DIMS}",
-                         fix="pass the 'adc' variable of an ADC dataset")
+        raise InputError(
+            f"{name} has dims {tuple(arr.dims)}, expected {ADC_DIMS}",
+            fix="pass the 'adc' variable of an ADC dataset",
+        )
     if arr.dtype.kind != "c":
         raise InputError(f"{name} has dtype {arr.dtype}, expected complex IF samples")
     return arr
@@ -124,8 +126,9 @@ def burst_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return row_s, start, stop
 
 
-def mask_from_runs(row: np.ndarray, start: np.ndarray, stop: np.ndarray,
-                   shape: tuple[int, ...]) -> np.ndarray:
+def mask_from_runs(
+    row: np.ndarray, start: np.ndarray, stop: np.ndarray, shape: tuple[int, ...]
+) -> np.ndarray:
     """Boolean array of ``shape`` that is True on ``[start, stop)`` of each row (runs may
     overlap; samples are clipped to the row)."""
     n = shape[-1]
@@ -210,8 +213,9 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
     """
     unknown = sorted(set(params) - set(DETECT_PARAMS))
     if unknown:
-        raise InputError(f"unknown burst-detection parameter(s) {', '.join(unknown)}; valid: "
-                         f"{', '.join(DETECT_PARAMS)}")
+        raise InputError(
+            f"unknown burst-detection parameter(s) {', '.join(unknown)}; valid: {', '.join(DETECT_PARAMS)}"
+        )
     kw = {**DETECT_PARAMS, **params}
     _check_choice("feature", kw["feature"], FEATURES)
     _check_choice("reference", kw["reference"], REFERENCES)
@@ -220,26 +224,37 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
     if arr.chunks is not None:
         arr = arr.chunk({d: -1 for d in _CORE})
     hit = xr.apply_ufunc(
-        detect_bursts_block, arr,
-        input_core_dims=[list(_CORE)], output_core_dims=[list(_CORE)],
-        dask="parallelized", output_dtypes=[bool], kwargs=kw, keep_attrs=False,
+        detect_bursts_block,
+        arr,
+        input_core_dims=[list(_CORE)],
+        output_core_dims=[list(_CORE)],
+        dask="parallelized",
+        output_dtypes=[bool],
+        kwargs=kw,
+        keep_attrs=False,
     ).transpose(*ADC_DIMS)
     hit.name = "burst_mask"
-    hit.attrs = {"units": "1", "long_name": "sample hit by an interference burst",
-                 **{f"detector_{k}": (int(v) if isinstance(v, bool) else v) for k, v in kw.items()}}
+    hit.attrs = {
+        "units": "1",
+        "long_name": "sample hit by an interference burst",
+        **{f"detector_{k}": (int(v) if isinstance(v, bool) else v) for k, v in kw.items()},
+    }
     return hit
 
 
 # --- characterisation ----------------------------------------------------------------------
-def _waveform_numbers(adc: xr.DataArray | xr.Dataset, slope_hz_per_s: float | None,
-                      sample_rate_hz: float | None) -> tuple[float, float]:
+def _waveform_numbers(
+    adc: xr.DataArray | xr.Dataset, slope_hz_per_s: float | None, sample_rate_hz: float | None
+) -> tuple[float, float]:
     if isinstance(adc, xr.Dataset) and (slope_hz_per_s is None or sample_rate_hz is None):
         wf = waveform_of(adc)
         slope_hz_per_s = wf.slope_hz_per_s if slope_hz_per_s is None else slope_hz_per_s
         sample_rate_hz = wf.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
     if slope_hz_per_s is None or sample_rate_hz is None:
-        raise InputError("the host slope_hz_per_s and sample_rate_hz are needed to characterise bursts",
-                         fix="pass the ADC dataset (its attributes state the waveform) or both numbers")
+        raise InputError(
+            "the host slope_hz_per_s and sample_rate_hz are needed to characterise bursts",
+            fix="pass the ADC dataset (its attributes state the waveform) or both numbers",
+        )
     return float(slope_hz_per_s), float(sample_rate_hz)
 
 
@@ -284,12 +299,24 @@ def characterise_bursts(
     if mask is None:
         mask = detect_bursts(arr, **detect_params)
     if tuple(mask.dims) != ADC_DIMS or mask.shape != arr.shape:
-        raise InputError(f"mask has dims {tuple(mask.dims)} and shape {mask.shape}; expected the ADC's "
-                         f"{ADC_DIMS} {arr.shape}")
+        raise InputError(
+            f"mask has dims {tuple(mask.dims)} and shape {mask.shape}; expected the ADC's "
+            f"{ADC_DIMS} {arr.shape}"
+        )
     if min_length < 3:
         raise InputError(f"min_length must be >= 3 samples (a chirp rate needs 3), got {min_length}")
-    cols: dict[str, list[np.ndarray]] = {k: [] for k in (
-        "frame", "chirp", "start_sample", "stop_sample", "power_db", "alpha_m_hz_per_s", "coherence")}
+    cols: dict[str, list[np.ndarray]] = {
+        k: []
+        for k in (
+            "frame",
+            "chirp",
+            "start_sample",
+            "stop_sample",
+            "power_db",
+            "alpha_m_hz_per_s",
+            "coherence",
+        )
+    }
     n_frame, n_chirp = arr.shape[0], arr.shape[1]
     frame_labels = arr["frame"].values if "frame" in arr.coords else np.arange(n_frame)
     for f0 in range(0, n_frame, max(1, int(frames_per_block))):
@@ -309,7 +336,7 @@ def characterise_bursts(
         zeros_f = np.zeros((r.shape[0], 1), dtype=np.float64)
         cum_r = np.concatenate((zeros_c, np.cumsum(r, axis=1, dtype=np.complex128)), axis=1)
         cum_abs = np.concatenate((zeros_f, np.cumsum(np.abs(r), axis=1, dtype=np.float64)), axis=1)
-        pw = np.sum(xr_.real ** 2 + xr_.imag ** 2, axis=1)  # (rows, S)
+        pw = np.sum(xr_.real**2 + xr_.imag**2, axis=1)  # (rows, S)
         cum_pw = np.concatenate((zeros_f, np.cumsum(pw, axis=1, dtype=np.float64)), axis=1)
         # r[n] uses samples n..n+2, so a burst [start, stop) owns r[start : stop - 2]
         s_r = cum_r[row, stop - 2] - cum_r[row, start]
@@ -321,8 +348,14 @@ def characterise_bursts(
         cols["stop_sample"].append(stop)
         cols["power_db"].append(10.0 * np.log10(np.maximum(power, 1e-30)))
         coarse = np.angle(s_r) * fs * fs / (2.0 * np.pi)
-        cols["alpha_m_hz_per_s"].append(np.array([
-            _refine_alpha(p[rw, s0:s1 - 1], a0, fs) for rw, s0, s1, a0 in zip(row, start, stop, coarse)]))
+        cols["alpha_m_hz_per_s"].append(
+            np.array(
+                [
+                    _refine_alpha(p[rw, s0 : s1 - 1], a0, fs)
+                    for rw, s0, s1, a0 in zip(row, start, stop, coarse)
+                ]
+            )
+        )
         cols["coherence"].append(np.where(a_r > 0, np.abs(s_r) / np.maximum(a_r, 1e-300), 0.0))
     data = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()}
     n = data["frame"].shape[0]
@@ -336,14 +369,26 @@ def characterise_bursts(
             "start_sample": ("burst", start, {"units": "1", "long_name": "first hit sample"}),
             "stop_sample": ("burst", stop, {"units": "1", "long_name": "one past the last hit sample"}),
             "length": ("burst", stop - start, {"units": "1", "long_name": "burst length in samples"}),
-            "power_db": ("burst", data["power_db"].astype(np.float64),
-                         {"units": "dB", "long_name": "mean sample power over the burst (ADC units^2)"}),
-            "alpha_m_hz_per_s": ("burst", alpha_m,
-                                 {"units": "Hz/s", "long_name": "chirp-rate difference host - interferer"}),
-            "slope_hz_per_s": ("burst", alpha_v - alpha_m,
-                               {"units": "Hz/s", "long_name": "estimated interferer slope"}),
-            "coherence": ("burst", data["coherence"].astype(np.float64),
-                          {"units": "1", "long_name": "|sum r| / sum |r| (1: one clean chirp)"}),
+            "power_db": (
+                "burst",
+                data["power_db"].astype(np.float64),
+                {"units": "dB", "long_name": "mean sample power over the burst (ADC units^2)"},
+            ),
+            "alpha_m_hz_per_s": (
+                "burst",
+                alpha_m,
+                {"units": "Hz/s", "long_name": "chirp-rate difference host - interferer"},
+            ),
+            "slope_hz_per_s": (
+                "burst",
+                alpha_v - alpha_m,
+                {"units": "Hz/s", "long_name": "estimated interferer slope"},
+            ),
+            "coherence": (
+                "burst",
+                data["coherence"].astype(np.float64),
+                {"units": "1", "long_name": "|sum r| / sum |r| (1: one clean chirp)"},
+            ),
         },
         coords={"burst": ("burst", np.arange(n), {"units": "1"})},
         attrs={"host_slope_hz_per_s": alpha_v, "sample_rate_hz": fs, "min_length": int(min_length)},
@@ -408,20 +453,35 @@ def cluster_interferers(
     c = np.asarray(centres, dtype=np.float64)[order]
     return xr.Dataset(
         {
-            "interferer_slope_hz_per_s": ("interferer", c,
-                                          {"units": "Hz/s", "long_name": "estimated interferer slope"}),
-            "interferer_alpha_m_hz_per_s": ("interferer", alpha_v - c,
-                                 {"units": "Hz/s", "long_name": "chirp-rate difference host - interferer"}),
-            "interferer_spread_hz_per_s": ("interferer", np.asarray(spreads, dtype=np.float64)[order],
-                                      {"units": "Hz/s", "long_name": "max - min member slope"}),
+            "interferer_slope_hz_per_s": (
+                "interferer",
+                c,
+                {"units": "Hz/s", "long_name": "estimated interferer slope"},
+            ),
+            "interferer_alpha_m_hz_per_s": (
+                "interferer",
+                alpha_v - c,
+                {"units": "Hz/s", "long_name": "chirp-rate difference host - interferer"},
+            ),
+            "interferer_spread_hz_per_s": (
+                "interferer",
+                np.asarray(spreads, dtype=np.float64)[order],
+                {"units": "Hz/s", "long_name": "max - min member slope"},
+            ),
             "interferer_n_bursts": ("interferer", np.asarray(counts, dtype=np.int64)[order], {"units": "1"}),
-            "interferer_of_burst": ("burst", label,
-                                    {"units": "1", "long_name": "cluster label, -1 unassigned"}),
+            "interferer_of_burst": (
+                "burst",
+                label,
+                {"units": "1", "long_name": "cluster label, -1 unassigned"},
+            ),
         },
-        coords={"interferer": ("interferer", np.arange(c.size), {"units": "1"}),
-                "burst": bursts["burst"]},
-        attrs={"n_interferers": int(c.size), "tolerance_hz_per_s": float(tolerance_hz_per_s),
-               "min_coherence": float(min_coherence), "min_bursts": int(min_bursts)},
+        coords={"interferer": ("interferer", np.arange(c.size), {"units": "1"}), "burst": bursts["burst"]},
+        attrs={
+            "n_interferers": int(c.size),
+            "tolerance_hz_per_s": float(tolerance_hz_per_s),
+            "min_coherence": float(min_coherence),
+            "min_bursts": int(min_bursts),
+        },
     )
 
 
@@ -438,8 +498,9 @@ def find_interferers(
     """Detect (unless ``mask`` is given), characterise and cluster: the bursts (dim ``burst``)
     merged with the interferers seen (dim ``interferer``); ``attrs["n_interferers"]``."""
     bursts = characterise_bursts(adc, mask, min_length=min_length, **detect_params)
-    groups = cluster_interferers(bursts, tolerance_hz_per_s=tolerance_hz_per_s,
-                                 min_coherence=min_coherence, min_bursts=min_bursts)
+    groups = cluster_interferers(
+        bursts, tolerance_hz_per_s=tolerance_hz_per_s, min_coherence=min_coherence, min_bursts=min_bursts
+    )
     out = xr.merge([bursts, groups], combine_attrs="override")
     out.attrs.update(groups.attrs)
     out.attrs["host_slope_hz_per_s"] = bursts.attrs["host_slope_hz_per_s"]

@@ -64,8 +64,10 @@ _CORE = ADC_DIMS[1:]
 def check_method(method: str) -> str:
     """Return ``method`` if it is one of :data:`MITIGATIONS`, else raise ``InputError``."""
     if method not in MITIGATIONS:
-        raise InputError(f"unknown mitigation {method!r}; valid names: {', '.join(MITIGATIONS)}",
-                         fix="choose one with --mitigate NAME")
+        raise InputError(
+            f"unknown mitigation {method!r}; valid names: {', '.join(MITIGATIONS)}",
+            fix="choose one with --mitigate NAME",
+        )
     return method
 
 
@@ -74,8 +76,9 @@ def _split_params(method: str, params: dict[str, Any]) -> tuple[dict[str, Any], 
     unknown = sorted(set(params) - set(own) - set(DETECT_PARAMS))
     if unknown:
         valid = [*own, *DETECT_PARAMS]
-        raise InputError(f"unknown parameter(s) {', '.join(unknown)} for mitigation {method!r}; "
-                         f"valid: {', '.join(valid)}")
+        raise InputError(
+            f"unknown parameter(s) {', '.join(unknown)} for mitigation {method!r}; valid: {', '.join(valid)}"
+        )
     det = {k: v for k, v in params.items() if k in DETECT_PARAMS}
     meth = {**own, **{k: v for k, v in params.items() if k in own}}
     for key, value in meth.items():
@@ -201,8 +204,9 @@ def mitigate_block(x: np.ndarray, method: str, mask: np.ndarray | None = None, *
     return ar_fill_block(x, mask, **meth)
 
 
-def mitigate(adc: xr.DataArray | xr.Dataset, method: str, *, mask: xr.DataArray | None = None,
-             **params: Any) -> xr.DataArray:
+def mitigate(
+    adc: xr.DataArray | xr.Dataset, method: str, *, mask: xr.DataArray | None = None, **params: Any
+) -> xr.DataArray:
     """Mitigated copy of the ADC samples: same dims, dtype, coords and attrs.
 
     ``adc`` is an ADC dataset or its ``adc`` DataArray (numpy- or dask-backed; dask input stays
@@ -219,26 +223,39 @@ def mitigate(adc: xr.DataArray | xr.Dataset, method: str, *, mask: xr.DataArray 
     attrs = {**arr.attrs, "mitigation": method}
     if mask is None:
         out = xr.apply_ufunc(
-            mitigate_block, arr, input_core_dims=[list(_CORE)], output_core_dims=[list(_CORE)],
-            dask="parallelized", output_dtypes=[np.complex64], kwargs={"method": method, **params},
+            mitigate_block,
+            arr,
+            input_core_dims=[list(_CORE)],
+            output_core_dims=[list(_CORE)],
+            dask="parallelized",
+            output_dtypes=[np.complex64],
+            kwargs={"method": method, **params},
         )
     else:
         if not isinstance(mask, xr.DataArray) or mask.dtype != bool:
-            raise InputError("mask must be a boolean xarray.DataArray with the ADC dims",
-                             fix="use bursts.detect_bursts(adc) or mask_from_bursts(...)")
+            raise InputError(
+                "mask must be a boolean xarray.DataArray with the ADC dims",
+                fix="use bursts.detect_bursts(adc) or mask_from_bursts(...)",
+            )
         if "channel" not in mask.dims:
             mask = mask.expand_dims(channel=arr.sizes["channel"], axis=2)
         if tuple(mask.dims) != ADC_DIMS or mask.shape != arr.shape:
-            raise InputError(f"mask has dims {tuple(mask.dims)} and shape {mask.shape}; expected "
-                             f"{ADC_DIMS} {arr.shape}")
+            raise InputError(
+                f"mask has dims {tuple(mask.dims)} and shape {mask.shape}; expected {ADC_DIMS} {arr.shape}"
+            )
         mask = mask.drop_vars([c for c in mask.coords if c not in arr.coords]).assign_coords(
-            {d: arr[d] for d in ADC_DIMS if d in arr.coords})
+            {d: arr[d] for d in ADC_DIMS if d in arr.coords}
+        )
         if arr.chunks is not None:
             mask = mask.chunk({"frame": arr.chunks[0], **{d: -1 for d in _CORE}})
         out = xr.apply_ufunc(
-            lambda x, m: mitigate_block(x, method, m, **params), arr, mask,
-            input_core_dims=[list(_CORE)] * 2, output_core_dims=[list(_CORE)],
-            dask="parallelized", output_dtypes=[np.complex64],
+            lambda x, m: mitigate_block(x, method, m, **params),
+            arr,
+            mask,
+            input_core_dims=[list(_CORE)] * 2,
+            output_core_dims=[list(_CORE)],
+            dask="parallelized",
+            output_dtypes=[np.complex64],
         )
     out = out.transpose(*ADC_DIMS)
     out.name = arr.name
@@ -264,6 +281,10 @@ def mask_from_bursts(bursts: xr.Dataset, like: xr.DataArray | xr.Dataset, *, gua
     stop = bursts["stop_sample"].values[ok] + guard
     hit = mask_from_runs(row, start, stop, (n_f, n_c, n_s))
     data = np.broadcast_to(hit[:, :, None, :], arr.shape)
-    return xr.DataArray(data, dims=ADC_DIMS, coords={d: arr[d] for d in ADC_DIMS if d in arr.coords},
-                        name="burst_mask",
-                        attrs={"units": "1", "long_name": "sample hit by an interference burst"})
+    return xr.DataArray(
+        data,
+        dims=ADC_DIMS,
+        coords={d: arr[d] for d in ADC_DIMS if d in arr.coords},
+        name="burst_mask",
+        attrs={"units": "1", "long_name": "sample hit by an interference burst"},
+    )
