@@ -1,0 +1,134 @@
+"""``radarlab view``: --rrd on a session, the no-display fallback, --frames, and a bounded smoke
+test of --serve (web viewer on 127.0.0.1 only)."""
+
+from __future__ import annotations
+
+import json
+import urllib.request
+
+import numpy as np
+import pytest
+from _viz_rrd import open_store, scalars, table, tensors
+from _viz_synth import SMALL, synth_adc
+from click.testing import CliRunner
+
+from ingest.dca1000_writer import write_dca1000
+from ingest.recording import open_recording
+from ingest.session import write_session
+from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.cli import cli, main
+from radarlab.commands.view_cmd import parse_frames
+from radarlab.viz import viewer
+from radarlab.viz.rerun import write_rrd
+
+
+@pytest.fixture(scope="module")
+def session_dir(tmp_path_factory):
+    """A DCA1000 session: 4 frames, interference from frame 2 on, one reference target."""
+    root = tmp_path_factory.mktemp("tiny")
+    ds, _ = synth_adc(np.random.default_rng(3), n_frames=4, interfered_frames=(2, 3))
+    write_dca1000(root / "adc_data.bin", np.round(ds["adc"].values * 2000), rx_mask=(0, 1))
+    waveform = {k: v for k, v in SMALL.to_attrs().items() if k != "waveform_name"}
+    write_session({
+        "name": "tiny", "environment": "anechoic", "radar": "A",
+        "recording": {"format": "dca1000", "files": ["adc_data.bin"],
+                      "layout": {"scheme": "two_lane", "rx_mask": [0, 1]}},
+        "waveform": waveform,
+        "targets": [{"name": "cr10", "rcs_dbsm": 10.0, "range_m": 10.0}],
+        "interferers": [{"id": 1, "array": 1, "range_m": 7.0, "azimuth_deg": 0.0, "erp_dbm": 10.0,
+                         "waveform": "USRR"}],
+        "activation": [{"start_frame": 0, "active": []}, {"start_frame": 2, "active": [1]}],
+    }, root / "session.toml")
+    return root
+
+
+def test_view_rrd_json_on_session(session_dir, tmp_path):
+    out = tmp_path / "sub" / "tiny.rrd"
+    res = CliRunner().invoke(cli, ["view", str(session_dir), "--rrd", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    info = json.loads(res.stdout.strip().splitlines()[-1])
+    assert info["rrd"] == str(out) and info["kind"] == "adc"
+    assert info["map_frames"] == [0, 1, 2, 3]
+    assert (info["clean_frame"], info["interfered_frame"]) == (0, 2)
+    _, store = open_store(out)
+    ds = open_recording(session_dir)
+    chain = process(ds, ChainConfig(), target_ranges_m=[10.0])
+    logged = tensors(table(store, "/data/range_doppler_db"))
+    np.testing.assert_array_equal(logged[2], chain["range_doppler"].values[2])
+    np.testing.assert_array_equal(scalars(table(store, "/series/db/snr/cr10")), chain["reference_snr_db"].values[:, 0])
+    assert table(store, "/series/db/noise_floor").column("active_interferers").to_pylist() == [0, 0, 1, 1]
+    assert "/top_view/targets" in store.schema().entity_paths()
+
+
+def test_view_without_display_writes_rrd_in_cwd(session_dir, tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(cli, ["view", str(session_dir / "session.toml"), "--max-frames", "2",
+                                   "--frames", "1:"])
+    assert res.exit_code == 0, res.output
+    assert "no display" in res.stderr
+    assert "one frame in every 2" in res.stderr  # 3 frames selected, maps for 2: decimated, and said so
+    assert (tmp_path / "tiny.rrd").is_file()
+    assert not (session_dir / "tiny.rrd").exists()  # never written into the source folder
+    _, store = open_store(tmp_path / "tiny.rrd")
+    assert table(store, "/data/range_doppler_db").column("frame").to_pylist() == [1, 3]
+    assert table(store, "/series/db/noise_floor").column("frame").to_pylist() == [1, 2, 3]
+
+
+def test_frames_argument(session_dir, capsys):
+    assert parse_frames("10:50") == (10, 50)
+    assert parse_frames(":20") == (None, 20)
+    assert parse_frames("7") == (7, 8)
+    assert parse_frames(None) == (None, None)
+    assert main(["view", str(session_dir), "--frames", "5:3", "--rrd", "x.rrd"]) == 1
+    assert "--frames '5:3' selects nothing" in capsys.readouterr().err
+    assert main(["view", str(session_dir), "--frames", "a:b", "--rrd", "x.rrd"]) == 1
+    assert "not A:B" in capsys.readouterr().err
+
+
+def _listen_addresses(port: int) -> set[str]:
+    """Local addresses of the TCP sockets listening on ``port`` (from /proc/net/tcp)."""
+    out = set()
+    for line in open("/proc/net/tcp").read().splitlines()[1:]:
+        local, _, state = line.split()[1:4]
+        addr_hex, port_hex = local.split(":")
+        if int(port_hex, 16) == port and state == "0A":  # LISTEN
+            out.add(".".join(str(int(addr_hex[i:i + 2], 16)) for i in (6, 4, 2, 0)))
+    return out
+
+
+def test_serve_binds_loopback_only(session_dir, tmp_path, monkeypatch):
+    monkeypatch.setenv("CI", "1")  # rerun analytics off
+    ds = open_recording(session_dir)
+    rrd = tmp_path / "s.rrd"
+    write_rrd(ds.isel(frame=[0, 2]), rrd)
+    served = viewer.serve_rrd(rrd)
+    try:
+        assert served.process.poll() is None
+        with urllib.request.urlopen(f"http://127.0.0.1:{served.web_port}/", timeout=10) as resp:
+            assert resp.status == 200
+        assert _listen_addresses(served.web_port) == {"127.0.0.1"}
+        assert _listen_addresses(served.grpc_port) == {"127.0.0.1"}
+        assert served.url.startswith(f"http://127.0.0.1:{served.web_port}/?url=rerun%2Bhttp")
+    finally:
+        served.stop()
+    assert served.process.poll() is not None
+
+
+def test_view_serve_command_is_bounded(session_dir, monkeypatch):
+    monkeypatch.setenv("CI", "1")
+    seen = {}
+
+    def wait(served, **_):  # stands in for "until Ctrl-C": check the server, then stop it
+        with urllib.request.urlopen(f"http://127.0.0.1:{served.web_port}/", timeout=10) as resp:
+            seen["status"] = resp.status
+        served.stop()
+
+    monkeypatch.setattr(viewer, "wait_until_interrupted", wait)
+    res = CliRunner().invoke(cli, ["view", str(session_dir), "--serve", "--frames", "0:2", "--json"])
+    assert res.exit_code == 0, res.output
+    assert seen["status"] == 200
+    info = json.loads(res.stdout.strip().splitlines()[-1])
+    assert info["url"].startswith("http://127.0.0.1:") and info["rrd"] is None
+    assert "127.0.0.1 only" in res.stderr
