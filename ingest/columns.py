@@ -390,7 +390,9 @@ class ColumnTable:
     ``row_frame`` / ``frame_time_s``: where the container delimits frames (one ROS message, one
     MDF sample, one struct element per frame), the 0-based container frame of each row and the
     time of each container frame (s; ``None`` if the container has no time). ``time_source``
-    says where container frame times came from. ``attrs`` are added to the dataset."""
+    says where container frame times came from. ``attrs`` are added to the dataset. ``defaults``:
+    the reader's own column map (dataset name -> name in the file), used where the options do
+    not map a name."""
 
     columns: dict[str, np.ndarray]
     units: dict[str, str] = field(default_factory=dict)
@@ -399,6 +401,7 @@ class ColumnTable:
     n_frames: int | None = None
     time_source: str | None = None
     attrs: dict[str, Any] = field(default_factory=dict)
+    defaults: dict[str, str] = field(default_factory=dict)
 
     @property
     def n_rows(self) -> int:
@@ -432,6 +435,7 @@ def concat_tables(tables: Sequence[ColumnTable], *, paths: Sequence[Path] = ()) 
         units=dict(tables[0].units),
         time_source=tables[0].time_source,
         attrs=dict(tables[0].attrs),
+        defaults=dict(tables[0].defaults),
     )
     if all(containered):
         offsets = np.cumsum([0] + [int(t.n_frames or 0) for t in tables[:-1]])
@@ -593,19 +597,17 @@ def detections_from_table(
     paths: Sequence[Path],
     format: str,
     waveform: Waveform | None = None,
-    defaults: Mapping[str, str] | None = None,
     attrs: Mapping[str, Any] | None = None,
 ) -> xr.Dataset:
     """The detection dataset of ``table`` following ``options`` (see the module docstring for
-    every rule). ``defaults``: the reader's own dataset name -> name in the file. Returns the
-    output of :func:`radarlab.datasets.detection_dataset`."""
+    every rule). Returns the output of :func:`radarlab.datasets.detection_dataset`."""
     path = Path(paths[0]) if paths else None
     container = table.row_frame is not None
     n = table.n_rows
     for name, arr in table.columns.items():
         if np.shape(arr)[0] != n:
             raise InputError(f"column {name!r} has {np.shape(arr)[0]} rows, the others {n}", path=path)
-    plan = plan_columns(table.columns, options, defaults=defaults, container=container, path=path)
+    plan = plan_columns(table.columns, options, defaults=table.defaults, container=container, path=path)
     out_attrs: dict[str, Any] = dict(table.attrs)
     # ---- values in dataset units
     values: dict[str, np.ndarray] = {}

@@ -4,7 +4,8 @@ rest (column map, units, frames).
 Reader options (besides :data:`ingest.columns.COMMON_OPTIONS`): ``delimiter`` (default "," for
 .csv and .txt, a tab for .tsv; ``"whitespace"`` for runs of blanks), ``comment`` (a character
 that starts a comment), ``decimal``, ``encoding``, ``skiprows`` (lines before the header) and
-``engine`` ("c", the default, or "pyarrow"). Only the mapped columns are parsed. With
+``engine`` ("c", the default, or "pyarrow"). Every line is tokenized in full, so a line with
+too many fields is an error rather than silently cut. With
 ``partial=True`` malformed lines (a truncated last line, a row with too many fields) are
 skipped with a warning instead of being an error.
 """
@@ -67,25 +68,17 @@ def _read_kwargs(path: Path, opts: ColumnOptions, partial: bool) -> dict[str, An
 
 
 def _read_one(path: Path, opts: ColumnOptions, partial: bool) -> dict[str, Any]:
+    """The used columns of one file. Every column is tokenized (not only the used ones) so that
+    a line with too many fields is noticed rather than silently cut."""
     kw = _read_kwargs(path, opts, partial)
-    try:
-        header = pd.read_csv(
-            path,
-            nrows=0,
-            **{k: v for k, v in kw.items() if k not in ("engine", "on_bad_lines", "skip_blank_lines")},
-        )
-    except pd.errors.EmptyDataError:
-        raise InputError("the file is empty (no header line)", path=path) from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read the header: {err}", path=path) from None
-    available = [str(c) for c in header.columns]
-    usecols = needed_columns(available, opts, path=path)
     if kw["engine"] == "pyarrow":
         kw.pop("skip_blank_lines")
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", pd.errors.ParserWarning)
-            df = pd.read_csv(path, usecols=usecols, **kw)
+            df = pd.read_csv(path, **kw)
+    except pd.errors.EmptyDataError:
+        raise InputError("the file is empty (no header line)", path=path) from None
     except pd.errors.ParserError as err:
         raise InputError(
             f"malformed line: {str(err).strip()}",
@@ -94,14 +87,16 @@ def _read_one(path: Path, opts: ColumnOptions, partial: bool) -> dict[str, Any]:
         ) from None
     except (ValueError, UnicodeDecodeError) as err:
         raise InputError(f"cannot parse the file: {err}", path=path) from None
-    bad = [w for w in caught if issubclass(w.category, pd.errors.ParserWarning)]
-    if bad:
+    messages = [str(w.message) for w in caught if issubclass(w.category, pd.errors.ParserWarning)]
+    if messages:
+        n_bad = max(sum(m.count("Skipping line") for m in messages), len(messages))
         warnings.warn(
-            f"{path}: skipped {len(bad)} malformed line(s) (partial=True): {bad[0].message}",
+            f"{path}: skipped {n_bad} malformed line(s) (partial=True): {messages[0].strip()}",
             IngestWarning,
             stacklevel=3,
         )
-    return {str(c): df[c].to_numpy() for c in df.columns}
+    use = needed_columns([str(c) for c in df.columns], opts, path=path)
+    return {c: df[c].to_numpy() for c in use}
 
 
 def open_csv(

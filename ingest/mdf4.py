@@ -115,16 +115,20 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
                 columns[_MASTER] = np.asarray(sigs[0].timestamps, dtype=np.float64)
             units = {n: str(s.unit) for n, s in zip(sel, sigs)}
             return ColumnTable(
-                columns, units=units, time_source=f"MDF master channel (s from {start})", attrs=attrs
+                columns,
+                units=units,
+                time_source=f"MDF master channel (s from {start})",
+                attrs=attrs,
+                defaults={"time_s": _MASTER},
             )
-        bases = arrays if layout == "array" else list(slots)
-        plan = plan_columns(bases, opts, container=True, path=path)
-        use = list(dict.fromkeys(plan.values()))
         count_name = opts.reader.get("count_signal") or next((c for c in _COUNT_NAMES if c in have), None)
         if count_name is not None and count_name not in have:
             raise InputError(
                 f"count_signal {count_name!r} is not in the file; it has: {', '.join(names[:60])}", path=path
             )
+        bases = arrays if layout == "array" else list(slots)
+        plan = plan_columns(bases, opts, container=True, path=path)
+        use = list(dict.fromkeys(plan.values()))
         if layout == "array":
             sel = list(use)
             sigs = mdf.select(sel + ([count_name] if count_name else []))

@@ -69,7 +69,7 @@ def pointcloud2_array(msg: Any) -> np.ndarray:
     return np.frombuffer(data.tobytes(), dtype=dtype, count=n_points)
 
 
-def _read_one(path: Path, opts: ColumnOptions) -> tuple[ColumnTable, dict[str, str]]:
+def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -169,8 +169,9 @@ def _read_one(path: Path, opts: ColumnOptions) -> tuple[ColumnTable, dict[str, s
             "time_reference": "seconds since 1970-01-01 UTC",
             "point_fields": names,
         },
+        defaults=defaults,
     )
-    return table, defaults
+    return table
 
 
 def open_rosbag(
@@ -191,12 +192,7 @@ def open_rosbag(
         if not p.exists():
             raise InputError("no such file or folder", path=p)
     opts = parse_options(options, ROSBAG_OPTIONS, path=files[0])
-    read = [_read_one(p, opts) for p in files]
+    tables = [_read_one(p, opts) for p in files]
     return detections_from_table(
-        concat_tables([t for t, _ in read], paths=files),
-        opts,
-        paths=files,
-        format="rosbag",
-        waveform=waveform,
-        defaults=read[0][1],
+        concat_tables(tables, paths=files), opts, paths=files, format="rosbag", waveform=waveform
     )
