@@ -184,14 +184,19 @@ def iter_frames(
     scene: Scene,
     *,
     n_frames: int,
-    rng: np.random.Generator,
+    rng: np.random.Generator | None = None,
     noise: bool = True,
     interference: bool = True,
     frames: Iterable[int] | None = None,
+    streams: FrameStreams | None = None,
 ) -> Iterator[tuple[int, np.ndarray, int]]:
     """Yield ``(frame, cube, n_active)`` for every frame; ``cube`` is (chirp, channel, sample)
-    complex64. ``interference=False`` gives the same run with every interferer off."""
-    streams = FrameStreams(rng)
+    complex64. ``interference=False`` gives the same run with every interferer off (pass the
+    same ``streams``, or an rng in the same state, to get the same noise)."""
+    if streams is None:
+        if rng is None:
+            raise ValueError("give rng (a seeded numpy.random.Generator) or streams")
+        streams = FrameStreams(rng)
     for f in range(int(n_frames)) if frames is None else frames:
         cube, n_active = _frame(host, scene, int(f), streams, noise=noise, interference=interference)
         yield int(f), cube, n_active
@@ -274,30 +279,14 @@ def simulate_detections(
     progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
 ) -> xr.Dataset:
     """The detection-level twin for radars that report only detections (B: CA-CFAR, C: fixed
-    threshold): simulate the ADC run (or take ``adc``) and run it through
-    :func:`radarlab.chain.pipeline.process` with ``detector`` (or a full ``config``); return a
-    detection dataset like an ingested B/C log (``source="simulation"``)."""
-    from radarlab.chain.pipeline import ChainConfig, process
-    from radarlab.datasets import DETECTION_OPTIONAL, DETECTION_REQUIRED, detection_dataset
+    threshold): simulate the ADC run (or take ``adc``), run it through
+    :func:`radarlab.chain.pipeline.process` with ``detector`` (or a full ``config``) and return
+    the detection dataset, like an ingested B/C log (``source="simulation"``)."""
+    from radarlab.chain.pipeline import ChainConfig, detections_of, process
 
     if adc is None:
         adc = simulate_adc(host, scene, n_frames=n_frames, rng=rng, progress=progress)
     cfg = config if config is not None else ChainConfig(detector=detector)
-    out = process(adc, cfg)
-    cols = {k: out[k].values for k in DETECTION_REQUIRED if k in out}
-    extra = {k: out[k].values for k in DETECTION_OPTIONAL if k in out and out[k].dims == ("detection",)}
-    det_frame = cols.pop("detection_frame")
-    cols.pop("time_s", None)
-    frames = adc["frame"].values
-    return detection_dataset(
-        det_frame,
-        frame=frames,
-        frame_time_s=adc["frame_time_s"].values,
-        active_interferers=adc["active_interferers"].values,
-        radar=host.radar,
-        source="simulation",
-        format="simulation",
-        attrs={"detector": getattr(cfg, "detector", detector), "simulation_scene": scene.name},
-        **cols,
-        **extra,
-    )
+    det = detections_of(process(adc, cfg))
+    det.attrs.update({"simulation_scene": scene.name, "detector": cfg.detector, "source": "simulation"})
+    return det

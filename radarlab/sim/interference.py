@@ -417,7 +417,7 @@ def expected_inr(
     *,
     random_carrier: bool | None = None,
     range_window: np.ndarray | None = None,
-    n_carriers: int = 4001,
+    n_carriers: int = 1001,
 ) -> float:
     """Expected interference-to-noise ratio of one interferer in the range-Doppler map (linear).
 

@@ -1,0 +1,118 @@
+"""Noise-floor rise of a simulated run, per activation step, against its same-seed twin with
+every interferer off (``../shared/notes/physics.md``, "Noise floor convention").
+
+Frames are simulated block by block and run through the processing chain
+(:func:`radarlab.chain.pipeline.process`, detector off) so that the floor is the chain's one
+definition (:func:`radarlab.chain.noise.noise_floor_db`): mean power of the channel-integrated
+range-Doppler map away from the targets, zero Doppler and the band edges. Across the frames of
+a step the floors are averaged in power (``rise_db``) and, for comparison, in dB
+(``rise_db_mean_of_db``). The closed form of :func:`radarlab.sim.interference.expected_noise_rise_db`
+is reported beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import numpy as np
+
+from radarlab.datasets import adc_dataset
+from radarlab.sim.ifsim import FrameStreams, Scene, iter_frames
+from radarlab.sim.interference import expected_noise_rise_db
+from radarlab.sim.layouts import Layout
+
+__all__ = ["noise_floors_db", "rise_by_step"]
+
+
+def _floors(host: Any, blocks: list[np.ndarray], frames: list[int], config: Any) -> np.ndarray:
+    from radarlab.chain.pipeline import process
+
+    cube = np.stack(blocks)
+    ds = adc_dataset(
+        cube, host.waveform, frame=frames, source="simulation", format="simulation", radar=host.radar
+    )
+    return np.asarray(process(ds, config)["noise_floor_db"].values, dtype=np.float64)
+
+
+def noise_floors_db(
+    host: Any,
+    scene: Scene,
+    *,
+    n_frames: int,
+    rng: np.random.Generator,
+    config: Any = None,
+    block_frames: int = 16,
+    progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame noise floor with the interferers as planned and with all of them off (same
+    noise), dB of the input noise power per sample; and the active count: ``(floor, baseline,
+    n_active)``, each ``(n_frames,)``."""
+    from radarlab.chain.pipeline import ChainConfig
+
+    cfg = config or ChainConfig(detector="none", exclude_range_m=tuple(t.range_m for t in scene.targets))
+    streams = FrameStreams(rng)
+    floor = np.empty(n_frames)
+    base = np.empty(n_frames)
+    active = np.zeros(n_frames, dtype=np.int32)
+    starts: Iterable[int] = range(0, n_frames, block_frames)
+    if progress is not None:
+        starts = progress(starts)
+    for b0 in starts:
+        frames = list(range(b0, min(n_frames, b0 + block_frames)))
+        on, off = [], []
+        for f, cube, n_act in iter_frames(host, scene, n_frames=n_frames, frames=frames, streams=streams):
+            on.append(cube)
+            active[f] = n_act
+        for _, cube, _ in iter_frames(
+            host, scene, n_frames=n_frames, frames=frames, streams=streams, interference=False
+        ):
+            off.append(cube)
+        floor[frames] = _floors(host, on, frames, cfg)
+        base[frames] = _floors(host, off, frames, cfg)
+    return floor, base, active
+
+
+def _power_mean_db(x_db: np.ndarray) -> float:
+    return float(10.0 * np.log10(np.mean(10.0 ** (np.asarray(x_db) / 10.0))))
+
+
+def rise_by_step(
+    layout: Layout,
+    scene: Scene,
+    floor_db: np.ndarray,
+    baseline_db: np.ndarray,
+    *,
+    range_window: str | np.ndarray | None = "hann",
+) -> list[dict[str, Any]]:
+    """One record per activation step: frames, active ids and count, mean floor (power
+    average), rise over the same-seed noise-only twin (power average and mean of dB), and the
+    closed-form expected rise for the active interferers (weighted by ``range_window``, the
+    chain's range window by default: bursts do not sit uniformly along the chirp)."""
+    if isinstance(range_window, str):
+        from radarlab.chain.windows import get_window
+
+        range_window = get_window(range_window, layout.host.waveform.n_samples)
+    out = []
+    by_id = {itf.id: itf for itf in scene.interferers}
+    for start, stop, ids in layout.activation_steps():
+        sl = slice(start, stop)
+        active = [by_id[i] for i in sorted(ids) if i in by_id]
+        floor = _power_mean_db(floor_db[sl])
+        base = _power_mean_db(baseline_db[sl])
+        out.append(
+            {
+                "start_frame": int(start),
+                "stop_frame": int(stop),
+                "n_active": len(active),
+                "active": sorted(int(i) for i in ids),
+                "noise_floor_db": floor,
+                "baseline_db": base,
+                "rise_db": floor - base,
+                "rise_db_mean_of_db": float(np.mean(floor_db[sl] - baseline_db[sl])),
+                "closed_form_rise_db": (
+                    expected_noise_rise_db(layout.host, active, range_window=range_window) if active else 0.0
+                ),
+            }
+        )
+    return out
