@@ -3,8 +3,8 @@
 Convention: a plane wave from azimuth ``theta`` (positive towards increasing element position)
 gives element ``n`` the phase ``exp(+j 2 pi d n sin(theta))`` with ``d`` the spacing in
 wavelengths; the FFT over elements then peaks at spatial frequency ``d sin(theta)`` and the
-bin's ``azimuth_deg`` is ``asin(f / d)`` (NaN where ``|f / d| > 1``, i.e. invisible bins of a
-sparse array).
+bin's ``azimuth_deg`` is ``asin(f / d)`` (NaN where ``|f / d| > 1``: bins no plane wave reaches,
+which exist when ``d < 1/2``; for ``d > 1/2`` the axis is ambiguous (grating lobes)).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Tapering windows for the range, Doppler and angle FFTs (float32, periodic / DFT-even).
+"""Tapering windows for the range, Doppler and angle FFTs (float32; periodic / DFT-even, except
+Chebyshev, which is symmetric so that its sidelobes sit exactly at ``sidelobe_db``).
 
 Names: ``"hann"``, ``"hamming"``, ``"blackman"``, ``"chebyshev"`` (Dolph-Chebyshev with a
 sidelobe level ``sidelobe_db`` below the main lobe) and ``"none"`` / ``"rect"`` (all ones).
@@ -36,7 +37,7 @@ def get_window(name: str | None, n: int, *, sidelobe_db: float = 80.0) -> np.nda
     elif key in ("chebyshev", "chebwin", "cheb"):
         if not math.isfinite(sidelobe_db) or sidelobe_db <= 0:
             raise ValueError(f"sidelobe_db must be a positive finite number of dB, got {sidelobe_db!r}")
-        w = sw.chebwin(int(n), at=float(sidelobe_db), sym=False) if n > 1 else np.ones(1)
+        w = sw.chebwin(int(n), at=float(sidelobe_db), sym=True) if n > 1 else np.ones(1)
     else:
         raise ValueError(f"unknown window name {name!r}; expected one of {', '.join(WINDOW_NAMES)}")
     return np.asarray(w, dtype=np.float32)
