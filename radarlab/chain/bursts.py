@@ -62,6 +62,7 @@ __all__ = [
     "detect_bursts_block",
     "find_interferers",
     "mask_from_runs",
+    "slow_time_centre",
     "threshold_factor",
 ]
 
@@ -160,10 +161,20 @@ def _clean_runs(hit: np.ndarray, *, max_gap: int, min_length: int, guard: int) -
 
 
 # --- detection -----------------------------------------------------------------------------
+def slow_time_centre(x: np.ndarray) -> np.ndarray:
+    """Coordinate-wise median over the chirps (axis 1) of a (frame, chirp, channel, sample)
+    complex block, keepdims (the upper middle order statistic for an even chirp count)."""
+    x = np.ascontiguousarray(x, dtype=np.complex64)
+    n_f, n_c = x.shape[:2]
+    parts = np.moveaxis(x.view(np.float32).reshape(n_f, n_c, -1), 1, -1).copy()
+    k = n_c // 2
+    mid = np.partition(parts, k, axis=-1)[..., k]  # (frame, channel * sample * 2)
+    return np.ascontiguousarray(mid).reshape(n_f, 1, *x.shape[2:-1], x.shape[-1] * 2).view(np.complex64)
+
+
 def _feature(x: np.ndarray, feature: str) -> np.ndarray:
     if feature == "residual":
-        centre = np.median(x.real, axis=1, keepdims=True) + 1j * np.median(x.imag, axis=1, keepdims=True)
-        return x - centre.astype(x.dtype)
+        return x - slow_time_centre(x)
     if feature == "diff":
         d = np.empty_like(x)
         d[..., 1:] = x[..., 1:] - x[..., :-1]

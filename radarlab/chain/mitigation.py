@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg
 import xarray as xr
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.signal import lfilter, lfiltic
+from scipy.signal import lfilter
 
 from radarlab.chain.bursts import DETECT_PARAMS, _adc_array, burst_runs, detect_bursts_block, mask_from_runs
 from radarlab.datasets import ADC_DIMS
@@ -93,8 +93,8 @@ def taper_weights(mask: np.ndarray, taper_samples: int) -> np.ndarray:
     ``taper_samples`` samples on each side of every run of hits, 1 elsewhere."""
     m = np.asarray(mask, dtype=bool)
     n = m.shape[-1]
-    idx = np.arange(n)
-    big = np.int64(4 * n + 4 * taper_samples + 4)
+    idx = np.arange(n, dtype=np.int32)
+    big = np.int32(4 * n + 4 * taper_samples + 4)
     last = np.where(m, idx, -big)
     last = np.maximum.accumulate(last, axis=-1)
     nxt = np.where(m, idx, big)
@@ -125,7 +125,17 @@ def _fb_lstsq_ar(segments: list[np.ndarray], order: int) -> np.ndarray | None:
     b_vec = np.concatenate(rhs).astype(np.complex128)
     if a_mat.shape[0] < order:
         return None
-    coef, *_ = scipy.linalg.lstsq(a_mat, b_vec, lapack_driver="gelsy", check_finite=False)
+    # normal equations (order x order, Hermitian), lightly loaded for rank-deficient data;
+    # einsum keeps these small products off the threaded BLAS, whose start-up dominates here
+    a_h = a_mat.conj()
+    gram = np.einsum("ki,kj->ij", a_h, a_mat)
+    gram[np.diag_indices(order)] += 1e-9 * max(float(np.trace(gram).real) / order, 1e-300)
+    try:
+        coef = scipy.linalg.solve(gram, np.einsum("ki,k->i", a_h, b_vec), assume_a="pos", check_finite=False)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(coef)):
+        return None
     poly = np.concatenate(([1.0], -coef))
     roots = np.roots(poly)
     outside = np.abs(roots) > 1.0
@@ -137,14 +147,15 @@ def _fb_lstsq_ar(segments: list[np.ndarray], order: int) -> np.ndarray | None:
 
 def _predict(history: np.ndarray, poly: np.ndarray, n: int) -> np.ndarray:
     """Continue each row of ``history`` (channel, >= order samples, oldest first) by ``n``
-    samples with the AR model ``poly``."""
+    samples with the AR model ``poly`` (all-pole filter run on zeros from the history's state)."""
     order = poly.shape[0] - 1
-    out = np.empty((history.shape[0], n), dtype=np.complex128)
-    zeros = np.zeros(n, dtype=np.complex128)
-    for c in range(history.shape[0]):
-        past = history[c, -order:][::-1]  # most recent first, as lfiltic wants
-        zi = lfiltic([1.0], poly, past)
-        out[c], _ = lfilter([1.0], poly, zeros, zi=zi)
+    past = history[:, ::-1][:, :order]  # most recent first
+    # transposed direct-form-II state of 1 / A(z) after the outputs ``past`` (what
+    # scipy.signal.lfiltic gives row by row): zi[k] = -sum_j a[k + j] y[-j]
+    idx = np.arange(1, order + 1)[:, None] + np.arange(order)[None, :]
+    taps = np.where(idx <= order, poly[np.minimum(idx, order)], 0.0)
+    zi = -np.einsum("cj,jk->ck", past, taps)
+    out, _ = lfilter([1.0], poly, np.zeros((history.shape[0], n), dtype=np.complex128), axis=-1, zi=zi)
     return out
 
 
@@ -200,6 +211,9 @@ def mitigate_block(x: np.ndarray, method: str, mask: np.ndarray | None = None, *
     if method == "zero":
         return np.where(mask, np.complex64(0), x).astype(np.complex64, copy=False)
     if method == "taper":
+        shared = mask.any(axis=2, keepdims=True)
+        if np.array_equal(shared, mask.all(axis=2, keepdims=True)):
+            mask = shared  # one mask for every channel: compute the window once
         return (x * taper_weights(mask, meth["taper_samples"])).astype(np.complex64, copy=False)
     return ar_fill_block(x, mask, **meth)
 
