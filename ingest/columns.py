@@ -826,7 +826,7 @@ def _frames(
         if not np.all(fr == np.round(fr)):
             i = int(np.argmax(fr != np.round(fr)))
             raise InputError(
-                f"frame column holds a non-integer frame number {fr[i]!r} at row {int(rows[i])}",
+                f"frame column holds a non-integer frame number {fr[i]:g} at row {int(rows[i])}",
                 path=path,
                 fix="map the frame counter in columns.detection_frame / frame_column",
             )
