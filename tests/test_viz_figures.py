@@ -108,6 +108,8 @@ def test_top_view_figure(adc, tmp_path):
 
 def test_pick_compare_frames():
     assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 0])) == (0, 3)
+    # among the frames with the most active, the one interference actually hit hardest
+    assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 0]), np.array([-20, -20, -15, -19, -12, -20.0])) == (0, 4)
     assert pick_compare_frames(np.array([2, 2])) == (None, 0)
     assert pick_compare_frames(np.array([0, 0])) == (0, None)
     assert pick_compare_frames(np.array([-1, -1, -1]), np.array([-20.0, -10.0, -25.0])) == (2, 1)

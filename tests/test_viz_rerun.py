@@ -58,7 +58,9 @@ def test_entity_paths_and_timelines(written):
     assert len(reader.blueprints()) == 1  # the default blueprint is stored in the file
     # 6 frames, at most 3 with maps: every 2nd frame
     assert summary.map_frames == [0, 2, 4] and summary.map_step == 2
-    assert (summary.clean_frame, summary.interfered_frame) == (0, 3)
+    # pinned: the first clean frame; of the interfered ones (3, 4, 5) the one hit hardest
+    nf = scalars(table(store, "/series/db/noise_floor"))
+    assert (summary.clean_frame, summary.interfered_frame) == (0, 3 + int(np.argmax(nf[3:])))
 
 
 def test_logged_range_doppler_equals_chain(written):
@@ -73,7 +75,7 @@ def test_logged_range_doppler_equals_chain(written):
         np.testing.assert_array_equal(logged, expected)
     # the pinned interfered frame too, and its time / activation stamps
     pinned = tensors(table(store, "/data/compare/interfered/range_doppler_db", static=True))[0]
-    np.testing.assert_array_equal(pinned, chain["range_doppler"].sel(frame=3).values)
+    np.testing.assert_array_equal(pinned, chain["range_doppler"].sel(frame=summary.interfered_frame).values)
     assert tbl.column("active_interferers").to_pylist() == [0, 0, 1]
     times_ns = tbl.column("time").cast("int64").to_pylist()
     np.testing.assert_allclose(np.asarray(times_ns) * 1e-9, ds["frame_time_s"].values[[0, 2, 4]], atol=1e-9)
@@ -164,3 +166,22 @@ def test_select_frames_bounds_and_decimation():
     assert step == 1 and list(maps) == list(range(10))
     with pytest.raises(ValueError, match="no frames"):
         select_frames(nums, (0, 50), 4)
+
+
+def test_simulator_layout_as_setup(tmp_path):
+    from radarlab.sim.layouts import preset_layout
+
+    layout = preset_layout("field-a")  # 15 interferers at 5/10/15 m; interferer 1 on from frame 4
+    ds = detection_dataset([0, 5], time_s=[0.0, 5 / 15], range_m=[20.1, 40.0], azimuth_deg=[0.0, 0.0],
+                           velocity_mps=[0.0, 0.0], snr_db=[30.0, 25.0], frame=np.arange(6),
+                           frame_time_s=np.arange(6) / 15, active_interferers=[0, 0, 0, 0, 1, 1])
+    write_rrd(ds, tmp_path / "layout.rrd", session=layout, strict=True)
+    _, store = open_store(tmp_path / "layout.rrd")
+    targets = points(table(store, "/top_view/targets", static=True))[0]
+    np.testing.assert_allclose(sorted(np.hypot(targets[:, 0], targets[:, 1])), [20.0, 40.0, 60.0], rtol=1e-6)
+    itf = table(store, "/top_view/interferers")
+    assert itf.column("frame").to_pylist() == [0, 4]
+    on = [sum(c == 0xE62828FF for c in row) for row in itf.column("Points2D:colors").to_pylist()]
+    assert on == [0, 1]
+    np.testing.assert_array_equal(scalars(table(store, "/series/db/snr/" + layout.targets[0].name)),
+                                  [30.0, np.nan, np.nan, np.nan, np.nan, np.nan])

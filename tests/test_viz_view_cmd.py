@@ -49,10 +49,11 @@ def test_view_rrd_json_on_session(session_dir, tmp_path):
     info = json.loads(res.stdout.strip().splitlines()[-1])
     assert info["rrd"] == str(out) and info["kind"] == "adc"
     assert info["map_frames"] == [0, 1, 2, 3]
-    assert (info["clean_frame"], info["interfered_frame"]) == (0, 2)
     _, store = open_store(out)
     ds = open_recording(session_dir)
     chain = process(ds, ChainConfig(), target_ranges_m=[10.0])
+    nf = chain["noise_floor_db"].values
+    assert (info["clean_frame"], info["interfered_frame"]) == (0, 2 + int(np.argmax(nf[2:])))
     logged = tensors(table(store, "/data/range_doppler_db"))
     np.testing.assert_array_equal(logged[2], chain["range_doppler"].values[2])
     np.testing.assert_array_equal(scalars(table(store, "/series/db/snr/cr10")), chain["reference_snr_db"].values[:, 0])

@@ -186,9 +186,11 @@ def pick_compare_frames(active_interferers: np.ndarray, noise_floor_db: np.ndarr
                         ) -> tuple[int | None, int | None]:
     """Positions of the interference-free and the interfered frame to compare.
 
-    Known activation: the first frame with none active, and the first frame with the most
-    active (``None`` where there is no such frame). Unknown activation (all -1): the frames of
-    the lowest and the highest noise floor when ``noise_floor_db`` is given.
+    Known activation: the first frame with none active, and among the frames with the most
+    active the one with the highest noise floor (the first of them without ``noise_floor_db``;
+    interference hits some frames and misses others); ``None`` where there is no such frame.
+    Unknown activation (all -1): the frames of the lowest and the highest noise floor when
+    ``noise_floor_db`` is given.
     """
     act = np.asarray(active_interferers)
     if act.size == 0:
@@ -198,6 +200,10 @@ def pick_compare_frames(active_interferers: np.ndarray, noise_floor_db: np.ndarr
         clean = np.flatnonzero(act == 0)
         top = int(act[known].max())
         hit = np.flatnonzero(act == top) if top > 0 else np.array([], dtype=int)
+        if hit.size and noise_floor_db is not None:
+            nf_hit = np.asarray(noise_floor_db, dtype=float)[hit]
+            if np.isfinite(nf_hit).any():
+                hit = hit[[int(np.nanargmax(nf_hit))]]
         return (int(clean[0]) if clean.size else None), (int(hit[0]) if hit.size else None)
     if noise_floor_db is None:
         return None, None

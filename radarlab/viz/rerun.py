@@ -36,6 +36,7 @@ blocks of ``block_frames`` frames, so memory stays bounded by one block.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +63,7 @@ from radarlab.viz.maps import (
     map_scales,
     pick_compare_frames,
 )
+from radarlab.viz.setup import Setup, setup_of
 
 __all__ = [
     "APPLICATION_ID",
@@ -218,7 +220,7 @@ def _snr_colors(snr_db: np.ndarray, limits: tuple[float, float], cmap: str) -> n
     return matplotlib.colormaps[cmap](np.nan_to_num(norm), bytes=True)
 
 
-def _log_setup(log: _Logger, session: Any) -> None:
+def _log_setup(log: _Logger, session: Setup | None) -> None:
     log.log("top_view/host", rr.Points2D([[0.0, 0.0]], radii=0.4, colors=[[0, 0, 0]], labels=["host"]),
             static=True)
     if session is None:
@@ -229,23 +231,23 @@ def _log_setup(log: _Logger, session: Any) -> None:
                                                 labels=[t.name for t in session.targets]), static=True)
 
 
-def _interferer_points(session: Any) -> tuple[np.ndarray, list[int], list[str]]:
+def _interferer_points(session: Setup) -> tuple[np.ndarray, list[int], list[str]]:
     itfs = list(session.interferers)
     pos = _top_xy([i.range_m for i in itfs], [i.azimuth_deg for i in itfs])
     return pos, [i.id for i in itfs], [f"I{i.id} (array {i.array})" for i in itfs]
 
 
-def _log_interferers(log: _Logger, session: Any, frames: np.ndarray, times: np.ndarray,
+def _log_interferers(log: _Logger, session: Setup | None, frames: np.ndarray, times: np.ndarray,
                      active: np.ndarray | None) -> None:
     if session is None or not session.interferers:
         return
     pos, ids, labels = _interferer_points(session)
-    if not session.activation:
+    sets = session.active_sets(frames, times)
+    if sets is None:
         log.log("top_view/interferers", rr.Points2D(pos, radii=0.35, colors=[_IDLE_RGB], labels=labels),
                 static=True)
         return
-    sets = session.active_sets(frames, times)
-    previous: tuple[int, ...] | None = None
+    previous: frozenset[int] | None = None
     for k, on in enumerate(sets):
         if on == previous:
             continue  # latest-at semantics: log only where the set changes
@@ -285,12 +287,19 @@ def _log_maps(log: _Logger, prefix: str, data_path: str, maps: FrameMaps, scales
         log.log(f"{prefix}/range_doppler/detections", rr.Points2D(np.zeros((0, 2), np.float32)))
 
 
-def _target_names(session: Any, n: int, coord: Any = None) -> list[str]:
+def _entity_name(name: str) -> str:
+    """``name`` usable as one entity-path part (letters, digits, ``_``, ``-``, ``.``)."""
+    return re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_"
+
+
+def _target_names(session: Setup | None, n: int, coord: Any = None) -> list[str]:
     if session is not None and len(session.targets) == n:
-        return [t.name for t in session.targets]
-    if coord is not None and len(coord) == n:
-        return [str(c) for c in np.asarray(coord)]
-    return [f"target{k}" for k in range(n)]
+        names = [t.name for t in session.targets]
+    elif coord is not None and len(coord) == n:
+        names = [f"target{c}" for c in np.asarray(coord)]
+    else:
+        names = [f"target{k}" for k in range(n)]
+    return [_entity_name(s) for s in names]
 
 
 @dataclass
@@ -322,7 +331,7 @@ def _det_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
 
 
 def _scan_adc(ds: xr.Dataset, sel: np.ndarray, config: ChainConfig, target_ranges_m: list[float] | None,
-              session: Any, options: ViewOptions, progress: Progress | None) -> _PerFrame:
+              session: Setup | None, options: ViewOptions, progress: Progress | None) -> _PerFrame:
     """Pass 1: the chain over every selected frame, block by block; keep the per-frame numbers."""
     nf, snr, dets = [], [], []
     target_coord = None
@@ -352,7 +361,7 @@ def _scan_adc(ds: xr.Dataset, sel: np.ndarray, config: ChainConfig, target_range
     )
 
 
-def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Any) -> _PerFrame:
+def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Setup | None) -> _PerFrame:
     """A detection log: per-frame counts and, with a session, the SNR of the strongest
     detection within a range gate of each reference target (NaN where none)."""
     frames = np.asarray(ds["frame"].values[sel])
@@ -364,11 +373,12 @@ def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Any) -> _PerFrame
     if session is not None and session.targets:
         pos = np.searchsorted(frames, det["detection_frame"])
         snr_arr = np.full((frames.size, len(session.targets)), np.nan)
-        gate_m = float((session.analysis or {}).get("target_gate_m", 1.0))
+        analysis = getattr(session.session, "analysis", None) or {}
+        gate_m = float(analysis.get("target_gate_m", 1.0))
         for j, t in enumerate(session.targets):
             near = np.abs(det["range_m"] - t.range_m) <= gate_m
             np.fmax.at(snr_arr[:, j], pos[near], det["snr_db"][near])
-        names = [t.name for t in session.targets]
+        names = _target_names(session, len(session.targets))
     act = np.asarray(ds["active_interferers"].values[sel])
     return _PerFrame(frames=frames, times=_filled_times(ds["frame_time_s"].values[sel]),
                      active=act if (act >= 0).all() else None, noise_floor_db=None, snr_db=snr_arr,
@@ -445,14 +455,16 @@ def log_dataset(
     strict: bool | None = None,
 ) -> ViewSummary:
     """Log ``ds`` (ADC or detection dataset) to ``rec``; see the module docstring for what
-    goes where. ``session`` (an :class:`ingest.session.Session`) adds the reference targets,
-    the interferers and their activation; ``strict`` is passed to every log call (tests use
+    goes where. ``session`` (an :class:`ingest.session.Session` or a simulator
+    :class:`~radarlab.sim.layouts.Layout`) adds the reference targets, the interferers and
+    their activation; ``strict`` is passed to every log call (tests use
     True so bad data raises instead of being dropped). Returns a :class:`ViewSummary`."""
     options = options or ViewOptions()
     if not (is_adc(ds) or is_detections(ds)):
         raise ValueError("view needs an ADC dataset (variable 'adc') or a detection dataset "
                          "(dim 'detection')")
     log = _Logger(rec, strict)
+    session = setup_of(session)
     sel, map_pos, step = select_frames(ds["frame"].values, options.frames, options.max_frames)
     _log_setup(log, session)
     target_ranges = [t.range_m for t in session.targets] if session is not None and session.targets else None
