@@ -35,7 +35,8 @@ class RadarlabBackend(BackendEntrypoint):
     format: ClassVar[str | None] = None
     description = "radarlab recording"
     url = "https://github.com/radarlab/radarlab"
-    open_dataset_parameters = ("filename_or_obj", "drop_variables", "config", "options", "partial", "waveform")
+    open_dataset_parameters = ("filename_or_obj", "drop_variables", "config", "options", "partial",
+                               "waveform")
 
     def open_dataset(  # type: ignore[override]
         self,
@@ -51,7 +52,8 @@ class RadarlabBackend(BackendEntrypoint):
 
         path = _path(filename_or_obj)
         if path is None:
-            raise TypeError(f"{type(self).__name__} opens files by path, got {type(filename_or_obj).__name__}")
+            kind = type(filename_or_obj).__name__
+            raise TypeError(f"{type(self).__name__} opens files by path, got {kind}")
         ds = open_recording(path, format=self.format, config=config, options=options, partial=partial,
                             waveform=waveform)
         if drop_variables:

@@ -241,9 +241,10 @@ def size_diagnosis(actual: int, waveform: Waveform, layout: Layout) -> str:
     if waveform.n_tx > 1:
         candidates.append((f"{c // waveform.n_tx} chirps per frame instead of {c} (TX count)",
                            s * (c // waveform.n_tx) * r * w * 2))
-    for cause, fb in candidates:
-        if fb and actual >= fb and actual % fb == 0:
-            return f"most likely cause: {cause}: the size fits {actual // fb} whole frame(s) of {fb} bytes"
+    fits = [f"{cause} (the size is {actual // fb} whole frame(s) of {fb} bytes)"
+            for cause, fb in candidates if fb and actual >= fb and actual % fb == 0]
+    if fits:
+        return "most likely cause: " + "; or ".join(fits[:3])
     return ("no single change of sample count, RX count or complex/real mode fits the size; "
             "check n_samples, n_chirps, the RX mask and the complex mode")
 
@@ -338,10 +339,9 @@ def _auto_slots(stream: ByteStream, path: Path, waveform: Waveform, layout: Layo
     given = _layout_options(options)
     if "rx_slots" in given or layout.slots >= 4 or max(layout.rx_mask) >= 4:
         return layout
-    fb = layout.chirp_bytes(waveform.n_samples) * waveform.n_chirps
     four = layout.with_changes(rx_slots=4)
     fb4 = four.chirp_bytes(waveform.n_samples) * waveform.n_chirps
-    if stream.size % fb == 0 or stream.size % fb4 != 0:
+    if stream.size < fb4 or stream.size % fb4 != 0:
         return layout
     first = stream.read(0, fb4).view(np.int16).reshape(waveform.n_chirps, -1)
     disabled = [s for s in range(4) if s not in layout.rx_mask]

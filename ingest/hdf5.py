@@ -131,7 +131,7 @@ def write_hdf5(ds: xr.Dataset, path: str | Path, *, compression: str | None = No
             name = str(name)
             data = var
             dtype = var.dtype
-            store_dtype = np.uint8 if dtype == bool else dtype
+            store_dtype = np.uint8 if dtype.kind == "b" else dtype
             if dtype.kind in "OUS":
                 store_dtype = h5py.string_dtype()
             kwargs: dict[str, Any] = {}
@@ -141,12 +141,13 @@ def write_hdf5(ds: xr.Dataset, path: str | Path, *, compression: str | None = No
                 kwargs["chunks"] = (1, *var.shape[1:])
             dset = f.create_dataset(name, shape=var.shape, dtype=store_dtype, **kwargs)
             if var.ndim == 0:
-                dset[()] = np.asarray(data.values).astype(store_dtype) if dtype.kind not in "OUS" else str(data.values)
+                value = np.asarray(data.values)
+                dset[()] = value.astype(store_dtype) if dtype.kind not in "OUS" else str(value)
             elif var.ndim and var.shape[0]:
                 step = max(1, (64 << 20) // max(1, var.nbytes // var.shape[0]))
                 for a in range(0, var.shape[0], step):
                     block = np.asarray(data[a: a + step].values)
-                    dset[a: a + step] = block.astype(store_dtype) if dtype.kind not in "OUS" else block.astype(str)
+                    dset[a: a + step] = block.astype(str if dtype.kind in "OUS" else store_dtype)
             _write_attrs(dset, var.attrs)
             dset.attrs[_DIMS_ATTR] = json.dumps([str(d) for d in var.dims])
             dset.attrs["radarlab_dtype"] = str(dtype)

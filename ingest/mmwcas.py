@@ -59,7 +59,8 @@ def read_idx(path: str | Path) -> tuple[np.ndarray, int]:
     n = int(head["num_idx"])
     need = _IDX_HEADER.itemsize + n * _IDX_RECORD.itemsize
     if len(raw) < need:
-        raise InputError(f"the index header lists {n} frames ({need} bytes) but the file has {len(raw)} bytes",
+        raise InputError(f"the index header lists {n} frames ({need} bytes) but the file has "
+                         f"{len(raw)} bytes",
                          path=p)
     recs = np.frombuffer(raw, _IDX_RECORD, count=n, offset=_IDX_HEADER.itemsize)
     return recs, int(head["data_file_size"])
@@ -166,18 +167,21 @@ def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None
         waveform, _ = read_waveform_config(config)
     tx_order = opts.pop("tx_order", list(range(waveform.n_tx)))
     if len(tx_order) != waveform.n_tx:
-        raise InputError(f"option tx_order names {len(tx_order)} TX but the waveform has n_tx = {waveform.n_tx}",
+        raise InputError(f"option tx_order names {len(tx_order)} TX but the waveform has "
+                         f"n_tx = {waveform.n_tx}",
                          path=first)
     for key in ("scheme", "rx_mask", "rx_slots"):
         opts.pop(key, None)
     layout = Layout.from_options({**opts, "scheme": "iq_pairs", "rx_mask": [0, 1, 2, 3]}, path=first)
     if not layout.is_complex:
-        raise InputError("cascade captures are complex; layout option complex = false does not apply", path=first)
+        raise InputError("cascade captures are complex; layout option complex = false does not apply",
+                         path=first)
     waveform = waveform.replace(n_rx=16)
     fb = layout.chirp_bytes(waveform.n_samples) * waveform.n_chirps
     streams, offsets, times, valid_frames = [], [], [], []
     for files_of_set in sets:
-        recs, _ = read_idx(files_of_set["master"].with_name(files_of_set["master"].name.replace("_data", "_idx")))
+        master = files_of_set["master"]
+        recs, _ = read_idx(master.with_name(master.name.replace("_data", "_idx")))
         dev_streams = []
         n_ok = len(recs)
         for d in DEVICE_NAMES:
@@ -186,7 +190,8 @@ def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None
             sizes = recs["size"].astype(np.int64)
             if len(recs) and np.any((sizes != fb) & (sizes != 0)):
                 bad = int(sizes[sizes != fb][0])
-                raise InputError(f"the index lists frames of {bad} bytes but this configuration's frame is {fb} "
+                raise InputError(f"the index lists frames of {bad} bytes but this configuration's frame is "
+                                 f"{fb} "
                                  f"bytes; {size_diagnosis(bad, waveform.replace(n_rx=4), layout)}", path=data)
             fits = int(np.count_nonzero(recs["offset"].astype(np.int64) + fb <= size))
             n_ok = min(n_ok, fits)

@@ -68,7 +68,8 @@ class NpyCubeReader:
         return np.asarray(a, dtype=np.complex64)
 
 
-def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = None, config: Path | None = None,
+def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = None,
+                  config: Path | None = None,
                   options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
     """Open a ``.npy`` cube (see the module docstring) as a lazy ADC dataset."""
     from ingest.tiprofile import read_waveform_config
