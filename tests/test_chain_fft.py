@@ -27,7 +27,8 @@ def test_windows_are_float32_and_named():
     assert cg == pytest.approx(0.5, abs=1e-6) and ng == pytest.approx(0.375, abs=1e-6)
     # Chebyshev: the sidelobes sit at the requested level below the main lobe
     spec = np.abs(np.fft.fft(get_window("chebyshev", 64, sidelobe_db=60.0), 4096))
-    spec_db = 20 * np.log10(spec / spec.max())
+    with np.errstate(divide="ignore"):
+        spec_db = 20 * np.log10(spec / spec.max())
     first_null = np.argmax(np.diff(spec_db[:400]) > 0)
     assert spec_db[first_null:2048].max() == pytest.approx(-60.0, abs=0.5)
 

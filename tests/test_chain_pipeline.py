@@ -167,3 +167,33 @@ def test_process_command_writes_netcdf_and_json_steps(tmp_path, eager_ds):
     assert detections_of(back).sizes["frame"] == N_FRAMES
     res = CliRunner().invoke(cli, ["process", str(src), "-o", str(tmp_path / "x.nc"), "--frames", "40:50"])
     assert res.exit_code != 0 and "selects no frame" in str(res.exception or res.output)
+
+
+def test_detection_list_from_the_building_blocks(eager_ds):
+    from radarlab.chain.cfar import ca_cfar
+    from radarlab.chain.detections import detection_list
+    from radarlab.chain.fft import doppler_fft, range_fft
+    from radarlab.chain.integrate import noncoherent_integration
+    from radarlab.chain.peaks import group_peaks
+    from radarlab.datasets import validate_detections
+
+    cube = doppler_fft(range_fft(eager_ds.isel(frame=slice(0, 2))))
+    power = noncoherent_integration(cube)
+    mask, _ = ca_cfar(power.values, guard=(2, 2), train=(4, 8), pfa=1e-4, axes=(-2, -1), n_looks=4)
+    det = detection_list(power, group_peaks(mask, power.values), cube=cube)
+    validate_detections(det)
+    strong = det.where(det.snr_db > 25, drop=True)
+    np.testing.assert_array_equal(strong.detection_frame, [0, 1])
+    np.testing.assert_allclose(strong.range_m, 35.0, atol=WF.range_resolution_m / 2)
+    np.testing.assert_allclose(strong.azimuth_deg, 20.0, atol=2.0)
+    np.testing.assert_array_equal(det.active_interferers, [0, 0])
+
+
+def test_whole_chain_false_alarm_rate_on_noise():
+    """Rectangular windows keep the map's cells independent: the chain's CA-CFAR then runs at
+    its design P_fa (Hann windows correlate neighbouring cells and raise it by ~15 %)."""
+    x = complex_noise(np.random.default_rng(21), (16, 128, 4, WF.n_samples))
+    ds = adc_dataset(x, WF.replace(n_chirps=128))
+    cfg = ChainConfig(pfa=1e-3, group_peaks=False, range_window="none", doppler_window="none")
+    out = process(ds, cfg)
+    assert out.sizes["detection"] / (16 * 128 * WF.n_samples) == pytest.approx(1e-3, rel=0.2)
