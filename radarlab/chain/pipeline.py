@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -71,7 +71,6 @@ class ChainConfig:
     spacing_wavelengths: float = 0.5
     mitigation: str | None = None
     block_frames: int | None = None
-    extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         if self.detector not in DETECTORS:
@@ -219,7 +218,12 @@ def process(
     """Run the chain on an ADC dataset; return one dataset with ``range_doppler`` (frame,
     doppler, range; dB, float32), ``noise_floor_db`` (frame), ``reference_snr_db`` (frame,
     target; when ``target_ranges_m`` is given) and the detection variables on dim
-    ``detection`` (it passes :func:`validate_maps` and :func:`validate_detections`).
+    ``detection``. The detections' ``range_m`` / ``velocity_mps`` are stored as
+    ``detection_range_m`` / ``detection_velocity_mps`` because the plain names are the maps'
+    coordinates; :func:`detections_of` returns the detection dataset with its own names. The
+    result passes :func:`validate_maps`; ``detections_of(result)`` passes
+    :func:`validate_detections`. Detection ``snr_db`` is over the frame's noise floor; the CFAR
+    uses ``n_looks`` = the number of channels integrated.
 
     ``frames``: a slice, ``(start, stop)`` or frame positions. ``keep_range_profile`` also
     returns the complex ``range_profile`` (frame, chirp, channel, range; memory-heavy).
