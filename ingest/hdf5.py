@@ -211,7 +211,7 @@ def open_hdf5(paths: Sequence[str | Path], *, waveform: Waveform | None = None, 
             stated = str(dset.attrs.get("radarlab_dtype", dset.dtype))
             as_bool = stated == "bool"
             var_attrs = _read_attrs(dset)
-            if name in coord_names or dset.size < 1 << 16:
+            if name in coord_names or dset.ndim == 0 or dset.dtype.kind == "O":
                 data: Any = dset[()]
                 if stated.startswith(("<U", "|S", "object", "<S")) or dset.dtype.kind == "O":
                     data = np.asarray(dset.asstr()[()]) if dset.ndim else dset.asstr()[()]
