@@ -66,6 +66,12 @@ def test_os_cfar_1d_holds_design_pfa(rng, pfa):
     assert mask.mean() == pytest.approx(pfa, rel=0.2)
 
 
+def test_os_cfar_after_channel_integration_holds_design_pfa(rng):
+    power = exp_power(rng, (100, 20_000), looks=4)  # 2e6 cells, 4 channels averaged
+    mask, _ = os_cfar(power, guard=1, train=8, pfa=1e-3, axes=(-1,), n_looks=4)
+    assert mask.mean() == pytest.approx(1e-3, rel=0.2)
+
+
 def test_os_cfar_2d_holds_design_pfa_and_low_rank_edges(rng):
     power = exp_power(rng, (8, 384, 384))  # 1.2e6 cells
     mask, _ = os_cfar(power, guard=1, train=3, pfa=1e-3, axes=(-2, -1))
