@@ -141,3 +141,36 @@ def test_clustering_known_answer():
     np.testing.assert_allclose(out["interferer_slope_hz_per_s"].values, [28e12, 30.001e12], atol=1.5e9)
     np.testing.assert_array_equal(out["interferer_of_burst"].values, [0, 0, 0, 1, 1, 1, -1])
     np.testing.assert_array_equal(out["interferer_n_bursts"].values, [3, 3])
+
+
+def test_lost_chirps_are_not_bursts(session):
+    _, _, ds, _ = session
+    x = ds["adc"].values.copy()
+    x[0, 10] = 0  # a lost packet, zero-filled, in the interference-free frame with a strong echo
+    hit = bursts.detect_bursts(ds.assign(adc=(ds["adc"].dims, x, ds["adc"].attrs)))
+    assert not hit.isel(frame=0, chirp=10).any()
+
+
+@pytest.mark.realdata
+def test_interference_free_real_cube_is_almost_unmarked(realdata):
+    from ingest.npycube import open_npy_cube
+    from radarlab.waveform import Waveform
+
+    # OpenRadar's doppler example (IWR, 128 loops x 8 virtual channels x 128 samples; no
+    # radar-to-radar interference) with its stated parameters
+    wf = Waveform(
+        carrier_hz=77.4201e9,
+        slope_hz_per_s=60e12,
+        sample_rate_hz=2.5e6,
+        n_samples=128,
+        chirp_duration_s=62e-6,
+        pri_s=92e-6,
+        n_chirps=256,
+        frame_rate_hz=10.0,
+        n_rx=4,
+        n_tx=2,
+    )
+    ds = open_npy_cube([realdata / "OpenRadar" / "assets" / "doppler_example_1.npy"], waveform=wf)
+    assert float(bursts.detect_bursts(ds, feature="magnitude").mean()) == 0.0
+    # strong moving echoes beating in slow time: a small share, well below any real burst load
+    assert float(bursts.detect_bursts(ds).mean()) < 0.01

@@ -22,7 +22,12 @@ Detection (:func:`detect_bursts`) is an order-statistic CFAR on a per-sample pow
   threshold factor then comes from a Gamma(n_channel) law instead of an exponential one.
 
 The threshold is ``level * Q(n, pfa) / median(Gamma(n))``, so ``pfa`` is the per-sample false
-alarm probability in noise. Runs of hits are then cleaned per chirp: gaps of at most
+alarm probability in noise (nominal: the level is itself estimated from the frame's chirps, which
+raises the rate by ~10 % for 256 chirps). Chirps that are entirely zero (lost packets) are never
+marked. Limits: the default residual removes *static* echoes only; moving echoes well above the
+noise per sample beat against each other in slow time and can be marked where they add up (on
+an interference-free public IWR cube with strong moving targets, 0.6 % of samples; the
+``"magnitude"`` feature marked none there). Runs of hits are then cleaned per chirp: gaps of at most
 ``max_gap`` samples are filled, runs shorter than ``min_length`` dropped and the survivors
 widened by ``guard`` samples on each side.
 
@@ -210,6 +215,11 @@ def detect_bursts_block(
         power = power.sum(axis=2, keepdims=True)
     level = np.median(power, axis=1 if reference == "slow_time" else 3, keepdims=True)
     hit = power > level * threshold_factor(n_dof, pfa)
+    # chirps that hold no data (lost packets are zero-filled) are never bursts
+    empty = ~np.any(np.asarray(x) != 0, axis=3, keepdims=True)
+    if share_channels:
+        empty = empty.all(axis=2, keepdims=True)
+    hit &= ~empty
     hit = _clean_runs(hit, max_gap=int(max_gap), min_length=int(min_length), guard=int(guard))
     return np.broadcast_to(hit, x.shape).copy() if share_channels else hit
 
