@@ -99,7 +99,7 @@ def simulate(
     floor, base, _ = noise_floors_db(
         host, scene, n_frames=layout.n_frames, rng=run_rng, progress=lambda it: progress(it, "noise floors")
     )
-    steps = rise_by_step(layout, scene, floor, base)
+    steps = rise_by_step(host, scene, floor, base)
     emit_json(
         {
             "output": str(path),

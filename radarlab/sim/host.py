@@ -25,6 +25,7 @@ Units and conventions (``../shared/notes/physics.md``):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -104,10 +105,33 @@ class IFFilter:
         lo, hi = self.support_hz()
         if self.shape == "ideal":
             return np.clip(x - lo, 0.0, hi - lo)
-        grid = np.linspace(lo, hi, 20001)
-        h2 = self.response(grid) ** 2
-        cum = np.concatenate([[0.0], np.cumsum(0.5 * (h2[1:] + h2[:-1]) * np.diff(grid))])
-        return np.interp(x, grid, cum, left=0.0, right=cum[-1])
+        grid, g, _ = _integral_tables(self)
+        return np.interp(x, grid, g, left=0.0, right=g[-1])
+
+    def power_integral2(self, frequency_hz: np.ndarray) -> np.ndarray:
+        """The antiderivative of :meth:`power_integral` (zero below the support), Hz^2; it gives
+        the average of G over uniformly distributed offsets in closed form."""
+        x = np.asarray(frequency_hz, dtype=np.float64)
+        lo, hi = self.support_hz()
+        if self.shape == "ideal":
+            width = hi - lo
+            d = np.clip(x - lo, 0.0, None)
+            return np.where(d <= width, 0.5 * d * d, width * d - 0.5 * width * width)
+        grid, g, gg = _integral_tables(self)
+        inside = np.interp(x, grid, gg, left=0.0, right=gg[-1])
+        return np.where(x > grid[-1], gg[-1] + g[-1] * (x - grid[-1]), inside)
+
+
+@functools.lru_cache(maxsize=64)
+def _integral_tables(filt: IFFilter) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grid over the support, G and its antiderivative on it (trapezoidal), cached per filter."""
+    lo, hi = filt.support_hz()
+    grid = np.linspace(lo, hi, 20001)
+    h2 = filt.response(grid) ** 2
+    dx = np.diff(grid)
+    g = np.concatenate([[0.0], np.cumsum(0.5 * (h2[1:] + h2[:-1]) * dx)])
+    gg = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * dx)])
+    return grid, g, gg
 
 
 def gaussian_pattern(

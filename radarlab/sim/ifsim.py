@@ -36,6 +36,7 @@ __all__ = [
     "FrameStreams",
     "Scene",
     "compose_frame",
+    "frame_pair",
     "iter_frames",
     "simulate_adc",
     "simulate_detections",
@@ -177,6 +178,27 @@ def _frame(
         rng=streams.noise(frame) if noise else None,
     )
     return cube, len(active)
+
+
+def frame_pair(
+    host: Host, scene: Scene, frame: int, streams: FrameStreams
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Frame ``frame`` without and with its active interferers (same targets and noise), both in
+    the dataset layout after the ADC, and the active count: what :func:`iter_frames` yields with
+    ``interference=False`` and ``True``, computed once."""
+    start = host.frame_start_s(frame)
+    active = scene.active_interferers(frame)
+    clean = compose_frame(
+        host, targets=scene.targets, frame_start_s=start, rng=streams.noise(frame), digitise=False
+    )
+    with_itf = clean
+    if active:
+        carriers = frame_carriers_hz(active, streams.interference(frame))
+        itf = synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers)
+        with_itf = (clean + host.to_dataset_layout(itf)).astype(np.complex64)
+    if host.adc_full_scale is not None:
+        clean, with_itf = host.digitise(clean), host.digitise(with_itf)
+    return clean, with_itf, len(active)
 
 
 def iter_frames(

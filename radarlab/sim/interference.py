@@ -411,13 +411,30 @@ def _overlap_power(host: Host, carrier_hz: np.ndarray, sweep_hz: float, weights:
     return s @ weights / weights.sum()
 
 
+def _overlap_power_uniform(
+    host: Host, lo_hz: float, hi_hz: float, sweep_hz: float, weights: np.ndarray
+) -> float:
+    """:func:`_overlap_power` averaged over ramp starts uniform in [lo_hz, hi_hz], in closed
+    form through the second antiderivative of |H|^2."""
+    w = host.waveform
+    f_host = w.carrier_hz + w.slope_hz_per_s * host.fast_time_s()
+    gg = host.if_filter.power_integral2
+    span = hi_hz - lo_hz
+    s = (
+        gg(f_host - lo_hz)
+        - gg(f_host - hi_hz)
+        - gg(f_host - lo_hz - sweep_hz)
+        + gg(f_host - hi_hz - sweep_hz)
+    ) / span
+    return float(s @ weights / weights.sum())
+
+
 def expected_inr(
     host: Host,
     interferer: Interferer,
     *,
     random_carrier: bool | None = None,
     range_window: np.ndarray | None = None,
-    n_carriers: int = 1001,
 ) -> float:
     """Expected interference-to-noise ratio of one interferer in the range-Doppler map (linear).
 
@@ -435,19 +452,13 @@ def expected_inr(
     if random_carrier is None:
         random_carrier = interferer.carrier_policy == "per_frame"
     sweep = wi.sweep_bandwidth_hz
-    if random_carrier:
-        lo, hi = interferer.carrier_band_hz
-        carriers = np.linspace(lo, max(lo, hi - sweep), n_carriers)
-        s = (
-            float(
-                np.trapezoid(_overlap_power(host, carriers, sweep, weights), carriers)
-                / max(carriers[-1] - carriers[0], 1e-300)
-            )
-            if carriers[-1] > carriers[0]
-            else float(_overlap_power(host, carriers[:1], sweep, weights)[0])
-        )
+    lo, hi = interferer.carrier_band_hz
+    top = max(lo, hi - sweep)
+    if random_carrier and top > lo:
+        s = _overlap_power_uniform(host, lo, top, sweep, weights)
     else:
-        s = float(_overlap_power(host, np.array([wi.carrier_hz]), sweep, weights)[0])
+        carrier = lo if random_carrier else wi.carrier_hz
+        s = float(_overlap_power(host, np.array([carrier]), sweep, weights)[0])
     noise_in = host.noise_density_w_per_hz * host.waveform.sample_rate_hz
     return interferer.power_w * interferer.duty_cycle * s / (noise_in * sweep)
 

@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from radarlab.datasets import adc_dataset
-from radarlab.sim.ifsim import FrameStreams, Scene, iter_frames
+from radarlab.sim.host import Host
+from radarlab.sim.ifsim import FrameStreams, Scene, frame_pair
 from radarlab.sim.interference import expected_noise_rise_db
-from radarlab.sim.layouts import Layout
 
-__all__ = ["noise_floors_db", "rise_by_step"]
+__all__ = ["activation_steps", "noise_floors_db", "rise_by_step"]
 
 
 def _floors(host: Any, blocks: list[np.ndarray], frames: list[int], config: Any) -> np.ndarray:
@@ -61,13 +61,12 @@ def noise_floors_db(
     for b0 in starts:
         frames = list(range(b0, min(n_frames, b0 + block_frames)))
         on, off = [], []
-        for f, cube, n_act in iter_frames(host, scene, n_frames=n_frames, frames=frames, streams=streams):
-            on.append(cube)
+        for f in frames:
+            # one draw of targets + noise serves both runs: exactly the same-seed twin
+            clean, with_itf, n_act = frame_pair(host, scene, f, streams)
+            off.append(clean)
+            on.append(with_itf)
             active[f] = n_act
-        for _, cube, _ in iter_frames(
-            host, scene, n_frames=n_frames, frames=frames, streams=streams, interference=False
-        ):
-            off.append(cube)
         floor[frames] = _floors(host, on, frames, cfg)
         base[frames] = _floors(host, off, frames, cfg)
     return floor, base, active
@@ -77,8 +76,23 @@ def _power_mean_db(x_db: np.ndarray) -> float:
     return float(10.0 * np.log10(np.mean(10.0 ** (np.asarray(x_db) / 10.0))))
 
 
+def activation_steps(scene: Scene, n_frames: int) -> list[tuple[int, int, frozenset[int]]]:
+    """``(first_frame, stop_frame, ids)`` of every activation step of ``scene`` inside
+    ``n_frames`` frames (one step with every interferer when the scene has no plan)."""
+    plan = scene.activation
+    if plan is None:
+        plan = ((0, frozenset(itf.id for itf in scene.interferers)),)
+    out = []
+    for j, (start, ids) in enumerate(plan):
+        stop = plan[j + 1][0] if j + 1 < len(plan) else n_frames
+        start, stop = max(0, int(start)), min(int(stop), n_frames)
+        if stop > start:
+            out.append((start, stop, frozenset(ids)))
+    return out
+
+
 def rise_by_step(
-    layout: Layout,
+    host: Host,
     scene: Scene,
     floor_db: np.ndarray,
     baseline_db: np.ndarray,
@@ -92,10 +106,12 @@ def rise_by_step(
     if isinstance(range_window, str):
         from radarlab.chain.windows import get_window
 
-        range_window = get_window(range_window, layout.host.waveform.n_samples)
+        range_window = get_window(range_window, host.waveform.n_samples)
+    floor_db = np.asarray(floor_db, dtype=np.float64)
+    baseline_db = np.asarray(baseline_db, dtype=np.float64)
     out = []
     by_id = {itf.id: itf for itf in scene.interferers}
-    for start, stop, ids in layout.activation_steps():
+    for start, stop, ids in activation_steps(scene, floor_db.shape[0]):
         sl = slice(start, stop)
         active = [by_id[i] for i in sorted(ids) if i in by_id]
         floor = _power_mean_db(floor_db[sl])
@@ -111,7 +127,7 @@ def rise_by_step(
                 "rise_db": floor - base,
                 "rise_db_mean_of_db": float(np.mean(floor_db[sl] - baseline_db[sl])),
                 "closed_form_rise_db": (
-                    expected_noise_rise_db(layout.host, active, range_window=range_window) if active else 0.0
+                    expected_noise_rise_db(host, active, range_window=range_window) if active else 0.0
                 ),
             }
         )
