@@ -136,7 +136,8 @@ def _range_and_similarity(curves: xr.Dataset, session: Any, frames: xr.DataArray
         curves["extra_loss_db"] = extra["extra_loss_db"].assign_coords(step=curves["step"])
         curves.attrs["first_similar_n_active"] = marks.attrs["first_similar_n_active"]
         curves.attrs["mean_extra_loss_db"] = extra.attrs["mean_extra_loss_db"]
-        curves.attrs["similar_interferers"] = [i for i, s in sims.items() if s >= cfg.similarity_threshold]
+        curves.attrs["similar_interferers"] = ",".join(
+            str(i) for i, s in sims.items() if s >= cfg.similarity_threshold)
     return curves
 
 

@@ -5,8 +5,9 @@ Two LFM-CW radars whose slopes are close produce a dechirped beat that sweeps sl
 part of the chirp (``../shared/notes/physics.md``). The *similarity* of an interferer is that
 in-band fraction of the host chirp, min(1, B_IF / (|alpha_m| T_c)), set to 0 when the two
 sweeps share no RF band. An interferer whose similarity reaches ``threshold`` (default 0.5)
-counts as *similar*; for a preset radar type (drawn at random within the paper's ranges) the
-slope in the type's range closest to the host's is used, i.e. the worst case.
+counts as *similar*. For a preset radar type (drawn at random within the paper's ranges) the
+slope in the type's range closest to the host's is used (the worst case), times the chance
+that a ramp starting anywhere in the type's carrier range overlaps the host's sweep.
 
 :func:`similarity_steps` marks the steps with similar interferers on; :func:`extra_loss` fits
 the loss of the steps without them with 10 log10(1 + c n) (independent interferers add their
@@ -50,8 +51,20 @@ def waveform_similarity(host: Waveform, slope_hz_per_s: float,
     return float(min(1.0, host.if_bandwidth_hz / (d_alpha * host.chirp_duration_s)))
 
 
-def _interferer_slope_and_band(waveform: str | Mapping[str, Any], host: Waveform
-                               ) -> tuple[float, tuple[float, float] | None]:
+def _overlap_probability(host: Waveform, sweep_hz: float, carrier_range_hz: tuple[float, float]) -> float:
+    """Chance that a sweep of ``sweep_hz`` starting uniformly in ``carrier_range_hz`` (kept
+    inside it) overlaps the host's sweep in RF."""
+    lo, hi = carrier_range_hz[0], carrier_range_hz[1] - sweep_hz
+    h_lo = min(host.carrier_hz, host.carrier_hz + host.slope_hz_per_s * host.chirp_duration_s)
+    h_hi = max(host.carrier_hz, host.carrier_hz + host.slope_hz_per_s * host.chirp_duration_s)
+    if hi <= lo:
+        return 1.0 if lo <= h_hi and lo + sweep_hz >= h_lo else 0.0
+    # start s overlaps when h_lo - sweep <= s <= h_hi
+    a, b = max(lo, h_lo - sweep_hz), min(hi, h_hi)
+    return float(max(0.0, b - a) / (hi - lo))
+
+
+def _interferer_similarity(waveform: str | Mapping[str, Any], host: Waveform) -> float:
     if isinstance(waveform, str):
         try:
             spec = RADAR_TYPES[waveform.upper()]
@@ -59,13 +72,15 @@ def _interferer_slope_and_band(waveform: str | Mapping[str, Any], host: Waveform
             raise ValueError(f"unknown interferer waveform preset {waveform!r}; expected one of "
                              f"{sorted(RADAR_TYPES)}") from None
         lo, hi = spec.slope_range_hz_per_s
-        return float(np.clip(host.slope_hz_per_s, lo, hi)), None
+        slope = float(np.clip(host.slope_hz_per_s, lo, hi))
+        sweep = slope * float(np.mean(spec.chirp_duration_range_s))
+        return waveform_similarity(host, slope) * _overlap_probability(host, sweep, spec.carrier_range_hz)
     slope = float(waveform["slope_hz_per_s"])
     band = None
     if "carrier_hz" in waveform and "chirp_duration_s" in waveform:
         start = float(waveform["carrier_hz"])
         band = (start, start + slope * float(waveform["chirp_duration_s"]))
-    return slope, band
+    return waveform_similarity(host, slope, band)
 
 
 def interferer_similarity(host: Waveform, interferers: Sequence[Any]) -> dict[int, float]:
@@ -76,8 +91,7 @@ def interferer_similarity(host: Waveform, interferers: Sequence[Any]) -> dict[in
     """
     out: dict[int, float] = {}
     for itf in interferers:
-        slope, band = _interferer_slope_and_band(itf.waveform, host)
-        out[int(itf.id)] = waveform_similarity(host, slope, band)
+        out[int(itf.id)] = _interferer_similarity(itf.waveform, host)
     return out
 
 

@@ -142,8 +142,12 @@ def test_similarity_of_slopes_to_radar_a():
             self.id, self.waveform = id, waveform
 
     sims = interferer_similarity(RADAR_A, [Itf(1, "LRR"), Itf(2, {"slope_hz_per_s": 25.5e12}), Itf(3, "SRR")])
-    assert sims[1] == pytest.approx(25e6 / (15e12 * 18.88e-6))  # closest LRR slope is 11 MHz/us
-    assert sims[2] == 1.0 and sims[3] == 1.0                     # SRR spans 27-33: 26 is 1 MHz/us away
+    # radar A sweeps 76.889-77.38 GHz; a 27 MHz/us x 17.5 us SRR ramp starting in 77-80.53 GHz
+    # overlaps it when it starts below 77.38 GHz: (77.38 - 77) / (81 - 0.4725 - 77)
+    p_srr = (RADAR_A.carrier_hz + 26e12 * 18.88e-6 - 77e9) / (81e9 - 27e12 * 17.5e-6 - 77e9)
+    assert sims[3] == pytest.approx(1.0 * p_srr)                  # SRR spans 27-33: 26 is 1 MHz/us away
+    assert sims[1] < 0.05                                        # LRR: 10 MHz/us, rarely in band
+    assert sims[2] == 1.0
 
 
 def test_extra_loss_of_similar_waveforms():

@@ -1,0 +1,265 @@
+"""``radarlab compare SESSION`` (measured against simulated, with a report) and
+``radarlab reproduce`` (the paper's experimental claims from the bundled sessions).
+
+``compare`` runs :func:`analyses.comparison.run_comparison` under one progress bar (stderr)
+and prints the agreement table at the end (or, with ``--json``, the headline numbers as one
+JSON object on stdout). ``--check`` exits with status 1 when the primary curve disagrees by
+more than the tolerance. ``reproduce`` runs the comparison of every bundled session and
+writes the table of the paper's claims (:mod:`analyses.reproduction`).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from radarlab.commands.common import emit_json, json_option
+
+__all__ = ["compare", "reproduce"]
+
+
+class _JobBar:
+    """One progress bar over the stages of a job (drawn on stderr)."""
+
+    def __init__(self, labels: list[str], quiet: bool = False):
+        self.labels = labels
+        self.quiet = quiet
+        self._bar: Any = None
+        self._done = 0
+
+    def __enter__(self) -> _JobBar:
+        if not self.quiet:
+            self._bar = click.progressbar(
+                length=len(self.labels),
+                label="compare",
+                file=sys.stderr,
+                show_pos=True,
+                item_show_func=lambda s: s or "",
+            )
+            self._bar.__enter__()
+        return self
+
+    def step(self, label: str) -> None:
+        if self._bar is None:
+            return
+        if self._done:
+            self._bar.update(1)
+        self._done += 1
+        self._bar.label = label
+        self._bar.render_progress()
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._bar is not None:
+            self._bar.update(max(0, len(self.labels) - self._bar.pos))
+            self._bar.__exit__(*exc)
+
+
+def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
+    s = metrics["session"]
+    lines = [
+        f"{s['name']}: {s['environment']} session, radar {s['radar']}, {s['kind']} data, "
+        f"{s['n_frames']} frames"
+    ]
+    if metrics["agreement"]:
+        lines.append(f"{'curve':<28} {'steps':>5} {'max|diff| dB':>12} {'mean diff dB':>12}  verdict")
+        for a in metrics["agreement"]:
+            lines.append(
+                f"{a['name']:<28} {len(a['steps']):>5} {a['max_abs_difference_db']:>12.2f} "
+                f"{a['mean_difference_db']:>12.2f}  {'pass' if a['passed'] else 'FAIL'}"
+            )
+        verdict = "pass" if metrics["passed"] else "FAIL"
+        lines.append(
+            f"agreement on {metrics['primary_curve']}: {verdict} (tolerance {metrics['tolerance_db']:g} dB)"
+        )
+    else:
+        lines.append("no simulated curve to compare with")
+    head = metrics["headline"]["measured"]
+    if "noise_rise_at_max_db" in head:
+        lines.append(
+            f"measured noise-floor rise with {head['max_n_active']} active: "
+            f"{head['noise_rise_at_max_db']:.2f} dB"
+        )
+    for w in metrics["warnings"]:
+        lines.append(f"warning: {w}")
+    if out_dir is not None:
+        lines.append(f"report: {out_dir / 'report.html'}")
+    return lines
+
+
+@click.command("compare")
+@click.argument("session", type=click.Path(exists=True, path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Report folder (default: reports/<session name>).",
+)
+@click.option("--no-sim", is_flag=True, help="Analyse the measurement only; no simulated twin.")
+@click.option("--rerun", "with_rerun", is_flag=True, help="Also write an .rrd for the rerun viewer.")
+@click.option(
+    "--check", is_flag=True, help="Exit with status 1 when the agreement is worse than the tolerance."
+)
+@click.option(
+    "--tolerance",
+    "tolerance_db",
+    type=click.FloatRange(min=0.0),
+    default=1.5,
+    show_default=True,
+    help="Agreement tolerance, dB.",
+)
+@click.option(
+    "--seed",
+    type=int,
+    default=None,
+    help="Seed of the simulated twin (default: the session's [simulation] seed, else 1).",
+)
+@click.option(
+    "--mitigate", type=str, default=None, help="Interference mitigation applied before the range FFT."
+)
+@click.option(
+    "--cache-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Cache folder (default $RADARLAB_CACHE_DIR or ~/.cache/radarlab).",
+)
+@click.option("--no-cache", is_flag=True, help="Recompute everything; store nothing.")
+@json_option
+def compare(
+    session: Path,
+    out_dir: Path | None,
+    no_sim: bool,
+    with_rerun: bool,
+    check: bool,
+    tolerance_db: float,
+    seed: int | None,
+    mitigate: str | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+    as_json: bool,
+) -> None:
+    """Measurement vs simulation of SESSION: curves, agreement, report.html + metrics.json."""
+    from analyses.cache import Cache
+    from analyses.comparison import STAGES, run_comparison
+    from ingest.session import load_session
+
+    if out_dir is None:
+        out_dir = Path("reports") / load_session(session).name
+    cache = Cache(cache_dir, enabled=not no_cache)
+    with _JobBar(list(STAGES)) as bar:
+        result = run_comparison(
+            session,
+            out_dir=out_dir,
+            simulate=not no_sim,
+            seed=seed,
+            tolerance_db=tolerance_db,
+            mitigate=mitigate,
+            rerun=with_rerun,
+            cache=cache,
+            step=bar.step,
+        )
+    metrics = result.metrics
+    if as_json:
+        emit_json(
+            {
+                "session": metrics["session"]["name"],
+                "passed": metrics["passed"],
+                "primary_curve": metrics["primary_curve"],
+                "max_abs_difference_db": metrics["max_abs_difference_db"],
+                "mean_difference_db": metrics["mean_difference_db"],
+                "tolerance_db": tolerance_db,
+                "agreement": [{k: v for k, v in a.items() if k != "steps"} for a in metrics["agreement"]],
+                "headline": metrics["headline"],
+                "warnings": metrics["warnings"],
+                "report": str(result.files.get("html", "")),
+                "metrics": str(result.files.get("metrics", "")),
+                "cache": {"hits": cache.hits, "misses": cache.misses},
+            }
+        )
+    else:
+        for line in _summary_lines(metrics, out_dir):
+            click.echo(line)
+    if check and metrics["passed"] is False:
+        click.echo(
+            f"Error: agreement worse than {tolerance_db:g} dB "
+            f"(largest difference {metrics['max_abs_difference_db']:.2f} dB)",
+            err=True,
+        )
+        sys.exit(1)
+
+
+@click.command("reproduce")
+@click.option(
+    "-o",
+    "--output",
+    "out_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the table as Markdown to this file (e.g. reports/reproduction.md).",
+)
+@click.option(
+    "--fixtures",
+    "fixtures_dir",
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    default=None,
+    help="Folder of the bundled sessions (default: the repository's fixtures/).",
+)
+@click.option("--seed", type=int, default=None, help="Seed of the simulated twins (default: each session's).")
+@click.option(
+    "--cache-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Cache folder (default $RADARLAB_CACHE_DIR or ~/.cache/radarlab).",
+)
+@click.option("--no-cache", is_flag=True, help="Recompute everything; store nothing.")
+@json_option
+def reproduce(
+    out_file: Path | None,
+    fixtures_dir: Path | None,
+    seed: int | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+    as_json: bool,
+) -> None:
+    """The paper's experimental claims: paper value, radarlab value, difference."""
+    from analyses.cache import Cache
+    from analyses.comparison import run_comparison
+    from analyses.reproduction import (
+        CLAIMS_SESSIONS,
+        claims,
+        default_fixtures_dir,
+        expected_rise_db,
+        markdown_table,
+    )
+
+    root = fixtures_dir or default_fixtures_dir()
+    cache = Cache(cache_dir, enabled=not no_cache)
+    counts = {"field-radar-a": [15], "anechoic-radar-a": [5, 15, 30]}
+    results: dict[str, Any] = {}
+    expected: dict[str, list[float]] = {}
+    with click.progressbar(
+        list(CLAIMS_SESSIONS),
+        label="reproduce",
+        file=sys.stderr,
+        show_pos=True,
+        item_show_func=lambda s: s or "",
+    ) as bar:
+        for name in bar:
+            results[name] = run_comparison(root / name, seed=seed, cache=cache)
+            if name in counts:
+                expected[name] = expected_rise_db(root / name, counts[name], seed=seed)
+    rows = claims(results, expected)
+    table = markdown_table(rows, seed=seed)
+    if out_file is not None:
+        from radarlab.io import atomic_path
+
+        with atomic_path(out_file, suffix=".md.part") as tmp:
+            tmp.write_text(table, encoding="utf-8")
+    if as_json:
+        emit_json({"claims": rows, "output": str(out_file) if out_file else None})
+    else:
+        click.echo(table)
