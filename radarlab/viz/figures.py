@@ -64,7 +64,7 @@ def plot_map(ax: Any, maps: FrameMaps, stage: str, scales: MapScales, *, cmap: s
     if detections and stage == "range_doppler" and maps.detections is not None \
             and maps.detections.sizes.get("detection", 0):
         ax.scatter(maps.detections["velocity_mps"].values, maps.detections["range_m"].values,
-                   s=30, facecolors="none", edgecolors="white", linewidths=1.0, label="CFAR detections")
+                   s=14, facecolors="none", edgecolors="white", linewidths=0.7, label="CFAR detections")
     if colorbar:
         ax.figure.colorbar(im, ax=ax, label="|ADC|" if stage == "time_chirp" else "dB", shrink=0.9)
     return im
