@@ -16,7 +16,7 @@ performance each method gets back. :func:`evaluate_mitigation` does both.
 :func:`detection_scores` gives sample-level precision and recall of a burst mask against a
 ground-truth mask, plus burst-level recall; :func:`truth_mask` builds the ground truth from an
 interference-only simulation (samples where the interference power exceeds a fraction of the
-noise power).
+noise power) and :func:`simulated_truth_mask` runs that simulation for a simulated scene.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ __all__ = [
     "evaluate_mitigation",
     "mitigation_frames",
     "mitigation_steps",
+    "simulated_truth_mask",
     "truth_mask",
 ]
 
@@ -303,6 +304,23 @@ def truth_mask(interference: Any, noise_power: float, *, inr_db: float = 0.0) ->
         name="truth_mask",
         attrs={"units": "1", "long_name": f"interference above {inr_db:g} dB INR per sample"},
     )
+
+
+def simulated_truth_mask(
+    host: Any, scene: Any, *, n_frames: int, rng: np.random.Generator, inr_db: float = 0.0
+) -> xr.DataArray:
+    """Ground-truth burst mask of a simulated run: the same scene with targets and noise off,
+    simulated with a generator in the same state as the run's (the simulator gives every frame
+    its own interference stream, so the interferers' carriers and timing are the same), passed
+    through :func:`truth_mask` with the host's noise power. ``rng`` is consumed as by
+    :func:`radarlab.sim.ifsim.simulate_adc`; pass a copy seeded like the run's."""
+    from radarlab.sim.ifsim import Scene, simulate_adc
+
+    only = Scene(
+        interferers=scene.interferers, activation=scene.activation, name=f"{scene.name}-interference"
+    )
+    itf = simulate_adc(host, only, n_frames=n_frames, rng=rng, noise=False)
+    return truth_mask(itf, host.noise_power_w, inr_db=inr_db)
 
 
 def detection_scores(mask: Any, truth: Any, *, burst_cover: float = 0.5) -> xr.Dataset:

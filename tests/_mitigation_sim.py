@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from analyses.mitigation_eval import truth_mask
+from analyses.mitigation_eval import simulated_truth_mask
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import Scene, simulate_adc
 from radarlab.sim.interference import Interferer, draw_timing
@@ -62,6 +62,4 @@ def scene(interferers, *, clean_frames: int = 2, target_range_m: float = TARGET_
 def simulate(host: Host, sc: Scene, *, n_frames: int, seed: int = 1) -> tuple[xr.Dataset, xr.DataArray]:
     """The run and its ground-truth mask (interference above the noise power per sample)."""
     ds = simulate_adc(host, sc, n_frames=n_frames, rng=np.random.default_rng(seed))
-    only = Scene(interferers=sc.interferers, activation=sc.activation, name="interference-only")
-    itf = simulate_adc(host, only, n_frames=n_frames, rng=np.random.default_rng(seed), noise=False)
-    return ds, truth_mask(itf, host.noise_power_w, inr_db=0.0)
+    return ds, simulated_truth_mask(host, sc, n_frames=n_frames, rng=np.random.default_rng(seed))

@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
+from hypothesis import given, settings
+from hypothesis.extra import numpy as hnp
 
 from analyses.mitigation_eval import detection_scores
 from radarlab.chain import bursts
@@ -36,6 +38,14 @@ def test_runs_round_trip_and_known_runs():
     assert row.tolist() == [0, 0, 1]
     assert start.tolist() == [2, 7, 9]
     assert stop.tolist() == [5, 8, 12]
+    np.testing.assert_array_equal(bursts.mask_from_runs(row, start, stop, m.shape), m)
+
+
+@settings(max_examples=60, deadline=None)
+@given(hnp.arrays(bool, hnp.array_shapes(min_dims=1, max_dims=3, min_side=1, max_side=12)))
+def test_runs_round_trip_property(m):
+    row, start, stop = bursts.burst_runs(m)
+    assert np.all(stop > start)
     np.testing.assert_array_equal(bursts.mask_from_runs(row, start, stop, m.shape), m)
 
 
@@ -103,6 +113,12 @@ def test_lazy_input_gives_the_same_mask(session):
     lazy = bursts.detect_bursts(ds.chunk({"frame": 2, "chirp": 64}))
     assert lazy.chunks is not None
     xr.testing.assert_equal(lazy.compute(), eager)
+    # the mask rides along in the dataset, which stays a valid ADC dataset
+    from radarlab.datasets import validate_adc
+
+    with_mask = bursts.add_burst_mask(ds)
+    validate_adc(with_mask)
+    xr.testing.assert_equal(with_mask["burst_mask"], eager)
 
 
 def test_estimated_slopes_match_the_simulated_interferers(session):

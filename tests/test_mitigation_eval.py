@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from analyses.mitigation_eval import EVAL_METHODS, detection_scores, evaluate_mitigation, truth_mask
+from analyses.mitigation_eval import EVAL_METHODS, detection_scores, evaluate_mitigation, simulated_truth_mask
 from radarlab.chain.bursts import detect_bursts, find_interferers
 from radarlab.errors import InputError
-from radarlab.sim.ifsim import Scene, simulate_adc
+from radarlab.sim.ifsim import simulate_adc
 from radarlab.sim.layouts import build_scene, preset_layout
 
 
@@ -74,9 +74,7 @@ def test_mitigation_lowers_the_rise_at_30_interferers(anechoic):
 
 def test_anechoic_detection_and_slopes_against_the_simulator(anechoic):
     layout, scene, ds = anechoic
-    only = Scene(interferers=scene.interferers, activation=scene.activation)
-    itf = simulate_adc(layout.host, only, n_frames=layout.n_frames, rng=np.random.default_rng(9), noise=False)
-    truth = truth_mask(itf, layout.host.noise_power_w)
+    truth = simulated_truth_mask(layout.host, scene, n_frames=layout.n_frames, rng=np.random.default_rng(9))
     hit = detect_bursts(ds)
     s = detection_scores(hit, truth)
     print("anechoic burst detection:", {k: round(float(s[k]), 4) for k in s.data_vars})

@@ -10,6 +10,7 @@ import xarray as xr
 
 from analyses.mitigation_eval import mitigation_frames
 from radarlab.chain import mitigation
+from radarlab.chain.bursts import detect_bursts
 from radarlab.datasets import adc_dataset
 from radarlab.errors import InputError
 from radarlab.waveform import RADAR_A
@@ -107,6 +108,11 @@ def test_lazy_blocks_stay_lazy_and_match(rng):
         lazy = mitigation.mitigate(ds.chunk({"frame": 1, "sample": 100}), method)
         assert lazy.chunks is not None
         np.testing.assert_allclose(lazy.values, eager.values, atol=1e-5)
+        # with a given (lazy) mask too
+        mask = detect_bursts(ds)
+        given = mitigation.mitigate(ds.chunk({"frame": 1}), method, mask=mask.chunk({"frame": 1}))
+        assert given.chunks is not None
+        np.testing.assert_allclose(given.values, eager.values, atol=1e-5)
 
 
 def test_mask_from_bursts_round_trip(rng):

@@ -60,6 +60,7 @@ __all__ = [
     "DETECT_PARAMS",
     "FEATURES",
     "REFERENCES",
+    "add_burst_mask",
     "burst_runs",
     "characterise_bursts",
     "cluster_interferers",
@@ -252,7 +253,7 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
         dask="parallelized",
         output_dtypes=[bool],
         kwargs=kw,
-        keep_attrs=False,
+        keep_attrs=True,
     ).transpose(*ADC_DIMS)
     hit.name = "burst_mask"
     hit.attrs = {
@@ -261,6 +262,14 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
         **{f"detector_{k}": (int(v) if isinstance(v, bool) else v) for k, v in kw.items()},
     }
     return hit
+
+
+def add_burst_mask(ds: xr.Dataset, **params: Any) -> xr.Dataset:
+    """The ADC dataset with its burst mask as the variable ``burst_mask`` (same dims as
+    ``adc``; :func:`detect_bursts` with ``params``). Lazy input gives a lazy mask."""
+    if not isinstance(ds, xr.Dataset):
+        raise InputError(f"add_burst_mask needs an ADC dataset, got {type(ds).__name__}")
+    return ds.assign(burst_mask=detect_bursts(ds, **params))
 
 
 # --- characterisation ----------------------------------------------------------------------
