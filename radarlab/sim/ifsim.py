@@ -279,6 +279,7 @@ def simulate_adc(
     return adc_dataset(
         cube,
         w,
+        valid=np.ones(cube.shape[:2], dtype=bool),
         frame_time_s=frame_time,
         active_interferers=active,
         radar=host.radar,

@@ -1,0 +1,230 @@
+"""Presets, session twins, bad input, reproducibility, the output schema and the command."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from ingest.session import write_session
+from radarlab.datasets import validate_adc, validate_detections
+from radarlab.errors import InputError
+from radarlab.io import read_netcdf, write_netcdf
+from radarlab.physics import dbm_to_w, friis_received_power_w
+from radarlab.sim.host import Host
+from radarlab.sim.ifsim import Scene, simulate_adc, simulate_detections
+from radarlab.sim.layouts import (
+    USRR_EIRP_DBM,
+    Layout,
+    PlacedInterferer,
+    build_scene,
+    load_layout,
+    preset_layout,
+    received_power_w,
+    validate_layout,
+)
+from radarlab.sim.targets import PointTarget
+from radarlab.waveform import RADAR_A
+
+
+def test_anechoic_preset_matches_the_paper():
+    lay = preset_layout("anechoic")
+    assert len(lay.interferers) == 30
+    arrays = {p.array for p in lay.interferers}
+    assert len(arrays) == 6 and all(sum(p.array == a for p in lay.interferers) == 5 for a in arrays)
+    assert {p.range_m for p in lay.interferers} == {7.0}
+    assert {p.eirp_dbm for p in lay.interferers} == {USRR_EIRP_DBM}
+    assert [t.rcs_dbsm for t in lay.targets] == [10.0]
+    assert [len(ids) for _, ids in lay.activation] == [0, 5, 15, 30]
+    assert lay.host.waveform == RADAR_A and lay.host.noise_figure_db == 14.0
+
+
+def test_field_a_emulates_35_dbm_lrrs():
+    lay = preset_layout("field-a")
+    assert sorted({p.range_m for p in lay.interferers}) == [5.0, 10.0, 15.0]
+    assert len(lay.interferers) == 15 and len(lay.targets) == 3
+    assert all(t.rcs_dbsm == 10.0 for t in lay.targets)
+    lam = lay.host.waveform.wavelength_m
+    for p in lay.interferers:
+        r_sim, p_sim = p.emulates
+        assert r_sim == pytest.approx(11 * p.range_m) and p_sim == 35.0
+        assert p.eirp_dbm == pytest.approx(35.0 + 20 * math.log10(5 / 55), abs=1e-9)  # 14.17 dBm
+        # same power at the host as the 35 dBm radar at 55/110/165 m
+        far = friis_received_power_w(dbm_to_w(35.0), 10**1.4, lam, r_sim)
+        assert received_power_w(lay, p) == pytest.approx(far, rel=1e-9)
+    assert [len(ids) for _, ids in lay.activation] == list(range(16))
+
+
+def test_field_b_preset():
+    lay = preset_layout("field-b")
+    assert len(lay.interferers) == 30
+    ranges = [t.range_m for t in lay.targets]
+    assert 60.0 in ranges and 180.0 in ranges and max(ranges) == 200.0
+    assert lay.host.waveform.max_range_m > 200.0
+    host_wf = lay.host.waveform
+    last = [p.waveform for p in lay.interferers[20:]]
+    assert all(abs(w.slope_hz_per_s / host_wf.slope_hz_per_s - 1) < 0.05 for w in last)
+    assert all(isinstance(p.waveform, str) for p in lay.interferers[:20])
+
+
+def _small_layout(**changes) -> Layout:
+    base = dict(name="t", host=Host(RADAR_A.replace(n_chirps=8)), targets=(PointTarget(10.0),),
+                interferers=(PlacedInterferer(1, 7.0, 16.5, "USRR"), PlacedInterferer(2, 9.0, 16.5, "SRR")),
+                activation=((0, frozenset()), (2, frozenset({1, 2}))), n_frames=4)
+    base.update(changes)
+    return Layout(**base)
+
+
+@pytest.mark.parametrize("changes, field", [
+    (dict(interferers=(PlacedInterferer(1, 0.1, 16.5, "USRR"),)), "interferers[0].range_m"),
+    (dict(interferers=(PlacedInterferer(1, -3.0, 16.5, "USRR"),)), "interferers[0].range_m"),
+    (dict(activation=((0, frozenset({1, 9})),)), "activation[0].active"),
+    (dict(interferers=(PlacedInterferer(1, 5.0, 16.5, "XRR"),)), "interferers[0].waveform"),
+])
+def test_bad_layouts_name_the_field(changes, field):
+    with pytest.raises(InputError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        validate_layout(_small_layout(**changes))
+
+
+def _session(tmp_path: Path, **over) -> Path:
+    data = {
+        "name": "twin", "environment": "field", "radar": "A",
+        "waveform": dict(RADAR_A.to_attrs() | {"n_chirps": 16, "complex_if": True}),
+        "receiver": {"tx_power_dbm": 10.0, "tx_gain_dbi": 14.0, "rx_gain_dbi": 14.0, "noise_figure_db": 12.0},
+        "simulation": {"n_frames": 5},
+        "targets": [{"name": "cr20", "rcs_dbsm": 10.0, "range_m": 20.0, "azimuth_deg": 0.0}],
+        "interferers": [
+            {"id": 1, "array": 1, "range_m": 5.0, "azimuth_deg": -10.0, "erp_dbm": 14.17, "waveform": "LRR",
+             "emulates": {"range_m": 55.0, "erp_dbm": 35.0}},
+            {"id": 2, "array": 1, "range_m": 10.0, "azimuth_deg": 5.0, "erp_dbm": 14.17,
+             "waveform": {"carrier_hz": 77.0e9, "slope_hz_per_s": 10e12, "sample_rate_hz": 25e6, "n_samples": 300,
+                          "chirp_duration_s": 15e-6, "pri_s": 19e-6, "n_chirps": 256, "frame_rate_hz": 25.0}},
+        ],
+        "activation": [{"start_frame": 0, "active": []}, {"start_frame": 2, "active": [1, 2]}],
+    }
+    data["waveform"].pop("waveform_name", None)
+    for key, value in over.items():
+        data[key] = value
+    if "interferers" in over and "activation" not in over:
+        data["activation"] = [{"start_frame": 0, "active": [i["id"] for i in over["interferers"]]}]
+    path = tmp_path / "session.toml"
+    write_session(data, path)
+    return path
+
+
+def test_session_twin(tmp_path):
+    lay = load_layout(_session(tmp_path))
+    assert lay.n_frames == 5 and lay.host.waveform.n_chirps == 16 and lay.host.noise_figure_db == 12.0
+    assert lay.activation == ((0, frozenset()), (2, frozenset({1, 2})))
+    emu, field = lay.interferers
+    assert (emu.range_m, emu.eirp_dbm) == (55.0, 35.0)          # placed where it emulates
+    assert field.range_m == 10.0 and field.waveform.slope_hz_per_s == 10e12
+    ds = simulate_adc(lay.host, build_scene(lay, np.random.default_rng(1)), n_frames=lay.n_frames,
+                      rng=np.random.default_rng(2))
+    assert ds["active_interferers"].values.tolist() == [0, 0, 2, 2, 2]
+    assert ds.attrs["source"] == "simulation"
+    # the field placement gives the same received power
+    from ingest.session import load_session
+    from radarlab.sim.layouts import layout_from_session
+
+    lay_f = layout_from_session(load_session(tmp_path), placement="field")
+    assert lay_f.interferers[0].range_m == 5.0
+    assert received_power_w(lay_f, lay_f.interferers[0]) == pytest.approx(received_power_w(lay, emu), rel=1e-3)
+
+
+@pytest.mark.parametrize("over, field", [
+    ({"interferers": [{"id": 1, "range_m": -2.0, "azimuth_deg": 0.0, "erp_dbm": 14.0}]}, "interferers[0].range_m"),
+    ({"interferers": [{"id": 1, "range_m": 0.0, "azimuth_deg": 0.0, "erp_dbm": 14.0}]}, "interferers[0].range_m"),
+    ({"interferers": [{"id": 1, "range_m": 0.05, "azimuth_deg": 0.0, "erp_dbm": 14.0}]}, "interferers[0].range_m"),
+    ({"waveform": dict(RADAR_A.to_attrs() | {"chirp_duration_s": 30e-6, "pri_s": 27.4e-6, "complex_if": True})},
+     "waveform"),
+    ({"interferers": [{"id": 1, "range_m": 5.0, "azimuth_deg": 0.0, "erp_dbm": 14.0,
+                       "waveform": {"carrier_hz": 77e9, "slope_hz_per_s": 10e12, "sample_rate_hz": 25e6,
+                                    "n_samples": 300, "chirp_duration_s": 25e-6, "pri_s": 19e-6, "n_chirps": 256,
+                                    "frame_rate_hz": 25.0}}]}, "interferers[0].waveform"),
+    ({"activation": [{"start_frame": 0, "active": [1, 42]}]}, "activation[0].active"),
+])
+def test_bad_sessions_name_the_field(tmp_path, over, field):
+    path = _session(tmp_path, **over)
+    with pytest.raises(InputError) as err:
+        load_layout(path)
+    assert field in str(err.value) and len(str(err.value).splitlines()) == 1
+
+
+def test_seeded_reproducibility():
+    lay = preset_layout("anechoic").with_chirps(8)
+    lay = Layout(**{**lay.__dict__, "activation": ((0, frozenset(range(1, 31))),), "n_frames": 2})
+
+    def run(seed):
+        scene = build_scene(lay, np.random.default_rng(seed))
+        return simulate_adc(lay.host, scene, n_frames=2, rng=np.random.default_rng(seed + 1))["adc"].values
+
+    a, b, c = run(4), run(4), run(5)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_output_schema_matches_ingest(tmp_path, realdata):
+    from ingest.recording import open_recording
+
+    rec = open_recording(realdata / "mmwave-capture-std/tests/pcaps/test_one_frame.pcap",
+                         config=realdata / "mmwave-capture-std/tests/configs/xwr18xx_profile_2023_01_01T00_00_00_000.cfg",
+                         partial=True)
+    wf = RADAR_A.replace(n_chirps=16, n_tx=2)
+    host = Host(wf)
+    sim = simulate_adc(host, Scene(targets=(PointTarget(5.0, 10.0, 20.0),)), n_frames=2,
+                       rng=np.random.default_rng(0))
+    validate_adc(sim)
+    assert sim["adc"].dims == rec["adc"].dims and sim["adc"].dtype == rec["adc"].dtype
+    assert set(rec.coords) == set(sim.coords)
+    for name in rec.coords:
+        assert sim[name].dims == rec[name].dims and sim[name].attrs.get("units") == rec[name].attrs.get("units")
+    for key in ("radar", "source", "format", "source_files", "iq_order", *RADAR_A.to_attrs()):
+        assert key in sim.attrs
+    assert sim.sizes["chirp"] == 8 and sim.sizes["channel"] == 8             # TDM: loops x virtual channels
+    assert sim["chirp_time_s"].values[1] == pytest.approx(2 * wf.pri_s)
+    path = write_netcdf(sim, tmp_path / "sim.nc")
+    back = read_netcdf(path)
+    assert np.array_equal(back["adc"].values, sim["adc"].values)
+
+
+def test_tdm_target_phase_across_virtual_channels():
+    wf = RADAR_A.replace(n_chirps=8, n_tx=2)
+    host = Host(wf)
+    ds = simulate_adc(host, Scene(targets=(PointTarget(10.0, 10.0, 30.0),)), n_frames=1,
+                      rng=np.random.default_rng(0), noise=False)
+    x = ds["adc"].values[0, 0]                                   # (channel, sample)
+    phase = np.angle(x[:, 0] / x[0, 0])
+    expected = -np.pi * np.arange(8) * math.sin(math.radians(30.0))  # half-wavelength virtual ULA
+    assert np.allclose(np.angle(np.exp(1j * (phase - expected))), 0.0, atol=0.02)
+
+
+def test_detection_level_twin_finds_the_reflector():
+    host = Host(RADAR_A.replace(n_chirps=32), radar="B")
+    target = PointTarget(30.0, 10.0, 0.0, 0.0, "cr30")
+    det = simulate_detections(host, Scene(targets=(target,)), n_frames=2, rng=np.random.default_rng(3))
+    validate_detections(det)
+    assert det.attrs["source"] == "simulation" and det.attrs["detector"] == "ca_cfar"
+    assert np.all(det["n_detections"].values >= 1)
+    assert np.min(np.abs(det["range_m"].values - 30.0)) < 0.5
+
+
+def test_simulate_command(tmp_path):
+    from radarlab.cli import cli
+
+    out = tmp_path / "a.nc"
+    res = CliRunner().invoke(cli, ["simulate", "field-a", "-o", str(out), "--frames", "8", "--chirps", "8",
+                                   "--seed", "3", "--json"])
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout.strip().splitlines()[-1])
+    assert [s["n_active"] for s in report["steps"]] == [0, 1]
+    assert report["steps"][0]["rise_db"] == 0.0
+    ds = read_netcdf(out)
+    validate_adc(ds)
+    assert ds.sizes["frame"] == 8 and ds.attrs["seed"] == 3 and ds.attrs["layout"] == "field-a"
+    bad = CliRunner().invoke(cli, ["simulate", "nowhere", "-o", str(tmp_path / "x.nc")])
+    assert bad.exit_code != 0 and "neither a preset layout nor a session" in str(bad.exception or bad.output)
