@@ -259,36 +259,92 @@ def _word_view(words: np.ndarray, layout: Layout, n_samples: int) -> np.ndarray:
     return words.reshape(n, k, s, 2).transpose(0, 2, 1, 3)
 
 
+_LANE0 = np.uint64(0x000000000000FFFF)
+_LANE1 = np.uint64(0x00000000FFFF0000)
+_LANE2 = np.uint64(0x0000FFFF00000000)
+_LANE3 = np.uint64(0xFFFF000000000000)
+_S16, _S32 = np.uint64(16), np.uint64(32)
+
+
+def _two_lane_to_pairs(words: np.ndarray, iq_order: str) -> np.ndarray:
+    """Reorder groups of four words ``I0 I1 Q0 Q1`` (``Q0 Q1 I0 I1`` for QI) into I,Q pairs
+    ``I0 Q0 I1 Q1`` with 64-bit lane shuffles (one vectorised pass per lane)."""
+    g = np.ascontiguousarray(words).view(np.uint64)
+    if iq_order == "IQ":  # lanes I0 I1 Q0 Q1 -> I0 Q0 I1 Q1
+        h = g & (_LANE0 | _LANE3)
+        t = g >> _S16
+        t &= _LANE1
+        h |= t
+        np.left_shift(g, _S16, out=t)
+        t &= _LANE2
+        h |= t
+    else:  # lanes Q0 Q1 I0 I1 -> I0 Q0 I1 Q1
+        h = g >> _S32
+        h &= _LANE0
+        t = g << _S16
+        t &= _LANE1
+        h |= t
+        np.right_shift(g, _S16, out=t)
+        t &= _LANE2
+        h |= t
+        np.left_shift(g, _S32, out=t)
+        t &= _LANE3
+        h |= t
+    return h.view(np.uint16)
+
+
+def _decode_block(words: np.ndarray, layout: Layout, k: int, out: np.ndarray) -> None:
+    n, s = words.shape[0], layout.slots
+    slots = list(layout.data_slots)
+    all_slots = slots == list(range(s))
+    raw = words.view(np.uint16)
+    dest = out.view(np.float32).reshape(n, layout.n_rx, k, 2)
+    if layout.is_complex and layout.scheme == "two_lane":
+        raw = _two_lane_to_pairs(raw, layout.iq_order)  # now (n, slot, sample, IQ)
+    elif layout.is_complex and layout.scheme == "iq_pairs" and layout.iq_order == "QI":
+        pairs = np.ascontiguousarray(raw).view(np.uint32)
+        raw = ((pairs >> np.uint32(16)) | (pairs << np.uint32(16))).view(np.uint16)
+    if layout.offset_binary:
+        raw = raw ^ np.uint16(0x8000)
+    signed = raw.view(np.int16)
+    if not layout.is_complex:
+        if layout.scheme == "two_lane":
+            src = signed.reshape(n, s, k)
+        else:
+            src = signed.reshape(n, k, s).transpose(0, 2, 1)
+        np.copyto(dest[..., 0], src if all_slots else src[:, slots], casting="unsafe")
+        dest[..., 1] = 0.0
+    elif layout.scheme == "two_lane":
+        src = signed.reshape(n, s, k, 2)
+        np.copyto(dest, src if all_slots else src[:, slots], casting="unsafe")
+    elif layout.scheme == "iq_pairs":
+        cplx = signed.astype(np.float32).view(np.complex64).reshape(n, k, s)
+        np.copyto(out, (cplx if all_slots else cplx[:, :, slots]).transpose(0, 2, 1))
+    else:  # four_lane: per sample I of every slot, then Q of every slot
+        f = signed.astype(np.float32).reshape(n, k, 2, s)
+        i_part, q_part = (0, 1) if layout.iq_order == "IQ" else (1, 0)
+        src_i, src_q = f[:, :, i_part], f[:, :, q_part]
+        if not all_slots:
+            src_i, src_q = src_i[:, :, slots], src_q[:, :, slots]
+        np.copyto(dest[..., 0], src_i.transpose(0, 2, 1))
+        np.copyto(dest[..., 1], src_q.transpose(0, 2, 1))
+
+
 def decode_chirps(words: np.ndarray, layout: Layout, n_samples: int,
-                  out: np.ndarray | None = None) -> np.ndarray:
+                  out: np.ndarray | None = None, block_chirps: int = 256) -> np.ndarray:
     """Decode ``(n_chirps, words_per_chirp)`` 16-bit words (int16 or uint16, any memory) into a
-    ``(n_chirps, n_rx, n_samples)`` complex64 cube (I + jQ; imaginary part 0 for real data)."""
+    ``(n_chirps, n_rx, n_samples)`` complex64 cube (I + jQ; imaginary part 0 for real data).
+
+    Works through blocks of ``block_chirps`` chirps so the temporaries stay in cache."""
     n = words.shape[0]
     if out is None:
         out = np.empty((n, layout.n_rx, n_samples), np.complex64)
-    raw = words.view(np.uint16 if layout.offset_binary else np.int16)
-    src = _word_view(raw, layout, n_samples)
-    slots = layout.data_slots
-    if slots != tuple(range(layout.slots)):
-        src = src[:, list(slots)]
-    dest = out.view(np.float32).reshape(n, layout.n_rx, n_samples, 2)
-    if layout.is_complex:
-        if layout.scheme == "two_lane":
-            dest_v = dest.reshape(n, layout.n_rx, n_samples // 2, 2, 2)
-            if layout.iq_order == "QI":
-                src = src[..., ::-1]
-            np.copyto(dest_v, src, casting="unsafe")
-        else:
-            if layout.iq_order == "QI":
-                src = src[..., ::-1]
-            np.copyto(dest, src, casting="unsafe")
-        if layout.offset_binary:
-            dest -= np.float32(32768.0)
-    else:
-        np.copyto(dest[..., :1], src, casting="unsafe")
-        if layout.offset_binary:
-            dest[..., 0] -= np.float32(32768.0)
-        dest[..., 1] = 0.0
+    if words.shape[1:] != (layout.words_per_chirp(n_samples),):
+        raise ValueError(f"words have shape {words.shape}, the layout needs "
+                         f"(n_chirps, {layout.words_per_chirp(n_samples)})")
+    for a in range(0, n, block_chirps):
+        b = min(n, a + block_chirps)
+        _decode_block(words[a:b], layout, n_samples, out[a:b])
     return out
 
 
