@@ -185,3 +185,38 @@ def test_simulator_layout_as_setup(tmp_path):
     assert on == [0, 1]
     np.testing.assert_array_equal(scalars(table(store, "/series/db/snr/" + layout.targets[0].name)),
                                   [30.0, np.nan, np.nan, np.nan, np.nan, np.nan])
+
+
+class _CountingReader:
+    """A lazy recording that remembers which frames were read, and how many at a time."""
+
+    def __init__(self, cube: np.ndarray):
+        self.cube = cube
+        self.shape = cube.shape
+        self.reads: list[tuple[int, int]] = []
+
+    def read_frames(self, start: int, stop: int) -> np.ndarray:
+        self.reads.append((start, stop))
+        return self.cube[start:stop]
+
+
+def test_long_lazy_session_reads_bounded_blocks(tmp_path):
+    from _viz_synth import SMALL
+
+    from ingest.lazy import lazy_variable
+    from radarlab.datasets import adc_dataset
+
+    small, _ = synth_adc(np.random.default_rng(5), n_frames=2, interfered_frames=(1,))
+    cube = np.tile(small["adc"].values, (20, 1, 1, 1))  # 40 frames: clean, hit, clean, hit ...
+    reader = _CountingReader(cube)
+    ds = adc_dataset(lazy_variable(reader), SMALL, active_interferers=np.tile([0, 1], 20))
+    summary = write_rrd(ds, tmp_path / "long.rrd", options=ViewOptions(max_frames=5, block_frames=4),
+                        strict=True)
+    assert summary.map_frames == [0, 8, 16, 24, 32] and summary.map_step == 8
+    sizes = [b - a for a, b in reader.reads]
+    assert max(sizes) <= 4  # never more than one block of frames in memory
+    # every frame once for the series, the 5 map frames and the 2 pinned frames once more
+    assert sum(sizes) == 40 + 5 + 2
+    _, store = open_store(tmp_path / "long.rrd")
+    assert table(store, "/series/db/noise_floor").num_rows == 40
+    assert table(store, "/data/range_doppler_db").num_rows == 5

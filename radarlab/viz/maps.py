@@ -39,6 +39,7 @@ __all__ = [
     "display_array",
     "frame_blocks",
     "frame_maps",
+    "load_frames",
     "map_scales",
     "pick_compare_frames",
 ]
@@ -103,6 +104,20 @@ def frame_blocks(n: int, block: int) -> Iterator[slice]:
         yield slice(start, min(start + block, n))
 
 
+def load_frames(ds: xr.Dataset, positions: Sequence[int] | np.ndarray) -> xr.Dataset:
+    """The frames at ``positions`` (sorted, unique), loaded into memory run by run: each run of
+    consecutive positions is read as one slice, so a lazy recording never reads the frames in
+    between (a fancy index would make some backends read the whole covering range)."""
+    pos = np.unique(np.asarray(positions, dtype=np.int64))
+    if pos.size == 0:
+        raise ValueError("no frame positions given")
+    runs = np.split(pos, np.flatnonzero(np.diff(pos) != 1) + 1)
+    parts = [ds.isel(frame=slice(int(r[0]), int(r[-1]) + 1)).load() for r in runs]
+    return parts[0] if len(parts) == 1 else xr.concat(parts, dim="frame", data_vars="minimal",
+                                                      coords="minimal", compat="override",
+                                                      join="override", combine_attrs="override")
+
+
 def _frame_detections(proc: xr.Dataset, frame: int) -> xr.Dataset:
     det = detections_of(proc)
     keep = np.flatnonzero(np.asarray(det["detection_frame"].values) == frame)
@@ -115,7 +130,8 @@ def frame_maps(ds: xr.Dataset, config: ChainConfig | None = None, *, channel: in
     """The maps of every frame of ``ds`` (an ADC dataset; load only the frames you want:
     ``ds.isel(frame=...)``), computed by the project's chain with ``config``.
 
-    ``channel`` is the position along ``channel`` used for the single-channel maps.
+    ``channel`` is the position along ``channel`` used for the single-channel maps. To
+    take frames of a long lazy recording, pass ``load_frames(ds, positions)``.
     """
     if not is_adc(ds):
         raise ValueError("frame_maps needs an ADC dataset (variable 'adc'); detection logs have no maps")

@@ -60,6 +60,7 @@ from radarlab.viz.maps import (
     display_array,
     frame_blocks,
     frame_maps,
+    load_frames,
     map_scales,
     pick_compare_frames,
 )
@@ -338,7 +339,7 @@ def _scan_adc(ds: xr.Dataset, sel: np.ndarray, config: ChainConfig, target_range
     blocks = list(frame_blocks(sel.size, options.block_frames))
     it: Iterable[slice] = progress(blocks, "processing frames", len(blocks)) if progress else blocks
     for block in it:
-        sub = ds.isel(frame=sel[block]).load()
+        sub = load_frames(ds, sel[block])
         proc = process(sub, config, target_ranges_m=target_ranges_m)
         nf.append(np.asarray(proc["noise_floor_db"].values, dtype=np.float64))
         if "reference_snr_db" in proc and target_ranges_m:
@@ -499,7 +500,7 @@ def _log_adc_maps(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.nda
     i_clean, i_hit = pick_compare_frames(act_all, per.noise_floor_db)
 
     def maps_at(positions: np.ndarray) -> list[FrameMaps]:
-        return frame_maps(ds.isel(frame=positions), config, channel=options.channel,
+        return frame_maps(load_frames(ds, positions), config, channel=options.channel,
                           target_ranges_m=target_ranges)
 
     reference = maps_at(sel[[i_clean if i_clean is not None else 0]])[0]
