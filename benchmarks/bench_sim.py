@@ -1,0 +1,114 @@
+"""Simulator benchmark: one Radar A frame (512 chirps x 472 samples x 4 RX) with 30 interferers,
+sparse synthesis against the dense reference in the same run (target: >= 10x), and simulated
+frames per second for each preset (targets + noise + interference, dataset layout).
+
+Run: ``python benchmarks/bench_sim.py [--repeats N]``. Timings are the best of N (the machine
+is shared); the sparse/dense ratio is the headline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from radarlab.sim.dense import synthesize_interference_dense
+from radarlab.sim.host import Host
+from radarlab.sim.ifsim import FrameStreams, iter_frames
+from radarlab.sim.interference import (
+    Interferer,
+    draw_timing,
+    frame_carriers_hz,
+    interference_bursts,
+    synthesize_interference,
+)
+from radarlab.sim.layouts import PRESETS, build_scene, preset_layout
+from radarlab.waveform import RADAR_A, draw_waveform
+
+
+def best_of(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def radar_a_frame(repeats: int) -> None:
+    rng = np.random.default_rng(1)
+    host = Host(RADAR_A)
+    itfs = []
+    for i in range(30):
+        wf = draw_waveform(("LRR", "SRR", "SBZA")[i % 3], rng)
+        start, drift = draw_timing(wf, rng)
+        # carriers redrawn near the host's sweep so that every interferer hits this frame
+        itfs.append(
+            Interferer(
+                wf,
+                1e-9,
+                start - 0.5 * wf.frame_period_s * rng.random(),
+                drift,
+                "per_frame",
+                (76.8e9, 77.8e9),
+                azimuth_deg=float(rng.uniform(-30, 30)),
+                id=i,
+            )
+        )
+    carriers = frame_carriers_hz(itfs, rng)
+    bursts = interference_bursts(host, itfs, carriers_hz=carriers)
+    sparse = synthesize_interference(host, itfs, carriers_hz=carriers)
+    dense = synthesize_interference_dense(host, itfs, carriers_hz=carriers)
+    err = np.linalg.norm(sparse - dense) / np.linalg.norm(dense)
+    t_sparse = best_of(lambda: synthesize_interference(host, itfs, carriers_hz=carriers), repeats)
+    t_dense = best_of(
+        lambda: synthesize_interference_dense(host, itfs, carriers_hz=carriers), max(1, repeats // 2)
+    )
+    total = RADAR_A.n_chirps * RADAR_A.n_samples
+    hit = len({(int(i), int(k)) for i, k in zip(bursts.interferer, bursts.chirp)})
+    print("Radar A frame, 512 chirps x 472 samples x 4 RX, 30 interferers")
+    print(
+        f"  bursts {len(bursts)}, in-band samples {bursts.total_samples} "
+        f"({bursts.total_samples / (30 * total):.1%} of interferers x samples), "
+        f"{hit} interferer-chirp pairs hit"
+    )
+    print(
+        f"  sparse {t_sparse * 1e3:8.1f} ms   dense {t_dense * 1e3:8.1f} ms   "
+        f"speed-up {t_dense / t_sparse:5.1f}x   relative difference {err:.1e}"
+    )
+
+
+def presets(repeats: int, n_frames: int) -> None:
+    print(f"Simulated frames per second (full waveforms, {n_frames} frames with all interferers on)")
+    for name in PRESETS:
+        lay = preset_layout(name)
+        scene = build_scene(lay, np.random.default_rng(0))
+        scene = type(scene)(targets=scene.targets, interferers=scene.interferers, activation=None, name=name)
+
+        def run(lay=lay, scene=scene):
+            for _ in iter_frames(
+                lay.host, scene, n_frames=n_frames, streams=FrameStreams(np.random.default_rng(2))
+            ):
+                pass
+
+        t = best_of(run, repeats)
+        w = lay.host.waveform
+        print(
+            f"  {name:<9} {w.n_chirps} chirps x {w.n_rx} RX x {w.n_samples} samples, "
+            f"{len(scene.interferers)} interferers: {n_frames / t:6.2f} frames/s "
+            f"({t / n_frames * 1e3:.0f} ms/frame)"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--frames", type=int, default=4)
+    args = parser.parse_args()
+    radar_a_frame(args.repeats)
+    presets(args.repeats, args.frames)
+
+
+if __name__ == "__main__":
+    main()
