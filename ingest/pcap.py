@@ -6,7 +6,8 @@ little-endian sequence number, 48-bit little-endian count of the payload bytes s
 this packet) and the payload; port 4096 carries configuration traffic, which is ignored, as is
 everything else. Packets are placed by their byte count, so frames need not align to packets,
 out-of-order packets land where they belong and lost packets leave zero-filled holes that are
-flagged in ``valid`` and reported (``lost_packets``, ``lost_bytes`` attributes). Link types:
+flagged in ``valid`` and reported (``lost_packets``, ``lost_bytes`` attributes); ``packet_time_s``
+gives the capture time of each frame's first packet. Link types:
 Ethernet (with VLAN tags), Linux cooked (SLL, SLL2), raw IP, BSD loopback; IPv4 and IPv6.
 """
 
@@ -263,8 +264,23 @@ def open_pcap(paths: Sequence[str | Path], *, waveform: Waveform | None = None, 
         raise InputError(f"the capture holds no DCA1000 data packets on UDP port {port} "
                          f"({other} other packets)", path=files[0],
                          fix="capture the card's data port (4098), not only its configuration port (4096)")
-    stream, report = stream_from_packets(files, *(np.asarray(c, np.int64) for c in cols))
+    arrays = [np.asarray(c, np.int64) for c in cols]
+    stream, report = stream_from_packets(files, *arrays)
     attrs = {"config_file": str(cfg) if cfg else "", "data_port": port, "other_packets": other,
              "capture_start_unix_s": float(min(times))}
-    return open_adc_stream(stream, path=files[0], waveform=wf, layout=layout, partial=partial,
-                           format="pcap", source_files=files, report=report, attrs=attrs, always_valid=True)
+    ds = open_adc_stream(stream, path=files[0], waveform=wf, layout=layout, partial=partial,
+                         format="pcap", source_files=files, report=report, attrs=attrs, always_valid=True)
+    return ds.assign_coords(packet_time_s=("frame", _frame_capture_times(ds, arrays[1], arrays[2], times),
+                                           {"units": "s", "long_name": "capture time of the packet holding "
+                                            "the frame's first byte (s since 1970; NaN where lost)"}))
+
+
+def _frame_capture_times(ds: xr.Dataset, byte_count: np.ndarray, length: np.ndarray,
+                         times: list[float]) -> np.ndarray:
+    """Capture time of the packet whose payload holds each frame's first byte."""
+    order = np.argsort(byte_count, kind="stable")
+    bc, ln, t = byte_count[order], length[order], np.asarray(times, float)[order]
+    first = ds["frame"].values.astype(np.int64) * int(ds.attrs["frame_bytes"])
+    i = np.searchsorted(bc, first, side="right") - 1
+    ok = (i >= 0) & (first < bc[np.clip(i, 0, None)] + ln[np.clip(i, 0, None)])
+    return np.where(ok, t[np.clip(i, 0, None)], np.nan)

@@ -121,6 +121,9 @@ def test_capture_that_starts_late_skips_missing_frames(tmp_path, rng):
     path = write_pcap(tmp_path / "cap.pcap", cube, n_tx=2, payload_bytes=1024, drop=range(0, per_frame + 3))
     ds = open_pcap([path], waveform=WF)
     assert ds["frame"].values.tolist() == [1, 2, 3]
+    # capture time of each frame's first packet (frame 1's first packet was lost)
+    t = ds["packet_time_s"].values
+    assert np.isnan(t[0]) and t[1] == pytest.approx(1.7e9 + (2 + 2 * per_frame - per_frame - 3) * 1e-5)
     assert not ds["valid"].values[0, 0] and ds["valid"].values[1:].all()
     np.testing.assert_array_equal(ds["adc"].values[1:], cube[2:].astype(np.complex64))
 
