@@ -631,39 +631,46 @@ def detections_from_table(
         arr = _numeric(name, file_name, raw, path)
         values[name] = unit.apply(arr, what=f"{name} (column {file_name!r})", path=path) if unit else arr
     out_attrs["column_map"] = [f"{k}={v}" for k, v in plan.items()]
-    # ---- frames first (on every row whose frame-defining column is there), then drop NaN rows
+    # ---- frames first (on every row whose frame-defining column is there), then drop NaN rows.
+    # ``rows`` (file row numbers in output order) stays None while it is simply every row.
     row_frame = None if table.row_frame is None else np.asarray(table.row_frame, dtype=np.int64)
-    names = list(values)
-    nan = np.column_stack([np.isnan(values[k]) for k in names]) if names else np.zeros((n, 0), bool)
-    bad = nan.any(axis=1)
+    isnan = {k: np.isnan(v) for k, v in values.items()}
+    bad = np.zeros(n, bool)
+    for mask in isnan.values():
+        bad |= mask
+    any_bad = bool(bad.any())
     if row_frame is not None:
-        key: list[str] = []
+        key = None
     elif "detection_frame" in values:
-        key = ["detection_frame"]
+        key = "detection_frame"
     elif (options.frame_gap_s or options.frames == "timestamp") and "time_s" in values:
-        key = ["time_s"]
+        key = "time_s"
     else:
-        key = []
-    key_ok = ~nan[:, [names.index(k) for k in key]].any(axis=1) if key else np.ones(n, bool)
-    rows = np.flatnonzero(key_ok)
-    rate = options.frame_rate_hz or (waveform.frame_rate_hz if waveform is not None else None)
+        key = None
+    rows = np.flatnonzero(~isnan[key]) if key is not None and isnan[key].any() else None
+
+    def take(arr: np.ndarray | None) -> np.ndarray | None:
+        return arr if arr is None or rows is None else arr[rows]
+
     frames, frame_time, det_frame, order = _frames(
-        values.get("detection_frame", np.zeros(0))[rows] if "detection_frame" in values else None,
-        values["time_s"][rows] if "time_s" in values else None,
-        None if row_frame is None else row_frame[rows],
+        take(values.get("detection_frame")),
+        take(values.get("time_s")),
+        take(row_frame),
         rows,
+        n if rows is None else int(rows.shape[0]),
         table,
         options,
         out_attrs,
         path,
     )
     if order is not None:
-        rows = rows[order]
-    keep = ~bad[rows]
-    rows, det_frame = rows[keep], det_frame[keep]
-    if bad.any():
-        n_empty = int(nan.all(axis=1).sum())
-        per_col = ", ".join(f"{k} {int(c)}" for k, c in zip(names, nan.sum(axis=0)) if c)
+        rows = order if rows is None else rows[order]
+    if any_bad:
+        keep = ~(bad if rows is None else bad[rows])
+        rows = np.flatnonzero(keep) if rows is None else rows[keep]
+        det_frame = det_frame[keep]
+        n_empty = int(np.logical_and.reduce(list(isnan.values())).sum())
+        per_col = ", ".join(f"{k} {int(m.sum())}" for k, m in isnan.items() if m.any())
         warnings.warn(
             f"{path}: dropped {int(bad.sum())} of {n} rows with NaN or empty values "
             f"({n_empty} entirely empty; NaN per column: {per_col})",
@@ -671,8 +678,8 @@ def detections_from_table(
             stacklevel=3,
         )
         out_attrs["dropped_rows_count"] = int(bad.sum())
-    values = {k: v[rows] for k, v in values.items() if k != "detection_frame"}
-    n_kept = rows.shape[0]
+    values = {k: (v if rows is None else v[rows]) for k, v in values.items() if k != "detection_frame"}
+    n_kept = int(det_frame.shape[0])
     # ---- derived geometry
     derived = _derive_geometry(values)
     if derived:
@@ -682,6 +689,7 @@ def detections_from_table(
     if options.absent:
         out_attrs["absent_columns"] = list(options.absent)
     time_s = values.pop("time_s", None)
+    rate = options.frame_rate_hz or (waveform.frame_rate_hz if waveform is not None else None)
     if frame_time is None and time_s is None:
         if rate is not None and frames.shape[0] and frames[0] != UNKNOWN_FRAME:
             frame_time = frames / rate
@@ -743,8 +751,11 @@ def _derive_geometry(values: dict[str, np.ndarray]) -> list[str]:
         az = np.radians(values["azimuth_deg"])
         el = np.radians(values["elevation_deg"]) if "elevation_deg" in have else None
         ground = r * np.cos(el) if el is not None else r
-        values["x_m"] = ground * np.cos(az)
-        values["y_m"] = ground * np.sin(az)
+        x = np.cos(az)
+        x *= ground
+        np.sin(az, out=az)  # reuse the buffer: az now holds sin(azimuth)
+        az *= ground
+        values["x_m"], values["y_m"] = x, az
         derived += ["x_m", "y_m"]
         if el is not None and "z_m" not in have:
             values["z_m"] = r * np.sin(el)
@@ -752,13 +763,22 @@ def _derive_geometry(values: dict[str, np.ndarray]) -> list[str]:
     return derived
 
 
+def _run_starts(det: np.ndarray) -> np.ndarray:
+    """Indices where a run of equal values starts in the non-decreasing ``det``."""
+    if not det.shape[0]:
+        return np.zeros(0, np.int64)
+    return np.flatnonzero(np.concatenate(([True], det[1:] != det[:-1])))
+
+
 def _frame_times(det: np.ndarray, t: np.ndarray | None, frames: np.ndarray) -> np.ndarray | None:
-    """Earliest finite detection time of each frame (NaN where none), or None without times."""
+    """Earliest finite detection time of each frame (NaN where none), or None without times;
+    ``det`` (the frame of each row) is non-decreasing."""
     if t is None:
         return None
     ft = np.full(frames.shape[0], np.nan)
     if det.shape[0]:
-        np.fmin.at(ft, np.searchsorted(frames, det), t)
+        starts = _run_starts(det)
+        ft[np.searchsorted(frames, det[starts])] = np.fmin.reduceat(t, starts)
     return ft
 
 
@@ -766,16 +786,17 @@ def _frames(
     fr: np.ndarray | None,
     t: np.ndarray | None,
     row_frame: np.ndarray | None,
-    rows: np.ndarray,
+    rows: np.ndarray | None,
+    n: int,
     table: ColumnTable,
     options: ColumnOptions,
     out_attrs: dict[str, Any],
     path: Path | None,
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray | None]:
-    """Frames of the rows ``rows`` (file row numbers) whose frame column ``fr``, time ``t`` and
-    container frame ``row_frame`` are given: (frames, frame_time_s or None, detection_frame per
-    row in the returned order, the order as a permutation of the rows or None)."""
-    n = rows.shape[0]
+    """Frames of ``n`` rows (file row numbers ``rows``, None for 0 .. n-1) whose frame column
+    ``fr``, time ``t`` and container frame ``row_frame`` are given: (frames, frame_time_s or
+    None, detection_frame per row in the returned order, the order as a permutation of the rows
+    or None)."""
     order: np.ndarray | None = None
     if options.all_frames and fr is None:
         raise InputError(
@@ -784,11 +805,12 @@ def _frames(
             fix="give frame_column, or remove all_frames",
         )
 
-    def check_order(arr: np.ndarray, what: str, row_numbers: np.ndarray) -> None:
+    def check_order(arr: np.ndarray, what: str, row_numbers: np.ndarray | None) -> None:
         i = _first_backwards(arr)
         if i is not None:
+            row = i if row_numbers is None else int(row_numbers[i])
             raise InputError(
-                f"{what} goes backwards at row {int(row_numbers[i])} ({arr[i]:.9g} after {arr[i - 1]:.9g})",
+                f"{what} goes backwards at row {row} ({arr[i]:.9g} after {arr[i - 1]:.9g})",
                 path=path,
                 fix="set sort = true in [recording] to sort the rows",
             )
@@ -823,10 +845,12 @@ def _frames(
         return frames, ft, row_frame, order
 
     if fr is not None:  # a frame column
-        if not np.all(fr == np.round(fr)):
-            i = int(np.argmax(fr != np.round(fr)))
+        fractional = np.mod(fr, 1.0) != 0
+        if fractional.any():
+            i = int(np.argmax(fractional))
             raise InputError(
-                f"frame column holds a non-integer frame number {fr[i]:g} at row {int(rows[i])}",
+                f"frame column holds a non-integer frame number {fr[i]:g} at row "
+                f"{i if rows is None else int(rows[i])}",
                 path=path,
                 fix="map the frame counter in columns.detection_frame / frame_column",
             )
@@ -838,7 +862,7 @@ def _frames(
             if t is not None:
                 check_order(t, "time", rows)
         det = fr.astype(np.int64)
-        uniq = np.unique(det)
+        uniq = det[_run_starts(det)]
         frames = np.arange(uniq[0], uniq[-1] + 1) if options.all_frames and n else uniq
         out_attrs["frame_recovery"] = "column"
         return frames, _frame_times(det, t, frames), det, order
@@ -864,7 +888,7 @@ def _frames(
         else:
             det = np.unique(t, return_inverse=True)[1].astype(np.int64)
             out_attrs["frame_recovery"] = "timestamp"
-        frames = np.unique(det)
+        frames = np.arange(det[-1] + 1 if n else 0)
         return frames, _frame_times(det, t, frames), det, order
 
     # frames unknown: state it, never invent them

@@ -164,7 +164,8 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
         else:
             key = plan.get("range_m") or plan["x_m"]
             valid = np.isfinite(mats[key].astype(np.float64, copy=False))
-        row_frame = np.nonzero(valid)[0]
+            count = valid.sum(axis=1)
+        row_frame = np.repeat(np.arange(n_frames), count)
         columns = {n: m[valid] for n, m in mats.items()}
         return ColumnTable(
             columns,
