@@ -77,6 +77,22 @@ def test_view_without_display_writes_rrd_in_cwd(session_dir, tmp_path, monkeypat
     assert table(store, "/series/db/noise_floor").column("frame").to_pylist() == [1, 2, 3]
 
 
+def test_view_with_mitigation(session_dir, tmp_path, capsys):
+    out = tmp_path / "ar.rrd"
+    assert main(["view", str(session_dir), "--rrd", str(out), "--mitigate", "ar"]) == 0
+    _, store = open_store(out)
+    ds = open_recording(session_dir)
+    mitigated = process(ds, ChainConfig(mitigation="ar"), target_ranges_m=[10.0])
+    plain = process(ds, ChainConfig(), target_ranges_m=[10.0])
+    logged = tensors(table(store, "/data/range_doppler_db"))
+    np.testing.assert_array_equal(logged[3], mitigated["range_doppler"].values[3])
+    nf = scalars(table(store, "/series/db/noise_floor"))
+    np.testing.assert_array_equal(nf, mitigated["noise_floor_db"].values)
+    assert nf[3] < plain["noise_floor_db"].values[3] - 6.0  # the bursts were repaired before the FFT
+    assert main(["view", str(session_dir), "--rrd", str(out), "--mitigate", "magic"]) == 1
+    assert "use one of zero, taper, ar" in capsys.readouterr().err
+
+
 def test_frames_argument(session_dir, capsys):
     assert parse_frames("10:50") == (10, 50)
     assert parse_frames(":20") == (None, 20)

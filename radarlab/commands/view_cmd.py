@@ -55,7 +55,8 @@ def _default_rrd_name(path: Path, session: object | None) -> Path:
               help="Frame numbers A <= frame < B (either side may be empty).")
 @click.option("--max-frames", type=click.IntRange(min=1), default=32, show_default=True,
               help="At most this many frames get signal maps (decimated evenly); series cover all.")
-@click.option("--mitigate", default=None, metavar="NAME", help="Interference mitigation in the chain.")
+@click.option("--mitigate", default=None, metavar="NAME",
+              help="Interference mitigation before the range FFT (zero, taper, ar).")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None, help="Waveform configuration file (SDK .cfg, Studio .lua or .json).")
 @click.option("--format", "fmt", default=None, help="Recording format (default: from the name / manifest).")
@@ -76,6 +77,12 @@ def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None
     from radarlab.viz.rerun import ViewOptions, write_rrd
 
     frames = parse_frames(frames_text)
+    if mitigate is not None:
+        from radarlab.chain.mitigation import MITIGATIONS
+
+        if mitigate not in MITIGATIONS:
+            raise InputError(f"--mitigate {mitigate!r} is not a known mitigation",
+                             fix=f"use one of {', '.join(MITIGATIONS)}")
     session = load_session(path) if is_session(path) else None
     ds = open_recording(path, format=fmt, config=config_path)
     config = ChainConfig(mitigation=mitigate) if mitigate else None
