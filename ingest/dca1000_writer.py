@@ -43,11 +43,18 @@ def _as_cube(adc: Any) -> np.ndarray:
     return a
 
 
-def encode_stream(adc: Any, *, n_tx: int = 1, layout: Layout | None = None,
+def encode_stream(adc: Any, *, n_tx: int = 1, layout: Layout | None = None, quantize: bool = False,
                   **layout_options: Any) -> bytes:
     """The raw byte stream of a (frame, chirp, channel, sample) cube in ``layout`` (or a layout
-    built from ``layout_options``, the keys of ``[recording.layout]``)."""
+    built from ``layout_options``, the keys of ``[recording.layout]``). With ``quantize`` the
+    samples are rounded to the nearest integer and clipped to the int16 range (e.g. simulator
+    output); otherwise they must already be int16 integers."""
     cube = _as_cube(adc)
+    if quantize:
+        parts = np.clip(np.round(np.real(cube)), -32768, 32767)
+        if np.iscomplexobj(cube):
+            parts = parts + 1j * np.clip(np.round(np.imag(cube)), -32768, 32767)
+        cube = parts
     n_frames, n_loops, n_channels, n_samples = cube.shape
     if n_channels % n_tx:
         raise ValueError(f"{n_channels} channels do not split into n_tx = {n_tx} TX slots")
@@ -60,22 +67,25 @@ def encode_stream(adc: Any, *, n_tx: int = 1, layout: Layout | None = None,
         raise ValueError(f"layout enables {layout.n_rx} RX but the cube has {n_rx} RX per TX slot")
     raw = cube.reshape(n_frames * n_loops * n_tx, n_rx, n_samples)
     if not layout.is_complex:
+        if np.iscomplexobj(raw) and np.any(np.imag(raw)):
+            raise ValueError("a real layout (complex = false) cannot store a cube with imaginary parts")
         raw = np.real(raw)
     return encode_chirps(raw, layout).tobytes()
 
 
 def write_dca1000(path: str | Path, adc: Any, *, n_tx: int = 1, rollover_bytes: int | None = None,
                   packet_headers: bool = False, payload_bytes: int = 1456, drop_packets: Iterable[int] = (),
-                  trailing_bytes: int = 0, **layout_options: Any) -> list[Path]:
+                  trailing_bytes: int = 0, quantize: bool = False, **layout_options: Any) -> list[Path]:
     """Write a DCA1000 capture of ``adc`` (see the module docstring) and return the files.
 
     ``rollover_bytes`` splits the stream into files of that size named ``<stem>_Raw_<k>.bin``
     (``path`` should end in ``_Raw_0.bin``); ``packet_headers`` keeps a 10-byte header before
     each ``payload_bytes`` packet (as mmWave Studio's raw dump), ``drop_packets`` omits those
-    packets (lost); ``trailing_bytes`` appends that many bytes of a next, partial frame.
+    packets (lost); ``trailing_bytes`` appends that many bytes of a next, partial frame;
+    ``quantize`` rounds and clips float samples to int16 first.
     """
     target = Path(path)
-    data = encode_stream(adc, n_tx=n_tx, **layout_options)
+    data = encode_stream(adc, n_tx=n_tx, quantize=quantize, **layout_options)
     if trailing_bytes:
         data += bytes(np.arange(trailing_bytes, dtype=np.uint8))
     if packet_headers:

@@ -209,3 +209,14 @@ def test_multi_gigabyte_capture_opens_lazily_and_reduces_in_bounded_memory(tmp_p
     assert peak < 256 << 20  # bounded: a few frame blocks, not the 12 GiB complex cube
     np.testing.assert_array_equal(ds["adc"].isel(frame=3).values, head[3].astype(np.complex64))
     assert not ds["adc"].isel(frame=5000).values.any()
+
+
+def test_writer_quantizes_float_samples_on_request(tmp_path, rng):
+    x = rng.normal(0, 2e4, (1, 4, 8, 64)) + 1j * rng.normal(0, 2e4, (1, 4, 8, 64))
+    with pytest.raises(ValueError, match="integers in the int16 range"):
+        write_dca1000(tmp_path / "a.bin", x, n_tx=2)
+    (path,) = write_dca1000(tmp_path / "a.bin", x, n_tx=2, quantize=True)
+    want = np.clip(np.round(x.real), -32768, 32767) + 1j * np.clip(np.round(x.imag), -32768, 32767)
+    np.testing.assert_array_equal(open_dca1000([path], waveform=WF)["adc"].values, want.astype(np.complex64))
+    with pytest.raises(ValueError, match="imaginary parts"):
+        write_dca1000(tmp_path / "b.bin", np.round(x), n_tx=2, complex=False, quantize=True)
