@@ -47,3 +47,16 @@ def scalars(tbl: pa.Table) -> np.ndarray:
 def open_store(path):
     reader = RrdReader(str(path))
     return reader, reader.store()
+
+
+def blueprint_views(reader) -> dict[str, tuple[str, str]]:
+    """The default blueprint's views: space origin -> (view class, display name)."""
+    store = reader.store(store=reader.blueprints()[0])
+    views = {}
+    for path in store.schema().entity_paths():
+        if path.startswith("/view/") and path.count("/") == 2:
+            tbl = table(store, path)
+            origin = tbl.column("ViewBlueprint:space_origin").to_pylist()[0][0]
+            views[origin] = (tbl.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                             tbl.column("ViewBlueprint:display_name").to_pylist()[0][0])
+    return views

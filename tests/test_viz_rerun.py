@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rerun as rr
-from _viz_rrd import images, open_store, points, scalars, table, tensors
+from _viz_rrd import blueprint_views, images, open_store, points, scalars, table, tensors
 from _viz_synth import synth_adc
 
 from ingest.session import parse_session
@@ -61,6 +61,18 @@ def test_entity_paths_and_timelines(written):
     # pinned: the first clean frame; of the interfered ones (3, 4, 5) the one hit hardest
     nf = scalars(table(store, "/series/db/noise_floor"))
     assert (summary.clean_frame, summary.interfered_frame) == (0, 3 + int(np.argmax(nf[3:])))
+
+
+def test_default_blueprint_lays_out_the_comparison(written):
+    _, _, summary, reader, _ = written
+    views = blueprint_views(reader)
+    for kind, frame in (("clean", summary.clean_frame), ("interfered", summary.interfered_frame)):
+        for stage in ("time_chirp", "range_chirp", "range_doppler"):
+            cls, name = views[f"/compare/{kind}/{stage}"]
+            assert cls == "2D" and f"(frame {frame})" in name
+    assert views["/series/db"][0] == "TimeSeries" and views["/series/count"][0] == "TimeSeries"
+    assert views["/top_view"][0] == "2D" and views["/data/range_doppler_db"][0] == "Tensor"
+    assert {f"/frame/{s}" for s in ("time_chirp", "range_chirp", "range_doppler")} <= set(views)
 
 
 def test_logged_range_doppler_equals_chain(written):
@@ -131,7 +143,8 @@ def test_detection_only_session(tmp_path):
     path = tmp_path / "det.rrd"
     summary = write_rrd(ds, path, session=session, strict=True)
     assert summary.kind == "detections" and summary.n_detections == 3
-    _, store = open_store(path)
+    reader, store = open_store(path)
+    assert set(blueprint_views(reader)) == {"/series/db", "/series/count", "/top_view", "/info"}
     paths = set(store.schema().entity_paths())
     assert not any(p.startswith(("/frame", "/compare", "/data")) for p in paths)
     assert {"/top_view/detections", "/top_view/targets", "/series/db/snr/cr10", "/series/count/detections"} <= paths

@@ -93,6 +93,17 @@ def test_view_with_mitigation(session_dir, tmp_path, capsys):
     assert "use one of zero, taper, ar" in capsys.readouterr().err
 
 
+def test_view_with_display_spawns_native_viewer(session_dir, tmp_path, monkeypatch):
+    monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.chdir(tmp_path)
+    spawned = []
+    monkeypatch.setattr(viewer, "spawn_viewer", lambda path: spawned.append(path))
+    res = CliRunner().invoke(cli, ["view", str(session_dir), "--frames", "0:1"])
+    assert res.exit_code == 0, res.output
+    assert spawned == [tmp_path / "tiny.rrd"] and spawned[0].is_file()
+    assert "native viewer started" in res.stderr
+
+
 def test_frames_argument(session_dir, capsys):
     assert parse_frames("10:50") == (10, 50)
     assert parse_frames(":20") == (None, 20)
