@@ -190,3 +190,15 @@ def test_interference_free_real_cube_is_almost_unmarked(realdata):
     assert float(bursts.detect_bursts(ds, feature="magnitude").mean()) == 0.0
     # strong moving echoes beating in slow time: a small share, well below any real burst load
     assert float(bursts.detect_bursts(ds).mean()) < 0.01
+
+
+def test_detection_and_slopes_hold_at_10_db_inr():
+    host = small_host(128)
+    sc = scene(usrr_interferers(host, SLOPES, inr_db=10.0), clean_frames=1)
+    ds, truth = simulate(host, sc, n_frames=10, seed=3)
+    scores = detection_scores(bursts.detect_bursts(ds), truth)
+    assert float(scores["precision"]) >= 0.9 and float(scores["recall"]) >= 0.9
+    est = bursts.find_interferers(ds)["interferer_slope_hz_per_s"].values
+    print("slopes at INR 10 dB (MHz/us):", np.round(est / 1e12, 4))
+    assert est.size >= 2
+    assert np.all(np.abs(est[:, None] - np.array(SLOPES)[None, :]).min(axis=1) < 0.02e12)

@@ -288,20 +288,24 @@ def _waveform_numbers(
     return float(slope_hz_per_s), float(sample_rate_hz)
 
 
-def _refine_alpha(p: np.ndarray, alpha0_hz_per_s: float, fs: float) -> float:
+def _refine_alpha(p: np.ndarray, alpha0_hz_per_s: float, fs: float) -> tuple[float, float]:
     """Refine a chirp-rate estimate: dechirp the instantaneous-frequency products ``p`` with
-    ``alpha0`` and fit a line (weights |p|) to their unwrapped phase."""
+    ``alpha0`` and fit a line (weights |p|) to their unwrapped phase. Returns ``(alpha_m,
+    error)`` in Hz/s; the error is the fit's standard error from its residuals, which treats the
+    phase noise of neighbouring products as independent (it is not: they share a sample) and so
+    overstates the true error several times; inf when the burst is too short to tell."""
     n = np.arange(p.shape[0], dtype=np.float64)
     step = 2.0 * np.pi * alpha0_hz_per_s / (fs * fs)
     q = p * np.exp(-1j * step * n)
     w = np.abs(q)
-    if p.shape[0] < 3 or not np.any(w > 0):
-        return float(alpha0_hz_per_s)
+    if p.shape[0] < 4 or np.count_nonzero(w) < 4:
+        return float(alpha0_hz_per_s), float("inf")
     # unwrap around the weighted mean phase so noisy end samples do not start the unwrapping
     ref = np.angle(np.sum(q))
     phase = np.unwrap(np.angle(q * np.exp(-1j * ref)))
-    slope = np.polyfit(n, phase, 1, w=w)[0]
-    return float(alpha0_hz_per_s + slope * fs * fs / (2.0 * np.pi))
+    coef, cov = np.polyfit(n, phase, 1, w=w, cov=True)
+    to_hz_per_s = fs * fs / (2.0 * np.pi)
+    return float(alpha0_hz_per_s + coef[0] * to_hz_per_s), float(np.sqrt(max(cov[0, 0], 0.0)) * to_hz_per_s)
 
 
 def characterise_bursts(
@@ -344,6 +348,7 @@ def characterise_bursts(
             "stop_sample",
             "power_db",
             "alpha_m_hz_per_s",
+            "alpha_std_hz_per_s",
             "coherence",
         )
     }
@@ -378,14 +383,11 @@ def characterise_bursts(
         cols["stop_sample"].append(stop)
         cols["power_db"].append(10.0 * np.log10(np.maximum(power, 1e-30)))
         coarse = np.angle(s_r) * fs * fs / (2.0 * np.pi)
-        cols["alpha_m_hz_per_s"].append(
-            np.array(
-                [
-                    _refine_alpha(p[rw, s0 : s1 - 1], a0, fs)
-                    for rw, s0, s1, a0 in zip(row, start, stop, coarse)
-                ]
-            )
-        )
+        fits = np.array(
+            [_refine_alpha(p[rw, s0 : s1 - 1], a0, fs) for rw, s0, s1, a0 in zip(row, start, stop, coarse)]
+        ).reshape(-1, 2)
+        cols["alpha_m_hz_per_s"].append(fits[:, 0])
+        cols["alpha_std_hz_per_s"].append(fits[:, 1])
         cols["coherence"].append(np.where(a_r > 0, np.abs(s_r) / np.maximum(a_r, 1e-300), 0.0))
     data = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()}
     n = data["frame"].shape[0]
@@ -414,6 +416,11 @@ def characterise_bursts(
                 alpha_v - alpha_m,
                 {"units": "Hz/s", "long_name": "estimated interferer slope"},
             ),
+            "alpha_std_hz_per_s": (
+                "burst",
+                data["alpha_std_hz_per_s"].astype(np.float64),
+                {"units": "Hz/s", "long_name": "standard error of the chirp-rate estimate"},
+            ),
             "coherence": (
                 "burst",
                 data["coherence"].astype(np.float64),
@@ -429,14 +436,17 @@ def characterise_bursts(
 def cluster_interferers(
     bursts: xr.Dataset,
     *,
-    tolerance_hz_per_s: float = 0.2e12,
+    tolerance_hz_per_s: float = 0.1e12,
     min_coherence: float = 0.5,
     min_bursts: int = 3,
+    max_std_hz_per_s: float | None = None,
     resolution_hz_per_s: float | None = None,
 ) -> xr.Dataset:
     """Group bursts into interferers by their slope.
 
-    Bursts with ``coherence >= min_coherence`` are clustered on ``slope_hz_per_s`` by complete
+    Bursts with ``coherence >= min_coherence`` and a slope standard error (``alpha_std_hz_per_s``,
+    where the table has it; a conservative figure) of at most ``max_std_hz_per_s`` (default: the
+    tolerance) are clustered on ``slope_hz_per_s`` by complete
     linkage with the distance ``tolerance_hz_per_s`` (every two members of a cluster differ by
     at most that much); clusters of fewer than ``min_bursts`` bursts are dropped. The slopes are
     first rounded to ``resolution_hz_per_s`` (default tolerance / 20) so the linkage runs on the
@@ -451,7 +461,11 @@ def cluster_interferers(
     alpha_v = float(bursts.attrs.get("host_slope_hz_per_s", np.nan))
     slope = bursts["slope_hz_per_s"].values
     weight = 10.0 ** (bursts["power_db"].values / 10.0) * bursts["length"].values
-    ok = np.flatnonzero((bursts["coherence"].values >= min_coherence) & np.isfinite(slope))
+    good = (bursts["coherence"].values >= min_coherence) & np.isfinite(slope)
+    if "alpha_std_hz_per_s" in bursts:
+        limit = tolerance_hz_per_s if max_std_hz_per_s is None else float(max_std_hz_per_s)
+        good &= bursts["alpha_std_hz_per_s"].values <= limit
+    ok = np.flatnonzero(good)
     label = np.full(slope.shape[0], -1, dtype=np.int64)
     centres: list[float] = []
     spreads: list[float] = []
@@ -519,7 +533,7 @@ def find_interferers(
     adc: xr.Dataset,
     mask: xr.DataArray | None = None,
     *,
-    tolerance_hz_per_s: float = 0.2e12,
+    tolerance_hz_per_s: float = 0.1e12,
     min_coherence: float = 0.5,
     min_bursts: int = 3,
     min_length: int = 8,
