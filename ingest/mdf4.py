@@ -71,6 +71,21 @@ def _matrix(samples: np.ndarray, name: str) -> np.ndarray:
     return np.asarray(samples).reshape(samples.shape[0], -1)
 
 
+def _select(mdf: Any, names: list[str], path: Path) -> list[Any]:
+    """``mdf.select(names)``, with asammdf's complaints (a name in several channel groups, ...)
+    as one InputError line."""
+    from asammdf.blocks.utils import MdfException
+
+    try:
+        return list(mdf.select(names))
+    except MdfException as err:
+        raise InputError(
+            f"cannot read signals {', '.join(names[:8])}{' ...' if len(names) > 8 else ''}: {err}",
+            path=path,
+            fix="map signal names that occur once in the file",
+        ) from None
+
+
 def _same_length(sigs: list[Any], names: list[str], path: Path) -> None:
     lengths = {n: len(s.timestamps) for n, s in zip(names, sigs)}
     if len(set(lengths.values())) > 1:
@@ -108,7 +123,7 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
         if layout == "flat":
             use = needed_columns([*names, _MASTER], opts, defaults={"time_s": _MASTER}, path=path)
             sel = [u for u in use if u != _MASTER]
-            sigs = mdf.select(sel) if sel else []
+            sigs = _select(mdf, sel, path) if sel else []
             _same_length(sigs, sel, path)
             columns = {n: np.asarray(s.samples) for n, s in zip(sel, sigs)}
             if _MASTER in use:
@@ -131,13 +146,13 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
         use = list(dict.fromkeys(plan.values()))
         if layout == "array":
             sel = list(use)
-            sigs = mdf.select(sel + ([count_name] if count_name else []))
+            sigs = _select(mdf, sel + ([count_name] if count_name else []), path)
             _same_length(sigs, sel + ([count_name] if count_name else []), path)
             mats = {n: _matrix(s.samples, n) for n, s in zip(sel, sigs)}
             units = {n: str(s.unit) for n, s in zip(sel, sigs)}
         else:
             sel = [slots[b][k] for b in use for k in sorted(slots[b])]
-            sigs = mdf.select(sel + ([count_name] if count_name else []))
+            sigs = _select(mdf, sel + ([count_name] if count_name else []), path)
             _same_length(sigs, sel + ([count_name] if count_name else []), path)
             by_name = dict(zip(sel, sigs))
             mats = {

@@ -111,11 +111,17 @@ def test_csv_malformed_line_error_and_partial(tmp_path, truth):
     assert ds.sizes["detection"] == len(truth)
 
 
-def test_csv_empty_file(tmp_path):
+def test_csv_empty_file_header_only_and_bad_engine(tmp_path):
     path = tmp_path / "empty.csv"
     path.write_text("")
     with pytest.raises(InputError, match="empty"):
         open_csv([path])
+    header = tmp_path / "header.csv"
+    header.write_text("frame,time_s,range_m,azimuth_deg,velocity_mps,snr_db\n")
+    ds = open_csv([header])
+    assert ds.sizes == {"detection": 0, "frame": 0}
+    with pytest.raises(InputError, match="option engine must be 'c' or 'pyarrow'"):
+        open_csv([header], options={"engine": "python"})
 
 
 # ---------------------------------------------------------------------------------------- HDF5
@@ -246,6 +252,20 @@ def test_mdf4_missing_signal_names_the_signals(tmp_path, truth):
     mdf.save(path, overwrite=True)
     with pytest.raises(InputError, match=r"missing column\(s\): .*velocity_mps.*The file has: 'range', 'snr'"):
         open_mdf4([path], options={"columns": {"snr_db": "snr", "range_m": "range"}})
+
+
+def test_mdf4_signal_in_two_groups_is_one_clear_error(tmp_path):
+    from asammdf import MDF, Signal
+
+    t = np.arange(3.0)
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.ones(3), t, name=n) for n in ("range", "az", "v", "snr", "frame")])
+    mdf.append([Signal(np.ones(3), t, name="range")])
+    path = tmp_path / "dup.mf4"
+    mdf.save(path, overwrite=True)
+    with pytest.raises(InputError, match='cannot read signals .*Multiple occurrences for channel "range"'):
+        open_mdf4([path], options={"columns": {"range_m": "range", "azimuth_deg": "az", "velocity_mps": "v",
+                                               "snr_db": "snr"}})
 
 
 # ------------------------------------------------------------------------------------ ROS bags
