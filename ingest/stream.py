@@ -1,17 +1,20 @@
-"""A byte stream assembled from pieces of files, read lazily through memory maps.
+"""A byte stream assembled from pieces of files, read lazily (pread; memory maps for header scans).
 
 A DCA1000 recording is one logical stream of bytes: a single file, size-rollover files
 (``*_Raw_0.bin``, ``*_Raw_1.bin`` ...) read one after the other, the payloads of packets kept in
 a file with their headers, or the UDP payloads of a packet capture. A :class:`ByteStream` maps
 stream offsets to ``(file, file offset, length)`` segments; bytes no segment covers (lost
 packets) read as zeros and are reported by :meth:`ByteStream.holes`. Files are opened
-read-only and only the requested ranges are touched, so a 20 GB capture costs nothing until read.
+read-only and only the requested ranges are read (``pread``), so a 20 GB capture costs nothing
+until read and reading it block by block keeps memory bounded.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,11 +39,13 @@ class ByteStream:
         data_end = int(self.ends.max()) if len(self.ends) else 0
         self.size = data_end if size is None else int(size)
         self._maps: dict[int, np.memmap] = {}
+        self._files: dict[int, Any] = {}
 
     # memory maps are re-opened after unpickling (dask workers), never pickled with their data
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_maps"] = {}
+        state["_files"] = {}
         return state
 
     @classmethod
@@ -53,10 +58,27 @@ class ByteStream:
                    np.zeros(int(keep.sum()), np.int64), size=int(sizes.sum()))
 
     def _source(self, i: int, offset: int, n: int) -> np.ndarray:
+        """``n`` bytes of source ``i`` from ``offset``, read with ``pread`` so that only the
+        block asked for occupies memory (no mapped pages pile up over a long file)."""
         src = self.paths[i]
         if isinstance(src, ByteStream):
             return src.read(offset, offset + n)
-        return self._map(i)[offset: offset + n]
+        fh = self._files.get(i)
+        if fh is None:
+            fh = open(src, "rb", buffering=0)  # noqa: SIM115 - kept open for the stream's life
+            self._files[i] = fh
+        data = os.pread(fh.fileno(), n, offset)
+        if len(data) < n:
+            parts = [data]
+            got = len(data)
+            while got < n:
+                more = os.pread(fh.fileno(), n - got, offset + got)
+                if not more:
+                    break
+                parts.append(more)
+                got += len(more)
+            data = b"".join(parts)
+        return np.frombuffer(data, np.uint8)
 
     def _map(self, i: int) -> np.memmap:
         m = self._maps.get(i)
