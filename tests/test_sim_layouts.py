@@ -180,8 +180,11 @@ def test_output_schema_matches_ingest(tmp_path, realdata):
                        rng=np.random.default_rng(0))
     validate_adc(sim)
     assert sim["adc"].dims == rec["adc"].dims and sim["adc"].dtype == rec["adc"].dtype
-    assert set(rec.coords) == set(sim.coords)
-    for name in rec.coords:
+    # the schema's coordinates (a format may add its own, e.g. packet times of a capture)
+    core = {"frame", "frame_time_s", "chirp", "chirp_time_s", "sample", "fast_time_s", "channel", "tx", "rx",
+            "active_interferers", "valid"}
+    assert core <= set(rec.coords) and set(sim.coords) == core
+    for name in core:
         assert sim[name].dims == rec[name].dims and sim[name].attrs.get("units") == rec[name].attrs.get("units")
     for key in ("radar", "source", "format", "source_files", "iq_order", *RADAR_A.to_attrs()):
         assert key in sim.attrs
@@ -228,3 +231,25 @@ def test_simulate_command(tmp_path):
     assert ds.sizes["frame"] == 8 and ds.attrs["seed"] == 3 and ds.attrs["layout"] == "field-a"
     bad = CliRunner().invoke(cli, ["simulate", "nowhere", "-o", str(tmp_path / "x.nc")])
     assert bad.exit_code != 0 and "neither a preset layout nor a session" in str(bad.exception or bad.output)
+
+
+def test_receiver_extras_filter_adc_and_patterns(tmp_path):
+    receiver = {"tx_power_dbm": 10.0, "tx_gain_dbi": 14.0, "rx_gain_dbi": 14.0, "noise_figure_db": 12.0,
+                "lpf_shape": "butterworth", "lpf_order": 6, "adc_bits": 12, "adc_full_scale": 2e-6,
+                "rx_beamwidth_deg": 40.0}
+    lay = load_layout(_session(tmp_path, receiver=receiver))
+    host = lay.host
+    assert host.if_filter.shape == "butterworth" and host.if_filter.order == 6 and host.adc_bits == 12
+    # Butterworth: -3 dB at the band edges, the centre passes
+    assert host.if_filter.response(np.array([12.5e6]))[0] == pytest.approx(1.0)
+    assert host.if_filter.response(np.array([0.0]))[0] ** 2 == pytest.approx(0.5)
+    # the pattern: 20 deg off boresight is half the 40 deg beamwidth, -3 dB
+    assert float(host.rx_gain_dbi_toward(20.0)) == pytest.approx(14.0 - 3.0)
+    # the ADC clips at full scale and quantises to 12 bits
+    x = np.array([3e-6 + 0.5e-6j, -5e-6 - 1e-9j], dtype=np.complex64)
+    y = host.digitise(x)
+    step = 2 * 2e-6 / 2**12
+    assert y.real.max() <= 2e-6 and y.real.min() >= -2e-6
+    assert np.allclose(np.round(y.real / step) * step, y.real, atol=1e-12)
+    with pytest.raises(InputError, match="receiver.lpf_shap"):
+        load_layout(_session(tmp_path, receiver={"tx_power_dbm": 10.0, "lpf_shap": "butterworth"}))

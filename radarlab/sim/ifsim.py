@@ -166,17 +166,11 @@ def _frame(
 ) -> tuple[np.ndarray, int]:
     start = host.frame_start_s(frame)
     active = scene.active_interferers(frame)
-    itf = None
+    signal = synthesize_targets(host, scene.targets, frame_start_s=start)
     if interference and active:
         carriers = frame_carriers_hz(active, streams.interference(frame))
-        itf = synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers)
-    cube = compose_frame(
-        host,
-        targets=scene.targets,
-        interference=itf,
-        frame_start_s=start,
-        rng=streams.noise(frame) if noise else None,
-    )
+        synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers, out=signal)
+    cube = _finish(host, host.to_dataset_layout(signal), streams.noise(frame) if noise else None, True)
     return cube, len(active)
 
 
@@ -194,8 +188,15 @@ def frame_pair(
     with_itf = clean
     if active:
         carriers = frame_carriers_hz(active, streams.interference(frame))
-        itf = synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers)
-        with_itf = (clean + host.to_dataset_layout(itf)).astype(np.complex64)
+        with_itf = clean.copy()
+        w = host.waveform
+        synthesize_interference(
+            host,
+            active,
+            frame_start_s=start,
+            carriers_hz=carriers,
+            out=with_itf.reshape(w.n_chirps, w.n_rx, w.n_samples),
+        )
     if host.adc_full_scale is not None:
         clean, with_itf = host.digitise(clean), host.digitise(with_itf)
     return clean, with_itf, len(active)

@@ -241,7 +241,8 @@ def interference_bursts(
 ) -> Bursts:
     """Every burst of one host frame starting at ``frame_start_s`` (true time, s): the sample
     ranges where an interferer chirp overlaps a host chirp's ADC window and the beat lies
-    inside the filter support."""
+    inside the filter support. Vectorised over interferers and chirps; the work grows with the
+    number of (host chirp, interferer chirp) pairs plus the burst end samples."""
     w = host.waveform
     fs = w.sample_rate_hz
     n = w.n_samples
@@ -250,72 +251,80 @@ def interference_bursts(
     host_starts = host.chirp_starts_s(frame_start_s)
     sup_lo, sup_hi = host.if_filter.support_hz()
     carriers = _carriers(interferers, carriers_hz)
-    parts: list[tuple[np.ndarray, ...]] = []
     t0 = float(host_starts[0]) + u_first
     t1 = float(host_starts[-1]) + u_last + 1.0 / fs
+    chunks, owners = [], []
     for j, itf in enumerate(interferers):
         if itf.power_w <= 0:
             continue
-        wi = itf.waveform
         starts = interferer_chirp_starts_s(itf, t0, t1)
-        if starts.size == 0:
-            continue
-        tc_i = wi.chirp_duration_s
-        # host chirp k meets interferer chirps m with s_m in (T_k + u_first - T_c,i, T_k + u_last]
-        m_lo = np.searchsorted(starts, host_starts + u_first - tc_i, side="right")
-        m_hi = np.searchsorted(starts, host_starts + u_last, side="right")
-        counts = m_hi - m_lo
-        if not counts.any():
-            continue
-        k = np.repeat(np.arange(w.n_chirps), counts)
-        offs = np.arange(k.size) - np.repeat(np.cumsum(counts) - counts, counts)
-        m = m_lo[k] + offs
-        tau = starts[m] - host_starts[k]
-        alpha_i = wi.slope_hz_per_s
-        alpha_m = w.slope_hz_per_s - alpha_i
-        f_m = (w.carrier_hz - carriers[j]) + alpha_i * tau
-        # time interval (fast time u) where both ramp and the beat is inside the support
-        lo = np.maximum(u_first, tau)
-        hi = np.minimum(u_last, tau + tc_i)
-        if alpha_m != 0.0:
-            a = (sup_lo - f_m) / alpha_m
-            b = (sup_hi - f_m) / alpha_m
-            lo = np.maximum(lo, np.minimum(a, b))
-            hi = np.minimum(hi, np.maximum(a, b))
-        else:
-            inside = (f_m >= sup_lo) & (f_m < sup_hi)
-            hi = np.where(inside, hi, lo - 1.0)
-        ok = hi >= lo - 2.0 / fs
-        if not ok.any():
-            continue
-        k, tau, f_m, lo, hi = k[ok], tau[ok], f_m[ok], lo[ok], hi[ok]
-        # candidate samples with a one-sample margin, refined by the exact per-sample test
-        first = np.clip(np.floor((lo - u_first) * fs).astype(np.int64) - 1, 0, n)
-        stop = np.clip(np.ceil((hi - u_first) * fs).astype(np.int64) + 2, 0, n)
-        first, stop = _refine(u, first, stop, tau, tc_i, f_m, alpha_m, host)
-        keep = stop > first
-        if keep.any():
-            cnt = int(keep.sum())
-            parts.append(
-                (
-                    np.full(cnt, j),
-                    k[keep],
-                    first[keep],
-                    stop[keep],
-                    f_m[keep],
-                    np.full(cnt, alpha_m),
-                    tau[keep],
-                    np.full(cnt, carriers[j]),
-                    np.full(cnt, alpha_i),
-                )
-            )
-    if not parts:
+        if starts.size:
+            chunks.append(starts)
+            owners.append(np.full(starts.size, j))
+    if not chunks:
         return _empty_bursts()
-    cols = [np.concatenate([p[c] for p in parts]) for c in range(9)]
-    return Bursts(*cols)
+    starts = np.concatenate(chunks)
+    owner = np.concatenate(owners)
+    present = np.array([o[0] for o in owners])
+    tc = np.array([itf.waveform.chirp_duration_s for itf in interferers])
+    alpha = np.array([itf.waveform.slope_hz_per_s for itf in interferers])
+    # one sorted key over all interferers: owner * span + time (chirps never overlap their own)
+    span = (t1 - t0) + float(tc.max()) + 1.0
+    key = owner * span + (starts - t0)
+    margin = 1e-9  # widen the pair search; the exact per-sample test below decides
+    base = present[:, None] * span - t0
+    q_lo = (base + (host_starts[None, :] + u_first) - tc[present][:, None] - margin).ravel()
+    q_hi = (base + (host_starts[None, :] + u_last) + margin).ravel()
+    m_lo = np.searchsorted(key, q_lo, side="right")
+    m_hi = np.searchsorted(key, q_hi, side="right")
+    counts = m_hi - m_lo
+    if not counts.any():
+        return _empty_bursts()
+    q = np.repeat(np.arange(counts.size), counts)
+    m = m_lo[q] + (np.arange(q.size) - np.repeat(np.cumsum(counts) - counts, counts))
+    k = q % w.n_chirps
+    j = owner[m]
+    tau = starts[m] - host_starts[k]
+    alpha_i = alpha[j]
+    tc_i = tc[j]
+    alpha_m = w.slope_hz_per_s - alpha_i
+    f_m = (w.carrier_hz - carriers[j]) + alpha_i * tau
+    # fast-time interval where both ramp and the beat is inside the filter support
+    lo = np.maximum(u_first, tau)
+    hi = np.minimum(u_last, tau + tc_i)
+    sloped = alpha_m != 0.0
+    safe = np.where(sloped, alpha_m, 1.0)
+    a = (sup_lo - f_m) / safe
+    b = (sup_hi - f_m) / safe
+    inside = (f_m >= sup_lo) & (f_m < sup_hi)
+    lo = np.where(sloped, np.maximum(lo, np.minimum(a, b)), lo)
+    hi = np.where(sloped, np.minimum(hi, np.maximum(a, b)), np.where(inside, hi, lo - 1.0))
+    ok = hi >= lo - 2.0 / fs
+    if not ok.any():
+        return _empty_bursts()
+    k, j, tau, f_m, lo, hi = k[ok], j[ok], tau[ok], f_m[ok], lo[ok], hi[ok]
+    alpha_i, tc_i, alpha_m = alpha_i[ok], tc_i[ok], alpha_m[ok]
+    # candidate samples with a margin, refined by the exact per-sample test
+    first = np.clip(np.floor((lo - u_first) * fs).astype(np.int64) - 1, 0, n)
+    stop = np.clip(np.ceil((hi - u_first) * fs).astype(np.int64) + 2, 0, n)
+    first, stop = _refine(u, first, stop, tau, tc_i, f_m, alpha_m, host)
+    keep = stop > first
+    return Bursts(
+        j[keep],
+        k[keep],
+        first[keep],
+        stop[keep],
+        f_m[keep],
+        alpha_m[keep],
+        tau[keep],
+        carriers[j[keep]],
+        alpha_i[keep],
+    )
 
 
-def _active(u: np.ndarray, tau: np.ndarray, tc_i: float, beat: np.ndarray, host: Host) -> np.ndarray:
+def _active(
+    u: np.ndarray, tau: np.ndarray, tc_i: np.ndarray | float, beat: np.ndarray, host: Host
+) -> np.ndarray:
     """The exact per-sample presence test shared with the dense reference."""
     v = u - tau
     return (v >= 0.0) & (v < tc_i) & (host.if_filter.response(beat) > 0.0)
@@ -326,22 +335,23 @@ def _refine(
     first: np.ndarray,
     stop: np.ndarray,
     tau: np.ndarray,
-    tc_i: float,
+    tc_i: np.ndarray,
     f_m: np.ndarray,
-    alpha_m: float,
+    alpha_m: np.ndarray,
     host: Host,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Shrink each candidate range [first, stop) to the samples that pass :func:`_active`.
 
     The presence set of one burst is an interval (ramp overlap and beat-in-support are both
-    intervals in u), so only the ends need testing; the margin makes the analytic ends safe."""
+    intervals in u), so the first and last passing samples bound it; the margins make the
+    analytic ends safe."""
     length = np.maximum(stop - first, 0)
     if length.size == 0:
         return first, stop
     rows = np.repeat(np.arange(length.size), length)
     idx = np.arange(rows.size) - np.repeat(np.cumsum(length) - length, length) + first[rows]
     uu = u[idx]
-    act = _active(uu, tau[rows], tc_i, f_m[rows] + alpha_m * uu, host)
+    act = _active(uu, tau[rows], tc_i[rows], f_m[rows] + alpha_m[rows] * uu, host)
     big = np.iinfo(np.int64).max
     new_first = np.full(length.size, big)
     new_stop = np.zeros(length.size, dtype=np.int64)
@@ -359,17 +369,26 @@ def synthesize_interference(
     carriers_hz: Sequence[float] | None = None,
     channels: bool = True,
     bursts: Bursts | None = None,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Interference samples of one host frame: ``(n_chirps, n_rx, n_samples)`` complex128 in
     chirp time order (``channels=False``: ``(n_chirps, n_samples)``, no steering phase), in the
-    host's sample units (amplitude sqrt(P_r * receive_gain) times the filter response)."""
+    host's sample units (amplitude sqrt(P_r * receive_gain) times the filter response).
+
+    ``out`` (a complex array of that shape, e.g. a frame holding echoes and noise): the
+    interference is added into it in place and it is returned; only in-band samples are touched,
+    so the cost is the number of in-band samples."""
     w = host.waveform
     n = w.n_samples
     if bursts is None:
         bursts = interference_bursts(host, interferers, frame_start_s=frame_start_s, carriers_hz=carriers_hz)
     shape = (w.n_chirps, w.n_rx, n) if channels else (w.n_chirps, n)
+    if out is not None and (out.shape != shape or out.dtype.kind != "c"):
+        raise ValueError(f"out must be a complex array of shape {shape}, got {out.dtype} {out.shape}")
+    if out is None:
+        out = np.zeros(shape, dtype=np.complex128)
     if len(bursts) == 0:
-        return np.zeros(shape, dtype=np.complex128)
+        return out
     length = bursts.n_samples
     rows = np.repeat(np.arange(len(bursts)), length)
     sample = np.arange(rows.size) - np.repeat(np.cumsum(length) - length, length) + bursts.first[rows]
@@ -381,21 +400,20 @@ def synthesize_interference(
     vals = burst_values(u, bursts.tau_s[rows], f_m, alpha_m, bursts.carrier_hz[rows], bursts.alpha_i[rows])
     vals *= amp[bursts.interferer[rows]] * host.if_filter.response(beat)
     flat = bursts.chirp[rows] * n + sample
-    size = w.n_chirps * n
+    # sum coinciding samples of different bursts, then write only the touched samples
+    order = np.argsort(flat, kind="stable")
+    flat = flat[order]
+    uniq, first = np.unique(flat, return_index=True)
+    flat_out = out.reshape(-1)
     if not channels:
-        out = np.bincount(flat, weights=vals.real, minlength=size) + 1j * np.bincount(
-            flat, weights=vals.imag, minlength=size
-        )
-        return out.reshape(shape)
+        flat_out[uniq] += np.add.reduceat(vals[order], first)
+        return out
     steer = np.stack([host.rx_steering(itf.azimuth_deg) for itf in interferers])  # (I, n_rx)
-    out = np.empty(shape, dtype=np.complex128)
-    s_rows = steer[bursts.interferer[rows]]
+    per_rx = vals[order, None] * steer[bursts.interferer[rows][order]]  # (in-band samples, n_rx)
+    sums = np.add.reduceat(per_rx, first, axis=0)
+    chirp, samp = np.divmod(uniq, n)
     for r in range(w.n_rx):
-        v = vals * s_rows[:, r]
-        out[:, r, :] = (
-            np.bincount(flat, weights=v.real, minlength=size)
-            + 1j * np.bincount(flat, weights=v.imag, minlength=size)
-        ).reshape(w.n_chirps, n)
+        flat_out[(chirp * w.n_rx + r) * n + samp] += sums[:, r]
     return out
 
 
