@@ -42,6 +42,8 @@ from radarlab.errors import InputError
 
 __all__ = ["ComparisonResult", "run_comparison"]
 
+#: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
+CURVES_FORMAT = 2
 #: Steps of the job, for the progress bar.
 STAGES = ("ingest", "measured curves", "simulated twin", "compare", "figures", "report")
 
@@ -93,6 +95,45 @@ def _association(
             active_interferers=("frame", det["active_interferers"].values)
         )
     return assoc["detected"], assoc["snr_db"], assoc["other_detections"], noise
+
+
+def check_manifest(session: Any, ds: xr.Dataset) -> None:
+    """Raise :class:`InputError` where the manifest contradicts its files: a ``[waveform]``
+    table that disagrees with the recording's waveform file, or a ``[simulation] n_frames``
+    that is not the recording's frame count."""
+    rec = session.recording
+    if session.waveform is not None and rec is not None and rec.waveform_file is not None:
+        from ingest.tiprofile import read_waveform_config
+
+        file_wf, _ = read_waveform_config(rec.waveform_file)
+        bad = []
+        for key in (
+            "carrier_hz",
+            "slope_hz_per_s",
+            "sample_rate_hz",
+            "n_samples",
+            "chirp_duration_s",
+            "pri_s",
+            "n_chirps",
+            "n_rx",
+            "n_tx",
+        ):
+            a, b = getattr(session.waveform, key), getattr(file_wf, key)
+            if not np.isclose(float(a), float(b), rtol=1e-6, atol=0.0):
+                bad.append(f"{key} = {a:g} in [waveform] but {b:g} in {rec.waveform_file.name}")
+        if bad:
+            raise InputError(
+                "the manifest disagrees with its waveform file: " + "; ".join(bad),
+                path=session.manifest,
+                fix="remove the [waveform] table or correct it to match the recording's profile",
+            )
+    n_sim = dict(session.simulation or {}).get("n_frames")
+    if n_sim is not None and "frame" in ds.sizes and int(n_sim) != int(ds.sizes["frame"]):
+        raise InputError(
+            f"[simulation] n_frames = {int(n_sim)} but the recording has {int(ds.sizes['frame'])} frames",
+            path=session.manifest,
+            fix="correct n_frames (or remove it: the twin then takes the recording's count)",
+        )
 
 
 def _curves_of(
@@ -180,6 +221,32 @@ def simulate_twin(
     return simulate_adc(layout.host, scene, n_frames=layout.n_frames, rng=rng, noise=noise)
 
 
+def expected_rise_db(session: Any, counts: Any, *, seed: int) -> list[float]:
+    """Closed-form expected noise-floor rise (dB) of a session's twin
+    (:func:`radarlab.sim.interference.expected_noise_rise_db`: the expectation over interferer
+    timing and carriers that a long recording averages to) with the interferers of the
+    activation step that has ``n`` on, for each ``n`` in ``counts`` (NaN where no step has
+    that many)."""
+    from radarlab.sim.interference import expected_noise_rise_db
+    from radarlab.sim.layouts import build_scene, layout_from_session
+
+    layout = layout_from_session(session)
+    scene = build_scene(layout, np.random.default_rng(int(seed)))
+    by_id = {itf.id: itf for itf in scene.interferers}
+    sets: dict[int, frozenset[int]] = {}
+    for step in session.activation:
+        sets.setdefault(len(step.active), frozenset(step.active))
+    out = []
+    for n in counts:
+        ids = sets.get(int(n))
+        out.append(
+            float("nan")
+            if ids is None
+            else expected_noise_rise_db(layout.host, [by_id[i] for i in ids if i in by_id])
+        )
+    return out
+
+
 def _agreements(measured: xr.Dataset, simulated: xr.Dataset, tolerance_db: float) -> list[Agreement]:
     out = []
     prim = primary_loss(measured)
@@ -243,6 +310,24 @@ def _headline(curves: xr.Dataset) -> dict[str, Any]:
     return out
 
 
+def _compare_frames(ds: xr.Dataset, measured: xr.Dataset) -> tuple[int | None, int | None]:
+    """Positions of the clean frame (no interferer, every chirp received) and of the interfered
+    frame with the highest noise floor (else the first with the most interferers on)."""
+    act = np.asarray(ds["active_interferers"].values)
+    ok = np.asarray(ds["valid"].values).all(axis=1) if "valid" in ds.coords else np.ones(act.size, bool)
+    clean = np.flatnonzero((act == 0) & ok)
+    if clean.size == 0:
+        clean = np.flatnonzero(act == 0)
+    hit = np.flatnonzero(act > 0)
+    if clean.size == 0 or hit.size == 0:
+        return None, None
+    if "frame_noise_floor_db" in measured:
+        floor = np.asarray(measured["frame_noise_floor_db"].values, dtype=float)
+        if floor.size == act.size:
+            return int(clean[0]), int(hit[np.nanargmax(floor[hit])])
+    return int(clean[0]), int(hit[np.argmax(act[hit])])
+
+
 def _figures(
     session: Any,
     ds: xr.Dataset,
@@ -290,9 +375,7 @@ def _figures(
     from radarlab.viz import figures as vizfig
 
     if is_adc(ds):
-        from radarlab.viz.maps import pick_compare_frames
-
-        clean, hit = pick_compare_frames(np.asarray(ds["active_interferers"].values))
+        clean, hit = _compare_frames(ds, measured)
         if clean is not None and hit is not None:
             fig = vizfig.signal_maps_figure(
                 ds,
@@ -350,13 +433,14 @@ def run_comparison(
         pywarnings.simplefilter("always")
         ds = open_session(session)
     warns = [str(w.message) for w in caught]
+    check_manifest(session, ds)
     cfg = _analysis_config(session)
     chain_cfg = _chain_config(session, mitigate)
     manifest_text = session.manifest.read_text(encoding="utf-8")
     files = list(session.recording.files) if session.recording else []
     if session.recording and session.recording.waveform_file:
         files.append(session.recording.waveform_file)
-    params = {"analysis": cfg.to_dict(), "chain": chain_cfg.to_json()}
+    params = {"analysis": cfg.to_dict(), "chain": chain_cfg.to_json(), "format": CURVES_FORMAT}
 
     note("measured curves")
     key_m = cache.key("curves-measured", files=files, texts=[manifest_text], params=params)
@@ -389,6 +473,12 @@ def run_comparison(
             return _curves_of(twin, session, cfg, chain_cfg, frame_progress)
 
         simulated, w_s = _cached_curves(cache, key_s, make_sim)
+        if "noise_rise_db" in simulated and session.activation and is_adc(ds):
+            simulated["noise_rise_expected_db"] = xr.DataArray(
+                expected_rise_db(session, simulated["n_active"].values, seed=seed),
+                dims="step",
+                attrs={"units": "dB", "long_name": "closed-form expected noise-floor rise"},
+            )
         warns += [f"simulation: {w}" for w in w_s]
         note("compare")
         agreements = _agreements(measured, simulated, tolerance_db)

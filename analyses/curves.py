@@ -6,7 +6,8 @@
 session's reference targets. Both return the same kind of dataset, so the comparison, the
 report and the JSON treat measured and simulated data alike:
 
-dims ``step`` (coords ``n_active``, ``n_frames``), ``target`` (coords ``target`` = name,
+dims ``step`` (coords ``n_active``, ``n_frames``), ``frame`` (ADC data: ``frame_noise_floor_db``,
+the floor of every frame), ``target`` (coords ``target`` = name,
 ``target_range_m``) and, for ADC data, ``detector`` (``ca_cfar``, ``fixed``). Variables, where
 the data allow them: ``noise_floor_db``, ``noise_floor_std_db``, ``noise_rise_db`` (step);
 ``snr_db``, ``snr_std_db``, ``snr_loss_db``, ``seen_fraction``, ``detection_rate``
@@ -72,8 +73,9 @@ class AnalysisConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise InputError(f"unknown [analysis] key(s) {', '.join(unknown)}; "
-                             f"known: {', '.join(sorted(known))}")
+            raise InputError(
+                f"unknown [analysis] key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
         for key in ("guard", "train"):
             if key in values:
                 values[key] = tuple(int(v) for v in values[key])
@@ -90,8 +92,9 @@ def _baseline(obj: xr.DataArray, cfg: AnalysisConfig, warnings: list[str]) -> st
         return cfg.baseline
     except NoCleanStepError as err:
         lowest = baseline_step(obj, "lowest")
-        warnings.append(f"{err}; rises and losses are taken relative to the step with {lowest} "
-                        "active interferers instead")
+        warnings.append(
+            f"{err}; rises and losses are taken relative to the step with {lowest} active interferers instead"
+        )
         return "lowest"
 
 
@@ -100,19 +103,28 @@ def _target_names(session: Any, n: int) -> list[str]:
     return names if len(names) == n else [f"target{i}" for i in range(n)]
 
 
-def _range_and_similarity(curves: xr.Dataset, session: Any, frames: xr.DataArray, loss: xr.DataArray | None,
-                          cfg: AnalysisConfig, warnings: list[str]) -> xr.Dataset:
+def _range_and_similarity(
+    curves: xr.Dataset,
+    session: Any,
+    frames: xr.DataArray,
+    loss: xr.DataArray | None,
+    cfg: AnalysisConfig,
+    warnings: list[str],
+) -> xr.Dataset:
     if "detection_rate" in curves:
         rate = curves["detection_rate"]
         curves["max_range_measured_m"] = measured_max_range(rate, fraction=cfg.detect_fraction)
-        curves = curves.merge(target_degradation(rate, degraded_fraction=cfg.degraded_fraction,
-                                                 fraction=cfg.detect_fraction))
+        curves = curves.merge(
+            target_degradation(rate, degraded_fraction=cfg.degraded_fraction, fraction=cfg.detect_fraction)
+        )
         for name in rate["target"].values:
             r0 = float(rate.sel(target=name).isel(step=0))
             if r0 < cfg.detect_fraction:
                 rng = float(rate["target_range_m"].sel(target=name))
-                warnings.append(f"reference target {name} at {rng:g} m was detected in only {r0:.0%} of the "
-                                f"frames of the reference step: check its position and RCS in the manifest")
+                warnings.append(
+                    f"reference target {name} at {rng:g} m was detected in only {r0:.0%} of the "
+                    f"frames of the reference step: check its position and RCS in the manifest"
+                )
     clean = cfg.clean_max_range_m
     if clean is None and "max_range_measured_m" in curves:
         clean = float(curves["max_range_measured_m"].isel(step=0))
@@ -123,21 +135,24 @@ def _range_and_similarity(curves: xr.Dataset, session: Any, frames: xr.DataArray
     interferers = getattr(session, "interferers", ())
     if host is not None and interferers and loss is not None:
         sims = interferer_similarity(host, interferers)
-        sets = session.active_sets(frames["frame"].values, frames["frame_time_s"].values
-                                   if "frame_time_s" in frames.coords else None)
+        sets = session.active_sets(
+            frames["frame"].values, frames["frame_time_s"].values if "frame_time_s" in frames.coords else None
+        )
         act = frames["active_interferers"].values
         by_count: dict[int, tuple[int, ...]] = {}
         for n, s in zip(act, sets):
             by_count.setdefault(int(n), tuple(s))
-        marks = similarity_steps(curves["n_active"].values, by_count, sims,
-                                 threshold=cfg.similarity_threshold)
+        marks = similarity_steps(
+            curves["n_active"].values, by_count, sims, threshold=cfg.similarity_threshold
+        )
         curves["n_similar_active"] = marks["n_similar_active"].assign_coords(step=curves["step"])
         extra = extra_loss(loss, curves["n_similar_active"])
         curves["extra_loss_db"] = extra["extra_loss_db"].assign_coords(step=curves["step"])
         curves.attrs["first_similar_n_active"] = marks.attrs["first_similar_n_active"]
         curves.attrs["mean_extra_loss_db"] = extra.attrs["mean_extra_loss_db"]
         curves.attrs["similar_interferers"] = ",".join(
-            str(i) for i, s in sims.items() if s >= cfg.similarity_threshold)
+            str(i) for i, s in sims.items() if s >= cfg.similarity_threshold
+        )
     return curves
 
 
@@ -157,8 +172,9 @@ def _common(curves: list[xr.Dataset]) -> xr.Dataset:
     return xr.merge(curves, compat="override", join="outer", combine_attrs="drop_conflicts")
 
 
-def adc_curves(processed: xr.Dataset, session: Any, cfg: AnalysisConfig | None = None
-               ) -> tuple[xr.Dataset, list[str]]:
+def adc_curves(
+    processed: xr.Dataset, session: Any, cfg: AnalysisConfig | None = None
+) -> tuple[xr.Dataset, list[str]]:
     """All per-step curves of a processed ADC session (the chain's output), and warnings."""
     cfg = cfg or AnalysisConfig()
     warnings: list[str] = []
@@ -166,28 +182,55 @@ def adc_curves(processed: xr.Dataset, session: Any, cfg: AnalysisConfig | None =
     frame_steps(floor)
     base = _baseline(floor, cfg, warnings)
     parts = [noise_floor_steps(floor, how=cfg.noise_averaging, baseline=base)]
-    attrs: dict[str, Any] = {"averaging": cfg.noise_averaging, "snr_averaging": cfg.snr_averaging,
-                             "baseline_n_active": parts[0].attrs["baseline_n_active"], "kind": "adc"}
+    attrs: dict[str, Any] = {
+        "averaging": cfg.noise_averaging,
+        "snr_averaging": cfg.snr_averaging,
+        "baseline_n_active": parts[0].attrs["baseline_n_active"],
+        "kind": "adc",
+    }
     if "reference_snr_db" in processed:
         snr = processed["reference_snr_db"]
         names = _target_names(session, snr.sizes["target"])
         snr = snr.assign_coords(target=names)
         parts.append(snr_steps(snr, how=cfg.snr_averaging, baseline=base))
         outcomes = detector_outcomes(
-            processed["range_doppler"], floor, snr["target_range_m"].values, target_names=names, pfa=cfg.pfa,
-            guard=cfg.guard, train=cfg.train, n_looks=int(processed.attrs.get("n_looks_count", 1)),
-            gate_m=cfg.gate_m, doppler_gate_bins=cfg.doppler_gate_bins, baseline=base)
+            processed["range_doppler"],
+            floor,
+            snr["target_range_m"].values,
+            target_names=names,
+            pfa=cfg.pfa,
+            guard=cfg.guard,
+            train=cfg.train,
+            n_looks=int(processed.attrs.get("n_looks_count", 1)),
+            gate_m=cfg.gate_m,
+            doppler_gate_bins=cfg.doppler_gate_bins,
+            baseline=base,
+        )
         det = detector_steps(outcomes)
         attrs["fixed_level_db"] = float(outcomes.attrs["fixed_level_db"])
         parts.append(det)
-        parts.append(xr.Dataset({
-            "detection_rate": det["det_detection_rate"].sel(detector="ca_cfar", drop=True),
-            "false_per_frame": det["det_false_per_frame"].sel(detector="ca_cfar", drop=True)}))
+        parts.append(
+            xr.Dataset(
+                {
+                    "detection_rate": det["det_detection_rate"].sel(detector="ca_cfar", drop=True),
+                    "false_per_frame": det["det_false_per_frame"].sel(detector="ca_cfar", drop=True),
+                }
+            )
+        )
     else:
         warnings.append("the session lists no reference target: SNR, detection and range curves are left out")
     curves = _common(parts)
     curves.attrs = attrs
     curves = _range_and_similarity(curves, session, floor, curves["noise_rise_db"], cfg, warnings)
+    curves["frame_noise_floor_db"] = xr.DataArray(
+        floor.values,
+        dims="frame",
+        coords={
+            "frame": floor["frame"].values,
+            "active_interferers": ("frame", floor["active_interferers"].values),
+        },
+        attrs={"units": "dB", "long_name": "noise floor of every frame"},
+    )
     return curves, warnings
 
 
@@ -216,10 +259,21 @@ def detection_curves(
     if noise_db is not None and np.isfinite(noise_db.values).any():
         parts.insert(0, noise_floor_steps(noise_db, how=cfg.noise_averaging, baseline=base))
     curves = _common(parts)
-    curves.attrs = {"snr_averaging": cfg.snr_averaging, "averaging": cfg.noise_averaging,
-                    "kind": "detections", "baseline_n_active": parts[0].attrs["baseline_n_active"]}
+    curves.attrs = {
+        "snr_averaging": cfg.snr_averaging,
+        "averaging": cfg.noise_averaging,
+        "kind": "detections",
+        "baseline_n_active": parts[0].attrs["baseline_n_active"],
+    }
     loss = primary_loss(curves)
     curves = _range_and_similarity(curves, session, n_false, None if loss is None else loss[1], cfg, warnings)
+    if noise_db is not None and "noise_rise_db" in curves:
+        curves["frame_noise_floor_db"] = xr.DataArray(
+            noise_db.values,
+            dims="frame",
+            coords={"frame": noise_db["frame"].values},
+            attrs={"units": "dB", "long_name": "logged noise level of every frame"},
+        )
     return curves, warnings
 
 
@@ -229,8 +283,11 @@ def _values(da: xr.DataArray) -> Any:
         return arr.tolist()
     if arr.dtype.kind in "iu":
         return arr.astype(int).tolist()
-    return [None if not np.isfinite(v) else float(v) for v in arr.ravel()] if arr.ndim <= 1 else \
-        [_values(da[{da.dims[0]: i}]) for i in range(arr.shape[0])]
+    return (
+        [None if not np.isfinite(v) else float(v) for v in arr.ravel()]
+        if arr.ndim <= 1
+        else [_values(da[{da.dims[0]: i}]) for i in range(arr.shape[0])]
+    )
 
 
 def curves_to_json(curves: xr.Dataset) -> dict[str, Any]:
@@ -238,8 +295,9 @@ def curves_to_json(curves: xr.Dataset) -> dict[str, Any]:
     ones as ``{target: list}``, per-detector ones as ``{detector: ...}``."""
     out: dict[str, Any] = {"n_active": _values(curves["n_active"]), "n_frames": _values(curves["n_frames"])}
     if "target" in curves.dims:
-        out["targets"] = {str(t): float(r) for t, r in zip(curves["target"].values,
-                                                            curves["target_range_m"].values)}
+        out["targets"] = {
+            str(t): float(r) for t, r in zip(curves["target"].values, curves["target_range_m"].values)
+        }
     for name, var in curves.data_vars.items():
         dims = var.dims
         if dims == ("step",):
@@ -247,15 +305,18 @@ def curves_to_json(curves: xr.Dataset) -> dict[str, Any]:
         elif set(dims) == {"step", "target"}:
             out[name] = {str(t): _values(var.sel(target=t)) for t in curves["target"].values}
         elif dims == ("target",):
-            out[name] = {str(t): _values(var.sel(target=t).expand_dims("x"))[0]
-                         for t in curves["target"].values}
+            out[name] = {
+                str(t): _values(var.sel(target=t).expand_dims("x"))[0] for t in curves["target"].values
+            }
         elif "detector" in dims:
             sub = {}
             for d in curves["detector"].values:
                 v = var.sel(detector=d)
-                sub[str(d)] = _values(v) if v.dims == ("step",) else {
-                    str(t): _values(v.sel(target=t)) for t in curves["target"].values}
+                sub[str(d)] = (
+                    _values(v)
+                    if v.dims == ("step",)
+                    else {str(t): _values(v.sel(target=t)) for t in curves["target"].values}
+                )
             out[name] = sub
     out["attrs"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in curves.attrs.items()}
     return out
-

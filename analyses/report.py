@@ -66,13 +66,20 @@ def _shade_similar(ax: Any, curves: xr.Dataset) -> None:
     on = np.asarray(curves["n_similar_active"].values) > 0
     if on.any():
         n = np.asarray(curves["n_active"].values, dtype=float)
-        ax.axvspan(n[on].min() - 0.5, n[on].max() + 0.5, color="gold", alpha=0.2,
-                   label="similar waveforms on")
+        ax.axvspan(
+            n[on].min() - 0.5, n[on].max() + 0.5, color="gold", alpha=0.2, label="similar waveforms on"
+        )
 
 
-def curve_figure(measured: xr.DataArray | None, simulated: xr.DataArray | None, *, ylabel: str,
-                 title: str, spread: tuple[xr.DataArray | None, xr.DataArray | None] = (None, None),
-                 ax: Any = None) -> Figure:
+def curve_figure(
+    measured: xr.DataArray | None,
+    simulated: xr.DataArray | None,
+    *,
+    ylabel: str,
+    title: str,
+    spread: tuple[xr.DataArray | None, xr.DataArray | None] = (None, None),
+    ax: Any = None,
+) -> Figure:
     """One per-step curve (dim ``step``, coordinate ``n_active``), measured against simulated,
     with optional 1-sigma spreads as error bars."""
     if ax is None:
@@ -80,12 +87,22 @@ def curve_figure(measured: xr.DataArray | None, simulated: xr.DataArray | None, 
         ax = fig.subplots()
     else:
         fig = ax.figure
-    for label, curve, err, style in (("measured", measured, spread[0], _MEAS),
-                                     ("simulated", simulated, spread[1], _SIM)):
+    for label, curve, err, style in (
+        ("measured", measured, spread[0], _MEAS),
+        ("simulated", simulated, spread[1], _SIM),
+    ):
         if curve is None:
             continue
-        ax.errorbar(curve["n_active"].values, curve.values, yerr=None if err is None else err.values,
-                    label=label, capsize=3, lw=1.5, ms=5, **style)
+        ax.errorbar(
+            curve["n_active"].values,
+            curve.values,
+            yerr=None if err is None else err.values,
+            label=label,
+            capsize=3,
+            lw=1.5,
+            ms=5,
+            **style,
+        )
     ax.set_xlabel("active interferers")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=11)
@@ -95,18 +112,51 @@ def curve_figure(measured: xr.DataArray | None, simulated: xr.DataArray | None, 
 
 
 def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
-    """Noise-floor rise (left, with the frames' spread) and absolute floor (right) per step."""
+    """Noise-floor rise per step (left: measured, simulated and, where known, the simulator's
+    closed-form expectation; bars: the frames' spread) and per frame (right), dB."""
     fig = Figure(figsize=(12, 4.2), layout="constrained")
-    ax_rise, ax_abs = fig.subplots(1, 2)
+    ax_rise, ax_frame = fig.subplots(1, 2)
     how = measured.attrs.get("averaging", "power")
     sim = simulated if simulated is not None and "noise_rise_db" in simulated else None
-    curve_figure(measured["noise_rise_db"], None if sim is None else sim["noise_rise_db"],
-                 ylabel="noise-floor rise (dB)", title=f"noise-floor rise ({how}-averaged)",
-                 spread=(measured["noise_floor_std_db"], None if sim is None else sim["noise_floor_std_db"]),
-                 ax=ax_rise)
+    curve_figure(
+        measured["noise_rise_db"],
+        None if sim is None else sim["noise_rise_db"],
+        ylabel="noise-floor rise (dB)",
+        title=f"noise-floor rise ({how}-averaged per step)",
+        spread=(measured["noise_floor_std_db"], None if sim is None else sim["noise_floor_std_db"]),
+        ax=ax_rise,
+    )
+    if sim is not None and "noise_rise_expected_db" in sim:
+        ax_rise.plot(
+            sim["n_active"].values,
+            sim["noise_rise_expected_db"].values,
+            color="black",
+            ls=":",
+            lw=1.5,
+            label="closed-form expectation",
+        )
+        ax_rise.legend(loc="best", fontsize=8)
     _shade_similar(ax_rise, measured)
-    curve_figure(measured["noise_floor_db"], None if sim is None else sim["noise_floor_db"],
-                 ylabel="noise floor (dB)", title="absolute noise floor", ax=ax_abs)
+    for label, curves, style in (("measured", measured, _MEAS), ("simulated", sim, _SIM)):
+        if curves is None or "frame_noise_floor_db" not in curves:
+            continue
+        per_frame = curves["frame_noise_floor_db"]
+        ref = float(curves["noise_floor_db"].isel(step=0))
+        ax_frame.plot(
+            per_frame["frame"].values,
+            per_frame.values - ref,
+            color=style["color"],
+            marker=".",
+            ls="-",
+            lw=0.8,
+            label=label,
+        )
+    ax_frame.set_xlabel("frame")
+    ax_frame.set_ylabel("floor over the reference step (dB)")
+    ax_frame.set_title("noise floor of every frame")
+    ax_frame.grid(alpha=0.3)
+    if ax_frame.lines:
+        ax_frame.legend(loc="best", fontsize=8)
     return fig
 
 
@@ -127,10 +177,12 @@ def snr_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
             rng = float(measured["target_range_m"].sel(target=name))
         curve_figure(meas, sim, ylabel="SNR (dB)", title=f"{name} at {rng:.0f} m", ax=ax)
         _shade_similar(ax, measured)
-    for ax in axes[len(targets):]:
+    for ax in axes[len(targets) :]:
         ax.set_visible(False)
-    fig.suptitle(f"reference-target SNR ({measured.attrs.get('snr_averaging', 'db')}-averaged over "
-                 "the frames where the target was seen)")
+    fig.suptitle(
+        f"reference-target SNR ({measured.attrs.get('snr_averaging', 'db')}-averaged over "
+        "the frames where the target was seen)"
+    )
     return fig
 
 
@@ -144,11 +196,24 @@ def range_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
             continue
         n = curves["n_active"].values
         if "max_range_predicted_m" in curves:
-            ax.plot(n, curves["max_range_predicted_m"].values, label=f"{label}: radar equation",
-                    color=style["color"], ls=style["ls"], lw=1.5)
+            ax.plot(
+                n,
+                curves["max_range_predicted_m"].values,
+                label=f"{label}: radar equation",
+                color=style["color"],
+                ls=style["ls"],
+                lw=1.5,
+            )
         if "max_range_measured_m" in curves:
-            ax.plot(n, curves["max_range_measured_m"].values, label=f"{label}: farthest target detected",
-                    color=style["color"], marker=style["marker"], ls=":", lw=1)
+            ax.plot(
+                n,
+                curves["max_range_measured_m"].values,
+                label=f"{label}: farthest target detected",
+                color=style["color"],
+                marker=style["marker"],
+                ls=":",
+                lw=1,
+            )
     _shade_similar(ax, measured)
     ax.set_xlabel("active interferers")
     ax.set_ylabel("maximum detection range (m)")
@@ -166,10 +231,16 @@ def detector_figure(curves: xr.Dataset) -> Figure:
     n = curves["n_active"].values
     for k, det in enumerate(curves["detector"].values):
         colour = ("tab:green", "tab:purple", "tab:orange")[k % 3]
-        ax_fa.plot(n, curves["det_false_per_frame"].sel(detector=det).values, "o-", color=colour,
-                   label=str(det))
-        ax_pd.plot(n, curves["det_detection_rate"].sel(detector=det).mean("target").values, "o-",
-                   color=colour, label=str(det))
+        ax_fa.plot(
+            n, curves["det_false_per_frame"].sel(detector=det).values, "o-", color=colour, label=str(det)
+        )
+        ax_pd.plot(
+            n,
+            curves["det_detection_rate"].sel(detector=det).mean("target").values,
+            "o-",
+            color=colour,
+            label=str(det),
+        )
     ax_fa.set_yscale("symlog", linthresh=1.0)
     ax_fa.set_ylabel("false detections per frame")
     ax_pd.set_ylabel("reference-target detection rate (mean over targets)")
@@ -218,19 +289,25 @@ def _cell(value: Any, key: str | None = None, digits: int = 2) -> str:
 
 
 def _agreement_table(agreements: Sequence[Mapping[str, Any]]) -> str:
-    head = ("<tr><th>curve</th><th>steps</th><th>max |measured − simulated| (dB)</th>"
-            "<th>mean difference (dB)</th><th>mean |difference| (dB)</th><th>tolerance (dB)</th>"
-            "<th>verdict</th></tr>")
+    head = (
+        "<tr><th>curve</th><th>steps</th><th>max |measured − simulated| (dB)</th>"
+        "<th>mean difference (dB)</th><th>mean |difference| (dB)</th><th>tolerance (dB)</th>"
+        "<th>verdict</th></tr>"
+    )
     rows = []
     for i, a in enumerate(agreements):
         k = f"agreement.{i}"
         rows.append(
-            "<tr>" + _cell(a["name"]) + _cell(len(a["steps"]))
+            "<tr>"
+            + _cell(a["name"])
+            + _cell(len(a["steps"]))
             + _cell(a["max_abs_difference_db"], f"{k}.max_abs_difference_db")
             + _cell(a["mean_difference_db"], f"{k}.mean_difference_db")
             + _cell(a["mean_abs_difference_db"], f"{k}.mean_abs_difference_db")
             + _cell(a["tolerance_db"], f"{k}.tolerance_db")
-            + _cell(bool(a["passed"]), f"{k}.passed") + "</tr>")
+            + _cell(bool(a["passed"]), f"{k}.passed")
+            + "</tr>"
+        )
     return f'<table id="agreement">{head}{"".join(rows)}</table>'
 
 
@@ -241,21 +318,26 @@ def _step_table(agreements: Sequence[Mapping[str, Any]]) -> str:
     blocks = []
     for i, a in enumerate(agreements):
         rows = "".join(
-            "<tr>" + _cell(int(s["n_active"]), f"agreement.{i}.steps.{j}.n_active")
+            "<tr>"
+            + _cell(int(s["n_active"]), f"agreement.{i}.steps.{j}.n_active")
             + _cell(s["measured_db"], f"agreement.{i}.steps.{j}.measured_db")
             + _cell(s["simulated_db"], f"agreement.{i}.steps.{j}.simulated_db")
-            + _cell(s["difference_db"], f"agreement.{i}.steps.{j}.difference_db") + "</tr>"
-            for j, s in enumerate(a["steps"]))
+            + _cell(s["difference_db"], f"agreement.{i}.steps.{j}.difference_db")
+            + "</tr>"
+            for j, s in enumerate(a["steps"])
+        )
         blocks.append(
             f"<details><summary>{html.escape(a['name'])}: per-step values</summary>"
             f'<table class="steps"><tr><th>active</th><th>measured (dB)</th><th>simulated (dB)</th>'
-            f"<th>difference (dB)</th></tr>{rows}</table></details>")
+            f"<th>difference (dB)</th></tr>{rows}</table></details>"
+        )
     return "".join(blocks)
 
 
 def _kv_table(table_id: str, items: Sequence[tuple[str, Any, str | None]]) -> str:
-    rows = "".join(f"<tr><th>{html.escape(label)}</th>{_cell(value, key)}</tr>"
-                   for label, value, key in items)
+    rows = "".join(
+        f"<tr><th>{html.escape(label)}</th>{_cell(value, key)}</tr>" for label, value, key in items
+    )
     return f'<table id="{table_id}">{rows}</table>'
 
 
@@ -269,24 +351,33 @@ def _flatten(prefix: str, value: Any, out: list[tuple[str, Any, str | None]]) ->
 
 def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, title: str) -> str:
     """The report page as one HTML string (self-contained)."""
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-             f"<style>{_CSS}</style></head><body>", f"<h1>{html.escape(title)}</h1>"]
+    parts = [
+        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+    ]
     session = metrics.get("session", {})
     parts.append(
-        "<p>" + html.escape(f"{session.get('environment', '')} session, radar {session.get('radar', '')}, "
-                            f"{session.get('kind', '')} data, format {session.get('format', '')}; "
-                            f"simulated twin seed {metrics.get('seed')}, "
-                            f"radarlab {metrics.get('radarlab_version')}")
-        + "</p>")
+        "<p>"
+        + html.escape(
+            f"{session.get('environment', '')} session, radar {session.get('radar', '')}, "
+            f"{session.get('kind', '')} data, format {session.get('format', '')}; "
+            f"simulated twin seed {metrics.get('seed')}, "
+            f"radarlab {metrics.get('radarlab_version')}"
+        )
+        + "</p>"
+    )
     verdict = metrics.get("passed")
     if verdict is None:
         parts.append("<p>No simulation (run without <code>--no-sim</code> to compare).</p>")
     else:
         cls = "pass" if verdict else "fail"
-        parts.append(f'<p id="verdict">Agreement: <span class="{cls}" data-key="passed">'
-                     f'{"pass" if verdict else "fail"}</span> (largest difference '
-                     f'{_fmt(metrics.get("max_abs_difference_db"))} dB, tolerance '
-                     f'{_fmt(metrics.get("tolerance_db"))} dB).</p>')
+        parts.append(
+            f'<p id="verdict">Agreement: <span class="{cls}" data-key="passed">'
+            f"{'pass' if verdict else 'fail'}</span> (largest difference "
+            f"{_fmt(metrics.get('max_abs_difference_db'))} dB, tolerance "
+            f"{_fmt(metrics.get('tolerance_db'))} dB).</p>"
+        )
     for w in metrics.get("warnings", []):
         parts.append(f'<div class="warn">⚠ {html.escape(str(w))}</div>')
     if metrics.get("agreement"):
@@ -295,17 +386,21 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
         parts.append(_step_table(metrics["agreement"]))
     parts.append("<h2>Figures</h2>")
     for f in figures:
-        parts.append(f'<figure id="{html.escape(f.id)}"><img alt="{html.escape(f.caption)}" '
-                     f'src="data:image/png;base64,{f.png_base64}"><figcaption>{html.escape(f.caption)}'
-                     "</figcaption></figure>")
+        parts.append(
+            f'<figure id="{html.escape(f.id)}"><img alt="{html.escape(f.caption)}" '
+            f'src="data:image/png;base64,{f.png_base64}"><figcaption>{html.escape(f.caption)}'
+            "</figcaption></figure>"
+        )
     if metrics.get("headline"):
         parts.append("<h2>Headline numbers</h2>")
         items: list[tuple[str, Any, str | None]] = []
         _flatten("headline", metrics["headline"], items)
         parts.append(_kv_table("headline", [(k.removeprefix("headline."), v, k) for k, v, _ in items]))
     parts.append("<h2>Method</h2><p>" + html.escape(str(metrics.get("method", ""))) + "</p>")
-    parts.append("<p>Every number on this page is in <code>metrics.json</code> beside it; the per-step "
-                 "curves are in <code>curves_measured.nc</code> and <code>curves_simulated.nc</code>.</p>")
+    parts.append(
+        "<p>Every number on this page is in <code>metrics.json</code> beside it; the per-step "
+        "curves are in <code>curves_measured.nc</code> and <code>curves_simulated.nc</code>.</p>"
+    )
     parts.append("</body></html>\n")
     return "".join(parts)
 
@@ -319,8 +414,14 @@ class ReportFiles:
     curves: dict[str, Path] = field(default_factory=dict)
 
 
-def write_report(out_dir: str | Path, metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *,
-                 title: str, curves: Mapping[str, xr.Dataset] | None = None) -> ReportFiles:
+def write_report(
+    out_dir: str | Path,
+    metrics: Mapping[str, Any],
+    figures: Sequence[ReportFigure],
+    *,
+    title: str,
+    curves: Mapping[str, xr.Dataset] | None = None,
+) -> ReportFiles:
     """Write ``report.html``, ``metrics.json`` and ``curves_<label>.nc`` into ``out_dir``
     (every file atomically)."""
     from radarlab.io import write_json, write_netcdf

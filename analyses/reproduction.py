@@ -60,29 +60,15 @@ def run_sessions(
 def expected_rise_db(
     session_path: str | Path, counts: Sequence[int], *, seed: int | None = None
 ) -> list[float]:
-    """Closed-form expected noise-floor rise (dB) of a session's twin with the first ``n`` of its
-    activation order on, for each ``n`` in ``counts``."""
+    """Closed-form expected noise-floor rise (dB) of the twin of the session at
+    ``session_path`` for each interferer count in ``counts`` (see
+    :func:`analyses.comparison.expected_rise_db`)."""
+    from analyses.comparison import expected_rise_db as expected
     from analyses.comparison import twin_seed
     from ingest.session import load_session
-    from radarlab.sim.interference import expected_noise_rise_db
-    from radarlab.sim.layouts import build_scene, layout_from_session
 
     session = load_session(session_path)
-    layout = layout_from_session(session)
-    scene = build_scene(layout, np.random.default_rng(twin_seed(session, seed)))
-    by_id = {itf.id: itf for itf in scene.interferers}
-    sets: dict[int, frozenset[int]] = {}
-    for step in session.activation:
-        sets.setdefault(len(step.active), frozenset(step.active))
-    out = []
-    for n in counts:
-        ids = sets.get(int(n))
-        out.append(
-            float("nan")
-            if ids is None
-            else expected_noise_rise_db(layout.host, [by_id[i] for i in ids if i in by_id])
-        )
-    return out
+    return expected(session, counts, seed=twin_seed(session, seed))
 
 
 def _at(curves: Mapping[str, Any], name: str, n: int, target: str | None = None) -> float:

@@ -1,0 +1,201 @@
+"""``radarlab compare`` on every bundled session: the report folder, the HTML (figures present,
+numbers equal to metrics.json), the cache, --check, --json, and bad input."""
+
+from __future__ import annotations
+
+import base64
+import json
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from radarlab.cli import cli, main
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURES = ROOT / "fixtures"
+SESSIONS = sorted(p.name for p in FIXTURES.iterdir() if (p / "session.toml").is_file())
+ADC_FIGURES = {"fig-noise-floor", "fig-snr", "fig-range", "fig-detectors", "fig-signal-maps", "fig-setup"}
+LOG_FIGURES = {"fig-snr", "fig-range", "fig-setup"}
+
+
+class _Page(HTMLParser):
+    """Figures (id -> PNG bytes) and every element carrying a data-key (key -> text)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.figures: dict[str, bytes] = {}
+        self.keyed: dict[str, str] = {}
+        self._figure: str | None = None
+        self._key: str | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "figure":
+            self._figure = a.get("id")
+        if tag == "img" and self._figure and a.get("src", "").startswith("data:image/png;base64,"):
+            self.figures[self._figure] = base64.b64decode(a["src"].split(",", 1)[1])
+        if "data-key" in a:
+            self._key = a["data-key"]
+            self.keyed[self._key] = ""
+
+    def handle_data(self, data):
+        if self._key is not None:
+            self.keyed[self._key] += data
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "span"):
+            self._key = None
+        if tag == "figure":
+            self._figure = None
+
+
+def _lookup(metrics: dict, key: str):
+    value = metrics
+    for part in key.split("."):
+        value = value[int(part)] if isinstance(value, list) else value[part]
+    return value
+
+
+def _formatted(value) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "pass" if value else "fail"
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.2f}"
+
+
+def _compare(args: list[str], cache: Path):
+    return CliRunner().invoke(cli, ["compare", *args, "--cache-dir", str(cache)], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory):
+    """Run compare once on every bundled session (the slow part, shared by the tests)."""
+    base = tmp_path_factory.mktemp("compare")
+    cache = base / "cache"
+    out = {}
+    for name in SESSIONS:
+        res = _compare([str(FIXTURES / name), "-o", str(base / name)], cache)
+        assert res.exit_code == 0, res.output
+        out[name] = (base / name, res)
+    return base, cache, out
+
+
+def test_every_bundled_session_is_there():
+    assert {"field-radar-a", "anechoic-radar-a", "field-radar-b"} <= set(SESSIONS)
+    size = sum(f.stat().st_size for f in FIXTURES.rglob("*") if f.is_file())
+    assert size < 8e6  # a few MB in all
+
+
+@pytest.mark.parametrize("name", SESSIONS)
+def test_report_html_has_figures_and_the_numbers_of_metrics_json(reports, name):
+    _, _, out = reports
+    folder, res = out[name]
+    for f in ("report.html", "metrics.json", "curves_measured.nc", "curves_simulated.nc"):
+        assert (folder / f).is_file(), f
+    metrics = json.loads((folder / "metrics.json").read_text())
+    page = _Page()
+    html = (folder / "report.html").read_text()
+    page.feed(html)
+    assert "http://" not in html and "https://" not in html  # self-contained, readable offline
+    expected = ADC_FIGURES if metrics["session"]["kind"] == "adc" else LOG_FIGURES
+    assert expected <= set(page.figures)
+    for png in page.figures.values():
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 2000
+    # every keyed number in the page is the JSON number, as printed
+    assert any(k.startswith("agreement.0.steps.") for k in page.keyed)
+    for key, text in page.keyed.items():
+        assert text.strip() == _formatted(_lookup(metrics, key)), key
+    # the agreement numbers follow from the per-step table
+    for a in metrics["agreement"]:
+        diffs = [s["measured_db"] - s["simulated_db"] for s in a["steps"]]
+        assert [s["difference_db"] for s in a["steps"]] == pytest.approx(diffs)
+        assert a["max_abs_difference_db"] == pytest.approx(max(abs(d) for d in diffs))
+        assert a["passed"] == (a["max_abs_difference_db"] <= a["tolerance_db"])
+    assert metrics["passed"] == metrics["agreement"][0]["passed"]
+    assert metrics["primary_curve"] == metrics["agreement"][0]["name"]
+    # the summary table is printed at the end
+    assert f"agreement on {metrics['primary_curve']}" in res.stdout
+
+
+def test_second_run_reuses_the_cache_and_gives_the_same_numbers(reports, tmp_path):
+    base, cache, out = reports
+    name = "field-radar-a"
+    res = CliRunner().invoke(cli, ["compare", str(FIXTURES / name), "-o", str(tmp_path / "again"),
+                                   "--cache-dir", str(cache), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    head = json.loads(res.stdout.strip().splitlines()[-1])
+    assert head["cache"] == {"hits": 2, "misses": 0}
+    first = json.loads((out[name][0] / "metrics.json").read_text())
+    again = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    assert again == first
+    assert head["passed"] == first["passed"]
+    assert head["max_abs_difference_db"] == pytest.approx(first["max_abs_difference_db"])
+
+
+def test_check_fails_when_agreement_is_worse_than_the_tolerance(reports, tmp_path):
+    _, cache, out = reports
+    name = "field-radar-a"
+    metrics = json.loads((out[name][0] / "metrics.json").read_text())
+    assert metrics["passed"], "the bundled field session agrees with its twin within 1.5 dB"
+    ok = _compare([str(FIXTURES / name), "-o", str(tmp_path / "ok"), "--check"], cache)
+    assert ok.exit_code == 0
+    tight = metrics["max_abs_difference_db"] / 2
+    bad = _compare([str(FIXTURES / name), "-o", str(tmp_path / "bad"), "--check",
+                    "--tolerance", f"{tight:.4f}"], cache)
+    assert bad.exit_code == 1
+    assert "agreement worse than" in bad.stderr
+
+
+def _copy(name: str, tmp_path: Path) -> Path:
+    dst = tmp_path / name
+    shutil.copytree(FIXTURES / name, dst)
+    return dst
+
+
+def test_manifest_that_disagrees_with_its_files_is_a_clear_error(tmp_path, capsys):
+    s = _copy("anechoic-radar-a", tmp_path)
+    toml = s / "session.toml"
+    toml.write_text(toml.read_text().replace("[receiver]", "[waveform]\ncarrier_hz = 76.889e9\n"
+                    "slope_hz_per_s = 26e12\nsample_rate_hz = 25e6\nn_samples = 400\n"
+                    "chirp_duration_s = 18.88e-6\npri_s = 27.4e-6\nn_chirps = 16\nframe_rate_hz = 15.0\n"
+                    "n_rx = 2\n\n[receiver]"))
+    rc = main(["compare", str(s), "-o", str(tmp_path / "r"), "--no-sim", "--no-cache"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "disagrees with its waveform file" in err and "n_samples = 400" in err and "session.toml" in err
+    assert not (tmp_path / "r" / "report.html").exists()
+
+
+def test_missing_data_file_is_a_clear_error(tmp_path, capsys):
+    s = _copy("field-radar-b", tmp_path)
+    (s / "detections.csv").unlink()
+    rc = main(["compare", str(s), "-o", str(tmp_path / "r"), "--no-sim", "--no-cache"])
+    assert rc == 1
+    assert "detections.csv" in capsys.readouterr().err
+
+
+def test_no_clean_step_and_missing_target_are_warnings_in_the_report(tmp_path):
+    s = _copy("anechoic-radar-a", tmp_path)
+    toml = s / "session.toml"
+    text = toml.read_text()
+    # every frame has interferers on, and a reference target stands where nothing is
+    text = text.replace("start_frame = 0\nactive = []", "start_frame = 0\nactive = [1, 2]")
+    text = text.replace("[[interferers]]", "[[targets]]\nname = \"ghost\"\nrcs_dbsm = 10.0\nrange_m = 12.0\n"
+                        "azimuth_deg = 0.0\n\n[[interferers]]", 1)
+    toml.write_text(text)
+    res = CliRunner().invoke(cli, ["compare", str(s), "-o", str(tmp_path / "r"), "--no-sim", "--no-cache",
+                                   "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    warns = " ".join(metrics["warnings"])
+    assert "no interference-free step" in warns
+    assert "reference target ghost at 12 m" in warns
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert html.count('class="warn"') == len(metrics["warnings"])
+    assert metrics["passed"] is None and metrics["measured"]["attrs"]["baseline_n_active"] == 2
