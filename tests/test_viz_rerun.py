@@ -228,8 +228,8 @@ def test_long_lazy_session_reads_bounded_blocks(tmp_path):
     assert summary.map_frames == [0, 8, 16, 24, 32] and summary.map_step == 8
     sizes = [b - a for a, b in reader.reads]
     assert max(sizes) <= 4  # never more than one block of frames in memory
-    # every frame once for the series, the 5 map frames and the 2 pinned frames once more
-    assert sum(sizes) == 40 + 5 + 2
+    # every frame once (series and maps in one pass), the reference and interfered frame once more
+    assert sum(sizes) == 40 + 2
     _, store = open_store(tmp_path / "long.rrd")
     assert table(store, "/series/db/noise_floor").num_rows == 40
     assert table(store, "/data/range_doppler_db").num_rows == 5

@@ -41,6 +41,7 @@ __all__ = [
     "frame_maps",
     "load_frames",
     "map_scales",
+    "maps_of_result",
     "pick_compare_frames",
 ]
 
@@ -141,19 +142,33 @@ def frame_maps(ds: xr.Dataset, config: ChainConfig | None = None, *, channel: in
     ds = ds.load()
     proc = process(ds, config or ChainConfig(), keep_range_profile=True,
                    target_ranges_m=list(target_ranges_m) if target_ranges_m else None)
-    rp = proc["range_profile"].isel(channel=channel)
+    return maps_of_result(ds, proc, channel=channel)
+
+
+def maps_of_result(ds: xr.Dataset, proc: xr.Dataset, *, channel: int = 0,
+                   positions: Sequence[int] | None = None) -> list[FrameMaps]:
+    """The maps of the frames at ``positions`` (default all) of a loaded ADC dataset ``ds``
+    from its chain result ``proc`` (:func:`~radarlab.chain.pipeline.process` with
+    ``keep_range_profile=True``, same frames)."""
+    if "range_profile" not in proc:
+        raise ValueError("the chain result has no range_profile (run process with keep_range_profile=True)")
+    if proc.sizes["frame"] != ds.sizes["frame"]:
+        raise ValueError(f"the chain result has {proc.sizes['frame']} frames, "
+                         f"the dataset {ds.sizes['frame']}")
+    idx = list(range(ds.sizes["frame"])) if positions is None else [int(i) for i in positions]
+    rp = proc["range_profile"].isel(channel=channel, frame=idx)
     rc_db = (10.0 * np.log10(np.maximum(abs2(rp.values), np.float32(1e-30)))).astype(np.float32)
-    mag = np.abs(ds["adc"].isel(channel=channel).values).astype(np.float32)
+    mag = np.abs(ds["adc"].isel(channel=channel, frame=idx).values).astype(np.float32)
     out = []
-    for i in range(ds.sizes["frame"]):
+    for k, i in enumerate(idx):
         frame = int(ds["frame"].values[i])
-        tc = xr.DataArray(mag[i], dims=("chirp", "sample"),
+        tc = xr.DataArray(mag[k], dims=("chirp", "sample"),
                           coords={"chirp": ds["chirp"].values,
                                   "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
                                   "sample": ds["sample"].values,
                                   "fast_time_s": ("sample", ds["fast_time_s"].values)},
                           name="time_chirp", attrs={"units": "1", "long_name": "|ADC|"})
-        rc = xr.DataArray(rc_db[i], dims=("chirp", "range"),
+        rc = xr.DataArray(rc_db[k], dims=("chirp", "range"),
                           coords={"chirp": ds["chirp"].values, "range_m": ("range", rp["range_m"].values)},
                           name="range_chirp_db", attrs={"units": "dB", "long_name": "range profile power"})
         rd = proc["range_doppler"].isel(frame=i)

@@ -62,6 +62,7 @@ from radarlab.viz.maps import (
     frame_maps,
     load_frames,
     map_scales,
+    maps_of_result,
     pick_compare_frames,
 )
 from radarlab.viz.setup import Setup, setup_of
@@ -80,6 +81,7 @@ APPLICATION_ID = "radarlab"
 TIMELINES = ("frame", "time", "active_interferers")
 _ACTIVE_RGB = (230, 40, 40)
 _IDLE_RGB = (150, 150, 150)
+_DETECTION_RGB = (255, 255, 255)  # CFAR detections drawn over the (coloured) range-Doppler map
 
 Progress = Callable[[Iterable[Any], str, int], Iterable[Any]]
 
@@ -94,7 +96,7 @@ class ViewOptions:
 
     frames: tuple[int | None, int | None] = (None, None)
     max_frames: int = 32
-    block_frames: int = 8
+    block_frames: int = 4
     channel: int = 0
     dynamic_range_db: float = 60.0
     cmap: str = "turbo"
@@ -268,7 +270,7 @@ def _rd_pixels(det: xr.Dataset, rd: xr.DataArray) -> np.ndarray:
 
 
 def _log_maps(log: _Logger, prefix: str, data_path: str, maps: FrameMaps, scales: MapScales,
-              options: ViewOptions, static: bool, snr_limits: tuple[float, float]) -> None:
+              options: ViewOptions, static: bool) -> None:
     for stage in STAGES:
         img = colorize(display_array(maps.stage(stage)), scales.of(stage), options.cmap)
         log.log(f"{prefix}/{stage}", rr.Image(img), static=static)
@@ -279,8 +281,7 @@ def _log_maps(log: _Logger, prefix: str, data_path: str, maps: FrameMaps, scales
     if det is not None and det.sizes.get("detection", 0):
         snr = det["snr_db"].values
         log.log(f"{prefix}/range_doppler/detections",
-                rr.Points2D(_rd_pixels(det, rd), radii=1.5,
-                            colors=_snr_colors(snr, snr_limits, options.snr_cmap),
+                rr.Points2D(_rd_pixels(det, rd), radii=1.5, colors=[_DETECTION_RGB],
                             labels=[f"{r:.1f} m, {v:+.2f} m/s, {s:.1f} dB" for r, v, s in
                                     zip(det["range_m"].values, det["velocity_mps"].values, snr)]),
                 static=static)
@@ -331,16 +332,34 @@ def _det_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
     return out
 
 
-def _scan_adc(ds: xr.Dataset, sel: np.ndarray, config: ChainConfig, target_ranges_m: list[float] | None,
-              session: Setup | None, options: ViewOptions, progress: Progress | None) -> _PerFrame:
-    """Pass 1: the chain over every selected frame, block by block; keep the per-frame numbers."""
+def _scan_adc(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray, config: ChainConfig,
+              target_ranges_m: list[float] | None, session: Setup | None, options: ViewOptions,
+              summary: ViewSummary, progress: Progress | None) -> _PerFrame:
+    """One pass of the chain over every selected frame, block by block: keep the per-frame
+    numbers and log the maps of the map frames as their block goes by; then pin the compare
+    frames. Every frame is read once (plus the reference and the interfered frame)."""
+    act = np.asarray(ds["active_interferers"].values[sel])
+    clean_known = np.flatnonzero(act == 0)
+    i_ref = int(clean_known[0]) if clean_known.size else 0
+
+    def maps_at(position: int) -> FrameMaps:
+        return frame_maps(load_frames(ds, [position]), config, channel=options.channel,
+                          target_ranges_m=target_ranges_m)[0]
+
+    # the colour limits come first: from the interference-free frame (else the first frame)
+    reference = maps_at(int(sel[i_ref]))
+    scales = map_scales(reference, dynamic_range_db=options.dynamic_range_db)
+    summary.scales = scales
+    is_map = np.isin(sel, map_pos)
+    known = bool((act >= 0).all())
     nf, snr, dets = [], [], []
     target_coord = None
     blocks = list(frame_blocks(sel.size, options.block_frames))
     it: Iterable[slice] = progress(blocks, "processing frames", len(blocks)) if progress else blocks
     for block in it:
         sub = load_frames(ds, sel[block])
-        proc = process(sub, config, target_ranges_m=target_ranges_m)
+        want = np.flatnonzero(is_map[block])
+        proc = process(sub, config, target_ranges_m=target_ranges_m, keep_range_profile=want.size > 0)
         nf.append(np.asarray(proc["noise_floor_db"].values, dtype=np.float64))
         if "reference_snr_db" in proc and target_ranges_m:
             r = proc["reference_snr_db"].transpose("frame", ...)
@@ -349,17 +368,31 @@ def _scan_adc(ds: xr.Dataset, sel: np.ndarray, config: ChainConfig, target_range
                 other = r.dims[1]
                 target_coord = r[other].values if other in r.coords else None
         dets.append(_det_columns(proc))
-    act = np.asarray(ds["active_interferers"].values[sel])
+        if want.size:
+            for maps in maps_of_result(sub, proc, channel=options.channel, positions=want):
+                log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
+                _log_maps(log, "frame", "data/range_doppler_db", maps, scales, options, static=False)
+                summary.map_frames.append(maps.frame)
+        del sub, proc
     snr_arr = np.concatenate(snr) if snr else None
-    return _PerFrame(
+    per = _PerFrame(
         frames=np.asarray(ds["frame"].values[sel]),
         times=_filled_times(ds["frame_time_s"].values[sel]),
-        active=act if (act >= 0).all() else None,
+        active=act if known else None,
         noise_floor_db=np.concatenate(nf),
         snr_db=snr_arr,
         targets=_target_names(session, 0 if snr_arr is None else snr_arr.shape[1], target_coord),
         detections=_concat_detections(dets),
     )
+    i_clean, i_hit = pick_compare_frames(act, per.noise_floor_db)
+    for kind, i in (("clean", i_clean), ("interfered", i_hit)):
+        if i is None:
+            continue
+        maps = reference if i == i_ref else maps_at(int(sel[i]))
+        _log_maps(log, f"compare/{kind}", f"data/compare/{kind}/range_doppler_db", maps, scales, options,
+                  static=True)
+        setattr(summary, f"{kind}_frame", maps.frame)
+    return per
 
 
 def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Setup | None) -> _PerFrame:
@@ -470,9 +503,9 @@ def log_dataset(
     _log_setup(log, session)
     target_ranges = [t.range_m for t in session.targets] if session is not None and session.targets else None
     if is_adc(ds):
-        config = options.config or ChainConfig()
-        per = _scan_adc(ds, sel, config, target_ranges, session, options, progress)
         summary = ViewSummary(kind="adc", n_frames=int(sel.size), map_step=step)
+        per = _scan_adc(log, ds, sel, map_pos, options.config or ChainConfig(), target_ranges, session,
+                        options, summary, progress)
     else:
         per = _scan_detections(ds, sel, session)
         summary = ViewSummary(kind="detections", n_frames=int(sel.size))
@@ -485,41 +518,8 @@ def log_dataset(
     _log_series(log, per)
     _log_top_detections(log, per, snr_limits, options.snr_cmap)
     _log_interferers(log, session, per.frames, per.times, per.active)
-    if is_adc(ds):
-        _log_adc_maps(log, ds, sel, map_pos, per, summary, options, target_ranges, snr_limits, progress)
     log.log("info", rr.TextDocument(_info_text(ds, summary), media_type=rr.MediaType.MARKDOWN), static=True)
     return summary
-
-
-def _log_adc_maps(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray, per: _PerFrame,
-                  summary: ViewSummary, options: ViewOptions, target_ranges: list[float] | None,
-                  snr_limits: tuple[float, float], progress: Progress | None) -> None:
-    """Pass 2: maps of the pinned compare frames and of the (decimated) map frames."""
-    config = options.config or ChainConfig()
-    act_all = np.asarray(ds["active_interferers"].values[sel])
-    i_clean, i_hit = pick_compare_frames(act_all, per.noise_floor_db)
-
-    def maps_at(positions: np.ndarray) -> list[FrameMaps]:
-        return frame_maps(load_frames(ds, positions), config, channel=options.channel,
-                          target_ranges_m=target_ranges)
-
-    reference = maps_at(sel[[i_clean if i_clean is not None else 0]])[0]
-    scales = map_scales(reference, dynamic_range_db=options.dynamic_range_db)
-    summary.scales = scales
-    for kind, i in (("clean", i_clean), ("interfered", i_hit)):
-        if i is None:
-            continue
-        maps = reference if kind == "clean" else maps_at(sel[[i]])[0]
-        _log_maps(log, f"compare/{kind}", f"data/compare/{kind}/range_doppler_db", maps, scales, options,
-                  True, snr_limits)
-        setattr(summary, f"{kind}_frame", maps.frame)
-    blocks = list(frame_blocks(map_pos.size, options.block_frames))
-    it: Iterable[slice] = progress(blocks, "logging maps", len(blocks)) if progress else blocks
-    for block in it:
-        for maps in maps_at(map_pos[block]):
-            log.at(maps.frame, maps.frame_time_s, maps.active_interferers if per.active is not None else None)
-            _log_maps(log, "frame", "data/range_doppler_db", maps, scales, options, False, snr_limits)
-            summary.map_frames.append(maps.frame)
 
 
 def _stage_view(origin: str, title: str) -> rrb.Spatial2DView:
