@@ -47,8 +47,9 @@ Geometry
     x forward (boresight), y left, z up (ROS REP 103); ``azimuth_deg = atan2(y, x)`` (positive
     towards +y), ``elevation_deg = atan2(z, hypot(x, y))``, ``range_m = |(x, y, z)|``. Range and
     azimuth (and elevation with z) are derived from x/y(/z) when the log has no range/azimuth;
-    x/y (and z with elevation) from range/azimuth(/elevation) when the log has no x/y. The
-    attribute ``derived_columns`` lists what was derived.
+    x/y (and z with elevation) from range/azimuth(/elevation) when the log has no x/y (the
+    azimuth's sine and cosine in single precision: < 0.02 mm at 100 m). The attribute
+    ``derived_columns`` lists what was derived.
 
 Cleaning and order
     Rows with NaN in any used column are dropped, counted in an :class:`IngestWarning` (rows that
@@ -628,13 +629,16 @@ def detections_from_table(
             values[name] = _datetime_seconds(file_name, raw, path)
             out_attrs["time_reference"] = "seconds since 1970-01-01 UTC"
             continue
+        if name == "detection_frame" and np.asarray(raw).dtype.kind in "iu":
+            values[name] = np.asarray(raw).reshape(-1).astype(np.int64, copy=False)  # whole, never NaN
+            continue
         arr = _numeric(name, file_name, raw, path)
         values[name] = unit.apply(arr, what=f"{name} (column {file_name!r})", path=path) if unit else arr
     out_attrs["column_map"] = [f"{k}={v}" for k, v in plan.items()]
     # ---- frames first (on every row whose frame-defining column is there), then drop NaN rows.
     # ``rows`` (file row numbers in output order) stays None while it is simply every row.
     row_frame = None if table.row_frame is None else np.asarray(table.row_frame, dtype=np.int64)
-    isnan = {k: np.isnan(v) for k, v in values.items()}
+    isnan = {k: np.isnan(v) for k, v in values.items() if v.dtype.kind == "f"}
     bad = np.zeros(n, bool)
     for mask in isnan.values():
         bad |= mask
@@ -647,7 +651,7 @@ def detections_from_table(
         key = "time_s"
     else:
         key = None
-    rows = np.flatnonzero(~isnan[key]) if key is not None and isnan[key].any() else None
+    rows = np.flatnonzero(~isnan[key]) if key in isnan and isnan[key].any() else None
 
     def take(arr: np.ndarray | None) -> np.ndarray | None:
         return arr if arr is None or rows is None else arr[rows]
@@ -747,15 +751,17 @@ def _derive_geometry(values: dict[str, np.ndarray]) -> list[str]:
             values["elevation_deg"] = np.degrees(np.arctan2(z, np.hypot(x, y)))
             derived.append("elevation_deg")
     elif {"range_m", "azimuth_deg"} <= have:
+        # single-precision trigonometry (2-3x faster over a million rows): relative error below
+        # 2e-7, i.e. below 0.02 mm at 100 m, far under any radar's range resolution
         r = values["range_m"]
-        az = np.radians(values["azimuth_deg"])
+        az = np.radians(values["azimuth_deg"]).astype(np.float32)
         el = np.radians(values["elevation_deg"]) if "elevation_deg" in have else None
         ground = r * np.cos(el) if el is not None else r
-        x = np.cos(az)
+        x = np.cos(az).astype(np.float64)
         x *= ground
-        np.sin(az, out=az)  # reuse the buffer: az now holds sin(azimuth)
-        az *= ground
-        values["x_m"], values["y_m"] = x, az
+        y = np.sin(az).astype(np.float64)
+        y *= ground
+        values["x_m"], values["y_m"] = x, y
         derived += ["x_m", "y_m"]
         if el is not None and "z_m" not in have:
             values["z_m"] = r * np.sin(el)
@@ -845,7 +851,7 @@ def _frames(
         return frames, ft, row_frame, order
 
     if fr is not None:  # a frame column
-        fractional = np.mod(fr, 1.0) != 0
+        fractional = np.mod(fr, 1.0) != 0 if fr.dtype.kind == "f" else np.zeros(1, bool)
         if fractional.any():
             i = int(np.argmax(fractional))
             raise InputError(
@@ -861,7 +867,7 @@ def _frames(
             check_order(fr, "frame number", rows)
             if t is not None:
                 check_order(t, "time", rows)
-        det = fr.astype(np.int64)
+        det = fr.astype(np.int64, copy=False)
         uniq = det[_run_starts(det)]
         frames = np.arange(uniq[0], uniq[-1] + 1) if options.all_frames and n else uniq
         out_attrs["frame_recovery"] = "column"
