@@ -90,11 +90,6 @@ class Layout:
     def with_changes(self, **changes: Any) -> Layout:
         return replace(self, **changes)
 
-    def describe(self) -> str:
-        return (f"{self.scheme}, {self.complex_mode}, {self.iq_order if self.is_complex else 'real'}, "
-                f"{'offset binary' if self.offset_binary else 'two' + chr(39) + 's complement'}, "
-                f"RX {list(self.rx_mask)}" + (f" in {self.slots} slots" if self.slots != self.n_rx else ""))
-
     def to_attrs(self) -> dict[str, Any]:
         """The layout as dataset attributes."""
         return {"layout_scheme": self.scheme, "complex_mode": self.complex_mode,
