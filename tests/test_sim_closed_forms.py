@@ -77,12 +77,12 @@ def _random_layout(rng: np.random.Generator, n: int, host: Host) -> Scene:
     return Scene(interferers=tuple(itfs), activation=None, name=f"random-{n}")
 
 
-@pytest.mark.parametrize("n, seed, n_frames", [(1, 1, 400), (5, 2, 300), (30, 3, 150)])
+@pytest.mark.parametrize("n, seed, n_frames", [(1, 1, 800), (5, 2, 600), (30, 3, 300)])
 def test_mean_rise_equals_closed_form(n, seed, n_frames):
     host = Host(RADAR_A.replace(n_chirps=8, n_rx=1))
     scene = _random_layout(np.random.default_rng(seed), n, host)
     floor, base, active = noise_floors_db(
-        host, scene, n_frames=n_frames, rng=np.random.default_rng(seed + 10), block_frames=150
+        host, scene, n_frames=n_frames, rng=np.random.default_rng(seed + 10), block_frames=200
     )
     assert np.all(active == n)
     (step,) = rise_by_step(host, scene, floor, base)

@@ -128,3 +128,25 @@ def test_expected_inr_matches_physics_notes_form():
     eta = 15e-6 * 400 * 25.0
     closed = 1e-9 * eta * b_i / (kt0f * b_i * b_v)  # B_ov = B_i: interferer sweep inside the host's
     assert expected_inr(host, itf) == pytest.approx(closed, rel=0.06)  # edge effect of width f_s
+
+
+def test_clock_drift_walks_tau_and_channels_carry_the_steering_phase():
+    """Same nominal PRI as the host, 50 ppm fast/slow clock: tau walks by PRI * drift per chirp;
+    every RX channel sees the burst with the one-way phase of the interferer's azimuth."""
+    w = RADAR_A.replace(n_chirps=64)
+    host = Host(w)
+    # f_m = -10 MHz + 30 MHz/us * 2 us = 50 MHz, falling at 4 MHz/us through the band
+    wf = w.replace(slope_hz_per_s=30e12, carrier_hz=w.carrier_hz + 10e6, n_chirps=64)
+    for drift in (50.0, -50.0):
+        itf = Interferer(wf, 1e-8, 2e-6, drift, azimuth_deg=25.0)
+        b = interference_bursts(host, [itf])
+        assert len(b) == w.n_chirps
+        order = np.argsort(b.chirp)
+        steps = np.diff(b.tau_s[order]) / np.diff(b.chirp[order])
+        assert np.allclose(steps, w.pri_s * drift * 1e-6, rtol=1e-6, atol=1e-15)
+    x = synthesize_interference(host, [itf])
+    ch = x[:, :, :].reshape(w.n_chirps, w.n_rx, -1)
+    k, n = np.argwhere(np.abs(ch[:, 0]) > 0)[0]
+    ratio = ch[k, :, n] / ch[k, 0, n]
+    assert np.allclose(ratio, host.rx_steering(25.0), atol=1e-9)
+    assert np.allclose(np.angle(ratio[1]), -np.pi * np.sin(np.radians(25.0)), atol=1e-9)

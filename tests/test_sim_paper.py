@@ -6,8 +6,8 @@ Paper (Radar A): anechoic 5 / 15 / 30 active -> 2.5 / 5 / 8 dB; field-a 15 activ
 Agreement asked: within 1.5 dB, the paper's own simulation-vs-measurement figure. Asserted on
 the simulator's expected rise (the closed form of the same model, exact for the drawn scene) and,
 for the Monte Carlo run itself, within 1.5 dB plus two standard errors (per-frame carrier redraws
-over 77-81 GHz hit the host's 0.49 GHz sweep in about one frame in ten, so a few hundred frames
-leave a Monte Carlo error of ~0.7 dB); the run must also agree with the closed form within 3 SE.
+over 77-81 GHz hit the host's 0.49 GHz sweep in about one frame in ten, so a thousand frames
+leave a Monte Carlo error of ~0.5 dB); the run must also agree with the closed form within 3 SE.
 
 The host runs 8-chirp, 1-RX frames here: the rise is a mean power ratio, independent of the
 number of chirps and channels, and the per-frame carrier redraws (the Monte Carlo variable) need
@@ -26,7 +26,7 @@ from radarlab.sim.rise import noise_floors_db, rise_by_step
 
 PAPER = {("anechoic", 5): 2.5, ("anechoic", 15): 5.0, ("anechoic", 30): 8.0, ("field-a", 15): 6.5}
 TOLERANCE_DB = 1.5
-FRAMES_PER_STEP = 400
+FRAMES_PER_STEP = 1200
 
 
 def _rises(name: str, counts: tuple[int, ...]) -> dict[int, tuple[float, float, float]]:
@@ -35,13 +35,13 @@ def _rises(name: str, counts: tuple[int, ...]) -> dict[int, tuple[float, float, 
     wf = layout.host.waveform.replace(n_chirps=8, n_rx=1)
     host = replace(layout.host, waveform=wf, rx_positions_m=None, tx_positions_m=None)
     order = [p.id for p in layout.interferers]  # the preset's activation order
-    plan = tuple((j * FRAMES_PER_STEP, frozenset(order[:c])) for j, c in enumerate((0, *counts)))
-    scene = replace(scene, activation=plan)
-    n_frames = FRAMES_PER_STEP * (len(counts) + 1)
+    plan = tuple((j * FRAMES_PER_STEP, frozenset(order[:c])) for j, c in enumerate(counts))
+    scene = replace(scene, activation=plan)  # the rise is measured against the same-seed noise-only twin
+    n_frames = FRAMES_PER_STEP * len(counts)
     floor, base, _ = noise_floors_db(host, scene, n_frames=n_frames, rng=np.random.default_rng(7),
                                      block_frames=250)
     out = {}
-    for step in rise_by_step(host, scene, floor, base)[1:]:
+    for step in rise_by_step(host, scene, floor, base):
         sl = slice(step["start_frame"], step["stop_frame"])
         ratio = 10 ** ((floor[sl] - base[sl]) / 10)
         se = 10 / math.log(10) * ratio.std(ddof=1) / math.sqrt(ratio.size) / ratio.mean()

@@ -79,9 +79,14 @@ def synthesize_targets(
     c = SPEED_OF_LIGHT_M_PER_S
     for tgt in targets:
         amp = math.sqrt(target_power_w(host, tgt) * host.receive_gain)
-        r = tgt.range_m + tgt.velocity_mps * (chirp_t + u)  # (K, N)
-        tau = 2.0 * r / c
-        cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
+        if tgt.velocity_mps == 0.0:
+            # a static reflector: the same fast-time tone in every chirp
+            tau = 2.0 * tgt.range_m / c
+            cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)  # (1, N)
+        else:
+            r = tgt.range_m + tgt.velocity_mps * (chirp_t + u)  # (K, N)
+            tau = 2.0 * r / c
+            cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
         x = amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))
         steer = host.virtual_steering(tgt.azimuth_deg)[tx]  # (K, n_rx)
         out += x[:, None, :] * steer[:, :, None]
