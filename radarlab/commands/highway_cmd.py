@@ -1,0 +1,181 @@
+"""``radarlab highway``: the highway PD study (PD vs penetration for every mitigation) on dask."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import click
+
+from radarlab.commands.common import emit_json, json_option
+from radarlab.errors import InputError
+
+__all__ = ["highway", "parse_configs", "parse_penetrations", "parse_techniques"]
+
+
+def parse_configs(text: str | None) -> tuple[int, ...] | None:
+    """ "0,3,9-11" -> (0, 3, 9, 10, 11); None or "all" -> None (every configuration)."""
+    if text is None or text.strip().lower() == "all":
+        return None
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                a, b = (int(x) for x in part.split("-", 1))
+                out.extend(range(a, b + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise InputError(
+            f"--configs {text!r} is not a list of indices", fix="write e.g. --configs 0,3,9-11"
+        ) from None
+    bad = [c for c in out if not 0 <= c <= 26]
+    if bad or not out:
+        raise InputError(
+            f"--configs {text!r}: indices must lie in 0..26 (the paper's table)",
+            fix="write e.g. --configs 0-8 for the low-density scenario",
+        )
+    return tuple(dict.fromkeys(out))
+
+
+def parse_techniques(text: str | None) -> tuple[str, ...] | None:
+    """Comma-separated technique names; None or "all" -> None (all five)."""
+    from radarlab.sim.mitigation import TECHNIQUES
+
+    if text is None or text.strip().lower() == "all":
+        return None
+    names = tuple(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
+    bad = [t for t in names if t not in TECHNIQUES]
+    if bad or not names:
+        raise InputError(
+            f"--techniques: unknown {', '.join(bad) or text!r}", fix=f"choose from {', '.join(TECHNIQUES)}"
+        )
+    return names
+
+
+def parse_penetrations(text: str | None) -> tuple[float, ...] | None:
+    """Comma-separated fractions in [0, 1] (a value > 1 is read as percent)."""
+    if text is None:
+        return None
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise InputError(
+            f"--penetration {text!r} is not a list of numbers", fix="write e.g. --penetration 0,0.5,1"
+        ) from None
+    vals = [v / 100.0 if v > 1.0 else v for v in vals]
+    if not vals or any(not 0.0 <= v <= 1.0 for v in vals):
+        raise InputError(
+            f"--penetration {text!r}: rates must be fractions in [0, 1] (or percent up to 100)",
+            fix="write e.g. --penetration 0,0.25,0.5,1",
+        )
+    return tuple(dict.fromkeys(round(v, 6) for v in vals))
+
+
+def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
+    with click.progressbar(length=total, label="highway tasks", file=sys.stderr, show_pos=True) as bar:
+        bar.update(done)
+        for item in stream:
+            yield item
+            bar.update(1)
+
+
+@click.command("highway")
+@click.option(
+    "--quick", is_flag=True, help="Reduced dwells (32 chirps), 3 drops x 16 dwells, penetration 0/0.5/1."
+)
+@click.option(
+    "--configs", default=None, help="Configuration indices of the paper's table, e.g. 0-8,17 (default all)."
+)
+@click.option("--techniques", default=None, help="Comma-separated techniques (default all five).")
+@click.option(
+    "--penetration", "penetration", default=None, help="Comma-separated penetration rates in [0, 1]."
+)
+@click.option(
+    "--dwells",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Dwells per drop (default: quick 16, full every frame of the 10-s scenario).",
+)
+@click.option(
+    "--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: CPUs)."
+)
+@click.option("--scheduler", default=None, help="Address of an existing dask scheduler (tcp://host:port).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True, help="OUT.nc")
+@json_option
+def highway(
+    quick: bool,
+    configs: str | None,
+    techniques: str | None,
+    penetration: str | None,
+    dwells: int | None,
+    workers: int | None,
+    scheduler: str | None,
+    seed: int,
+    output: Path,
+    as_json: bool,
+) -> None:
+    """Highway study: PD of the host radar vs radar penetration for every mitigation technique.
+
+    Runs on dask.distributed (a local cluster of processes, or --scheduler ADDR), keeps every
+    finished task in OUT.cache/ so an interrupted run resumes, writes OUT.nc (pd with dims
+    config, technique, penetration) and the five-panel figure OUT.png.
+    """
+    from radarlab.io import write_json, write_netcdf
+    from radarlab.sim.sweep import (
+        assemble_dataset,
+        cache_dir_for,
+        expected_tasks,
+        full_spec,
+        quick_spec,
+        run_sweep,
+    )
+    from radarlab.viz.highway_figure import pd_summary, save_highway_figure
+
+    if output.suffix.lower() != ".nc":
+        raise InputError(f"output {output} must end in .nc", path=output, fix="write e.g. -o highway.nc")
+    make = quick_spec if quick else full_spec
+    spec = make(
+        seed,
+        configs=parse_configs(configs),
+        techniques=parse_techniques(techniques),
+        penetrations=parse_penetrations(penetration),
+        dwells=dwells,
+    )
+    cache = cache_dir_for(output)
+    started = time.perf_counter()
+    results = run_sweep(spec, cache, workers=workers, scheduler=scheduler, progress=None if as_json else _bar)
+    ds = assemble_dataset(spec, results)
+    ds.attrs["command"] = "radarlab highway" + (" --quick" if quick else "")
+    write_netcdf(ds, output)
+    figure = save_highway_figure(ds, output.with_suffix(".png"))
+    summary = {
+        "output": str(output),
+        "figure": str(figure),
+        "tasks": expected_tasks(spec),
+        "wall_time_s": round(time.perf_counter() - started, 2),
+        "seed": seed,
+        "quick": quick,
+        "los_count": {
+            str(s): [int(v) for v in ds["los_count"].values[list(ds["scenario"].values).index(s)]]
+            for s in dict.fromkeys(ds["scenario"].values.tolist())
+        },
+        **pd_summary(ds),
+    }
+    write_json({**summary, "settings": dataclasses.asdict(spec.settings)}, output.with_suffix(".json"))
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(
+            f"wrote {output} and {figure} ({summary['tasks']} tasks, {summary['wall_time_s']} s)", err=True
+        )
+        for tech, value in summary["pd_by_technique"].items():
+            click.echo(
+                f"  PD at {100 * summary['penetration']:.0f} % penetration, {tech}: {100 * value:.1f} %"
+            )

@@ -1,0 +1,221 @@
+"""The four MOSARIM interference-mitigation techniques as transformations of the radars'
+waveforms, timing and polarisation, so one simulation evaluates all of them.
+
+Every technique acts on the *same* traffic, radars and waveform draws; only what is listed
+below changes.
+
+``none``
+    Carriers redrawn per frame uniformly in 77-81 GHz (ramp kept inside), free-running frame
+    clocks (random phase, clock drift), every radar vertically polarised.
+
+``predefined_frequency`` (MOSARIM: frequency bands by mounting position)
+    77-81 GHz is split into ``len(FREQUENCY_CLASSES)`` equal sub-bands, one per position
+    class (front centre, front corners, rear centre, rear corners: 1 GHz each). Every radar,
+    the host included, redraws its ramp start per frame inside its class's sub-band. A sweep
+    wider than the sub-band is shortened to fit (same slope, shorter ramp): that is the
+    bandwidth cost -- the host's range resolution coarsens by the bandwidth ratio and its
+    echo energy (samples per chirp) falls by the same ratio (an SNR cost in dB of
+    10 log10(ratio)). With 1 GHz sub-bands every paper waveform fits (widest: 39 MHz/us x
+    25 us = 975 MHz), so the cost appears only with finer plans
+    (:attr:`MitigationPlan.frequency_subbands`). The price that remains is physical: radars
+    of one class now share a quarter of the band, so when they meet they collide more often.
+
+``predefined_polarization``
+    Forward-facing radars transmit and receive vertical, backward-facing ones horizontal
+    polarisation. Between orthogonal polarisations a direct path is attenuated by
+    ``polarization_isolation_db`` (15 dB, the paper). A wall reflection depolarises: after one
+    bounce the isolation left is ``reflected_isolation_db`` (default 5 dB, an assumption: the
+    paper says only that reflections limit the technique) and co-polarised pairs stay at 0 dB.
+
+``time_dithering``
+    The host delays each chirp by a random amount, uniform in [0, ``dither_fraction`` x the
+    idle time PRI - T_c), drawn afresh for every chirp of every frame. Relative timing with
+    every interferer is what matters, so dithering the host (the receiver) randomises the
+    interferers' chirp offsets as dithering the transmitters would; the interferers' API
+    (:mod:`radarlab.sim.interference`) keeps its regular chirp trains.
+
+``time_frequency_coding`` (synchronised orthogonal time-frequency resources, e.g. GNSS time)
+    All radars share one frame period ``tf_frame_period_s`` (40 ms = 25 FPS, inside the
+    paper's 25-30) cut into ``tf_time_slots`` slots, and 77-81 GHz cut into
+    ``tf_subbands`` sub-bands: ``tf_time_slots x tf_subbands`` orthogonal resources. A radar's
+    resource is fixed by its lane (GNSS lane-level position) and its position class:
+    ``r = lane * n_classes + class``, slot ``r % tf_time_slots``, sub-band
+    ``r // tf_time_slots`` (6 lanes x 4 classes = 24 = 4 slots x 6 sub-bands). Frames start at
+    their slot's start with no drift (disciplined clocks) and are shortened to fit the slot
+    (``n_chirps`` cut, guard ``tf_guard_s``); sweeps wider than a sub-band (667 MHz) are
+    shortened (the SBZA pays that bandwidth cost). Radars on different resources cannot
+    overlap in time or in frequency; only same-lane same-class radars share one, and those
+    face away from each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from radarlab.sim.topology import MOUNTS, RadarSet
+from radarlab.waveform import Waveform
+
+__all__ = [
+    "FREQUENCY_CLASSES",
+    "TECHNIQUES",
+    "MitigationPlan",
+    "check_technique",
+    "dither_offsets_s",
+    "fit_sweep",
+    "host_polarization",
+    "polarization_factor",
+    "radar_polarization",
+    "subband_hz",
+    "tf_resource",
+    "transform_radars",
+]
+
+TECHNIQUES = (
+    "none",
+    "predefined_frequency",
+    "predefined_polarization",
+    "time_dithering",
+    "time_frequency_coding",
+)
+#: position classes in sub-band order (predefined frequency, time-frequency coding)
+FREQUENCY_CLASSES = ("front", "front_corner", "rear", "rear_corner")
+BAND_HZ = (77e9, 81e9)
+POL_V, POL_H = 0, 1
+
+
+def check_technique(name: str) -> str:
+    """``name`` if it is one of :data:`TECHNIQUES`, else ValueError naming the choices."""
+    if name not in TECHNIQUES:
+        raise ValueError(f"unknown technique {name!r}; expected one of {', '.join(TECHNIQUES)}")
+    return name
+
+
+@dataclass(frozen=True)
+class MitigationPlan:
+    """Parameters of the techniques (see the module docstring)."""
+
+    frequency_subbands: int = len(FREQUENCY_CLASSES)
+    polarization_isolation_db: float = 15.0
+    reflected_isolation_db: float = 5.0
+    dither_fraction: float = 1.0
+    tf_frame_period_s: float = 0.04
+    tf_time_slots: int = 4
+    tf_subbands: int = 6
+    tf_guard_s: float = 0.2e-3
+
+    def __post_init__(self) -> None:
+        if self.frequency_subbands < len(FREQUENCY_CLASSES):
+            raise ValueError(
+                f"frequency_subbands must be >= {len(FREQUENCY_CLASSES)} (one per position class)"
+            )
+        if not 0.0 <= self.dither_fraction <= 1.0:
+            raise ValueError(f"dither_fraction must lie in [0, 1], got {self.dither_fraction}")
+        if self.tf_time_slots < 1 or self.tf_subbands < 1:
+            raise ValueError("tf_time_slots and tf_subbands must be >= 1")
+
+    @property
+    def tf_slot_s(self) -> float:
+        """Length of one time slot, s."""
+        return self.tf_frame_period_s / self.tf_time_slots
+
+
+def class_index(mount_ids: np.ndarray) -> np.ndarray:
+    """Position-class index (into :data:`FREQUENCY_CLASSES`) of each mount id."""
+    table = np.array([FREQUENCY_CLASSES.index(m.position_class) for m in MOUNTS])
+    return table[np.asarray(mount_ids, dtype=int)]
+
+
+def subband_hz(index: np.ndarray, n_subbands: int) -> tuple[np.ndarray, np.ndarray]:
+    """Edges (lo, hi) of sub-band ``index`` when 77-81 GHz is cut into ``n_subbands``, Hz."""
+    width = (BAND_HZ[1] - BAND_HZ[0]) / n_subbands
+    lo = BAND_HZ[0] + np.asarray(index, dtype=float) * width
+    return lo, lo + width
+
+
+def tf_resource(
+    lane: np.ndarray, mount_ids: np.ndarray, plan: MitigationPlan
+) -> tuple[np.ndarray, np.ndarray]:
+    """(time slot, sub-band) of radars by lane and mount (time-frequency coding)."""
+    r = np.asarray(lane, dtype=int) * len(FREQUENCY_CLASSES) + class_index(mount_ids)
+    n_res = plan.tf_time_slots * plan.tf_subbands
+    r = r % n_res
+    return r % plan.tf_time_slots, r // plan.tf_time_slots
+
+
+def fit_sweep(
+    slope_hz_per_s: np.ndarray, chirp_duration_s: np.ndarray, band_width_hz: np.ndarray
+) -> np.ndarray:
+    """Ramp durations shortened (same slope) so the sweep fits ``band_width_hz``, s."""
+    max_tc = (
+        np.asarray(band_width_hz, dtype=float) / np.abs(np.asarray(slope_hz_per_s, dtype=float)) * (1 - 1e-9)
+    )
+    return np.minimum(np.asarray(chirp_duration_s, dtype=float), max_tc)
+
+
+def transform_radars(
+    technique: str, radars: RadarSet, mount_ids: np.ndarray, lane: np.ndarray, plan: MitigationPlan
+) -> tuple[RadarSet, dict[str, np.ndarray]]:
+    """Apply ``technique`` to the radars' waveforms and timing.
+
+    Returns the transformed :class:`RadarSet` (carrier band, ramp length, chirps and frame rate
+    as the technique sets them) and timing fields: ``synchronized`` (bool: frame starts fixed
+    by the resource, no drift), ``slot`` (time slot, -1 when free-running).
+    """
+    check_technique(technique)
+    n = len(radars)
+    timing = {"synchronized": np.zeros(n, dtype=bool), "slot": np.full(n, -1)}
+    if technique == "predefined_frequency":
+        lo, hi = subband_hz(class_index(mount_ids), plan.frequency_subbands)
+        tc = fit_sweep(radars.slope_hz_per_s, radars.chirp_duration_s, hi - lo)
+        return radars.replace(carrier_lo_hz=lo, carrier_hi_hz=hi, chirp_duration_s=tc), timing
+    if technique == "time_frequency_coding":
+        slot, band = tf_resource(lane, mount_ids, plan)
+        lo, hi = subband_hz(band, plan.tf_subbands)
+        tc = fit_sweep(radars.slope_hz_per_s, radars.chirp_duration_s, hi - lo)
+        usable = plan.tf_slot_s - plan.tf_guard_s
+        n_chirps = np.minimum(radars.n_chirps, np.floor(usable / radars.pri_s).astype(int))
+        timing = {"synchronized": np.ones(n, dtype=bool), "slot": slot}
+        return radars.replace(
+            carrier_lo_hz=lo,
+            carrier_hi_hz=hi,
+            chirp_duration_s=tc,
+            n_chirps=n_chirps,
+            frame_rate_hz=np.full(n, 1.0 / plan.tf_frame_period_s),
+        ), timing
+    return radars, timing
+
+
+def radar_polarization(technique: str, mount_ids: np.ndarray) -> np.ndarray:
+    """POL_V (0) or POL_H (1) per radar: all vertical unless the technique is
+    predefined polarisation, which makes backward-facing mounts horizontal."""
+    mids = np.asarray(mount_ids, dtype=int)
+    if technique != "predefined_polarization":
+        return np.full(mids.shape, POL_V)
+    backward = np.array([not m.faces_forward for m in MOUNTS])[mids]
+    return np.where(backward, POL_H, POL_V)
+
+
+def host_polarization(technique: str, mount_id: int) -> int:
+    """Polarisation of the host's radar under ``technique``."""
+    return int(radar_polarization(technique, np.array([mount_id]))[0])
+
+
+def polarization_factor(
+    tx_pol: np.ndarray, rx_pol: int, reflected: np.ndarray, plan: MitigationPlan
+) -> np.ndarray:
+    """Power factor of the polarisation mismatch on each path: 1 when co-polarised, else the
+    isolation of a direct path or, after a wall bounce, the reduced isolation."""
+    cross = np.asarray(tx_pol) != rx_pol
+    iso_db = np.where(
+        np.asarray(reflected, dtype=bool), plan.reflected_isolation_db, plan.polarization_isolation_db
+    )
+    return np.where(cross, 10.0 ** (-iso_db / 10.0), 1.0)
+
+
+def dither_offsets_s(
+    waveform: Waveform, idle_s: float, rng: np.random.Generator, plan: MitigationPlan
+) -> np.ndarray:
+    """Random per-chirp delays of one frame, uniform in [0, dither_fraction x idle_s), s."""
+    return rng.uniform(0.0, plan.dither_fraction * max(idle_s, 0.0), waveform.n_chirps)

@@ -1,0 +1,607 @@
+"""The highway PD study: its 27 configurations, the host and its reference target, the dwell
+size, and the simulation of one batch of dwells (what one dask task runs).
+
+One dwell (one host frame):
+
+1. the scene at the dwell's time (vehicles moved, :meth:`radarlab.sim.highway.Traffic.at_time`);
+2. every radar fitted to an equipped vehicle, transformed by the technique
+   (:mod:`radarlab.sim.mitigation`), with this frame's ramp start;
+3. cheap exact pre-filters: the ramps must come within the host's IF support in RF, (for
+   time-frequency coding) share the host's time slot, and an upper bound of the received power
+   (peak gains, free space, no reflection loss) must reach ``min_power_dbm``;
+4. the survivors' direct and two wall paths (:func:`radarlab.sim.geometry.trace_paths`),
+   blocked ones dropped; each remaining path is one
+   :class:`radarlab.sim.interference.Interferer` with power
+   ``EIRP * g_t(AoD) * G_r * g_r(AoA) * (lambda / 4 pi L)^2 * |R|^2 * polarisation factor``
+   and delay ``L / c``;
+5. IF synthesis by the simulator (:func:`radarlab.sim.interference.synthesize_interference`,
+   :func:`radarlab.sim.ifsim.compose_frame`: target + interference + thermal noise);
+6. the chain: Hann windows, range and Doppler FFT (:func:`radarlab.chain.pipeline.range_doppler_block`),
+   2-D CA-CFAR (:func:`radarlab.chain.cfar.ca_cfar`); the dwell is a detection when the CFAR
+   fires on the target's zero-Doppler cell or a range neighbour.
+
+Host: the radar under test, drawn with :func:`radarlab.waveform.draw_radar` from its type's
+ranges (one RX; EIRP from the table: P_t + 10 log10 #elements plus the gain), noise figure
+``noise_figure_db`` (14 dB), ideal complex IF band [0, f_s). Reference target: a static point
+reflector on boresight at ``TARGETS[type]`` (range, RCS), which gives a clean post-processing
+SNR of 22-24 dB for every type (LRR: a car at 150 m; SRR, SBZA: a 0 dBsm object at 60 m;
+:func:`clean_snr_db` reports it).
+
+Reduced dwell (``DwellSize.chirps``): the host keeps every D-th chirp of its frame
+(D = n_chirps // chirps, PRI x D, same frame span, same fast time: every chirp kept is one of
+the full frame's chirps with exactly its timing, samples and interference) and its transmit
+power is raised by 10 log10(n_full / n_kept), so the target's post-Doppler-FFT SNR equals the
+full dwell's. Interference and noise are noise-like in the range-Doppler map: their mean
+power per cell is the mean over the kept chirps of the same per-chirp powers, unchanged in
+expectation, and the CFAR's training-cell count is the same. So the per-dwell margin of the
+target over the CFAR threshold -- what decides PD -- has the full dwell's distribution; only
+chirp-to-chirp coherence of interference (which the Doppler FFT could concentrate) is lost,
+and the randomised waveforms make that rare (cf. the time-dithering result).
+
+Randomness (all from one root seed, :class:`numpy.random.SeedSequence` spawn keys):
+``(0, scenario, replicate)`` the drop, the fitting numbers and every mount's waveform and
+clock; ``(1, scenario, host type, replicate)`` the host; ``(2, scenario, replicate, frame)``
+the frame's ramp starts; ``(3, config, technique, penetration ppm, batch)`` the task's own
+noise and dither. The first three are common to all techniques, penetrations and topologies
+(common random numbers: differences between techniques are not drop-to-drop noise); the
+fourth is the task's seed.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.fft
+
+from radarlab.chain.cfar import ca_cfar
+from radarlab.chain.fft import scaled_window
+from radarlab.chain.pipeline import range_doppler_block
+from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, undb
+from radarlab.sim.geometry import PATH_DIRECT, test_blockage, trace_paths
+from radarlab.sim.highway import SCENARIOS, HighwayConfig, Traffic, count_los, drop_traffic
+from radarlab.sim.host import Host
+from radarlab.sim.ifsim import compose_frame
+from radarlab.sim.interference import Interferer, synthesize_interference
+from radarlab.sim.mitigation import (
+    TECHNIQUES,
+    MitigationPlan,
+    check_technique,
+    class_index,
+    dither_offsets_s,
+    fit_sweep,
+    host_polarization,
+    polarization_factor,
+    radar_polarization,
+    subband_hz,
+    tf_resource,
+    transform_radars,
+)
+from radarlab.sim.targets import PointTarget, target_power_w
+from radarlab.sim.topology import (
+    ANTENNAS,
+    HOST_MOUNT,
+    MOUNTS,
+    TOPOLOGIES,
+    TYPE_NAMES,
+    RadarSet,
+    antenna_gain_db,
+    draw_mount_waveforms,
+    mount_positions,
+)
+from radarlab.waveform import RADAR_TYPES, Waveform, draw_radar
+
+__all__ = [
+    "CONFIGS",
+    "TARGETS",
+    "DwellSize",
+    "StudyConfig",
+    "StudySettings",
+    "clean_snr_db",
+    "config_table",
+    "simulate_batch",
+]
+
+SCENARIO_NAMES = ("low", "medium", "high")
+TOPOLOGY_NAMES = ("front", "partial", "full")
+HOST_TYPES = ("SBZA", "SRR", "LRR")
+SCENARIO_SECONDS = 10.0
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """One row of the paper's configuration table."""
+
+    index: int
+    scenario: str
+    topology: str
+    host_radar: str
+
+
+#: the paper's 27 configurations, in its table's order (Low/Front/SBZA = 0, SRR = 1, LRR = 2, ...)
+CONFIGS: tuple[StudyConfig, ...] = tuple(
+    StudyConfig(i, s, t, h)
+    for i, (s, t, h) in enumerate(
+        (s, t, h) for s in SCENARIO_NAMES for t in TOPOLOGY_NAMES for h in HOST_TYPES
+    )
+)
+
+#: reference target per host type: (range_m, rcs_dbsm), on boresight, static
+TARGETS: dict[str, tuple[float, float]] = {"LRR": (150.0, 10.0), "SRR": (60.0, 0.0), "SBZA": (60.0, 0.0)}
+
+
+def config_table() -> list[dict[str, object]]:
+    """The configurations as rows (index, scenario, topology, host_radar)."""
+    return [
+        dict(index=c.index, scenario=c.scenario, topology=c.topology, host_radar=c.host_radar)
+        for c in CONFIGS
+    ]
+
+
+@dataclass(frozen=True)
+class DwellSize:
+    """``chirps``: keep about this many chirps of each host frame (None: the full frame)."""
+
+    chirps: int | None = None
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """Everything a task needs besides its key. ``dwells``: dwells per replicate spread
+    evenly over the 10-s scenario (None: every host frame of it); ``replicates``: independent
+    drops; ``batch_dwells``: dwells per task."""
+
+    root_seed: int = 0
+    dwells: int | None = None
+    replicates: int = 1
+    batch_dwells: int = 16
+    size: DwellSize = DwellSize()
+    plan: MitigationPlan = MitigationPlan()
+    noise_figure_db: float = 14.0
+    pfa: float = 1e-4
+    guard: tuple[int, int] = (1, 2)
+    train: tuple[int, int] = (4, 8)
+    min_power_dbm: float = -105.0
+    target_rcs_offset_db: float = 0.0
+    truck_fraction: float | None = None
+    lateral_jitter_m: float | None = None
+
+    def scenario(self, name: str) -> HighwayConfig:
+        """The scenario preset with this study's drop overrides."""
+        cfg = SCENARIOS[name]
+        changes = {}
+        if self.truck_fraction is not None:
+            changes["truck_fraction"] = self.truck_fraction
+        if self.lateral_jitter_m is not None:
+            changes["lateral_jitter_m"] = self.lateral_jitter_m
+        return replace(cfg, **changes) if changes else cfg
+
+    def dwells_per_replicate(self, host_frame_rate_hz: float | None = None) -> int:
+        """Dwells per replicate (the 10-s scenario's frame count when ``dwells`` is None; the
+        free-running frame rate is at most 30 FPS)."""
+        if self.dwells is not None:
+            return int(self.dwells)
+        return int(SCENARIO_SECONDS * (host_frame_rate_hz or 30.0))
+
+    @property
+    def batches_per_replicate(self) -> int:
+        return math.ceil(self.dwells_per_replicate() / self.batch_dwells)
+
+    @property
+    def n_batches(self) -> int:
+        return self.replicates * self.batches_per_replicate
+
+
+# --- scene (cached per worker process) -------------------------------------------------------
+@dataclass(frozen=True)
+class SceneDraw:
+    """One replicate's drop with the radars of every mount of every vehicle."""
+
+    traffic: Traffic
+    fit_u: np.ndarray  # (N,) uniform per vehicle: equipped when < penetration
+    radars: RadarSet  # (N * 7,) vehicle-major
+    phase: np.ndarray  # (N * 7,) frame phase in [0, 1)
+    drift_ppm: np.ndarray  # (N * 7,)
+    los_count: int
+
+
+def _seed(root: int, *key: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(int(root), spawn_key=tuple(int(k) for k in key)))
+
+
+@functools.lru_cache(maxsize=16)
+def scene_draw(root_seed: int, scenario: str, replicate: int, cfg: HighwayConfig) -> SceneDraw:
+    """The drop of ``scenario`` for ``replicate`` (cached: every task of a worker reuses it)."""
+    rng = _seed(root_seed, 0, SCENARIO_NAMES.index(scenario), replicate)
+    traffic = drop_traffic(cfg, rng)
+    fit_u = rng.random(len(traffic))
+    radars = draw_mount_waveforms(len(traffic), rng)
+    phase = rng.random(len(radars))
+    drift = rng.normal(0.0, 20.0, len(radars))
+    return SceneDraw(traffic, fit_u, radars, phase, drift, count_los(traffic))
+
+
+@functools.lru_cache(maxsize=64)
+def host_draw(root_seed: int, scenario: str, host_type: str, replicate: int) -> tuple[Waveform, float]:
+    """The host radar's full-size waveform and clock drift (ppm) for ``replicate``."""
+    rng = _seed(root_seed, 1, SCENARIO_NAMES.index(scenario), HOST_TYPES.index(host_type), replicate)
+    waveform, _ = draw_radar(host_type, rng)
+    return waveform, float(rng.normal(0.0, 20.0))
+
+
+class DitheredHost(Host):
+    """A host whose chirps start late by per-chirp offsets (time dithering); set them with
+    :meth:`with_offsets`. Everything else is :class:`radarlab.sim.host.Host`."""
+
+    _offsets_s: np.ndarray | None = None
+
+    def with_offsets(self, offsets_s: np.ndarray) -> DitheredHost:
+        object.__setattr__(self, "_offsets_s", np.asarray(offsets_s, dtype=float))
+        return self
+
+    def chirp_starts_s(self, frame_start_s: float) -> np.ndarray:
+        starts = super().chirp_starts_s(frame_start_s)
+        return starts if self._offsets_s is None else starts + self._offsets_s
+
+
+def _host_waveform(
+    full: Waveform, technique: str, host_mount: int, host_lane: int, plan: MitigationPlan, size: DwellSize
+) -> tuple[Waveform, tuple[float, float], int, float]:
+    """The host's waveform under ``technique`` and dwell size, its carrier band, the factor
+    n_full / n_kept of chirps, and the per-chirp idle time (PRI - T_c) of the full frame."""
+    wf = full
+    band = (77e9, 81e9)
+    if technique in ("predefined_frequency", "time_frequency_coding"):
+        if technique == "predefined_frequency":
+            lo, hi = subband_hz(class_index(np.array([host_mount])), plan.frequency_subbands)
+        else:
+            _, sub = tf_resource(np.array([host_lane]), np.array([host_mount]), plan)
+            lo, hi = subband_hz(sub, plan.tf_subbands)
+        band = (float(lo[0]), float(hi[0]))
+        tc = float(
+            fit_sweep(
+                np.array([wf.slope_hz_per_s]), np.array([wf.chirp_duration_s]), np.array([band[1] - band[0]])
+            )[0]
+        )
+        n_samples = max(1, int(math.floor(tc * wf.sample_rate_hz * (1 - 1e-9))))
+        wf = wf.replace(chirp_duration_s=tc, n_samples=n_samples, carrier_hz=band[0])
+        if technique == "time_frequency_coding":
+            usable = plan.tf_slot_s - plan.tf_guard_s
+            wf = wf.replace(
+                n_chirps=min(wf.n_chirps, int(usable / wf.pri_s)), frame_rate_hz=1.0 / plan.tf_frame_period_s
+            )
+    idle = wf.pri_s - wf.chirp_duration_s
+    n_full = wf.n_chirps
+    if size.chirps is not None and size.chirps < wf.n_chirps:
+        d = wf.n_chirps // size.chirps
+        wf = wf.replace(n_chirps=wf.n_chirps // d, pri_s=wf.pri_s * d)
+    return wf, band, n_full / wf.n_chirps, idle
+
+
+def make_host(
+    waveform: Waveform,
+    host_type: str,
+    *,
+    chirp_factor: float = 1.0,
+    noise_figure_db: float = 14.0,
+    drift_ppm: float = 0.0,
+    dithered: bool = False,
+) -> Host:
+    """The host as the simulator sees it: EIRP of its type (plus 10 log10 ``chirp_factor``,
+    the reduced-dwell compensation that applies to the target echo only)."""
+    spec = RADAR_TYPES[host_type]
+    tx_dbm = spec.element_power_dbm + 10.0 * math.log10(spec.n_elements) + 10.0 * math.log10(chirp_factor)
+    cls = DitheredHost if dithered else Host
+    return cls(
+        waveform=waveform,
+        tx_power_dbm=tx_dbm,
+        tx_gain_dbi=spec.gain_dbi,
+        rx_gain_dbi=spec.gain_dbi,
+        noise_figure_db=noise_figure_db,
+        drift_ppm=drift_ppm,
+        radar=host_type,
+    )
+
+
+def clean_snr_db(host_type: str, waveform: Waveform | None = None, noise_figure_db: float = 14.0) -> float:
+    """Post-processing SNR of the reference target in a clean full dwell (Hann windows), dB."""
+    if waveform is None:
+        waveform = host_draw(0, "low", host_type, 0)[0]
+    host = make_host(waveform, host_type, noise_figure_db=noise_figure_db)
+    rng_m, rcs = TARGETS[host_type]
+    p = target_power_w(host, PointTarget(rng_m, rcs))
+    wr = scaled_window("hann", waveform.n_samples, scale="none").astype(float)
+    wd = scaled_window("hann", waveform.n_chirps, scale="none").astype(float)
+    gain = wr.sum() ** 2 / (wr**2).sum() * wd.sum() ** 2 / (wd**2).sum()
+    return float(10 * math.log10(p * gain / host.noise_power_w))
+
+
+# --- one task ------------------------------------------------------------------------------------
+@dataclass
+class _TaskRadars:
+    rows: np.ndarray  # rows into the scene's radar arrays
+    vehicle: np.ndarray
+    mount: np.ndarray
+    radars: RadarSet
+    synchronized: np.ndarray
+    slot: np.ndarray
+    pol: np.ndarray
+    waveforms: dict[int, Waveform]
+
+
+def _waveform_of(tr: _TaskRadars, j: int) -> Waveform:
+    wf = tr.waveforms.get(j)
+    if wf is None:
+        r = tr.radars
+        wf = Waveform(
+            carrier_hz=float(r.carrier_lo_hz[j]),
+            slope_hz_per_s=float(r.slope_hz_per_s[j]),
+            sample_rate_hz=25e6,
+            n_samples=1,
+            chirp_duration_s=float(r.chirp_duration_s[j]),
+            pri_s=float(r.pri_s[j]),
+            n_chirps=int(r.n_chirps[j]),
+            frame_rate_hz=float(r.frame_rate_hz[j]),
+            name=TYPE_NAMES[int(r.kind[j])],
+        )
+        tr.waveforms[j] = wf
+    return wf
+
+
+def simulate_batch(
+    config_index: int, technique: str, penetration: float, batch: int, settings: StudySettings
+) -> dict[str, object]:
+    """Run one task: the dwells of batch ``batch`` for one (configuration, technique,
+    penetration). Returns ``n_dwells``, ``n_detected``, ``replicate``, ``los_count`` and
+    ``mean_interferers`` (paths reaching the host per dwell)."""
+    check_technique(technique)
+    if not 0.0 <= penetration <= 1.0:
+        raise ValueError(f"penetration must lie in [0, 1], got {penetration}")
+    cfg = CONFIGS[config_index]
+    plan = settings.plan
+    hw = settings.scenario(cfg.scenario)
+    replicate, chunk = divmod(int(batch), settings.batches_per_replicate)
+    scene = scene_draw(settings.root_seed, cfg.scenario, replicate, hw)
+    traffic = scene.traffic
+
+    # interferers fitted to this penetration and topology, transformed by the technique
+    equipped = np.flatnonzero(scene.fit_u < penetration)
+    mounts = np.array(TOPOLOGIES[cfg.topology])
+    vehicle = np.repeat(equipped, len(mounts))
+    mount = np.tile(mounts, len(equipped))
+    rows = vehicle * len(MOUNTS) + mount
+    radars, timing = transform_radars(technique, scene.radars.take(rows), mount, traffic.lane[vehicle], plan)
+    tr = _TaskRadars(
+        rows,
+        vehicle,
+        mount,
+        radars,
+        timing["synchronized"],
+        timing["slot"],
+        radar_polarization(technique, mount),
+        {},
+    )
+
+    # the host
+    host_mount = HOST_MOUNT[cfg.host_radar]
+    host_lane = hw.host_lane
+    full_wf, host_drift = host_draw(settings.root_seed, cfg.scenario, cfg.host_radar, replicate)
+    wf, band, chirp_factor, idle = _host_waveform(
+        full_wf, technique, host_mount, host_lane, plan, settings.size
+    )
+    synchronized_host = technique == "time_frequency_coding"
+    host = make_host(
+        wf,
+        cfg.host_radar,
+        chirp_factor=chirp_factor,
+        noise_figure_db=settings.noise_figure_db,
+        drift_ppm=0.0 if synchronized_host else host_drift,
+        dithered=technique == "time_dithering",
+    )
+    host_slot = int(tf_resource(np.array([host_lane]), np.array([host_mount]), plan)[0][0])
+    hx, hy, hl, hwid = traffic.host
+    host_pos, host_bore = mount_positions(
+        np.array([hx]),
+        np.array([hy]),
+        np.array([hl]),
+        np.array([hwid]),
+        np.array([1.0]),
+        np.array([host_mount]),
+    )
+    host_kind = TYPE_NAMES.index(cfg.host_radar)
+    host_pol = host_polarization(technique, host_mount)
+    t_range, t_rcs = TARGETS[cfg.host_radar]
+    target = PointTarget(t_range, t_rcs + settings.target_rcs_offset_db)
+    beat = wf.slope_hz_per_s * 2 * target.range_m / SPEED_OF_LIGHT_M_PER_S
+    n_range_fft = scipy.fft.next_fast_len(wf.n_samples)
+    n_doppler_fft = scipy.fft.next_fast_len(wf.n_chirps)
+    target_bin = int(round(beat / wf.sample_rate_hz * n_range_fft))
+    w_r = scaled_window("hann", wf.n_samples)
+    w_d = scaled_window("hann", wf.n_chirps)
+
+    # which frames of the 10-s scenario this batch simulates
+    period = plan.tf_frame_period_s if synchronized_host else full_wf.frame_period_s
+    n_total = int(SCENARIO_SECONDS / period)
+    n_dwells = settings.dwells_per_replicate(1.0 / period)
+    frames_all = (np.arange(n_dwells) * n_total) // n_dwells
+    frames = frames_all[chunk * settings.batch_dwells : (chunk + 1) * settings.batch_dwells]
+
+    task_rng = _seed(
+        settings.root_seed, 3, config_index, _tech_id(technique), round(penetration * 1e6), batch
+    )
+    noise_rngs = task_rng.spawn(len(frames))
+    sup_lo, sup_hi = host.if_filter.support_hz()
+    floor_w = 1e-3 * undb(settings.min_power_dbm)
+    g_r_peak = undb(ANTENNAS[cfg.host_radar].gain_dbi)
+    detected = 0
+    n_paths_total = 0
+    rises: list[float] = []
+    hits: list[bool] = []
+    for frame, nrng in zip(frames, noise_rngs):
+        if synchronized_host:
+            t0 = host_slot * plan.tf_slot_s + frame * plan.tf_frame_period_s
+        else:
+            t0 = frame * full_wf.frame_period_s * host.clock_scale
+        frng = _seed(settings.root_seed, 2, SCENARIO_NAMES.index(cfg.scenario), replicate, int(frame))
+        u_all = frng.random(len(scene.radars) + 1)
+        f_host = band[0] + u_all[-1] * max(band[1] - band[0] - wf.sweep_bandwidth_hz, 0.0)
+        hst = replace(host, waveform=wf.replace(carrier_hz=f_host))
+        if isinstance(hst, DitheredHost):
+            hst.with_offsets(dither_offsets_s(wf, idle, nrng, plan))
+        itfs, carriers = _frame_interferers(
+            tr,
+            scene,
+            traffic.at_time(t0),
+            t0,
+            u_all,
+            hst,
+            host_pos[0],
+            float(host_bore[0]),
+            host_kind,
+            host_pol,
+            host_slot,
+            g_r_peak,
+            floor_w,
+            sup_lo,
+            sup_hi,
+            plan,
+        )
+        n_paths_total += len(itfs)
+        itf = synthesize_interference(hst, itfs, frame_start_s=t0, carriers_hz=carriers) if itfs else None
+        cube = compose_frame(
+            hst, targets=[target], interference=itf, frame_start_s=t0, rng=nrng, digitise=False
+        )
+        _, power = range_doppler_block(
+            cube[None], w_r, w_d, range_n_fft=n_range_fft, doppler_n_fft=n_doppler_fft, n_range=n_range_fft
+        )
+        mask, _ = ca_cfar(
+            power[0], guard=settings.guard, train=settings.train, pfa=settings.pfa, axes=(-2, -1)
+        )
+        d0 = n_doppler_fft // 2
+        lo_bin, hi_bin = max(target_bin - 1, 0), min(target_bin + 2, n_range_fft)
+        hit = bool(mask[d0, lo_bin:hi_bin].any())
+        detected += hit
+        hits.append(hit)
+        rises.append(float(np.mean(power[0]) / hst.noise_power_w))
+    return {
+        "n_dwells": len(frames),
+        "n_detected": detected,
+        "replicate": replicate,
+        "noise_rise_db": float(10 * np.log10(np.mean(rises))) if rises else 0.0,
+        "rises": rises,
+        "hits": hits,
+        "los_count": scene.los_count,
+        "n_vehicles": len(traffic),
+        "n_radars": len(rows),
+        "mean_interferers": n_paths_total / max(len(frames), 1),
+    }
+
+
+def _tech_id(technique: str) -> int:
+    return TECHNIQUES.index(technique)
+
+
+def _frame_interferers(
+    tr: _TaskRadars,
+    scene: SceneDraw,
+    traffic: Traffic,
+    t0: float,
+    u_all: np.ndarray,
+    host: Host,
+    host_xy: np.ndarray,
+    host_bore: float,
+    host_kind: int,
+    host_pol: int,
+    host_slot: int,
+    g_r_peak: float,
+    floor_w: float,
+    sup_lo: float,
+    sup_hi: float,
+    plan: MitigationPlan,
+) -> tuple[list[Interferer], np.ndarray]:
+    """The interferer paths that reach the host in one frame, with their ramp starts."""
+    r = tr.radars
+    if len(r) == 0:
+        return [], np.empty(0)
+    sweep = r.sweep_hz
+    carriers = r.carrier_lo_hz + u_all[tr.rows] * np.maximum(r.carrier_hi_hz - r.carrier_lo_hz - sweep, 0.0)
+    w = host.waveform
+    u = host.fast_time_s()
+    f_h_lo = w.carrier_hz + w.slope_hz_per_s * u[0]
+    f_h_hi = w.carrier_hz + w.slope_hz_per_s * u[-1]
+    # beat = f_host - f_int must reach [sup_lo, sup_hi) for some pair of instants
+    cand = (carriers < f_h_hi - sup_lo) & (carriers + sweep > f_h_lo - sup_hi)
+    if tr.synchronized.any():
+        cand &= ~tr.synchronized | (tr.slot == host_slot)
+    idx = np.flatnonzero(cand)
+    if idx.size == 0:
+        return [], np.empty(0)
+    veh = tr.vehicle[idx]
+    pos, bore = mount_positions(
+        traffic.x_m[veh],
+        traffic.y_m[veh],
+        traffic.length_m[veh],
+        traffic.width_m[veh],
+        traffic.heading[veh],
+        tr.mount[idx],
+    )
+    lam = SPEED_OF_LIGHT_M_PER_S / (carriers[idx] + 0.5 * sweep[idx])
+    dist = np.hypot(*(pos - host_xy).T)
+    eirp_w = 1e-3 * undb(r.eirp_dbm[idx])
+    bound = eirp_w * g_r_peak * (lam / (4 * np.pi * np.maximum(dist, 0.1))) ** 2
+    keep = bound >= floor_w
+    if not keep.any():
+        return [], np.empty(0)
+    idx, pos, bore, lam, eirp_w = idx[keep], pos[keep], bore[keep], lam[keep], eirp_w[keep]
+    paths = trace_paths(
+        pos,
+        host_xy[None, :],
+        None,
+        traffic.config.walls,
+        pairs=(np.arange(len(idx)), np.zeros(len(idx), dtype=int)),
+    )
+    j = paths.tx
+    g_t = antenna_gain_db(r.kind[idx[j]], paths.aod_rad - bore[j])
+    g_r = antenna_gain_db(np.full(len(j), host_kind), paths.aoa_rad - host_bore)
+    pol = polarization_factor(tr.pol[idx[j]], host_pol, paths.kind != PATH_DIRECT, plan)
+    power = (
+        eirp_w[j]
+        * undb(g_t)
+        * g_r_peak
+        * undb(g_r)
+        * (lam[j] / (4 * np.pi * paths.length_m)) ** 2
+        * paths.reflection_power
+        * pol
+    )
+    strong = np.flatnonzero(power >= floor_w)
+    if strong.size == 0:
+        return [], np.empty(0)
+    paths = test_blockage(paths.select(strong), pos, host_xy[None, :], traffic.rectangles())
+    power = power[strong]
+    j = paths.tx
+    ok = ~paths.blocked
+    itfs: list[Interferer] = []
+    carrier_list = []
+    for p in np.flatnonzero(ok):
+        jj = int(idx[j[p]])
+        wf = _waveform_of(tr, jj)
+        period = wf.frame_period_s
+        if tr.synchronized[jj]:
+            start, drift = tr.slot[jj] * plan.tf_slot_s, 0.0
+        else:
+            start, drift = scene.phase[tr.rows[jj]] * period, scene.drift_ppm[tr.rows[jj]]
+        itfs.append(
+            Interferer(
+                waveform=wf,
+                power_w=float(power[p]),
+                start_s=float(start + paths.length_m[p] / SPEED_OF_LIGHT_M_PER_S),
+                drift_ppm=float(drift),
+                carrier_policy="per_frame",
+                carrier_band_hz=(float(r.carrier_lo_hz[jj]), float(r.carrier_hi_hz[jj])),
+                id=len(itfs),
+            )
+        )
+        carrier_list.append(carriers[jj])
+    return itfs, np.array(carrier_list)
