@@ -253,3 +253,21 @@ def test_receiver_extras_filter_adc_and_patterns(tmp_path):
     assert np.allclose(np.round(y.real / step) * step, y.real, atol=1e-12)
     with pytest.raises(InputError, match="receiver.lpf_shap"):
         load_layout(_session(tmp_path, receiver={"tx_power_dbm": 10.0, "lpf_shap": "butterworth"}))
+
+
+def test_simulate_command_on_a_session(tmp_path):
+    from radarlab.cli import cli
+
+    session = _session(tmp_path)
+    out = tmp_path / "twin.nc"
+    res = CliRunner().invoke(cli, ["simulate", str(session.parent), "-o", str(out), "--carriers", "fixed",
+                                   "--json"])
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout.strip().splitlines()[-1])
+    assert report["n_frames"] == 5 and [s["n_active"] for s in report["steps"]] == [0, 2]
+    ds = read_netcdf(out)
+    assert ds.attrs["carrier_policy"] == "fixed" and ds.attrs["session"] == "twin"
+    assert ds["active_interferers"].values.tolist() == [0, 0, 2, 2, 2]
+    again = tmp_path / "twin2.nc"
+    CliRunner().invoke(cli, ["simulate", str(session), "-o", str(again), "--carriers", "fixed"])
+    assert np.array_equal(read_netcdf(again)["adc"].values, ds["adc"].values)  # same seed, same samples

@@ -4,6 +4,7 @@ detection-level radars B and C, as a detection dataset through the chain's detec
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import click
@@ -39,6 +40,12 @@ DETECTION_RADARS = {"B": "ca_cfar", "C": "fixed"}
     show_default=True,
     help="auto: detections for radars B and C, ADC samples otherwise.",
 )
+@click.option(
+    "--carriers",
+    type=click.Choice(["fixed", "per_frame"]),
+    default=None,
+    help="Interferer carriers fixed per radar or redrawn every frame (default: the layout's).",
+)
 @json_option
 def simulate(
     layout_or_session: str,
@@ -47,6 +54,7 @@ def simulate(
     frames: int | None,
     chirps: int | None,
     output_kind: str,
+    carriers: str | None,
     as_json: bool,
 ) -> None:
     """Simulate LAYOUT_OR_SESSION (a preset name or a session folder / session.toml)."""
@@ -58,6 +66,8 @@ def simulate(
     layout = load_layout(layout_or_session)
     if frames is not None:
         layout = layout.with_frames(frames)
+    if carriers is not None:
+        layout = dataclasses.replace(layout, carrier_policy=carriers)
     if chirps is not None:
         if chirps % layout.host.waveform.n_tx:
             raise click.BadParameter(
