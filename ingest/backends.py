@@ -6,6 +6,8 @@ Each backend is a thin subclass of :class:`RadarlabBackend` that calls
 with ``chunks=``) exactly as from ``open_recording``. Keyword arguments: ``config`` (waveform
 configuration file), ``options`` (the manifest's ``[recording]`` options, e.g.
 ``{"layout": {...}}``), ``partial`` and ``waveform`` (a :class:`~radarlab.waveform.Waveform`).
+Pass ``chunks=`` for long captures: without it xarray caches a variable in memory once its
+values are read.
 """
 
 from __future__ import annotations

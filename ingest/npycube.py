@@ -44,14 +44,29 @@ def _to_int16(x: np.ndarray) -> np.ndarray:
 
 @dataclass
 class NpyCubeReader:
-    array: np.ndarray  # memory-mapped, in its own axis order
+    path: Path
     order: tuple[int, ...]  # transpose to (frame, chirp, channel, sample) after expansion
     expand: tuple[int, ...]  # axes added (length 1) before transposing
     reinterpret: bool
+    file_shape: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        self._array: np.ndarray | None = None
+
+    def __getstate__(self) -> dict:  # pickled without the memory map (dask workers reopen it)
+        state = self.__dict__.copy()
+        state["_array"] = None
+        return state
+
+    @property
+    def array(self) -> np.ndarray:
+        if self._array is None:
+            self._array = np.load(self.path, mmap_mode="r", allow_pickle=False)
+        return self._array
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
-        shape = list(self.array.shape)
+        shape = list(self.file_shape)
         for ax in self.expand:
             shape.insert(ax, 1)
         return tuple(shape[i] for i in self.order)  # type: ignore[return-value]
@@ -101,7 +116,7 @@ def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = No
     order = tuple(named.index(d) for d in ADC_DIMS)
     flag = opts.get("uint16_bits", "auto")
     reinterpret = _uint16_bits(arr.reshape(-1)) if flag == "auto" else bool(flag)
-    reader = NpyCubeReader(arr, order, tuple(expand), reinterpret)
+    reader = NpyCubeReader(path, order, tuple(expand), reinterpret, tuple(arr.shape))
     n_samples = reader.shape[3]
     if n_samples != waveform.n_samples:
         raise InputError(f"the cube has {n_samples} samples per chirp but the waveform states "

@@ -68,3 +68,18 @@ def test_guess_can_open():
     assert MmwcasBackend().guess_can_open("x/slave2_0000_data.bin")
     assert PcapBackend().guess_can_open("cap.pcapng") and not PcapBackend().guess_can_open("cap.bin")
     assert SessionBackend().guess_can_open("a/session.toml")
+
+
+def test_lazy_arrays_pickle_small_for_dask_workers(tmp_path, cube):
+    import pickle
+
+    from ingest.dca1000 import open_dca1000
+
+    big = np.zeros((64, 4, 8, 64), np.complex64)
+    big[:4] = cube
+    (path,) = write_dca1000(tmp_path / "adc_data.bin", big, n_tx=2)
+    ds = open_dca1000([path], waveform=WF)
+    ds["adc"].isel(frame=0).values  # noqa: B018 - opens the file handle
+    blob = pickle.dumps(ds["adc"].variable._data)
+    assert len(blob) < 20_000 < path.stat().st_size
+    np.testing.assert_array_equal(np.asarray(pickle.loads(blob))[1:3], cube[1:3])
