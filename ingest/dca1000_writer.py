@@ -113,10 +113,17 @@ def packetize(data: bytes, payload_bytes: int = 1456, start_seq: int = 1) -> lis
 
 
 # --- pcap ------------------------------------------------------------------------------------
-def _udp_frame(payload: bytes, src_port: int, dst_port: int) -> bytes:
+def _udp_frame(payload: bytes, src_port: int, dst_port: int, linktype: int = 1) -> bytes:
+    """A link-layer frame (Ethernet 1, Linux cooked 113, raw IPv4 101) carrying one UDP datagram."""
     udp = struct.pack("!HHHH", src_port, dst_port, 8 + len(payload), 0) + payload
     ip = struct.pack("!BBHHHBBH4s4s", 0x45, 0, 20 + len(udp), 0, 0x4000, 64, 17, 0,
                      bytes([192, 168, 33, 180]), bytes([192, 168, 33, 30])) + udp
+    if linktype == 101:
+        return ip
+    if linktype == 113:
+        return struct.pack("!HHH8sH", 0, 1, 6, bytes.fromhex("1234567890120000"), 0x0800) + ip
+    if linktype != 1:
+        raise ValueError(f"linktype must be 1 (Ethernet), 113 (Linux cooked) or 101 (raw IP), got {linktype}")
     eth = bytes.fromhex("ffffffffffff") + bytes.fromhex("123456789012") + b"\x08\x00"
     return eth + ip
 
@@ -124,13 +131,14 @@ def _udp_frame(payload: bytes, src_port: int, dst_port: int) -> bytes:
 def write_pcap(path: str | Path, adc: Any = None, *, data: bytes | None = None, n_tx: int = 1,
                payload_bytes: int = 1456, drop: Iterable[int] = (), order: Sequence[int] | None = None,
                config_packets: int = 2, pcapng: bool = False, start_seq: int = 1,
-               start_time_s: float = 1.7e9, packet_interval_s: float = 1e-5,
+               start_time_s: float = 1.7e9, packet_interval_s: float = 1e-5, linktype: int = 1,
                **layout_options: Any) -> Path:
     """Write a capture of the DCA1000 UDP stream of ``adc`` (or of raw stream bytes ``data``).
 
     ``drop`` lists packet indices that are lost, ``order`` a permutation of the kept packets'
     indices in capture order (out-of-order delivery); ``config_packets`` configuration
-    datagrams to port 4096 come first. ``pcapng`` writes the pcapng block format instead.
+    datagrams to port 4096 come first. ``pcapng`` writes the pcapng block format instead;
+    ``linktype`` is 1 (Ethernet), 113 (Linux cooked) or 101 (raw IPv4).
     """
     stream = data if data is not None else encode_stream(adc, n_tx=n_tx, **layout_options)
     packets = packetize(stream, payload_bytes, start_seq)
@@ -140,11 +148,11 @@ def write_pcap(path: str | Path, adc: Any = None, *, data: bytes | None = None, 
         if sorted(order) != kept:
             raise ValueError("order must be a permutation of the kept packet indices")
         kept = list(order)
-    frames = [_udp_frame(b"\x5a\xa5" + bytes(8), 4096, CONFIG_PORT) for _ in range(config_packets)]
+    frames = [_udp_frame(b"\x5a\xa5" + bytes(8), 4096, CONFIG_PORT, linktype) for _ in range(config_packets)]
     for i in kept:
         seq, bc, payload = packets[i]
         header = struct.pack("<I", seq) + bc.to_bytes(6, "little")
-        frames.append(_udp_frame(header + payload, 4098, DATA_PORT))
+        frames.append(_udp_frame(header + payload, 4098, DATA_PORT, linktype))
     target = Path(path)
 
     def block(btype: int, body: bytes) -> bytes:
@@ -153,9 +161,9 @@ def write_pcap(path: str | Path, adc: Any = None, *, data: bytes | None = None, 
     with open(target, "wb") as fh:
         if pcapng:
             fh.write(block(0x0A0D0D0A, struct.pack("<IHHq", 0x1A2B3C4D, 1, 0, -1)))
-            fh.write(block(1, struct.pack("<HHI", 1, 0, 65535)))
+            fh.write(block(1, struct.pack("<HHI", linktype, 0, 65535)))
         else:
-            fh.write(struct.pack("<IHHiIII", 0xA1B2C3D4, 2, 4, 0, 0, 65535, 1))
+            fh.write(struct.pack("<IHHiIII", 0xA1B2C3D4, 2, 4, 0, 0, 65535, linktype))
         for k, frame in enumerate(frames):
             t = start_time_s + k * packet_interval_s
             if pcapng:

@@ -73,10 +73,10 @@ def test_configuration_only_capture_is_a_clear_error(capture, realdata):
         open_pcap([cmd], config=cfg)
 
 
-@pytest.mark.parametrize("pcapng", [False, True])
-def test_frames_need_not_align_to_packets(tmp_path, rng, pcapng):
+@pytest.mark.parametrize("pcapng, linktype", [(False, 1), (True, 1), (False, 113), (True, 101)])
+def test_frames_need_not_align_to_packets(tmp_path, rng, pcapng, linktype):
     cube = _cube(rng)
-    path = write_pcap(tmp_path / "cap.pcap", cube, n_tx=2, payload_bytes=1000, pcapng=pcapng)
+    path = write_pcap(tmp_path / "cap.pcap", cube, n_tx=2, payload_bytes=1000, pcapng=pcapng, linktype=linktype)
     ds = open_pcap([path], waveform=WF)
     np.testing.assert_array_equal(ds["adc"].values, cube.astype(np.complex64))
     assert ds["valid"].values.all() and ds.attrs["other_packets"] == 2
