@@ -51,7 +51,7 @@ from radarlab.chain.integrate import noncoherent_integration, to_db
 from radarlab.chain.pipeline import ChainConfig, detections_of, process
 from radarlab.datasets import is_adc
 from radarlab.viz.figures import noise_floor_figure, plot_map, signal_maps_figure, top_view_figure
-from radarlab.viz.maps import frame_maps, map_scales, pick_compare_frames
+from radarlab.viz.maps import complete_frames, frame_maps, map_scales, pick_compare_frames
 
 config = ChainConfig()  # Hann windows, CA-CFAR at Pfa 1e-4, mean noise floor
 matplotlib.rcParams["figure.dpi"] = figure_dpi
@@ -118,7 +118,8 @@ print("active interferers per frame:", ds["active_interferers"].values)
 
 # %%
 result = process(ds, config, target_ranges_m=target_ranges_m)
-i_clean, i_hit = pick_compare_frames(ds["active_interferers"].values, result["noise_floor_db"].values)
+i_clean, i_hit = pick_compare_frames(ds["active_interferers"].values, result["noise_floor_db"].values,
+                                     complete_frames(ds))  # frames with lost chirps only as a last resort
 i_clean = 0 if i_clean is None else i_clean
 i_hit = ds.sizes["frame"] - 1 if i_hit is None else i_hit
 clean, hit = (frame_maps(ds.isel(frame=[i]), config, channel=channel, target_ranges_m=target_ranges_m)[0]

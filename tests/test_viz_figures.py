@@ -114,3 +114,8 @@ def test_pick_compare_frames():
     assert pick_compare_frames(np.array([0, 0])) == (0, None)
     assert pick_compare_frames(np.array([-1, -1, -1]), np.array([-20.0, -10.0, -25.0])) == (2, 1)
     assert pick_compare_frames(np.array([-1, -1])) == (None, None)
+    # frames with lost chirps are passed over while a complete one exists
+    complete = np.array([False, True, True, False, True, True])
+    assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 5]), np.array([-20, -20, -15, -5, -12, -13.0]),
+                               complete) == (1, 4)
+    assert pick_compare_frames(np.array([0, 5]), None, np.array([False, False])) == (0, 1)

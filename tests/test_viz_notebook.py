@@ -33,8 +33,10 @@ def _text(nb) -> str:
 def test_notebook_runs_headless(monkeypatch):
     monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel inherits it; Agg would hide the figures
     monkeypatch.setenv("CI", "1")  # rerun analytics off
-    # 4 frames of 128 chirps, interferers on in frames 2-3; seed 1 hits both (noise floor +6..12 dB)
-    nb = run_notebook(NOTEBOOK, {"session": None, "n_frames": 4, "n_chirps": 128, "seed": 1, "max_frames": 2,
+    # the bundled anechoic session (12 frames of 16 chirps) where present; else the simulated
+    # fallback, 4 frames of 128 chirps with interferers on in frames 2-3 (seed 1 hits both)
+    bundled = (NOTEBOOK.parents[1] / "fixtures" / "anechoic-radar-a" / "session.toml").is_file()
+    nb = run_notebook(NOTEBOOK, {"session": "auto", "n_frames": 4, "n_chirps": 128, "seed": 1, "max_frames": 2,
                                  "figure_dpi": 40})
     errors = [o for c in nb.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
@@ -43,7 +45,7 @@ def test_notebook_runs_headless(monkeypatch):
     text = _text(nb)
     assert "range FFT by hand == chain's range profile: True" in text
     assert "Doppler FFT by hand == chain's range–Doppler map: True" in text
-    assert "simulation of radar A" in text
+    assert ("recording of radar A" if bundled else "simulation of radar A") in text
     rise = float(text.split("; rise ")[1].split(" dB")[0])
     assert rise > 3.0
     hit_chirps = text.split("chirps with more than 3 dB of added energy: ")[1].splitlines()[0]

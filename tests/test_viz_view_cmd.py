@@ -160,3 +160,30 @@ def test_view_serve_command_is_bounded(session_dir, monkeypatch):
     info = json.loads(res.stdout.strip().splitlines()[-1])
     assert info["url"].startswith("http://127.0.0.1:") and info["rrd"] is None
     assert "127.0.0.1 only" in res.stderr
+
+
+FIXTURES = __import__("pathlib").Path(__file__).resolve().parents[1] / "fixtures"
+
+
+@pytest.mark.parametrize("name", ["anechoic-radar-a", "field-radar-b"])
+def test_view_bundled_sessions(name, tmp_path):
+    session = FIXTURES / name
+    if not (session / "session.toml").is_file():
+        pytest.skip(f"bundled session {name} not present in {FIXTURES}")
+    out = tmp_path / f"{name}.rrd"
+    res = CliRunner().invoke(cli, ["view", str(session), "--rrd", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    info = json.loads(res.stdout.strip().splitlines()[-1])
+    ds = open_recording(session)
+    _, store = open_store(out)
+    paths = set(store.schema().entity_paths())
+    assert {"/top_view/targets", "/top_view/interferers", "/series/count/detections"} <= paths
+    if info["kind"] == "adc":
+        complete = ds["valid"].all("chirp").values if "valid" in ds.variables else np.ones(ds.sizes["frame"], bool)
+        # the pinned frames have every chirp (frames with lost packets would show zero-filled stripes)
+        assert complete[info["clean_frame"]] and complete[info["interfered_frame"]]
+        assert ds["active_interferers"].values[info["clean_frame"]] == 0
+        assert "/compare/interfered/range_doppler" in paths
+    else:
+        assert not any(p.startswith(("/frame", "/compare")) for p in paths)
+        assert info["n_detections"] == ds.sizes["detection"]

@@ -36,6 +36,7 @@ __all__ = [
     "FrameMaps",
     "MapScales",
     "colorize",
+    "complete_frames",
     "display_array",
     "frame_blocks",
     "frame_maps",
@@ -213,35 +214,49 @@ def map_scales(reference: FrameMaps, *, dynamic_range_db: float = 60.0, below_fl
     )
 
 
-def pick_compare_frames(active_interferers: np.ndarray, noise_floor_db: np.ndarray | None = None
-                        ) -> tuple[int | None, int | None]:
+def complete_frames(ds: xr.Dataset) -> np.ndarray:
+    """True for the frames whose every chirp holds received data (``valid`` all True; every
+    frame where the dataset has no ``valid`` coordinate)."""
+    if "valid" not in ds.variables:
+        return np.ones(ds.sizes["frame"], dtype=bool)
+    return np.asarray(ds["valid"].all("chirp").values, dtype=bool)
+
+
+def pick_compare_frames(active_interferers: np.ndarray, noise_floor_db: np.ndarray | None = None,
+                        complete: np.ndarray | None = None) -> tuple[int | None, int | None]:
     """Positions of the interference-free and the interfered frame to compare.
 
     Known activation: the first frame with none active, and among the frames with the most
     active the one with the highest noise floor (the first of them without ``noise_floor_db``;
     interference hits some frames and misses others); ``None`` where there is no such frame.
     Unknown activation (all -1): the frames of the lowest and the highest noise floor when
-    ``noise_floor_db`` is given.
+    ``noise_floor_db`` is given. ``complete`` (bool per frame, see :func:`complete_frames`)
+    keeps frames with lost chirps out wherever a complete candidate exists (zero-filled
+    chirps would draw stripes of their own).
     """
     act = np.asarray(active_interferers)
     if act.size == 0:
         return None, None
+    ok = np.ones(act.shape, dtype=bool) if complete is None else np.asarray(complete, dtype=bool)
+    nf = None if noise_floor_db is None else np.asarray(noise_floor_db, dtype=float)
+
+    def prefer_complete(candidates: np.ndarray) -> np.ndarray:
+        full = candidates[ok[candidates]]
+        return full if full.size else candidates
+
     known = act >= 0
     if known.any():
-        clean = np.flatnonzero(act == 0)
+        clean = prefer_complete(np.flatnonzero(act == 0))
         top = int(act[known].max())
-        hit = np.flatnonzero(act == top) if top > 0 else np.array([], dtype=int)
-        if hit.size and noise_floor_db is not None:
-            nf_hit = np.asarray(noise_floor_db, dtype=float)[hit]
-            if np.isfinite(nf_hit).any():
-                hit = hit[[int(np.nanargmax(nf_hit))]]
+        hit = prefer_complete(np.flatnonzero(act == top)) if top > 0 else np.array([], dtype=int)
+        if hit.size and nf is not None and np.isfinite(nf[hit]).any():
+            hit = hit[[int(np.nanargmax(nf[hit]))]]
         return (int(clean[0]) if clean.size else None), (int(hit[0]) if hit.size else None)
-    if noise_floor_db is None:
+    if nf is None or not np.isfinite(nf).any() or nf.size < 2:
         return None, None
-    nf = np.asarray(noise_floor_db, dtype=float)
-    if not np.isfinite(nf).any() or nf.size < 2:
-        return None, None
-    return int(np.nanargmin(nf)), int(np.nanargmax(nf))
+    cand = prefer_complete(np.arange(act.size))
+    cand = cand[np.isfinite(nf[cand])] if np.isfinite(nf[cand]).any() else cand
+    return int(cand[np.nanargmin(nf[cand])]), int(cand[np.nanargmax(nf[cand])])
 
 
 def display_array(map2d: xr.DataArray) -> np.ndarray:

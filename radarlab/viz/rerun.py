@@ -57,6 +57,7 @@ from radarlab.viz.maps import (
     FrameMaps,
     MapScales,
     colorize,
+    complete_frames,
     display_array,
     frame_blocks,
     frame_maps,
@@ -339,8 +340,10 @@ def _scan_adc(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray
     numbers and log the maps of the map frames as their block goes by; then pin the compare
     frames. Every frame is read once (plus the reference and the interfered frame)."""
     act = np.asarray(ds["active_interferers"].values[sel])
-    clean_known = np.flatnonzero(act == 0)
-    i_ref = int(clean_known[0]) if clean_known.size else 0
+    complete = complete_frames(ds)[sel]
+    i_ref, _ = pick_compare_frames(act, None, complete)  # the clean frame, if the plan says which
+    if i_ref is None:
+        i_ref = int(np.flatnonzero(complete)[0]) if complete.any() else 0
 
     def maps_at(position: int) -> FrameMaps:
         return frame_maps(load_frames(ds, [position]), config, channel=options.channel,
@@ -384,7 +387,7 @@ def _scan_adc(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray
         targets=_target_names(session, 0 if snr_arr is None else snr_arr.shape[1], target_coord),
         detections=_concat_detections(dets),
     )
-    i_clean, i_hit = pick_compare_frames(act, per.noise_floor_db)
+    i_clean, i_hit = pick_compare_frames(act, per.noise_floor_db, complete)
     for kind, i in (("clean", i_clean), ("interfered", i_hit)):
         if i is None:
             continue
