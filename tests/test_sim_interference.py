@@ -150,3 +150,19 @@ def test_clock_drift_walks_tau_and_channels_carry_the_steering_phase():
     ratio = ch[k, :, n] / ch[k, 0, n]
     assert np.allclose(ratio, host.rx_steering(25.0), atol=1e-9)
     assert np.allclose(np.angle(ratio[1]), -np.pi * np.sin(np.radians(25.0)), atol=1e-9)
+
+
+def test_down_chirp_interferer_closed_form_and_sparse():
+    """A down-chirping interferer: the closed form integrates its sweep below its ramp start, and
+    the sparse synthesis still equals the dense one."""
+    host = Host(HOST_WF)
+    up = HOST_WF.replace(slope_hz_per_s=10e12, chirp_duration_s=15e-6, pri_s=19e-6, n_chirps=64, n_samples=375,
+                         carrier_hz=77.0e9)
+    down = up.replace(slope_hz_per_s=-10e12, carrier_hz=77.0e9 + up.sweep_bandwidth_hz)  # same RF span
+    inr_up = expected_inr(host, Interferer(up, 1e-9))
+    inr_down = expected_inr(host, Interferer(down, 1e-9))
+    assert inr_up > 0 and inr_down == pytest.approx(inr_up, rel=1e-9)
+    itf = Interferer(down, 1e-8, 1e-6, 10.0)
+    sparse = synthesize_interference(host, [itf])
+    dense = synthesize_interference_dense(host, [itf])
+    assert np.any(dense) and _rel_err(sparse, dense) < 1e-5

@@ -184,6 +184,11 @@ class Host:
             value = getattr(self, key)
             if not isinstance(value, int | float | np.floating) or not math.isfinite(value):
                 raise ValueError(f"host {key} must be a finite number, got {value!r}")
+        if self.waveform.slope_hz_per_s <= 0:
+            raise ValueError(
+                "host waveform slope_hz_per_s must be positive (an up-chirp: echoes beat inside the "
+                "complex IF band [0, f_s))"
+            )
         if self.noise_figure_db < 0:
             raise ValueError(f"host noise_figure_db must be >= 0, got {self.noise_figure_db!r}")
         if self.if_filter is None:

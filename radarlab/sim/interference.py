@@ -141,12 +141,15 @@ def draw_timing(
 
 def frame_carriers_hz(interferers: Sequence[Interferer], rng: np.random.Generator) -> np.ndarray:
     """Ramp start of every interferer for one host frame: the waveform's carrier for
-    ``fixed``, a uniform draw inside ``carrier_band_hz`` (sweep kept inside) for ``per_frame``."""
+    ``fixed``, a uniform draw with the whole sweep inside ``carrier_band_hz`` for ``per_frame``
+    (a down-chirp starts at the top of its sweep)."""
     out = np.empty(len(interferers))
     for j, itf in enumerate(interferers):
         if itf.carrier_policy == "per_frame":
             lo, hi = itf.carrier_band_hz
-            out[j] = rng.uniform(lo, max(lo, hi - itf.waveform.sweep_bandwidth_hz))
+            sweep = itf.waveform.sweep_bandwidth_hz
+            low_end = rng.uniform(lo, max(lo, hi - sweep))
+            out[j] = low_end if itf.waveform.slope_hz_per_s > 0 else low_end + sweep
         else:
             out[j] = itf.waveform.carrier_hz
     return out
@@ -420,7 +423,7 @@ def synthesize_interference(
 # --- closed form -----------------------------------------------------------------------------
 def _overlap_power(host: Host, carrier_hz: np.ndarray, sweep_hz: float, weights: np.ndarray) -> np.ndarray:
     """Weighted mean over the host samples of integral_{sweep_i} |H(f_host(u) - f)|^2 df, Hz,
-    for every interferer ramp start in ``carrier_hz``."""
+    for every low end ``carrier_hz`` of the interferer's sweep."""
     w = host.waveform
     f_host = w.carrier_hz + w.slope_hz_per_s * host.fast_time_s()  # (N,)
     x = f_host[None, :] - np.asarray(carrier_hz, dtype=np.float64)[:, None]
@@ -475,8 +478,9 @@ def expected_inr(
     if random_carrier and top > lo:
         s = _overlap_power_uniform(host, lo, top, sweep, weights)
     else:
-        carrier = lo if random_carrier else wi.carrier_hz
-        s = float(_overlap_power(host, np.array([carrier]), sweep, weights)[0])
+        # the closed form integrates over the sweep's low end: a down-chirp starts at its top
+        low_end = wi.carrier_hz if wi.slope_hz_per_s > 0 else wi.carrier_hz - sweep
+        s = float(_overlap_power(host, np.array([lo if random_carrier else low_end]), sweep, weights)[0])
     noise_in = host.noise_density_w_per_hz * host.waveform.sample_rate_hz
     return interferer.power_w * interferer.duty_cycle * s / (noise_in * sweep)
 
