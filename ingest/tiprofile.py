@@ -47,7 +47,7 @@ _FOUR_LANE_DEVICES = ("12", "14")  # xWR12xx / xWR14xx stream on four LVDS lanes
 
 
 def _scheme_for_device(name: str) -> str | None:
-    m = re.search(r"(?:xwr|awr|iwr|ar|xWR)?\s*(\d{2})\d{2}", name, re.IGNORECASE)
+    m = re.search(r"(?:[xai]wr|ar)\s*(\d{2})(?:\d{2}|xx)", name, re.IGNORECASE)
     if not m:
         return None
     return "four_lane" if m.group(1) in _FOUR_LANE_DEVICES else "two_lane"

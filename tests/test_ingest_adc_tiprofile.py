@@ -90,3 +90,13 @@ def test_missing_or_broken_commands_are_named(tmp_path):
     lua.write_text("ar1.ProfileConfig(0, 77, 100, 6, 60, 0, 0, 0, 0, 0, 0, 29.9, 0, 256, 10000, 0, 0, 30)\n")
     with pytest.raises(InputError, match="never calls ar1.FrameConfig"):
         read_waveform_config(lua)
+
+
+@pytest.mark.parametrize("platform, scheme", [("xWR14xx", "four_lane"), ("xWR12xx", "four_lane"),
+                                              ("xWR18xx", "two_lane"), ("xWR68xx", "two_lane")])
+def test_sdk_platform_sets_the_lvds_scheme(tmp_path, platform, scheme):
+    cfg = tmp_path / "p.cfg"
+    cfg.write_text(f"% Platform : {platform}\nchannelCfg 15 1 0\nadcCfg 2 1\n"
+                   "profileCfg 0 77 7 6 60 0 0 30 1 256 10000 0 0 30\nchirpCfg 0 0 0 0 0 0 0 1\n"
+                   "frameCfg 0 0 16 0 100 1 0\n")
+    assert read_waveform_config(cfg)[1]["scheme"] == scheme
