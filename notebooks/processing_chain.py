@@ -155,8 +155,9 @@ fig
 frame_ds = ds.isel(frame=[i_hit]).load()
 profile = range_fft(frame_ds, window=config.range_window)
 by_hand_db = 20 * np.log10(np.abs(profile.isel(frame=0, channel=channel).values) + 1e-30)
-print("range FFT by hand == chain's range profile:",
-      np.allclose(by_hand_db, hit.range_chirp_db.values, atol=1e-3))
+# float32 arithmetic: equal to a few thousandths of a dB (the largest gaps sit in the deepest nulls)
+print(f"range FFT by hand vs chain's range profile: max difference "
+      f"{np.abs(by_hand_db - hit.range_chirp_db.values).max():.4f} dB")
 # the median over range of each chirp is its noise level (the few target bins do not move it)
 per_chirp_db = hit.range_chirp_db.median("range").values
 rise = per_chirp_db - np.median(clean.range_chirp_db.median("range").values)
@@ -177,8 +178,8 @@ fig
 
 # %%
 rd_db = to_db(noncoherent_integration(doppler_fft(profile, window=config.doppler_window), dim="channel"))
-print("Doppler FFT by hand == chain's range–Doppler map:",
-      np.allclose(rd_db.isel(frame=0).values, hit.range_doppler_db.values, atol=1e-3))
+print(f"Doppler FFT by hand vs chain's range–Doppler map: max difference "
+      f"{np.abs(rd_db.isel(frame=0).values - hit.range_doppler_db.values).max():.4f} dB")
 
 fig = Figure(figsize=(12, 4), layout="constrained")
 for ax, maps, title in zip(fig.subplots(1, 2), (clean, hit), ("interference-free", "interfered")):

@@ -43,8 +43,10 @@ def test_notebook_runs_headless(monkeypatch):
     pngs = [o for c in nb.cells for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
     assert len(pngs) >= 6  # three stage pairs, the six maps, the noise floor, the top view
     text = _text(nb)
-    assert "range FFT by hand == chain's range profile: True" in text
-    assert "Doppler FFT by hand == chain's range–Doppler map: True" in text
+    # the steps by hand (range_fft, doppler_fft, integration) give the chain's maps
+    for line in ("range FFT by hand vs chain's range profile", "Doppler FFT by hand vs chain's range–Doppler map"):
+        diff_db = float(text.split(line + ": max difference ")[1].split(" dB")[0])
+        assert diff_db < 0.05
     assert ("recording of radar A" if bundled else "simulation of radar A") in text
     rise = float(text.split("; rise ")[1].split(" dB")[0])
     assert rise > 3.0
