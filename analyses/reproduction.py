@@ -192,7 +192,8 @@ def claims(
                     0.0,
                     _at({**det, "n_active": m["n_active"]}, "ca_cfar", 30),
                     "1/frame",
-                    "anechoic-radar-a, CA-CFAR",
+                    f"anechoic-radar-a, CA-CFAR ({_at({**det, 'n_active': m['n_active']}, 'ca_cfar', 0):.2f} "
+                    "per frame without interference)",
                 )
             )
     fb = results.get("field-radar-b")
@@ -217,24 +218,22 @@ def claims(
                 f"field-radar-b: first similar at n = {head.get('first_similar_n_active')}",
             )
         )
-        rows.append(
-            _row(
-                "Radar B field: 180 m reflector degraded from n active",
-                7.0,
-                float(head.get("degraded_from_n_active[cr180]", float("nan"))),
-                "interferers",
-                "field-radar-b, detection rate < 90 %",
+        for label, key, paper, rule in (
+            ("degraded", "degraded_from_n_active[cr180]", 7.0, "detection rate < 90 %"),
+            ("lost", "lost_from_n_active[cr180]", 12.0, "detection rate < 50 % from there on"),
+        ):
+            n = float(head.get(key, float("nan")))
+            never = n < 0
+            note = " (never, up to 30 active)" if never else ""
+            rows.append(
+                _row(
+                    f"Radar B field: 180 m reflector {label} from n active",
+                    paper,
+                    float("nan") if never else n,
+                    "interferers",
+                    f"field-radar-b, {rule}{note}",
+                )
             )
-        )
-        rows.append(
-            _row(
-                "Radar B field: 180 m reflector lost from n active",
-                12.0,
-                float(head.get("lost_from_n_active[cr180]", float("nan"))),
-                "interferers",
-                "field-radar-b, detection rate < 50 % from there on",
-            )
-        )
         rows.append(
             _row(
                 "Radar B field: maximum detection range, no interference",
@@ -271,7 +270,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], *, seed: int | None = None
         "`fixtures/` (simulated recordings with impairments the twin does not model; see "
         "`fixtures/make_fixtures.py`). *Measured* values come from the session's data through the chain "
         "and the analyses; *closed form* values are the simulator's expected noise-floor rise for the "
-        "session's set-up (what a long recording averages to; the small bundled sessions have 2-3 frames "
+        "session's set-up (what a long recording averages to; the small bundled sessions have 4-6 frames "
         "per step, so their measured rises scatter around it).",
         "",
         "| claim | paper | radarlab | difference | unit | source |",
