@@ -8,7 +8,7 @@ import urllib.request
 
 import numpy as np
 import pytest
-from _viz_rrd import open_store, scalars, table, tensors
+from _viz_rrd import open_store, points, scalars, table, tensors
 from _viz_synth import SMALL, synth_adc
 from click.testing import CliRunner
 
@@ -102,6 +102,20 @@ def test_view_with_display_spawns_native_viewer(session_dir, tmp_path, monkeypat
     assert res.exit_code == 0, res.output
     assert spawned == [tmp_path / "tiny.rrd"] and spawned[0].is_file()
     assert "native viewer started" in res.stderr
+
+
+def test_view_simulated_file_finds_its_layout(tmp_path):
+    from radarlab.io import write_netcdf
+
+    ds, _ = synth_adc(np.random.default_rng(4), n_frames=2, interfered_frames=(1,))
+    ds.attrs.update(layout="field-a", layout_source="preset")  # as `radarlab simulate field-a` writes
+    write_netcdf(ds, tmp_path / "sim.nc")
+    out = tmp_path / "sim.rrd"
+    assert main(["view", str(tmp_path / "sim.nc"), "--rrd", str(out)]) == 0
+    _, store = open_store(out)
+    targets = points(table(store, "/top_view/targets", static=True))[0]
+    np.testing.assert_allclose(sorted(np.hypot(targets[:, 0], targets[:, 1])), [20.0, 40.0, 60.0], rtol=1e-6)
+    assert table(store, "/top_view/interferers").column("Points2D:positions").to_pylist()[0]
 
 
 def test_frames_argument(session_dir, capsys):

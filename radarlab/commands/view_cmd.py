@@ -75,6 +75,7 @@ def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None
     from radarlab.chain.pipeline import ChainConfig
     from radarlab.viz import viewer
     from radarlab.viz.rerun import ViewOptions, write_rrd
+    from radarlab.viz.setup import setup_from_attrs
 
     frames = parse_frames(frames_text)
     if mitigate is not None:
@@ -83,8 +84,9 @@ def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None
         if mitigate not in MITIGATIONS:
             raise InputError(f"--mitigate {mitigate!r} is not a known mitigation",
                              fix=f"use one of {', '.join(MITIGATIONS)}")
-    session = load_session(path) if is_session(path) else None
     ds = open_recording(path, format=fmt, config=config_path)
+    # the set-up for the top view: the session, or the layout a simulated file was made from
+    session = load_session(path) if is_session(path) else setup_from_attrs(ds.attrs)
     config = ChainConfig(mitigation=mitigate) if mitigate else None
     if "channel" in ds.dims and channel >= ds.sizes["channel"]:
         raise InputError(f"--channel {channel} is out of range: the recording has {ds.sizes['channel']} "

@@ -8,13 +8,13 @@ along the boresight and y to the left (positive azimuth to the left, as
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Setup", "SetupInterferer", "SetupTarget", "setup_of"]
+__all__ = ["Setup", "SetupInterferer", "SetupTarget", "setup_from_attrs", "setup_of"]
 
 
 @dataclass(frozen=True)
@@ -90,3 +90,19 @@ def setup_of(obj: Any) -> Setup | None:
         steps = ((0, frozenset(i.id for i in interferers)),)  # a layout without a plan: all on
     return Setup(name=str(obj.name), environment=str(getattr(obj, "environment", "")), targets=targets,
                  interferers=interferers, steps=steps, session=obj if is_session else None)
+
+
+def setup_from_attrs(attrs: Mapping[str, Any]) -> Any:
+    """The layout or session a simulated dataset was made from, found through its ``layout``
+    and ``layout_source`` attributes (a preset name, or the session manifest's path); ``None``
+    where the dataset does not say or the source is gone."""
+    name, source = attrs.get("layout"), attrs.get("layout_source")
+    if not name or not source:
+        return None
+    if source == "preset":
+        from radarlab.sim.layouts import PRESETS, preset_layout
+
+        return preset_layout(str(name)) if str(name).lower() in PRESETS else None
+    from ingest.session import is_session, load_session
+
+    return load_session(source) if is_session(source) else None
