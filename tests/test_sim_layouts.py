@@ -271,3 +271,13 @@ def test_simulate_command_on_a_session(tmp_path):
     again = tmp_path / "twin2.nc"
     CliRunner().invoke(cli, ["simulate", str(session), "-o", str(again), "--carriers", "fixed"])
     assert np.array_equal(read_netcdf(again)["adc"].values, ds["adc"].values)  # same seed, same samples
+
+
+def test_session_twin_takes_the_recordings_frame_count_and_timed_plan(tmp_path):
+    rec = simulate_adc(Host(RADAR_A.replace(n_chirps=16)), Scene(), n_frames=7, rng=np.random.default_rng(0))
+    write_netcdf(rec, tmp_path / "rec.nc")
+    path = _session(tmp_path, simulation={}, recording={"format": "netcdf", "files": ["rec.nc"]},
+                    activation=[{"start_time_s": 0.0, "active": []}, {"start_time_s": 0.2, "active": [1]}])
+    lay = load_layout(path)
+    assert lay.n_frames == 7                                   # the recording's frames
+    assert lay.activation == ((0, frozenset()), (3, frozenset({1})))  # 0.2 s at 15 FPS = frame 3
