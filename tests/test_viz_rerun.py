@@ -179,6 +179,10 @@ def test_select_frames_bounds_and_decimation():
     assert step == 1 and list(maps) == list(range(10))
     with pytest.raises(ValueError, match="no frames"):
         select_frames(nums, (0, 50), 4)
+    with pytest.raises(ValueError, match="colour map"):
+        ViewOptions(cmap="rainbowz")
+    with pytest.raises(ValueError, match="max_frames"):
+        ViewOptions(max_frames=0)
 
 
 def test_simulator_layout_as_setup(tmp_path):

@@ -79,6 +79,7 @@ __all__ = [
 ]
 
 APPLICATION_ID = "radarlab"
+#: the timelines every recording is logged on (``active_interferers`` where the plan is known)
 TIMELINES = ("frame", "time", "active_interferers")
 _ACTIVE_RGB = (230, 40, 40)
 _IDLE_RGB = (150, 150, 150)
@@ -109,6 +110,12 @@ class ViewOptions:
             raise ValueError(f"max_frames must be >= 1, got {self.max_frames!r}")
         if self.block_frames < 1:
             raise ValueError(f"block_frames must be >= 1, got {self.block_frames!r}")
+        for key in ("cmap", "snr_cmap"):
+            if getattr(self, key) not in matplotlib.colormaps:
+                raise ValueError(f"{key} {getattr(self, key)!r} is not a matplotlib colour map "
+                                 f"(e.g. turbo, viridis, jet)")
+        if not np.isfinite(self.dynamic_range_db) or self.dynamic_range_db <= 0:
+            raise ValueError(f"dynamic_range_db must be positive, got {self.dynamic_range_db!r}")
 
 
 @dataclass
