@@ -8,7 +8,7 @@ than detections, also against ``select`` plus the few numpy lines that flatten t
 into a detection list. The target is a ratio of at most 1.5 (ingest / library alone). The
 machine is shared: the two sides of each ratio alternate so that load hits both alike.
 
-Run: ``python benchmarks/bench_ingest_detections.py [--n 1000000] [--repeat 5]``.
+Run: ``python benchmarks/bench_ingest_detections.py [--n 1000000] [--repeat 7]``.
 """
 
 from __future__ import annotations
@@ -28,22 +28,29 @@ QUANTITIES = {"range": "m", "azimuth": "deg", "velocity": "m/s", "snr": "dB"}
 MDF_COLUMNS = {"range_m": "range", "azimuth_deg": "azimuth", "velocity_mps": "velocity", "snr_db": "snr"}
 
 
-def _timed(fn: Callable[[], object]) -> float:
-    t0 = time.perf_counter()
+def _timed(fn: Callable[[], object]) -> tuple[float, float]:
+    """(wall, CPU) seconds of one call."""
+    w0, c0 = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t0
+    return time.perf_counter() - w0, time.process_time() - c0
 
 
-def compare(base: Callable[[], object], ours: Callable[[], object], repeat: int) -> tuple[float, float]:
-    """Fastest of ``repeat`` runs of each, s; the two alternate so that a load change on the
-    (shared) machine hits both alike. One untimed warm-up run each first."""
+def compare(base: Callable[[], object], ours: Callable[[], object], repeat: int) -> tuple[float, ...]:
+    """Fastest wall and CPU time of ``repeat`` runs of each: (base wall, ours wall, base CPU,
+    ours CPU), s. The two alternate so that a load change on the (shared) machine hits both
+    alike; CPU time is the steadier measure there. One untimed warm-up run each first."""
     base()
     ours()
-    t_base, t_ours = [], []
+    runs_base, runs_ours = [], []
     for _ in range(repeat):
-        t_base.append(_timed(base))
-        t_ours.append(_timed(ours))
-    return min(t_base), min(t_ours)
+        runs_base.append(_timed(base))
+        runs_ours.append(_timed(ours))
+    return (
+        min(r[0] for r in runs_base),
+        min(r[0] for r in runs_ours),
+        min(r[1] for r in runs_base),
+        min(r[1] for r in runs_ours),
+    )
 
 
 def write_csv(path: Path, n: int, rng: np.random.Generator) -> None:
@@ -85,7 +92,7 @@ def write_mdf(path: Path, n: int, rng: np.random.Generator, layout: str) -> None
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1_000_000, help="detections per log")
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=7)
     args = parser.parse_args()
     from asammdf import MDF
 
@@ -110,7 +117,7 @@ def main() -> None:
         }
         n_det = open_csv([csv], options=opts).sizes["detection"]
         for engine in ("c", "pyarrow"):
-            base, ours = compare(
+            times = compare(
                 lambda engine=engine: pd.read_csv(csv, engine=engine),
                 lambda engine=engine: open_csv([csv], options={**opts, "engine": engine}),
                 args.repeat,
@@ -119,8 +126,7 @@ def main() -> None:
                 (
                     f"CSV ({engine} engine), {n_det} detections, {csv.stat().st_size / 1e6:.0f} MB",
                     "pandas.read_csv",
-                    base,
-                    ours,
+                    *times,
                 )
             )
         for layout in ("array", "slots"):
@@ -151,28 +157,29 @@ def main() -> None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 n_det = open_mdf4([path], options={"columns": MDF_COLUMNS}).sizes["detection"]
-            base, ours = compare(
+            times = compare(
                 plain, lambda path=path: open_mdf4([path], options={"columns": MDF_COLUMNS}), args.repeat
             )
             rows.append(
                 (
                     f"MDF4 {layout} layout ({len(names)} signals), {n_det} detections",
                     "asammdf select",
-                    base,
-                    ours,
+                    *times,
                 )
             )
-            base, ours = compare(
+            times = compare(
                 plain_list, lambda path=path: open_mdf4([path], options={"columns": MDF_COLUMNS}), args.repeat
             )
-            rows.append((f"MDF4 {layout} layout, as a detection list", "select+flatten", base, ours))
-    print(f"{'log':58s} {'baseline':>16s} {'base s':>7s} {'ingest s':>8s} {'ratio':>6s}")
+            rows.append((f"MDF4 {layout} layout, as a detection list", "select+flatten", *times))
+    print(f"{'log':52s} {'baseline':>15s} {'wall s':>13s} {'ratio':>6s} {'CPU s':>13s} {'ratio':>6s}")
     worst = 0.0
-    for what, baseline, base, ours in rows:
-        ratio = ours / base
-        worst = max(worst, ratio)
-        print(f"{what:58s} {baseline:>16s} {base:7.3f} {ours:8.3f} {ratio:6.2f}")
-    print(f"worst ratio {worst:.2f} (target <= 1.5): {'OK' if worst <= 1.5 else 'TOO SLOW'}")
+    for what, baseline, base_w, ours_w, base_c, ours_c in rows:
+        worst = max(worst, ours_c / base_c)
+        print(
+            f"{what:52s} {baseline:>15s} {base_w:6.3f} {ours_w:6.3f} {ours_w / base_w:6.2f} "
+            f"{base_c:6.3f} {ours_c:6.3f} {ours_c / base_c:6.2f}"
+        )
+    print(f"worst CPU-time ratio {worst:.2f} (target <= 1.5): {'OK' if worst <= 1.5 else 'TOO SLOW'}")
 
 
 if __name__ == "__main__":

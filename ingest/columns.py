@@ -638,7 +638,8 @@ def detections_from_table(
     # ---- frames first (on every row whose frame-defining column is there), then drop NaN rows.
     # ``rows`` (file row numbers in output order) stays None while it is simply every row.
     row_frame = None if table.row_frame is None else np.asarray(table.row_frame, dtype=np.int64)
-    isnan = {k: np.isnan(v) for k, v in values.items() if v.dtype.kind == "f"}
+    # a column whose sum is not NaN holds no NaN (one pass, no mask): only the others get a mask
+    isnan = {k: np.isnan(v) for k, v in values.items() if v.dtype.kind == "f" and np.isnan(np.add.reduce(v))}
     bad = np.zeros(n, bool)
     for mask in isnan.values():
         bad |= mask
@@ -673,7 +674,8 @@ def detections_from_table(
         keep = ~(bad if rows is None else bad[rows])
         rows = np.flatnonzero(keep) if rows is None else rows[keep]
         det_frame = det_frame[keep]
-        n_empty = int(np.logical_and.reduce(list(isnan.values())).sum())
+        n_float = sum(v.dtype.kind == "f" for v in values.values())
+        n_empty = int(np.logical_and.reduce(list(isnan.values())).sum()) if len(isnan) == n_float else 0
         per_col = ", ".join(f"{k} {int(m.sum())}" for k, m in isnan.items() if m.any())
         warnings.warn(
             f"{path}: dropped {int(bad.sum())} of {n} rows with NaN or empty values "
