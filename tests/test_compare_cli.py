@@ -199,3 +199,36 @@ def test_no_clean_step_and_missing_target_are_warnings_in_the_report(tmp_path):
     html = (tmp_path / "r" / "report.html").read_text()
     assert html.count('class="warn"') == len(metrics["warnings"])
     assert metrics["passed"] is None and metrics["measured"]["attrs"]["baseline_n_active"] == 2
+
+
+def test_reproduce_writes_the_claims_table(reports, tmp_path):
+    base, cache, out = reports
+    md = tmp_path / "reproduction.md"
+    res = CliRunner().invoke(cli, ["reproduce", "--json", "-o", str(md), "--cache-dir", str(cache)],
+                             catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout.strip().splitlines()[-1])["claims"]
+    assert len(rows) >= 10
+    for r in rows:
+        if r["paper"] is not None and r["radarlab"] is not None:
+            assert r["difference"] == pytest.approx(r["radarlab"] - r["paper"])
+    field = json.loads((out["field-radar-a"][0] / "metrics.json").read_text())
+    agree = next(r for r in rows if "largest measured-vs-simulated" in r["claim"])
+    assert agree["paper"] == 1.5 and agree["radarlab"] == pytest.approx(field["max_abs_difference_db"])
+    rise = next(r for r in rows if r["claim"].startswith("Radar A field: noise-floor rise")
+                and r["source"].endswith("measured"))
+    assert rise["radarlab"] == pytest.approx(field["measured"]["noise_rise_db"][-1])
+    text = md.read_text()
+    assert text.startswith("## Reproduction of the paper's claims")
+    assert text.count("\n| ") == len(rows) + 1  # header + one line per claim
+
+
+def test_rerun_writes_an_rrd(reports, tmp_path):
+    from rerun.chunk import RrdReader
+
+    _, cache, _ = reports
+    res = _compare([str(FIXTURES / "anechoic-radar-a"), "-o", str(tmp_path / "r"), "--no-sim", "--rerun"], cache)
+    assert res.exit_code == 0, res.output
+    rrd = tmp_path / "r" / "anechoic-radar-a.rrd"
+    assert rrd.is_file()
+    assert RrdReader(str(rrd)).recordings()
