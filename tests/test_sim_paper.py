@@ -6,8 +6,8 @@ Paper (Radar A): anechoic 5 / 15 / 30 active -> 2.5 / 5 / 8 dB; field-a 15 activ
 Agreement asked: within 1.5 dB, the paper's own simulation-vs-measurement figure. Asserted on
 the simulator's expected rise (the closed form of the same model, exact for the drawn scene) and,
 for the Monte Carlo run itself, within 1.5 dB plus two standard errors (per-frame carrier redraws
-over 77-81 GHz hit the host's 0.49 GHz sweep in about one frame in ten, so a thousand frames
-leave a Monte Carlo error of ~0.5 dB); the run must also agree with the closed form within 3 SE.
+over 77-81 GHz hit the host's 0.49 GHz sweep in about one frame in ten, so 2400 frames
+leave a Monte Carlo error of ~0.35 dB); the run must also agree with the closed form within 3 SE.
 
 The host runs 8-chirp, 1-RX frames here: the rise is a mean power ratio, independent of the
 number of chirps and channels, and the per-frame carrier redraws (the Monte Carlo variable) need
@@ -26,7 +26,7 @@ from radarlab.sim.rise import noise_floors_db, rise_by_step
 
 PAPER = {("anechoic", 5): 2.5, ("anechoic", 15): 5.0, ("anechoic", 30): 8.0, ("field-a", 15): 6.5}
 TOLERANCE_DB = 1.5
-FRAMES_PER_STEP = 1200
+FRAMES_PER_STEP = 2400
 
 
 def _rises(name: str, counts: tuple[int, ...]) -> dict[int, tuple[float, float, float]]:

@@ -31,13 +31,13 @@ case, and used by every preset):
   cross-polarised pairs (the paper's figure for predefined polarisation).
 
 What this set gives (``tests/test_sim_paper.py``; Hann range window as in the chain, scene seed
-2026; closed form = the model's exact expectation, simulated = 1200 frames per step):
+2026; closed form = the model's exact expectation, simulated = 2400 frames per step):
 
     layout    active  paper  closed form  simulated (+- MC)
-    anechoic     5     2.5      1.96        1.74 (0.53)
-    anechoic    15     5.0      4.51        4.44 (0.58)
-    anechoic    30     8.0      6.79        7.07 (0.49)
-    field-a     15     6.5      7.24        7.00 (0.38)
+    anechoic     5     2.5      1.96        1.45 (0.34)
+    anechoic    15     5.0      4.51        4.66 (0.44)
+    anechoic    30     8.0      6.79        6.89 (0.38)
+    field-a     15     6.5      7.24        6.88 (0.27)
 
 All within the paper's 1.5 dB. Field-a involves no unknown beyond NF and the receive gain (its
 power follows from the 35 dBm emulation); the USRR EIRP only enters the anechoic rows.
