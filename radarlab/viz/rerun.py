@@ -29,8 +29,13 @@ Entities (ADC datasets; detection logs have only the top view, the series and ``
     a text document saying what was logged (which frames have maps, the decimation, scales).
 
 Long sessions: the series and detections cover every selected frame; the maps are logged for at
-most ``max_frames`` frames, evenly decimated (every k-th frame), and the cube is processed in
-blocks of ``block_frames`` frames, so memory stays bounded by one block.
+most ``max_frames`` frames, evenly decimated (every k-th frame; :attr:`ViewSummary.describe`
+says so). The recording is read once, in blocks of ``block_frames`` frames (plus the two pinned
+frames), and each block's maps come from the same chain result as its series, so memory stays
+bounded by one block whatever the length of the session.
+
+Colour limits are fixed once per recording (:func:`radarlab.viz.maps.map_scales`) from the
+first interference-free frame with every chirp received.
 """
 
 from __future__ import annotations
