@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from radarlab.errors import InputError
-from radarlab.physics import BOLTZMANN_J_PER_K, SPEED_OF_LIGHT_M_PER_S, T0_K, dbm_to_w, undb
+from radarlab.physics import BOLTZMANN_J_PER_K, T0_K, dbm_to_w, undb
 from radarlab.waveform import Waveform
 
 __all__ = ["FILTER_SHAPES", "Host", "IFFilter", "gaussian_pattern", "host_from_receiver"]
@@ -390,7 +390,3 @@ def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A", m
     except (TypeError, ValueError) as err:
         raise InputError(f"receiver: {err}", path=manifest) from None
 
-
-def wavelength_at(frequency_hz: float) -> float:
-    """c / f, m."""
-    return SPEED_OF_LIGHT_M_PER_S / frequency_hz

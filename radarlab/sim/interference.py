@@ -35,7 +35,16 @@ Public API (stable; the highway study builds on it):
 * :func:`synthesize_interference` — the interference samples of one host frame,
   ``(n_chirps, n_rx, n_samples)`` complex128 in chirp time order (``Host.to_dataset_layout``
   turns them into the dataset's (chirp, channel, sample)); ``channels=False`` gives
-  ``(n_chirps, n_samples)`` on one antenna. Cost grows with the number of in-band samples.
+  ``(n_chirps, n_samples)`` on one antenna; ``out=`` adds them in place into a frame you hold
+  (echoes + noise), touching only the in-band samples. Cost grows with the number of in-band
+  samples (plus one vectorised pass over the (host chirp, interferer chirp) pairs).
+
+Typical use for one dwell (the highway study)::
+
+    carriers = frame_carriers_hz(interferers, rng)          # per-frame redraws where asked
+    itf = synthesize_interference(host, interferers, frame_start_s=t0, carriers_hz=carriers)
+    cube = radarlab.sim.ifsim.compose_frame(host, targets=[target], interference=itf,
+                                            frame_start_s=t0, rng=noise_rng)  # (chirp, channel, sample)
 * :func:`expected_inr` / :func:`expected_noise_rise_db` — the closed form of physics.md:
   ``INR_i = P_r,i eta_i B_ov,i / (k T0 F B_i B_v)`` (exact version: the filter's |H|^2 and the
   host's sampled sweep and range window), ``dNF = 10 log10(1 + sum INR_i)``.
