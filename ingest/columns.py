@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -84,6 +84,7 @@ __all__ = [
     "concat_tables",
     "detections_from_table",
     "needed_columns",
+    "open_log",
     "parse_options",
     "parse_unit",
     "plan_columns",
@@ -921,12 +922,34 @@ def table_from_mapping(columns: Mapping[str, Any]) -> ColumnTable:
     return ColumnTable({str(k): np.asarray(v).reshape(-1) for k, v in columns.items()})
 
 
-def check_reader_paths(paths: Sequence[Path | str]) -> list[Path]:
-    """The recording's files as Paths; an empty list or a missing file is an InputError."""
+def check_reader_paths(paths: Sequence[Path | str], *, folders: bool = False) -> list[Path]:
+    """The recording's files as Paths; an empty list or a missing file (or folder, where
+    ``folders``) is an InputError."""
     out = [Path(p) for p in paths]
     if not out:
         raise InputError("no files given for the detection log", fix="list them in [recording] files")
     for p in out:
-        if not p.is_file():
-            raise InputError("no such file", path=p)
+        if not (p.is_file() or (folders and p.is_dir())):
+            raise InputError("no such file" + (" or folder" if folders else ""), path=p)
     return out
+
+
+def open_log(
+    paths: Sequence[Path | str],
+    options: Mapping[str, Any] | None,
+    *,
+    reader_options: Mapping[str, str],
+    read_one: Callable[[Path, ColumnOptions], ColumnTable],
+    format: str,
+    waveform: Waveform | None = None,
+    folders: bool = False,
+) -> xr.Dataset:
+    """What every detection-log opener does: check the paths, validate the options (common
+    plus ``reader_options``), read each file with ``read_one``, append them in order and build
+    the detection dataset."""
+    files = check_reader_paths(paths, folders=folders)
+    opts = parse_options(options, reader_options, path=files[0])
+    tables = [read_one(p, opts) for p in files]
+    return detections_from_table(
+        concat_tables(tables, paths=files), opts, paths=files, format=format, waveform=waveform
+    )

@@ -23,11 +23,8 @@ import xarray as xr
 from ingest.columns import (
     ColumnOptions,
     IngestWarning,
-    check_reader_paths,
-    concat_tables,
-    detections_from_table,
     needed_columns,
-    parse_options,
+    open_log,
     table_from_mapping,
 )
 from radarlab.errors import InputError
@@ -110,9 +107,11 @@ def open_csv(
     """Open CSV/TSV detection log(s) (rows appended in the order of ``paths``) as a detection
     dataset. ``config`` is not read (a detection log carries its own timing); ``waveform``, if
     given, is recorded in the attributes and gives the frame rate of logs without time stamps."""
-    files = check_reader_paths(paths)
-    opts = parse_options(options, CSV_OPTIONS, path=files[0])
-    tables = [table_from_mapping(_read_one(p, opts, partial)) for p in files]
-    return detections_from_table(
-        concat_tables(tables, paths=files), opts, paths=files, format="csv", waveform=waveform
+    return open_log(
+        paths,
+        options,
+        reader_options=CSV_OPTIONS,
+        format="csv",
+        waveform=waveform,
+        read_one=lambda p, opts: table_from_mapping(_read_one(p, opts, partial)),
     )

@@ -19,11 +19,8 @@ import xarray as xr
 from ingest.columns import (
     ColumnOptions,
     ColumnTable,
-    check_reader_paths,
-    concat_tables,
-    detections_from_table,
     needed_columns,
-    parse_options,
+    open_log,
 )
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
@@ -127,9 +124,11 @@ def open_h5table(
     """Open HDF5 detection table(s) (rows appended in the order of ``paths``) as a detection
     dataset. ``config`` and ``partial`` do not apply to HDF5 tables; ``waveform``, if given, is
     recorded in the attributes and gives the frame rate of logs without time stamps."""
-    files = check_reader_paths(paths)
-    opts = parse_options(options, H5TABLE_OPTIONS, path=files[0])
-    tables = [_read_one(p, opts) for p in files]
-    return detections_from_table(
-        concat_tables(tables, paths=files), opts, paths=files, format="h5table", waveform=waveform
+    return open_log(
+        paths,
+        options,
+        reader_options=H5TABLE_OPTIONS,
+        read_one=_read_one,
+        format="h5table",
+        waveform=waveform,
     )

@@ -30,10 +30,7 @@ import xarray as xr
 from ingest.columns import (
     ColumnOptions,
     ColumnTable,
-    check_reader_paths,
-    concat_tables,
-    detections_from_table,
-    parse_options,
+    open_log,
     plan_columns,
 )
 from radarlab.errors import InputError
@@ -208,9 +205,6 @@ def open_mat(
 ) -> xr.Dataset:
     """Open MATLAB detection log(s) (in the order of ``paths``) as a detection dataset.
     ``config`` and ``partial`` do not apply; ``waveform``, if given, is recorded in the attributes."""
-    files = check_reader_paths(paths)
-    opts = parse_options(options, MAT_OPTIONS, path=files[0])
-    tables = [_read_one(p, opts) for p in files]
-    return detections_from_table(
-        concat_tables(tables, paths=files), opts, paths=files, format="mat", waveform=waveform
+    return open_log(
+        paths, options, reader_options=MAT_OPTIONS, read_one=_read_one, format="mat", waveform=waveform
     )

@@ -31,11 +31,8 @@ import xarray as xr
 from ingest.columns import (
     ColumnOptions,
     ColumnTable,
-    check_reader_paths,
-    concat_tables,
-    detections_from_table,
     needed_columns,
-    parse_options,
+    open_log,
     plan_columns,
 )
 from radarlab.errors import InputError
@@ -206,9 +203,6 @@ def open_mdf4(
     """Open MDF4 detection log(s) (in the order of ``paths``) as a detection dataset.
     ``config`` and ``partial`` do not apply; ``waveform``, if given, is recorded in the
     attributes."""
-    files = check_reader_paths(paths)
-    opts = parse_options(options, MDF4_OPTIONS, path=files[0])
-    tables = [_read_one(p, opts) for p in files]
-    return detections_from_table(
-        concat_tables(tables, paths=files), opts, paths=files, format="mdf4", waveform=waveform
+    return open_log(
+        paths, options, reader_options=MDF4_OPTIONS, read_one=_read_one, format="mdf4", waveform=waveform
     )

@@ -26,9 +26,7 @@ import xarray as xr
 from ingest.columns import (
     ColumnOptions,
     ColumnTable,
-    concat_tables,
-    detections_from_table,
-    parse_options,
+    open_log,
 )
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
@@ -66,7 +64,7 @@ def pointcloud2_array(msg: Any) -> np.ndarray:
             :, : msg.width * msg.point_step
         ]
         data = np.ascontiguousarray(rows).reshape(-1)
-    return np.frombuffer(data.tobytes(), dtype=dtype, count=n_points)
+    return np.frombuffer(np.ascontiguousarray(data), dtype=dtype, count=n_points)
 
 
 def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
@@ -114,7 +112,12 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
         dtype = None
         for conn, timestamp, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
-            points = pointcloud2_array(msg)
+            try:
+                points = pointcloud2_array(msg)
+            except ValueError as err:
+                raise InputError(
+                    f"message {len(clouds_per_msg)} on {topic}: malformed PointCloud2 ({err})", path=path
+                ) from None
             if dtype is None:
                 dtype = points.dtype
             elif points.dtype != dtype:
@@ -185,14 +188,12 @@ def open_rosbag(
     """Open ROS bag(s) / MCAP file(s) (in the order of ``paths``; a ROS2 bag is its folder or
     its .db3/.mcap file) as a detection dataset, one frame per PointCloud2 message (empty clouds
     are frames without detections). ``config`` and ``partial`` do not apply."""
-    files = [Path(p) for p in paths]
-    if not files:
-        raise InputError("no files given for the ROS bag", fix="list them in [recording] files")
-    for p in files:
-        if not p.exists():
-            raise InputError("no such file or folder", path=p)
-    opts = parse_options(options, ROSBAG_OPTIONS, path=files[0])
-    tables = [_read_one(p, opts) for p in files]
-    return detections_from_table(
-        concat_tables(tables, paths=files), opts, paths=files, format="rosbag", waveform=waveform
+    return open_log(
+        paths,
+        options,
+        reader_options=ROSBAG_OPTIONS,
+        read_one=_read_one,
+        format="rosbag",
+        waveform=waveform,
+        folders=True,
     )

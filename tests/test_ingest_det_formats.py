@@ -288,6 +288,11 @@ def _clouds(truth: pd.DataFrame) -> list[np.ndarray]:
     return out
 
 
+def _clouds_one_point() -> np.ndarray:
+    dtype = np.dtype({"names": list(FIELDS), "formats": ["<f4"] * 5, "offsets": [0, 4, 8, 16, 20], "itemsize": 32})
+    return np.ones(1, dtype)
+
+
 def _pointcloud2(typestore, pts: np.ndarray, stamp_ns: int, ros1: bool):
     t = typestore.types
     field_cls = t["sensor_msgs/msg/PointField"]
@@ -382,6 +387,15 @@ def test_rosbag_without_pointcloud(tmp_path):
             seq=0, stamp=ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""), "std_msgs/msg/Header"))
     with pytest.raises(InputError, match=r"no sensor_msgs/msg/PointCloud2 topic; the bag has: /imu"):
         open_rosbag([path])
+    short = tmp_path / "short.bag"
+    pts = _clouds_one_point()
+    msg = _pointcloud2(ts, pts, 0, True)
+    msg.width = 5  # claims 5 points, carries 1
+    with Writer(short) as w:
+        conn = w.add_connection("/radar", "sensor_msgs/msg/PointCloud2", typestore=ts)
+        w.write(conn, 1, ts.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2"))
+    with pytest.raises(InputError, match="message 0 on /radar: malformed PointCloud2"):
+        open_rosbag([short])
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"#ROSBAG V2.0\n" + b"\0" * 20)
     with pytest.raises(InputError, match="not a readable ROS bag"):
