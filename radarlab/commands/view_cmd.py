@@ -120,7 +120,10 @@ def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None
             viewer.spawn_viewer(rrd_path)
             click.echo("view: native viewer started", err=True)
         if serve:
-            served = viewer.serve_rrd(rrd_path, web_port=web_port or None)
+            try:
+                served = viewer.serve_rrd(rrd_path, web_port=web_port or None)
+            except RuntimeError as err:
+                raise click.ClickException(f"could not serve the web viewer: {err}") from None
             out["url"] = served.url
             if as_json:
                 emit_json(out)

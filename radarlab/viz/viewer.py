@@ -4,20 +4,25 @@ the web viewer served on the loopback interface only.
 The web viewer is served by the ``rerun`` binary shipped in the rerun-sdk wheel with
 ``--bind 127.0.0.1``: in rerun-sdk 0.41 ``rr.serve_grpc`` and ``rr.serve_web_viewer`` take no
 bind address and listen on 0.0.0.0 (checked with ``ss -ltn``), which would expose the
-recording to the network.
+recording to the network. rerun's own usage analytics follow the user's ``rerun analytics``
+setting (they are off where ``CI`` is set).
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
 import subprocess
+import tempfile
 import time
 import urllib.parse
+import urllib.request
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from radarlab.errors import InputError
 
@@ -63,6 +68,18 @@ class ServedViewer:
     process: subprocess.Popen
     web_port: int
     grpc_port: int
+    log: Any = None  # the server's stdout/stderr (a temporary file)
+
+    def log_tail(self, n_bytes: int = 400) -> str:
+        """The last ``n_bytes`` of the server's log."""
+        if self.log is None:
+            return ""
+        self.log.flush()
+        self.log.seek(0, os.SEEK_END)
+        size = self.log.tell()
+        self.log.seek(max(0, size - n_bytes))
+        text = self.log.read().decode("utf-8", "replace")
+        return re.sub(r"\x1b\[[0-9;]*m", "", text).strip()  # without the terminal colours
 
     @property
     def url(self) -> str:
@@ -79,20 +96,27 @@ class ServedViewer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout=timeout_s)
+        if self.log is not None:
+            self.log.close()
+            self.log = None
 
 
 def _wait_listening(port: int, proc: subprocess.Popen, timeout_s: float) -> None:
+    """Wait until our server answers HTTP on ``port`` (a bare TCP connect could be answered by
+    some other program holding the port)."""
     deadline = time.monotonic() + timeout_s
+    url = f"http://{LOOPBACK}:{port}/"
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"the rerun web viewer exited with code {proc.returncode} before serving")
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-            s.settimeout(0.2)
-            if s.connect_ex((LOOPBACK, port)) == 0:
-                return
+        try:
+            with urllib.request.urlopen(url, timeout=0.5) as resp:
+                if resp.status == 200 and proc.poll() is None:
+                    return
+        except (OSError, ValueError):
+            pass
         time.sleep(0.1)
-    raise RuntimeError(f"the rerun web viewer did not start listening on {LOOPBACK}:{port} "
-                       f"within {timeout_s:.0f} s")
+    raise RuntimeError(f"the rerun web viewer did not answer on {url} within {timeout_s:.0f} s")
 
 
 def serve_rrd(rrd_path: str | Path, *, web_port: int | None = None, grpc_port: int | None = None,
@@ -106,10 +130,16 @@ def serve_rrd(rrd_path: str | Path, *, web_port: int | None = None, grpc_port: i
     grpc = grpc_port or free_port()
     cmd = [str(rerun_binary()), "--serve-web", "--bind", LOOPBACK, "--port", str(grpc),
            "--web-viewer-port", str(web), "--server-memory-limit", server_memory_limit, str(path)]
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    served = ServedViewer(process=proc, web_port=web, grpc_port=grpc)
+    # the server's log goes to a file, not a pipe nobody reads (a full pipe would stall it)
+    log = tempfile.TemporaryFile(prefix="radarlab-rerun-serve-")
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
+    served = ServedViewer(process=proc, web_port=web, grpc_port=grpc, log=log)
     try:
         _wait_listening(web, proc, startup_timeout_s)
+    except RuntimeError as err:
+        tail = served.log_tail()
+        served.stop()
+        raise RuntimeError(f"{err}; its log ends: {tail}") from None
     except BaseException:
         served.stop()
         raise
