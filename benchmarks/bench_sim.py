@@ -79,6 +79,42 @@ def radar_a_frame(repeats: int) -> None:
     )
 
 
+def radar_a_frame_all_hit(repeats: int) -> None:
+    """Worst case: every interferer ramps through the whole host frame and crosses the band in
+    every chirp (carriers at the host's, slopes 5-40 % off the host's)."""
+    rng = np.random.default_rng(2)
+    host = Host(RADAR_A)
+    itfs = []
+    for i in range(30):
+        slope = RADAR_A.slope_hz_per_s * (1 + rng.choice([-1, 1]) * rng.uniform(0.05, 0.4))
+        pri = RADAR_A.pri_s * rng.uniform(0.9, 1.1)
+        wf = RADAR_A.replace(
+            slope_hz_per_s=slope,
+            pri_s=pri,
+            chirp_duration_s=min(18e-6, pri),
+            n_samples=400,
+            n_chirps=600,
+            frame_rate_hz=1.0 / (600 * pri * 1.01),
+            carrier_hz=RADAR_A.carrier_hz + rng.uniform(-20e6, 20e6),
+        )
+        itfs.append(
+            Interferer(wf, 1e-9, -rng.uniform(0, 1e-3), rng.normal(0, 20), azimuth_deg=float(i), id=i)
+        )
+    bursts = interference_bursts(host, itfs)
+    t_sparse = best_of(lambda: synthesize_interference(host, itfs), repeats)
+    t_dense = best_of(lambda: synthesize_interference_dense(host, itfs), max(1, repeats // 2))
+    total = RADAR_A.n_chirps * RADAR_A.n_samples
+    print("Same frame, worst case (all 30 interferers in band in every chirp)")
+    print(
+        f"  bursts {len(bursts)}, in-band samples {bursts.total_samples} "
+        f"({bursts.total_samples / (30 * total):.1%} of interferers x samples)"
+    )
+    print(
+        f"  sparse {t_sparse * 1e3:8.1f} ms   dense {t_dense * 1e3:8.1f} ms   "
+        f"speed-up {t_dense / t_sparse:5.1f}x"
+    )
+
+
 def presets(repeats: int, n_frames: int) -> None:
     print(f"Simulated frames per second (full waveforms, {n_frames} frames with all interferers on)")
     for name in PRESETS:
@@ -107,6 +143,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=4)
     args = parser.parse_args()
     radar_a_frame(args.repeats)
+    radar_a_frame_all_hit(args.repeats)
     presets(args.repeats, args.frames)
 
 

@@ -411,21 +411,18 @@ def synthesize_interference(
     amp = np.sqrt(np.array([itf.power_w for itf in interferers]) * host.receive_gain)
     vals = burst_values(u, bursts.tau_s[rows], f_m, alpha_m, bursts.carrier_hz[rows], bursts.alpha_i[rows])
     vals *= amp[bursts.interferer[rows]] * host.if_filter.response(beat)
-    flat = bursts.chirp[rows] * n + sample
-    # sum coinciding samples of different bursts, then write only the touched samples
-    order = np.argsort(flat, kind="stable")
-    flat = flat[order]
-    uniq, first = np.unique(flat, return_index=True)
+    # accumulate in place (bursts of different interferers may share samples); only in-band
+    # samples are touched
     flat_out = out.reshape(-1)
+    chirp = bursts.chirp[rows]
     if not channels:
-        flat_out[uniq] += np.add.reduceat(vals[order], first)
+        np.add.at(flat_out, chirp * n + sample, vals)
         return out
     steer = np.stack([host.rx_steering(itf.azimuth_deg) for itf in interferers])  # (I, n_rx)
-    per_rx = vals[order, None] * steer[bursts.interferer[rows][order]]  # (in-band samples, n_rx)
-    sums = np.add.reduceat(per_rx, first, axis=0)
-    chirp, samp = np.divmod(uniq, n)
+    s_rows = steer[bursts.interferer][rows]  # (in-band samples, n_rx)
+    base = chirp * (w.n_rx * n) + sample
     for r in range(w.n_rx):
-        flat_out[(chirp * w.n_rx + r) * n + samp] += sums[:, r]
+        np.add.at(flat_out, base + r * n, vals * s_rows[:, r])
     return out
 
 
