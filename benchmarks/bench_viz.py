@@ -1,0 +1,74 @@
+"""Benchmark of the rerun view on a Radar A recording (simulated anechoic chamber, 512 chirps x
+472 samples x 4 RX per frame): what logging costs on top of the processing chain.
+
+Reports, measured in the same run (median of repeated runs):
+
+* ``chain``: :func:`radarlab.chain.pipeline.process` over every frame, block by block (the
+  series and detections need at least this);
+* ``view``: :func:`radarlab.viz.rerun.write_rrd` with maps for every frame (``max_frames`` =
+  number of frames), i.e. chain + range profiles + colour-mapped images + tensors + .rrd;
+* ``view_decimated``: the same with maps for a quarter of the frames.
+
+Prints the ratios view / chain and view_decimated / chain, the .rrd size per mapped frame and
+the peak resident memory. Target: view / chain <= 2.
+
+Run: ``python benchmarks/bench_viz.py [--frames N] [--repeat N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.sim.ifsim import simulate_adc
+from radarlab.sim.layouts import build_scene, preset_layout
+from radarlab.viz.rerun import ViewOptions, write_rrd
+
+
+def timed(fn, repeat: int) -> float:
+    runs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        runs.append(time.perf_counter() - t0)
+    return statistics.median(runs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=16)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    layout = preset_layout("anechoic").with_frames(args.frames)
+    rng = np.random.default_rng(0)
+    ds = simulate_adc(layout.host, build_scene(layout, rng), n_frames=args.frames, rng=rng)
+    print(f"data: {dict(ds.sizes)}, {ds['adc'].nbytes / 2**20:.0f} MiB")
+    targets = [t.range_m for t in layout.targets]
+    block = ChainConfig(block_frames=4)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.rrd"
+        t_chain = timed(lambda: process(ds, block, target_ranges_m=targets), args.repeat)
+        t_view = timed(lambda: write_rrd(ds, out, session=layout,
+                                         options=ViewOptions(max_frames=args.frames)), args.repeat)
+        size_all = out.stat().st_size
+        quarter = max(1, args.frames // 4)
+        t_dec = timed(lambda: write_rrd(ds, out, session=layout, options=ViewOptions(max_frames=quarter)),
+                      args.repeat)
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"chain           {t_chain:7.2f} s  ({args.frames / t_chain:5.1f} frames/s)")
+    print(f"view            {t_view:7.2f} s  ratio view / chain = {t_view / t_chain:.2f}  (target <= 2)")
+    print(f"view_decimated  {t_dec:7.2f} s  ratio = {t_dec / t_chain:.2f}  (maps for {quarter} frames)")
+    print(f".rrd size: {size_all / 2**20:.1f} MiB for {args.frames} mapped frames "
+          f"({size_all / args.frames / 2**20:.2f} MiB per frame)")
+    print(f"peak resident memory: {peak_mib:.0f} MiB (cube itself {ds['adc'].nbytes / 2**20:.0f} MiB)")
+
+
+if __name__ == "__main__":
+    main()
