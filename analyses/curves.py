@@ -134,7 +134,8 @@ def _range_and_similarity(
     host = getattr(session, "waveform", None)
     interferers = getattr(session, "interferers", ())
     if host is not None and interferers and loss is not None:
-        sims = interferer_similarity(host, interferers)
+        band = dict(getattr(session, "simulation", {}) or {}).get("carrier_band_hz")
+        sims = interferer_similarity(host, interferers, carrier_band_hz=None if band is None else tuple(band))
         sets = session.active_sets(
             frames["frame"].values, frames["frame_time_s"].values if "frame_time_s" in frames.coords else None
         )

@@ -139,6 +139,17 @@ def claims(
                 "field-radar-a, measured rise in the radar equation",
             )
         )
+        if "field-radar-a" in expected:
+            closed = float(expected["field-radar-a"][0])
+            rows.append(
+                _row(
+                    "Radar A field: loss of maximum range with 15 interferers",
+                    31.0,
+                    100 * (1 - 10 ** (-closed / 40)),
+                    "%",
+                    "field-radar-a twin, closed-form rise in the radar equation",
+                )
+            )
         if fa.metrics.get("max_abs_difference_db") is not None:
             rows.append(
                 _row(
@@ -270,8 +281,15 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], *, seed: int | None = None
         "`fixtures/` (simulated recordings with impairments the twin does not model; see "
         "`fixtures/make_fixtures.py`). *Measured* values come from the session's data through the chain "
         "and the analyses; *closed form* values are the simulator's expected noise-floor rise for the "
-        "session's set-up (what a long recording averages to; the small bundled sessions have 4-6 frames "
-        "per step, so their measured rises scatter around it).",
+        "session's set-up (what a long recording averages to).",
+        "",
+        "Read the *measured* rows with care: an interferer's ramps overlap the host's in time and RF in only "
+        "a few per cent of the host's frames (its frame duty is 10-30 % and its carrier is redrawn every "
+        "frame), and each bundled session has only 4-6 short frames per activation step, so a step sees "
+        "a handful of strong hits or none and its measured value scatters widely around the closed form. "
+        "The simulated twin replays the same interference events (the session records their seed), which "
+        "is why measurement and twin agree within the tolerance while both can differ from the paper. "
+        "The closed-form rows are the like-for-like comparison with the paper's long recordings.",
         "",
         "| claim | paper | radarlab | difference | unit | source |",
         "|---|---:|---:|---:|---|---|",

@@ -32,8 +32,9 @@ __all__ = [
 ]
 
 
-def waveform_similarity(host: Waveform, slope_hz_per_s: float,
-                        band_hz: tuple[float, float] | None = None) -> float:
+def waveform_similarity(
+    host: Waveform, slope_hz_per_s: float, band_hz: tuple[float, float] | None = None
+) -> float:
     """In-band fraction of the host chirp for an interferer of slope ``slope_hz_per_s`` (1).
 
     ``band_hz`` is the interferer's RF sweep (start, stop); when given and disjoint from the
@@ -64,17 +65,21 @@ def _overlap_probability(host: Waveform, sweep_hz: float, carrier_range_hz: tupl
     return float(max(0.0, b - a) / (hi - lo))
 
 
-def _interferer_similarity(waveform: str | Mapping[str, Any], host: Waveform) -> float:
+def _interferer_similarity(
+    waveform: str | Mapping[str, Any], host: Waveform, carrier_band_hz: tuple[float, float] | None = None
+) -> float:
     if isinstance(waveform, str):
         try:
             spec = RADAR_TYPES[waveform.upper()]
         except KeyError:
-            raise ValueError(f"unknown interferer waveform preset {waveform!r}; expected one of "
-                             f"{sorted(RADAR_TYPES)}") from None
+            raise ValueError(
+                f"unknown interferer waveform preset {waveform!r}; expected one of {sorted(RADAR_TYPES)}"
+            ) from None
         lo, hi = spec.slope_range_hz_per_s
         slope = float(np.clip(host.slope_hz_per_s, lo, hi))
         sweep = slope * float(np.mean(spec.chirp_duration_range_s))
-        return waveform_similarity(host, slope) * _overlap_probability(host, sweep, spec.carrier_range_hz)
+        band = tuple(carrier_band_hz) if carrier_band_hz is not None else spec.carrier_range_hz
+        return waveform_similarity(host, slope) * _overlap_probability(host, sweep, band)
     slope = float(waveform["slope_hz_per_s"])
     band = None
     if "carrier_hz" in waveform and "chirp_duration_s" in waveform:
@@ -83,15 +88,19 @@ def _interferer_similarity(waveform: str | Mapping[str, Any], host: Waveform) ->
     return waveform_similarity(host, slope, band)
 
 
-def interferer_similarity(host: Waveform, interferers: Sequence[Any]) -> dict[int, float]:
+def interferer_similarity(
+    host: Waveform, interferers: Sequence[Any], *, carrier_band_hz: tuple[float, float] | None = None
+) -> dict[int, float]:
     """Similarity (see :func:`waveform_similarity`) of every interferer, keyed by its ``id``.
 
     ``interferers``: objects with ``id`` and ``waveform`` (a preset name or a mapping of
-    waveform keys), e.g. :class:`ingest.session.Interferer`.
+    waveform keys), e.g. :class:`ingest.session.Interferer`. ``carrier_band_hz``: where the
+    ramps of preset-type interferers start (a session's ``[simulation] carrier_band_hz``;
+    default the type's own range, 77-81 GHz).
     """
     out: dict[int, float] = {}
     for itf in interferers:
-        out[int(itf.id)] = _interferer_similarity(itf.waveform, host)
+        out[int(itf.id)] = _interferer_similarity(itf.waveform, host, carrier_band_hz)
     return out
 
 
@@ -110,8 +119,10 @@ def similarity_steps(
     ``step``, and the attribute ``first_similar_n_active`` (-1 if never).
     """
     counts = np.asarray(n_active, dtype=np.int64)
-    n_sim = np.array([sum(similarity.get(int(i), 0.0) >= threshold for i in active_sets.get(int(n), ()))
-                      for n in counts], dtype=np.int64)
+    n_sim = np.array(
+        [sum(similarity.get(int(i), 0.0) >= threshold for i in active_sets.get(int(n), ())) for n in counts],
+        dtype=np.int64,
+    )
     first = int(counts[np.argmax(n_sim > 0)]) if np.any(n_sim > 0) else -1
     return xr.Dataset(
         {
@@ -146,10 +157,16 @@ def extra_loss(loss_db: xr.DataArray, n_similar_active: xr.DataArray) -> xr.Data
     mean_extra = float(np.nanmean(extra)) if np.any(m > 0) else float("nan")
     return xr.Dataset(
         {
-            "predicted_loss_db": ("step", predicted, {
-                "units": "dB", "long_name": "loss expected from the dissimilar interferers"}),
-            "extra_loss_db": ("step", extra, {
-                "units": "dB", "long_name": "extra loss of similar interferers"}),
+            "predicted_loss_db": (
+                "step",
+                predicted,
+                {"units": "dB", "long_name": "loss expected from the dissimilar interferers"},
+            ),
+            "extra_loss_db": (
+                "step",
+                extra,
+                {"units": "dB", "long_name": "extra loss of similar interferers"},
+            ),
         },
         coords={"step": loss_db["step"].values, "n_active": ("step", n.astype(np.int64), {"units": "1"})},
         attrs={"inr_per_interferer": c, "mean_extra_loss_db": mean_extra},
