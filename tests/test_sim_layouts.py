@@ -281,3 +281,17 @@ def test_session_twin_takes_the_recordings_frame_count_and_timed_plan(tmp_path):
     lay = load_layout(path)
     assert lay.n_frames == 7                                   # the recording's frames
     assert lay.activation == ((0, frozenset()), (3, frozenset({1})))  # 0.2 s at 15 FPS = frame 3
+
+
+def test_simulate_command_lazy_run_equals_eager(tmp_path, monkeypatch):
+    """Past LAZY_BYTES the command simulates frame by frame while writing: same samples."""
+    from radarlab.cli import cli
+    from radarlab.commands import simulate_cmd
+
+    args = ["simulate", "anechoic", "--frames", "3", "--chirps", "8", "--seed", "5", "-o"]
+    assert CliRunner().invoke(cli, [*args, str(tmp_path / "eager.nc")]).exit_code == 0
+    monkeypatch.setattr(simulate_cmd, "LAZY_BYTES", 1)
+    res = CliRunner().invoke(cli, [*args, str(tmp_path / "lazy.nc")])
+    assert res.exit_code == 0, res.output
+    eager, lazy = read_netcdf(tmp_path / "eager.nc"), read_netcdf(tmp_path / "lazy.nc")
+    assert np.array_equal(eager["adc"].values, lazy["adc"].values)

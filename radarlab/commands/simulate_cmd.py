@@ -4,7 +4,9 @@ detection-level radars B and C, as a detection dataset through the chain's detec
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import sys
 from pathlib import Path
 
 import click
@@ -14,6 +16,24 @@ from radarlab.commands.common import emit_json, json_option, progress
 
 #: radar -> detector of its detection-level twin (Radar B: CA-CFAR, Radar C: fixed threshold)
 DETECTION_RADARS = {"B": "ca_cfar", "C": "fixed"}
+#: above this many bytes of ADC samples the run is simulated lazily, frame by frame, while writing
+LAZY_BYTES = 512 * 2**20
+
+
+@contextlib.contextmanager
+def _frame_progress(n_frames: int, label: str):
+    """A click bar on stderr advanced by every simulated frame of a lazy (dask) run."""
+    from dask.callbacks import Callback
+
+    with click.progressbar(length=n_frames, label=label, file=sys.stderr, show_pos=True) as bar:
+
+        class _Frames(Callback):
+            def _posttask(self, key, result, dsk, state, worker_id):  # noqa: ANN001 - dask's hook
+                if str(key).startswith("simulate-frame-"):
+                    bar.update(1)
+
+        with _Frames():
+            yield
 
 
 @click.command("simulate")
@@ -78,6 +98,8 @@ def simulate(
     scene = build_scene(layout, scene_rng)
     host = layout.host
     run_state = run_rng.bit_generator.state
+    w = host.waveform
+    lazy = layout.n_frames * w.n_chirps * w.n_rx * w.n_samples * 8 > LAZY_BYTES
     ds = simulate_adc(
         host,
         scene,
@@ -85,23 +107,26 @@ def simulate(
         rng=run_rng,
         progress=lambda it: progress(it, "simulating frames", length=layout.n_frames),
         attrs={"seed": int(seed)},
+        lazy=lazy,
     )
     kind = output_kind
     if kind == "auto":
         kind = "detections" if host.radar.upper() in DETECTION_RADARS else "adc"
-    if kind == "detections":
-        out_ds = simulate_detections(
-            host,
-            scene,
-            n_frames=layout.n_frames,
-            rng=run_rng,
-            adc=ds,
-            detector=DETECTION_RADARS.get(host.radar.upper(), "ca_cfar"),
-        )
-        out_ds.attrs["seed"] = int(seed)
-    else:
-        out_ds = ds
-    path = write_netcdf(out_ds, output)
+    bar = _frame_progress(layout.n_frames, "simulating frames") if lazy else contextlib.nullcontext()
+    with bar:
+        if kind == "detections":
+            out_ds = simulate_detections(
+                host,
+                scene,
+                n_frames=layout.n_frames,
+                rng=run_rng,
+                adc=ds,
+                detector=DETECTION_RADARS.get(host.radar.upper(), "ca_cfar"),
+            )
+            out_ds.attrs["seed"] = int(seed)
+        else:
+            out_ds = ds
+        path = write_netcdf(out_ds, output)
     if not as_json:
         click.echo(f"wrote {path} ({kind}, {layout.n_frames} frames, layout {layout.name})", err=True)
         return

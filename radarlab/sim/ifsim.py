@@ -235,26 +235,50 @@ def simulate_adc(
     interference: bool = True,
     progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
     attrs: dict[str, Any] | None = None,
+    lazy: bool = False,
 ) -> xr.Dataset:
     """Simulate ``n_frames`` frames and return an ADC dataset (:func:`radarlab.datasets.adc_dataset`,
     ``source="simulation"``, ``format="simulation"``) with ``active_interferers`` per frame.
 
-    ``progress`` wraps the frame iterator (e.g. :func:`radarlab.commands.common.progress`)."""
+    ``progress`` wraps the frame iterator (e.g. :func:`radarlab.commands.common.progress`).
+    ``lazy=True`` returns a dask-backed ``adc`` with one chunk per frame, each frame simulated
+    when computed (e.g. while :func:`radarlab.io.write_netcdf` writes it), so a long twin never
+    sits in memory whole; the samples are the same as the eager run's (per-frame streams)."""
     if isinstance(n_frames, bool) or int(n_frames) < 1:
         raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}")
     w = host.waveform
     n_frames = int(n_frames)
     first = (w.n_loops, w.n_virtual, w.n_samples) if w.n_tx > 1 else (w.n_chirps, w.n_rx, w.n_samples)
-    cube = np.empty((n_frames, *first), dtype=np.complex64)
-    active = np.zeros(n_frames, dtype=np.int32)
-    it: Iterable[tuple[int, np.ndarray, int]] = iter_frames(
-        host, scene, n_frames=n_frames, rng=rng, noise=noise, interference=interference
-    )
-    if progress is not None:
-        it = progress(it)
-    for f, frame_cube, n_active in it:
-        cube[f] = frame_cube
-        active[f] = n_active
+    active = np.array([len(scene.active_ids(f)) for f in range(n_frames)], dtype=np.int32)
+    if lazy:
+        import dask
+        import dask.array as da
+
+        streams = FrameStreams(rng)
+
+        def one(f: int) -> np.ndarray:
+            return _frame(host, scene, f, streams, noise=noise, interference=interference)[0][None]
+
+        cube = da.concatenate(
+            [
+                da.from_delayed(
+                    dask.delayed(one, name=f"simulate-frame-{streams.entropy}-{f}")(f),
+                    shape=(1, *first),
+                    dtype=np.complex64,
+                )
+                for f in range(n_frames)
+            ],
+            axis=0,
+        )
+    else:
+        cube = np.empty((n_frames, *first), dtype=np.complex64)
+        it: Iterable[tuple[int, np.ndarray, int]] = iter_frames(
+            host, scene, n_frames=n_frames, rng=rng, noise=noise, interference=interference
+        )
+        if progress is not None:
+            it = progress(it)
+        for f, frame_cube, _ in it:
+            cube[f] = frame_cube
     frame_time = np.array([host.frame_start_s(f) for f in range(n_frames)])
     all_attrs = {
         "simulation_scene": scene.name,
