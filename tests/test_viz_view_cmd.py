@@ -132,7 +132,9 @@ def test_frames_argument(session_dir, capsys):
 def _listen_addresses(port: int) -> set[str]:
     """Local addresses of the TCP sockets listening on ``port`` (from /proc/net/tcp)."""
     out = set()
-    for line in open("/proc/net/tcp").read().splitlines()[1:]:
+    with open("/proc/net/tcp") as fh:
+        lines = fh.read().splitlines()[1:]
+    for line in lines:
         local, _, state = line.split()[1:4]
         addr_hex, port_hex = local.split(":")
         if int(port_hex, 16) == port and state == "0A":  # LISTEN
