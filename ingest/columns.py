@@ -814,12 +814,12 @@ def _frames(
             fix="give frame_column, or remove all_frames",
         )
 
-    def check_order(arr: np.ndarray, what: str, row_numbers: np.ndarray | None) -> None:
+    def check_order(arr: np.ndarray, what: str, row_numbers: np.ndarray | None, unit: str = "row") -> None:
         i = _first_backwards(arr)
         if i is not None:
             row = i if row_numbers is None else int(row_numbers[i])
             raise InputError(
-                f"{what} goes backwards at row {row} ({arr[i]:.9g} after {arr[i - 1]:.9g})",
+                f"{what} goes backwards at {unit} {row} ({arr[i]:.9g} after {arr[i - 1]:.9g})",
                 path=path,
                 fix="set sort = true in [recording] to sort the rows",
             )
@@ -842,7 +842,7 @@ def _frames(
                 row_frame = rank[row_frame]
                 ft = ft[perm]
             else:
-                check_order(ft, "frame time", frames)
+                check_order(ft, "frame time", None, unit="frame (message / sample / element)")
         if options.sort:
             order = np.lexsort((t, row_frame)) if t is not None else np.argsort(row_frame, kind="stable")
             row_frame = row_frame[order]

@@ -230,3 +230,20 @@ def test_whitespace_delimiter_comment_and_radar(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such file"):
         open_csv([tmp_path / "nope.csv"])
+
+
+def test_container_frames_time_backwards_and_sort(tmp_path):
+    """Frames delimited by the container (ROS messages, MDF samples): their times must not go
+    backwards; sort = true reorders the frames by time and numbers them again from 0."""
+    table = ColumnTable({"range_m": np.array([1.0, 2.0, 3.0]), "azimuth_deg": np.zeros(3),
+                         "velocity_mps": np.zeros(3), "snr_db": np.array([10.0, 20.0, 30.0])},
+                        row_frame=np.array([0, 1, 1]), frame_time_s=np.array([0.2, 0.1, 0.3]), n_frames=3)
+    with pytest.raises(InputError, match=r"frame time goes backwards at frame \(message / sample / element\) 1"):
+        detections_from_table(table, parse_options({}), paths=[tmp_path], format="test")
+    ds = detections_from_table(table, parse_options({"sort": True}), paths=[tmp_path], format="test")
+    np.testing.assert_allclose(ds["frame_time_s"], [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(ds["n_detections"], [2, 1, 0])  # the empty third frame is kept
+    np.testing.assert_array_equal(ds["range_m"], [2.0, 3.0, 1.0])
+    np.testing.assert_allclose(ds["time_s"], [0.1, 0.1, 0.2])
+    with pytest.raises(InputError, match="delimits its frames itself"):
+        detections_from_table(table, parse_options({"frame_gap_s": 0.1}), paths=[tmp_path], format="test")
