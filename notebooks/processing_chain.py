@@ -62,8 +62,11 @@ def bundled_adc_session():
     from ingest.formats import FORMATS
     from ingest.session import load_session
 
-    root = Path.cwd().parent / "fixtures"
-    for manifest in sorted(root.glob("*/session.toml")):
+    here = Path.cwd()
+    roots = [d / "fixtures" for d in (here, *here.parents[:2]) if (d / "fixtures").is_dir()]
+    if not roots:
+        return None
+    for manifest in sorted(roots[0].glob("*/session.toml")):
         s = load_session(manifest)
         if s.recording is not None and FORMATS.get(s.recording.format) and \
                 FORMATS[s.recording.format].kind in ("adc", "any"):
