@@ -232,3 +232,43 @@ def test_rerun_writes_an_rrd(reports, tmp_path):
     rrd = tmp_path / "r" / "anechoic-radar-a.rrd"
     assert rrd.is_file()
     assert RrdReader(str(rrd)).recordings()
+
+
+def test_similar_waveforms_are_marked_where_radars_21_to_30_come_on(reports):
+    _, _, out = reports
+    metrics = json.loads((out["field-radar-b"][0] / "metrics.json").read_text())
+    m = metrics["measured"]
+    assert m["attrs"]["first_similar_n_active"] == 21
+    assert m["attrs"]["similar_interferers"] == ",".join(str(i) for i in range(21, 31))
+    assert m["n_similar_active"] == [max(0, n - 20) for n in m["n_active"]]
+    assert all(v is None for v in m["extra_loss_db"][:21])
+    assert all(v is not None for v in m["extra_loss_db"][21:])
+
+
+def test_the_generator_makes_the_committed_fixtures(tmp_path):
+    import sys
+
+    import numpy as np
+    import pandas as pd
+
+    sys.path.insert(0, str(FIXTURES))
+    try:
+        import make_fixtures
+    finally:
+        sys.path.remove(str(FIXTURES))
+    for name in ("field-radar-b", "anechoic-radar-a"):
+        made = make_fixtures.make_fixture(name, tmp_path)
+        ref = FIXTURES / name
+        assert sorted(p.name for p in made.iterdir()) == sorted(p.name for p in ref.iterdir())
+        assert (made / "session.toml").read_text() == (ref / "session.toml").read_text()
+        for f in made.iterdir():
+            if f.suffix == ".bin":
+                a = np.frombuffer(f.read_bytes(), dtype="<i2").astype(int)
+                b = np.frombuffer((ref / f.name).read_bytes(), dtype="<i2").astype(int)
+                assert a.shape == b.shape and np.abs(a - b).max() <= 1
+            elif f.suffix == ".csv":
+                a, b = pd.read_csv(f), pd.read_csv(ref / f.name)
+                assert a.shape == b.shape
+                np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), atol=0.02)
+            else:
+                assert f.read_text() == (ref / f.name).read_text()
