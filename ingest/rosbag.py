@@ -16,6 +16,7 @@ Range, azimuth and elevation are derived from x, y, z (x forward, y left, z up).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ import xarray as xr
 from ingest.columns import (
     ColumnOptions,
     ColumnTable,
+    IngestWarning,
     open_log,
 )
 from radarlab.errors import InputError
@@ -98,6 +100,13 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
                     fix="record the radar's PointCloud2 topic, or name it with topic = ...",
                 )
             topic = clouds[0]
+            if len(set(clouds)) > 1:
+                warnings.warn(
+                    f"{path}: several PointCloud2 topics ({', '.join(dict.fromkeys(clouds))}); reading "
+                    f"{topic}; choose another with topic = ... in [recording]",
+                    IngestWarning,
+                    stacklevel=4,
+                )
         elif topic not in topics:
             raise InputError(
                 f"no topic {topic!r}; the bag has: {', '.join(f'{t} ({m})' for t, m in topics.items())}",

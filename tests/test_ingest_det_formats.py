@@ -318,19 +318,24 @@ def test_ros1_bag_round_trip_record_time(tmp_path, truth):
     with Writer(path) as w:
         imu = w.add_connection("/imu", "std_msgs/msg/Header", typestore=ts)
         conn = w.add_connection("/radar/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
+        other = w.add_connection("/radar2/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
+        w.write(other, int(RECORD_NS[0]), ts.serialize_ros1(_pointcloud2(ts, _clouds_one_point(), 0, True),
+                                                            "sensor_msgs/msg/PointCloud2"))
         for pts, rec in zip(_clouds(truth), RECORD_NS):
             w.write(imu, int(rec) - 1000, ts.serialize_ros1(
                 ts.types["std_msgs/msg/Header"](seq=0, stamp=ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
                                                 frame_id=""), "std_msgs/msg/Header"))
             w.write(conn, int(rec), ts.serialize_ros1(_pointcloud2(ts, pts, 0, True), "sensor_msgs/msg/PointCloud2"))
-    ds = open_rosbag([path])
+    with pytest.warns(UserWarning, match="several PointCloud2 topics .*reading /radar/points"):
+        ds = open_rosbag([path])
+    assert open_rosbag([path], options={"topic": "/radar2/points"}).sizes["frame"] == 1
     expect = truth.assign(time_s=truth["time_s"] + 1_700_000_000.0)
     _check_ros(ds, expect, rtol=2e-6)
     assert ds.attrs["time_source"].startswith("bag record time")
     assert ds.attrs["ros_topic"] == "/radar/points"
     np.testing.assert_allclose(ds["frame_time_s"].values, RECORD_NS * 1e-9, rtol=0, atol=1e-6)
     with pytest.raises(InputError, match="zero header.stamp"):
-        open_rosbag([path], options={"time_source": "header"})
+        open_rosbag([path], options={"time_source": "header", "topic": "/radar/points"})
     with pytest.raises(InputError, match=r"topic '/imu' carries std_msgs/msg/Header"):
         open_rosbag([path], options={"topic": "/imu"})
     with pytest.raises(InputError, match="no topic '/none'; the bag has: /imu"):
