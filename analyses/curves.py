@@ -34,7 +34,7 @@ from analyses.max_range import measured_max_range, predicted_max_range, target_d
 from analyses.noise_floor import noise_floor_steps
 from analyses.pd import detection_rate_steps, false_detections_steps
 from analyses.similarity import extra_loss, interferer_similarity, similarity_steps
-from analyses.snr import snr_steps
+from analyses.snr import snr_steps, target_snr_from_log
 from analyses.steps import NoCleanStepError, baseline_step, frame_steps
 from radarlab.errors import InputError
 
@@ -251,7 +251,7 @@ def detection_curves(
     cfg = cfg or AnalysisConfig()
     warnings: list[str] = []
     base = _baseline(n_false, cfg, warnings)
-    snr = snr_db.where(detected.astype(bool))
+    snr = target_snr_from_log(detected, snr_db)
     parts = [
         snr_steps(snr, how=cfg.snr_averaging, baseline=base),
         xr.Dataset({"detection_rate": detection_rate_steps(detected)}),

@@ -59,5 +59,5 @@ def snr_steps(
 
 def target_snr_from_log(detected: xr.DataArray, snr_db: xr.DataArray) -> xr.DataArray:
     """The logged SNR of each reference target per frame: ``snr_db`` where ``detected``,
-    NaN elsewhere (both (frame, target), e.g. from :func:`analyses.association`)."""
+    NaN elsewhere (both (frame, target), e.g. from :func:`analyses.association.associate_targets`)."""
     return snr_db.where(detected.astype(bool)).assign_attrs(units="dB")
