@@ -316,10 +316,15 @@ def detection_dataset(
     frames = np.unique(det_frame) if frame is None else _as_array("frame", frame, None, np.int64)
     if np.any(np.diff(frames) <= 0):
         raise SchemaError("frame numbers must be strictly increasing")
-    if n and not np.all(np.isin(det_frame, frames)):
-        bad = det_frame[~np.isin(det_frame, frames)][0]
-        raise SchemaError(f"detection_frame {bad} is not one of the dataset's frames")
+    # one binary search gives both the membership test and each detection's frame position
     pos = np.searchsorted(frames, det_frame)
+    if n:
+        inside = pos < frames.shape[0]
+        member = np.zeros(n, dtype=bool)
+        member[inside] = frames[pos[inside]] == det_frame[inside]
+        if not member.all():
+            bad = det_frame[~member][0]
+            raise SchemaError(f"detection_frame {bad} is not one of the dataset's frames")
     counts = np.bincount(pos, minlength=frames.shape[0]).astype(np.int32)
     if frame_time_s is None:
         if time_s is None:
