@@ -154,12 +154,20 @@ def test_predefined_frequency_and_tf_coding_transformations():
     r = draw_mount_waveforms(6, np.random.default_rng(1))
     mounts = np.tile(np.arange(7), 6)
     lanes = np.repeat(np.arange(6), 7)
+    # default plan: one 4/7 GHz band per mounting position, in mount order
     f, _ = transform_radars("predefined_frequency", r, mounts, lanes, plan)
+    width = 4e9 / 7
+    assert f.carrier_lo_hz[:7] == pytest.approx(77e9 + width * np.arange(7))
+    assert np.all(f.sweep_hz <= f.carrier_hi_hz - f.carrier_lo_hz)
+    # the bandwidth cost: every SBZA (sweeps 700-975 MHz) is shortened to the 571 MHz band
+    sbza = r.kind == 2
+    assert np.all(r.sweep_hz[sbza] > width) and np.all(f.sweep_hz[sbza] <= width)
+    assert np.array_equal(f.slope_hz_per_s, r.slope_hz_per_s)  # same slope, shorter ramp
+    # the class plan: front LRR and front SRR share 77-78 GHz; the rear SRR sits in 79-80 GHz
+    c, _ = transform_radars("predefined_frequency", r, mounts, lanes, replace(plan, frequency_plan="class"))
     lo, hi = subband_hz(np.arange(4), 4)
     assert (hi - lo).tolist() == [1e9] * 4
-    # front LRR and front SRR share 77-78 GHz; the rear SRR sits in 79-80 GHz
-    assert f.carrier_lo_hz[0] == 77e9 and f.carrier_lo_hz[3] == 77e9 and f.carrier_lo_hz[4] == 79e9
-    assert np.all(f.sweep_hz <= f.carrier_hi_hz - f.carrier_lo_hz)
+    assert c.carrier_lo_hz[0] == 77e9 and c.carrier_lo_hz[3] == 77e9 and c.carrier_lo_hz[4] == 79e9
     tf, timing = transform_radars("time_frequency_coding", r, mounts, lanes, plan)
     slot, band = tf_resource(lanes, mounts, plan)
     pairs = set(zip(slot.tolist(), band.tolist(), strict=True))
@@ -180,6 +188,10 @@ def test_polarization_and_dither():
     assert f[0] == 1.0
     assert 10 * np.log10(f[1]) == pytest.approx(-15.0)
     assert 10 * np.log10(f[2]) == pytest.approx(-5.0)
+    # off boresight the isolation falls linearly: 45 deg -> 15 - 10 / 2 = 10 dB, 90 deg -> 5 dB
+    g = polarization_factor(np.array([1, 1, 0]), 0, np.zeros(3, bool), plan, np.radians([45.0, 90.0, 45.0]))
+    assert 10 * np.log10(g[:2]) == pytest.approx([-10.0, -5.0])
+    assert g[2] == 1.0
     d = dither_offsets_s(RADAR_A, 8e-6, np.random.default_rng(0), plan)
     assert d.shape == (RADAR_A.n_chirps,) and d.min() >= 0 and d.max() < 8e-6
     assert d.std() == pytest.approx(8e-6 / np.sqrt(12), rel=0.1)

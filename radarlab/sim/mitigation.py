@@ -9,23 +9,26 @@ below changes.
     clocks (random phase, clock drift), every radar vertically polarised.
 
 ``predefined_frequency`` (MOSARIM: frequency bands by mounting position)
-    77-81 GHz is split into ``len(FREQUENCY_CLASSES)`` equal sub-bands, one per position
-    class (front centre, front corners, rear centre, rear corners: 1 GHz each). Every radar,
-    the host included, redraws its ramp start per frame inside its class's sub-band. A sweep
-    wider than the sub-band is shortened to fit (same slope, shorter ramp): that is the
-    bandwidth cost -- the host's range resolution coarsens by the bandwidth ratio and its
-    echo energy (samples per chirp) falls by the same ratio (an SNR cost in dB of
-    10 log10(ratio)). With 1 GHz sub-bands every paper waveform fits (widest: 39 MHz/us x
-    25 us = 975 MHz), so the cost appears only with finer plans
-    (:attr:`MitigationPlan.frequency_subbands`). The price that remains is physical: radars
-    of one class now share a quarter of the band, so when they meet they collide more often.
+    77-81 GHz is split into one sub-band per mounting position (``frequency_plan = "mount"``,
+    default: 7 bands of 571 MHz -- front LRR, front SRR, rear SRR and the four corners each
+    their own) or per position class (``"class"``: front centre, front corners, rear centre,
+    rear corners, 1 GHz each). Every radar, the host included, redraws its ramp start per
+    frame inside its sub-band. A sweep wider than the sub-band is shortened to fit (same
+    slope, shorter ramp): that is the bandwidth cost -- the host's range resolution coarsens
+    by the bandwidth ratio and its echo energy (samples per chirp) falls by the same ratio, an
+    SNR cost of 10 log10(ratio) dB. With 571 MHz bands every SBZA (700-975 MHz sweeps) and the
+    widest SRRs pay it. A second price is physical: radars of one position now share a
+    seventh of the band, so when they meet they collide more often.
 
 ``predefined_polarization``
     Forward-facing radars transmit and receive vertical, backward-facing ones horizontal
     polarisation. Between orthogonal polarisations a direct path is attenuated by
-    ``polarization_isolation_db`` (15 dB, the paper). A wall reflection depolarises: after one
-    bounce the isolation left is ``reflected_isolation_db`` (default 5 dB, an assumption: the
-    paper says only that reflections limit the technique) and co-polarised pairs stay at 0 dB.
+    ``polarization_isolation_db`` (15 dB, the paper) on boresight; off boresight the
+    antennas' cross-polar discrimination falls, linearly with the larger of the two
+    off-boresight angles, to ``offaxis_isolation_db`` (5 dB) at 90 deg. A wall reflection
+    depolarises: after one bounce at most ``reflected_isolation_db`` (5 dB) is left (an
+    assumption: the paper says only that reflections limit the technique); co-polarised pairs
+    stay at 0 dB.
 
 ``time_dithering``
     The host delays each chirp by a random amount, uniform in [0, ``dither_fraction`` x the
@@ -63,6 +66,7 @@ __all__ = [
     "MitigationPlan",
     "check_technique",
     "dither_offsets_s",
+    "frequency_band",
     "fit_sweep",
     "host_polarization",
     "polarization_factor",
@@ -97,8 +101,10 @@ class MitigationPlan:
     """Parameters of the techniques (see the module docstring)."""
 
     frequency_subbands: int = len(FREQUENCY_CLASSES)
+    frequency_plan: str = "mount"  # or "class": one sub-band per position class (4)
     polarization_isolation_db: float = 15.0
     reflected_isolation_db: float = 5.0
+    offaxis_isolation_db: float = 5.0
     dither_fraction: float = 1.0
     tf_frame_period_s: float = 0.04
     tf_time_slots: int = 4
@@ -110,6 +116,8 @@ class MitigationPlan:
             raise ValueError(
                 f"frequency_subbands must be >= {len(FREQUENCY_CLASSES)} (one per position class)"
             )
+        if self.frequency_plan not in ("class", "mount"):
+            raise ValueError(f"frequency_plan must be 'class' or 'mount', got {self.frequency_plan!r}")
         if not 0.0 <= self.dither_fraction <= 1.0:
             raise ValueError(f"dither_fraction must lie in [0, 1], got {self.dither_fraction}")
         if self.tf_time_slots < 1 or self.tf_subbands < 1:
@@ -125,6 +133,15 @@ def class_index(mount_ids: np.ndarray) -> np.ndarray:
     """Position-class index (into :data:`FREQUENCY_CLASSES`) of each mount id."""
     table = np.array([FREQUENCY_CLASSES.index(m.position_class) for m in MOUNTS])
     return table[np.asarray(mount_ids, dtype=int)]
+
+
+def frequency_band(mount_ids: np.ndarray, plan: MitigationPlan) -> tuple[np.ndarray, np.ndarray]:
+    """Predefined-frequency sub-band edges (lo, hi), Hz, of each mount: by position class
+    (``plan.frequency_plan == "class"``, ``frequency_subbands`` bands) or one band per
+    mounting position (``"mount"``, 7 bands of 571 MHz)."""
+    if plan.frequency_plan == "mount":
+        return subband_hz(np.asarray(mount_ids, dtype=int), len(MOUNTS))
+    return subband_hz(class_index(mount_ids), plan.frequency_subbands)
 
 
 def subband_hz(index: np.ndarray, n_subbands: int) -> tuple[np.ndarray, np.ndarray]:
@@ -167,7 +184,7 @@ def transform_radars(
     n = len(radars)
     timing = {"synchronized": np.zeros(n, dtype=bool), "slot": np.full(n, -1)}
     if technique == "predefined_frequency":
-        lo, hi = subband_hz(class_index(mount_ids), plan.frequency_subbands)
+        lo, hi = frequency_band(mount_ids, plan)
         tc = fit_sweep(radars.slope_hz_per_s, radars.chirp_duration_s, hi - lo)
         return radars.replace(carrier_lo_hz=lo, carrier_hi_hz=hi, chirp_duration_s=tc), timing
     if technique == "time_frequency_coding":
@@ -203,13 +220,24 @@ def host_polarization(technique: str, mount_id: int) -> int:
 
 
 def polarization_factor(
-    tx_pol: np.ndarray, rx_pol: int, reflected: np.ndarray, plan: MitigationPlan
+    tx_pol: np.ndarray,
+    rx_pol: int,
+    reflected: np.ndarray,
+    plan: MitigationPlan,
+    off_boresight_rad: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Power factor of the polarisation mismatch on each path: 1 when co-polarised, else the
-    isolation of a direct path or, after a wall bounce, the reduced isolation."""
+    """Power factor of the polarisation mismatch on each path: 1 when co-polarised; else the
+    cross-polar isolation, ``polarization_isolation_db`` on boresight falling linearly with the
+    larger off-boresight angle of the two antennas (``off_boresight_rad``) to
+    ``offaxis_isolation_db`` at 90 deg (patch antennas lose cross-polar discrimination off axis),
+    and ``reflected_isolation_db`` after a wall bounce."""
     cross = np.asarray(tx_pol) != rx_pol
+    iso_db = np.full(cross.shape, float(plan.polarization_isolation_db))
+    if off_boresight_rad is not None:
+        frac = np.clip(np.abs(np.asarray(off_boresight_rad, dtype=float)) / (np.pi / 2), 0.0, 1.0)
+        iso_db = iso_db - (plan.polarization_isolation_db - plan.offaxis_isolation_db) * frac
     iso_db = np.where(
-        np.asarray(reflected, dtype=bool), plan.reflected_isolation_db, plan.polarization_isolation_db
+        np.asarray(reflected, dtype=bool), np.minimum(iso_db, plan.reflected_isolation_db), iso_db
     )
     return np.where(cross, 10.0 ** (-iso_db / 10.0), 1.0)
 

@@ -24,7 +24,7 @@ Host: the radar under test, drawn with :func:`radarlab.waveform.draw_radar` from
 ranges (one RX; EIRP from the table: P_t + 10 log10 #elements plus the gain), noise figure
 ``noise_figure_db`` (14 dB), ideal complex IF band [0, f_s). Reference target: a static point
 reflector on boresight at ``TARGETS[type]`` (range, RCS), which gives a clean post-processing
-SNR of 22-24 dB for every type (LRR: a car at 150 m; SRR, SBZA: a 0 dBsm object at 60 m;
+SNR of 16-18 dB for every type (LRR: 4 dBsm at 150 m; SRR, SBZA: -6 dBsm at 60 m;
 :func:`clean_snr_db` reports it).
 
 Reduced dwell (``DwellSize.chirps``): the host keeps every D-th chirp of its frame
@@ -69,9 +69,9 @@ from radarlab.sim.mitigation import (
     TECHNIQUES,
     MitigationPlan,
     check_technique,
-    class_index,
     dither_offsets_s,
     fit_sweep,
+    frequency_band,
     host_polarization,
     polarization_factor,
     radar_polarization,
@@ -129,7 +129,7 @@ CONFIGS: tuple[StudyConfig, ...] = tuple(
 )
 
 #: reference target per host type: (range_m, rcs_dbsm), on boresight, static
-TARGETS: dict[str, tuple[float, float]] = {"LRR": (150.0, 10.0), "SRR": (60.0, 0.0), "SBZA": (60.0, 0.0)}
+TARGETS: dict[str, tuple[float, float]] = {"LRR": (150.0, 4.0), "SRR": (60.0, -6.0), "SBZA": (60.0, -6.0)}
 
 
 def config_table() -> list[dict[str, object]]:
@@ -255,7 +255,7 @@ def _host_waveform(
     band = (77e9, 81e9)
     if technique in ("predefined_frequency", "time_frequency_coding"):
         if technique == "predefined_frequency":
-            lo, hi = subband_hz(class_index(np.array([host_mount])), plan.frequency_subbands)
+            lo, hi = frequency_band(np.array([host_mount]), plan)
         else:
             _, sub = tf_resource(np.array([host_lane]), np.array([host_mount]), plan)
             lo, hi = subband_hz(sub, plan.tf_subbands)
@@ -565,7 +565,11 @@ def _frame_interferers(
     j = paths.tx
     g_t = antenna_gain_db(r.kind[idx[j]], paths.aod_rad - bore[j])
     g_r = antenna_gain_db(np.full(len(j), host_kind), paths.aoa_rad - host_bore)
-    pol = polarization_factor(tr.pol[idx[j]], host_pol, paths.kind != PATH_DIRECT, plan)
+    off_t = np.abs(np.angle(np.exp(1j * (paths.aod_rad - bore[j]))))
+    off_r = np.abs(np.angle(np.exp(1j * (paths.aoa_rad - host_bore))))
+    pol = polarization_factor(
+        tr.pol[idx[j]], host_pol, paths.kind != PATH_DIRECT, plan, np.maximum(off_t, off_r)
+    )
     power = (
         eirp_w[j]
         * undb(g_t)

@@ -1,0 +1,110 @@
+"""Highway study benchmark: dwells per second per worker (reduced and full-size dwells), the
+speed-up from 1 to 2 dask workers on the same tasks, and the wall time of the full study
+(estimated from a measured sample when running it would take more than ~10 minutes).
+
+Run: ``python benchmarks/bench_highway.py [--full-sample N] [--tasks N]``. Ratios are against
+baselines measured in the same run (1 worker; the reduced dwell).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from radarlab.sim.mitigation import TECHNIQUES
+from radarlab.sim.study import CONFIGS, simulate_batch
+from radarlab.sim.sweep import SweepSpec, expected_tasks, full_spec, quick_spec, run_sweep, task_keys
+
+
+def serial_rate(spec: SweepSpec, n_tasks: int, seed: int = 1) -> tuple[float, int, float]:
+    """Dwells per second of one process on a spread sample of ``spec``'s tasks (after a warm-up
+    task per scenario so drops are cached, as they are on a worker)."""
+    keys = task_keys(spec)
+    rng = np.random.default_rng(seed)
+    sample = [keys[i] for i in rng.choice(len(keys), size=min(n_tasks, len(keys)), replace=False)]
+    for key in sample[:3]:
+        simulate_batch(key.config, key.technique, key.penetration, key.batch, spec.settings)
+    dwells = 0
+    start = time.perf_counter()
+    for key in sample:
+        dwells += simulate_batch(key.config, key.technique, key.penetration, key.batch, spec.settings)[
+            "n_dwells"
+        ]
+    elapsed = time.perf_counter() - start
+    return dwells / elapsed, dwells, elapsed
+
+
+def cluster_time(spec: SweepSpec, workers: int) -> tuple[float, float]:
+    """(wall time of the whole sweep including cluster start, cluster start alone), s."""
+    from dask.distributed import LocalCluster
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        with LocalCluster(
+            n_workers=workers, threads_per_worker=1, dashboard_address=":0", local_directory=tmp
+        ):
+            startup = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        run_sweep(spec, Path(tmp) / "cache", workers=workers, local_directory=tmp)
+        return time.perf_counter() - t1, startup
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--tasks", type=int, default=60, help="tasks in the 1-vs-2-worker comparison")
+    parser.add_argument("--full-sample", type=int, default=12, help="full-size tasks timed for the estimate")
+    args = parser.parse_args()
+
+    quick = quick_spec(5)
+    full = full_spec(5)
+    print(f"quick study: {expected_tasks(quick)} tasks; full study: {expected_tasks(full)} tasks")
+
+    rate_q, dw_q, t_q = serial_rate(quick, 40)
+    print(f"reduced dwell (32 chirps): {rate_q:8.1f} dwells/s per worker ({dw_q} dwells in {t_q:.1f} s)")
+    small_full = dataclasses.replace(
+        full, settings=dataclasses.replace(full.settings, dwells=25, batch_dwells=25)
+    )
+    rate_f, dw_f, t_f = serial_rate(small_full, args.full_sample)
+    print(
+        f"full-size dwell:           {rate_f:8.1f} dwells/s per worker ({dw_f} dwells in {t_f:.1f} s)"
+        f"  -> {rate_q / rate_f:.1f}x the reduced dwell's cost"
+    )
+
+    # 1 vs 2 workers on the same tasks (reduced dwells)
+    sub = SweepSpec(
+        configs=(6, 15, 24, 8, 17, 26),
+        techniques=TECHNIQUES[:2],
+        penetrations=(0.5, 1.0),
+        settings=dataclasses.replace(quick.settings, root_seed=9),
+    )
+    n = expected_tasks(sub)
+    t1, s1 = cluster_time(sub, 1)
+    t2, s2 = cluster_time(sub, 2)
+    print(
+        f"{n} tasks: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up {t1 / t2:.2f}x "
+        f"(target >= 1.7x; cluster start {s1:.1f} / {s2:.1f} s, not included)"
+    )
+
+    # full study estimate: every host frame of 10 s (25-30 FPS) x 27 configs x 5 techniques x 11 rates
+    frames = 275.0  # mean over host frame rates of 25-30 FPS (time-frequency coding: 25 FPS)
+    n_dwells = len(full.configs) * len(full.techniques) * len(full.penetrations) * frames
+    est_1 = n_dwells / rate_f
+    eff = t1 / t2 / 2.0
+    print(
+        f"full study: about {n_dwells:,.0f} full-size dwells -> {est_1 / 3600:.1f} h on 1 worker, "
+        f"{est_1 / (2 * eff) / 3600:.1f} h on 2 workers (estimated from the measured rate, not run)"
+    )
+    print(
+        f"quick study estimate: {expected_tasks(quick) * 16 / rate_q / (2 * eff):.0f} s on 2 workers "
+        f"(+ cluster start), {len(CONFIGS)} configs x {len(quick.techniques)} techniques x "
+        f"{len(quick.penetrations)} rates x {quick.settings.replicates} drops x 16 dwells"
+    )
+
+
+if __name__ == "__main__":
+    main()
