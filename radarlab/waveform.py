@@ -312,8 +312,10 @@ RADAR_TYPES: dict[str, RadarTypeSpec] = {
                           (20 * _US, 25 * _US), (77e9, 81e9), (128, 256), (25.0, 30.0), 4, 10.0, 12.8),
 }
 #: The paper's anechoic interferers are ultra-short-range radars running "waveforms consistent
-#: with the simulation settings": SRR ramps on a small 4-element front end.
-RADAR_TYPES["USRR"] = dataclasses.replace(RADAR_TYPES["SRR"], name="USRR", n_elements=4)
+#: with the simulation settings": SRR ramps, transmitted on one 10 dBm element at a time through
+#: a wide-field-of-view patch of about 6.5 dBi (+-60 deg), so EIRP 16.5 dBm. (A 4-element
+#: 12.8 dBi SRR front end would give 28.8 dBm, a beam far narrower than a USRR's.)
+RADAR_TYPES["USRR"] = dataclasses.replace(RADAR_TYPES["SRR"], name="USRR", n_elements=1, gain_dbi=6.5)
 
 
 def draw_waveform(

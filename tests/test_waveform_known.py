@@ -35,6 +35,8 @@ def test_eirp_bookkeeping():
     assert RADAR_TYPES["LRR"].eirp_dbm == pytest.approx(34.8, abs=0.05)
     assert RADAR_TYPES["SRR"].eirp_dbm == pytest.approx(31.8, abs=0.05)
     assert RADAR_TYPES["SBZA"].eirp_dbm == pytest.approx(28.8, abs=0.05)
+    # one 10 dBm element through a 6.5 dBi wide-FOV patch
+    assert RADAR_TYPES["USRR"].eirp_dbm == pytest.approx(16.5, abs=1e-9)
 
 
 @pytest.mark.parametrize("kind", ["LRR", "SRR", "SBZA", "USRR"])

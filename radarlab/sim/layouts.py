@@ -21,10 +21,10 @@ case, and used by every preset):
 * ``NOISE_FIGURE_DB = 14`` - a 77 GHz CMOS receiver (TI AWR-class data sheets: 12-15 dB).
 * Receive gain toward the interferers: the host's peak ``rx_gain_dbi = 14`` with no pattern -
   in both set-ups the interferer arrays stand in front of the host, inside its main beam.
-* ``USRR_EIRP_DBM = 16.5`` - an ultra-short-range radar transmits on one 10 dBm element at a time
-  through a wide-field-of-view patch of about 6.5 dBi (+-60 deg FOV); this is also the class of
-  small radar that the field set-up runs at 14.2 dBm. (The 4-element 12.8 dBi SRR bookkeeping of
-  ``RADAR_TYPES["USRR"]`` would give 28.8 dBm, a beam far narrower than a USRR's.)
+* ``USRR_EIRP_DBM = RADAR_TYPES["USRR"].eirp_dbm = 16.5`` - an ultra-short-range radar transmits
+  on one 10 dBm element at a time through a wide-field-of-view patch of about 6.5 dBi (+-60 deg
+  FOV); this is also the class of small radar that the field set-up runs at 14.2 dBm. (A
+  4-element 12.8 dBi SRR front end would give 28.8 dBm, a beam far narrower than a USRR's.)
 * ``CARRIER_POLICY = "per_frame"`` - ramp starts redrawn every frame, uniform in 77-81 GHz: the
   expectation over hardware realisations (a fixed draw with five radars mostly hits nothing).
 * Clock drift ``DRIFT_PPM_STD = 20`` ppm (crystal tolerance), polarisation isolation 15 dB for
@@ -79,7 +79,7 @@ __all__ = [
 ]
 
 NOISE_FIGURE_DB = 14.0
-USRR_EIRP_DBM = 16.5
+USRR_EIRP_DBM = RADAR_TYPES["USRR"].eirp_dbm
 CARRIER_POLICY = "per_frame"
 DRIFT_PPM_STD = 20.0
 POLARIZATION_ISOLATION_DB = 15.0
