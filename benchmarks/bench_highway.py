@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -75,7 +76,8 @@ def main() -> None:
         f"  -> {rate_q / rate_f:.1f}x the reduced dwell's cost"
     )
 
-    # 1 vs 2 workers on the same tasks (reduced dwells)
+    # 1 vs 2 workers on the same tasks (reduced dwells); the machine's load says how many
+    # cores were really free
     sub = SweepSpec(
         configs=(6, 15, 24, 8, 17, 26),
         techniques=TECHNIQUES[:2],
@@ -83,24 +85,30 @@ def main() -> None:
         settings=dataclasses.replace(quick.settings, root_seed=9),
     )
     n = expected_tasks(sub)
+    start = time.perf_counter()
+    for key in task_keys(sub):
+        simulate_batch(key.config, key.technique, key.penetration, key.batch, sub.settings)
+    t0 = time.perf_counter() - start
+    load = os.getloadavg()[0]
     t1, s1 = cluster_time(sub, 1)
     t2, s2 = cluster_time(sub, 2)
     print(
-        f"{n} tasks: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up {t1 / t2:.2f}x "
-        f"(target >= 1.7x; cluster start {s1:.1f} / {s2:.1f} s, not included)"
+        f"{n} tasks: in-process {t0:.1f} s, 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up "
+        f"{t1 / t2:.2f}x (target >= 1.7x; cluster start {s1:.1f} / {s2:.1f} s, not included; "
+        f"load average {load:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after)"
     )
 
     # full study estimate: every host frame of 10 s (25-30 FPS) x 27 configs x 5 techniques x 11 rates
     frames = 275.0  # mean over host frame rates of 25-30 FPS (time-frequency coding: 25 FPS)
     n_dwells = len(full.configs) * len(full.techniques) * len(full.penetrations) * frames
-    est_1 = n_dwells / rate_f
-    eff = t1 / t2 / 2.0
+    serial = n_dwells / rate_f
     print(
-        f"full study: about {n_dwells:,.0f} full-size dwells -> {est_1 / 3600:.1f} h on 1 worker, "
-        f"{est_1 / (2 * eff) / 3600:.1f} h on 2 workers (estimated from the measured rate, not run)"
+        f"full study: about {n_dwells:,.0f} full-size dwells -> {serial / 3600:.1f} h of in-process compute; "
+        f"scaled by the measured cluster/in-process times: {serial * t1 / t0 / 3600:.1f} h on 1 worker, "
+        f"{serial * t2 / t0 / 3600:.1f} h on 2 workers (estimated from the measured rates, not run)"
     )
     print(
-        f"quick study estimate: {expected_tasks(quick) * 16 / rate_q / (2 * eff):.0f} s on 2 workers "
+        f"quick study estimate: {expected_tasks(quick) * 16 / rate_q * t2 / t0:.0f} s on 2 workers "
         f"(+ cluster start), {len(CONFIGS)} configs x {len(quick.techniques)} techniques x "
         f"{len(quick.penetrations)} rates x {quick.settings.replicates} drops x 16 dwells"
     )
