@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -39,13 +38,11 @@ class ByteStream:
         data_end = int(self.ends.max()) if len(self.ends) else 0
         self.size = data_end if size is None else int(size)
         self._maps: dict[int, np.memmap] = {}
-        self._files: dict[int, Any] = {}
 
     # memory maps are re-opened after unpickling (dask workers), never pickled with their data
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_maps"] = {}
-        state["_files"] = {}
         return state
 
     @classmethod
@@ -63,21 +60,20 @@ class ByteStream:
         src = self.paths[i]
         if isinstance(src, ByteStream):
             return src.read(offset, offset + n)
-        fh = self._files.get(i)
-        if fh is None:
-            fh = open(src, "rb", buffering=0)  # noqa: SIM115 - kept open for the stream's life
-            self._files[i] = fh
-        data = os.pread(fh.fileno(), n, offset)
-        if len(data) < n:
-            parts = [data]
-            got = len(data)
-            while got < n:
-                more = os.pread(fh.fileno(), n - got, offset + got)
-                if not more:
-                    break
-                parts.append(more)
-                got += len(more)
-            data = b"".join(parts)
+        # opened per read (a few microseconds against a frame block's read): no descriptor
+        # outlives the call, whoever forgets to close the dataset
+        with open(src, "rb", buffering=0) as fh:
+            data = os.pread(fh.fileno(), n, offset)
+            if len(data) < n:
+                parts = [data]
+                got = len(data)
+                while got < n:
+                    more = os.pread(fh.fileno(), n - got, offset + got)
+                    if not more:
+                        break
+                    parts.append(more)
+                    got += len(more)
+                data = b"".join(parts)
         return np.frombuffer(data, np.uint8)
 
     def _map(self, i: int) -> np.memmap:
