@@ -84,7 +84,7 @@ def test_info_on_a_session_shows_waveform_shape_and_activation(session, capsys):
     rc, out, err = _run(capsys, "info", session)
     assert rc == 0, err
     assert "dca1000" in out and "5 frame x 4 chirp x 8 channel x 64 sample" in out
-    assert "four_lane" in out and "from frame 3: [1]" in out and "1 on: 2 frames" in out
+    assert "four_lane" in out and "from frame 3: 1 on [1]" in out and "1 on: 2 frames" in out
     rc, out, _ = _run(capsys, "info", session / "session.toml", "--json")
     d = json.loads(out)
     assert d["kind"] == "adc" and d["frames"] == 5 and d["shape"] == [5, 4, 8, 64]

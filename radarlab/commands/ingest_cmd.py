@@ -169,8 +169,23 @@ def _print_text(d: dict[str, Any]) -> None:
         def when(s: dict[str, Any]) -> str:
             return f"frame {s['start_frame']}" if s["start_frame"] is not None else f"{s['start_time_s']} s"
 
-        text = "; ".join(f"from {when(s)}: {s['active'] or 'none'}" for s in steps)
-        click.echo("  activation  " + (text or "no plan"))
+        if not steps:
+            click.echo("  activation  no plan")
+        for i, s in enumerate(steps):
+            ids = _id_ranges(s["active"])
+            on = f"{len(s['active'])} on [{ids}]" if s["active"] else "none on"
+            click.echo(f"  {'activation' if i == 0 else '':10}  from {when(s)}: {on}")
+
+
+def _id_ranges(ids: list[int]) -> str:
+    """Interferer ids as compact runs: [1, 2, 3, 7] -> '1-3, 7'."""
+    runs: list[tuple[int, int]] = []
+    for v in sorted(ids):
+        if runs and runs[-1][1] == v - 1:
+            runs[-1] = (runs[-1][0], v)
+        else:
+            runs.append((v, v))
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs)
 
 
 @click.command("info")
