@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-__all__ = ["atomic_path", "read_netcdf", "write_json", "write_netcdf"]
+__all__ = ["atomic_path", "json_default", "read_netcdf", "write_json", "write_netcdf"]
 
 
 @contextlib.contextmanager
@@ -94,19 +94,20 @@ def read_netcdf(path: str | Path, *, chunks: dict[str, int] | None = None) -> xr
     return ds
 
 
+def json_default(o: Any) -> Any:
+    """``json.dumps(default=...)`` for numpy scalars and arrays and paths."""
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
 def write_json(obj: Any, path: str | Path) -> Path:
     """Write ``obj`` as indented JSON atomically (numpy scalars and arrays converted)."""
-
-    def default(o: Any) -> Any:
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-        if isinstance(o, Path):
-            return str(o)
-        raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
     target = Path(path)
     with atomic_path(target, suffix=".json.part") as tmp:
-        tmp.write_text(json.dumps(obj, indent=2, default=default, allow_nan=True) + "\n")
+        tmp.write_text(json.dumps(obj, indent=2, default=json_default, allow_nan=True) + "\n")
     return target

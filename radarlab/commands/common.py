@@ -5,26 +5,17 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Iterable, Iterator
-from pathlib import Path
 from typing import Any, TypeVar
 
 import click
 import numpy as np
 
+from radarlab.io import json_default
+
 T = TypeVar("T")
 
 json_option = click.option("--json", "as_json", is_flag=True,
                            help="Print the headline numbers as one JSON object on stdout.")
-
-
-def _default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def emit_json(obj: Any) -> None:
@@ -41,7 +32,7 @@ def emit_json(obj: Any) -> None:
             return clean(v.tolist())
         return v
 
-    click.echo(json.dumps(clean(obj), default=_default))
+    click.echo(json.dumps(clean(obj), default=json_default))
 
 
 def progress(items: Iterable[T], label: str, *, length: int | None = None,
