@@ -40,8 +40,16 @@ def serial_rate(spec: SweepSpec, n_tasks: int, seed: int = 1) -> tuple[float, in
     return dwells / elapsed, dwells, elapsed
 
 
-def cluster_time(spec: SweepSpec, workers: int) -> tuple[float, float]:
-    """(wall time of the whole sweep including cluster start, cluster start alone), s."""
+def cluster_time(spec: SweepSpec, workers: int) -> float:
+    """Wall time of the whole sweep on a fresh local cluster, cluster start included, s."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t1 = time.perf_counter()
+        run_sweep(spec, Path(tmp) / "cache", workers=workers, local_directory=tmp)
+        return time.perf_counter() - t1
+
+
+def startup_time(workers: int) -> float:
+    """Start and stop of an idle local cluster of ``workers`` processes, s."""
     from dask.distributed import LocalCluster
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -49,10 +57,7 @@ def cluster_time(spec: SweepSpec, workers: int) -> tuple[float, float]:
         with LocalCluster(
             n_workers=workers, threads_per_worker=1, dashboard_address=":0", local_directory=tmp
         ):
-            startup = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        run_sweep(spec, Path(tmp) / "cache", workers=workers, local_directory=tmp)
-        return time.perf_counter() - t1, startup
+            return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -90,12 +95,14 @@ def main() -> None:
         simulate_batch(key.config, key.technique, key.penetration, key.batch, sub.settings)
     t0 = time.perf_counter() - start
     load = os.getloadavg()[0]
-    t1, s1 = cluster_time(sub, 1)
-    t2, s2 = cluster_time(sub, 2)
+    t1 = cluster_time(sub, 1)
+    t2 = cluster_time(sub, 2)
+    s1, s2 = startup_time(1), startup_time(2)
     print(
-        f"{n} tasks: in-process {t0:.1f} s, 1 worker {t1:.1f} s, 2 workers {t2:.1f} s -> speed-up "
-        f"{t1 / t2:.2f}x (target >= 1.7x; cluster start {s1:.1f} / {s2:.1f} s, not included; "
-        f"load average {load:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after)"
+        f"{n} tasks: in-process {t0:.1f} s, 1 worker {t1:.1f} s, 2 workers {t2:.1f} s (start included) "
+        f"-> speed-up {t1 / t2:.2f}x, {(t1 - s1) / (t2 - s2):.2f}x without the start ({s1:.1f}/{s2:.1f} s); "
+        f"target >= 1.7x; load average {load:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs "
+        f"before / after"
     )
 
     # full study estimate: every host frame of 10 s (25-30 FPS) x 27 configs x 5 techniques x 11 rates

@@ -118,22 +118,25 @@ def range_doppler_block(
     doppler_n_fft: int,
     n_range: int,
     two_sided: bool = False,
+    workers: int = -1,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Range and Doppler FFT of a (frame, chirp, channel, sample) complex64 block.
 
     Both windows are applied in one pass (float32), then ``scipy.fft`` along samples (the
-    contiguous axis) and along chirps, in place. Returns ``(cube, power)``: the complex cube
-    (frame, doppler, channel, range) in FFT order along Doppler (not shifted) and the
-    channel-integrated power (frame, doppler, range), float32, fft-shifted along Doppler.
+    contiguous axis) and along chirps, in place (``workers``: scipy.fft threads; -1 = all
+    CPUs, 1 when the caller already runs one process per core, e.g. dask workers). Returns
+    ``(cube, power)``: the complex cube (frame, doppler, channel, range) in FFT order along
+    Doppler (not shifted) and the channel-integrated power (frame, doppler, range), float32,
+    fft-shifted along Doppler.
     """
     w2 = (w_doppler[:, None, None] * w_range[None, None, :]).astype(np.float32)
     spec = np.multiply(x, w2[None], dtype=np.complex64)
-    spec = scipy.fft.fft(spec, n=range_n_fft, axis=-1, workers=-1, overwrite_x=True)
+    spec = scipy.fft.fft(spec, n=range_n_fft, axis=-1, workers=workers, overwrite_x=True)
     if two_sided:
         spec = scipy.fft.fftshift(spec, axes=-1)
     elif n_range < range_n_fft:
         spec = spec[..., :n_range]
-    spec = scipy.fft.fft(spec, n=doppler_n_fft, axis=1, workers=-1, overwrite_x=True)
+    spec = scipy.fft.fft(spec, n=doppler_n_fft, axis=1, workers=workers, overwrite_x=True)
     # |X|^2 summed over channels on the float32 (re, im) view: one pass, no temporaries
     flat = spec.view(np.float32)
     power = np.einsum("fdcr,fdcr->fdr", flat, flat)

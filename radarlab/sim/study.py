@@ -474,7 +474,13 @@ def simulate_batch(
             hst, targets=[target], interference=itf, frame_start_s=t0, rng=nrng, digitise=False
         )
         _, power = range_doppler_block(
-            cube[None], w_r, w_d, range_n_fft=n_range_fft, doppler_n_fft=n_doppler_fft, n_range=n_range_fft
+            cube[None],
+            w_r,
+            w_d,
+            range_n_fft=n_range_fft,
+            doppler_n_fft=n_doppler_fft,
+            n_range=n_range_fft,
+            workers=1,
         )
         mask, _ = ca_cfar(
             power[0], guard=settings.guard, train=settings.train, pfa=settings.pfa, axes=(-2, -1)

@@ -142,6 +142,7 @@ def run_sweep(
     progress bar). Each finished task is written to ``cache`` atomically before the next is
     awaited, so an interruption loses at most the tasks that were running.
     """
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     cache = Path(cache)
@@ -157,13 +158,25 @@ def run_sweep(
         client = Client(scheduler)
     else:
         n = int(workers or os.cpu_count() or 1)
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=processes,
-            dashboard_address=":0",
-            local_directory=str(local_directory or cache / "dask"),
-        )
+        # Two dask defaults made a dwell ~2x slower in a worker than in-process: the nannies'
+        # MALLOC_TRIM_THRESHOLD_ (it switches off glibc's dynamic mmap threshold, so every large
+        # numpy temporary is mmap'd and unmapped again) and the workers' statistical profiler
+        # (a stack sample every 10 ms). Start the workers without either.
+        environ = {
+            k: v
+            for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+            if k != "MALLOC_TRIM_THRESHOLD_"
+        }
+        with dask.config.set(
+            {"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}
+        ):
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=":0",
+                local_directory=str(local_directory or cache / "dask"),
+            )
         client = Client(cluster)
     try:
         settings_future = client.scatter(spec.settings, broadcast=True)
