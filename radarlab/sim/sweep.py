@@ -111,6 +111,16 @@ def _run_task(key: TaskKey, settings: StudySettings) -> dict[str, Any]:
     return result
 
 
+_TOPOLOGY_RADARS = {"front": 1, "partial": 3, "full": 7}
+_SCENARIO_VEHICLES = {"low": 49, "medium": 143, "high": 334}
+
+
+def _expected_cost(key: TaskKey) -> float:
+    """A rough relative cost of a task (for ordering only): radars on the road."""
+    cfg = CONFIGS[key.config]
+    return 1.0 + key.penetration * _TOPOLOGY_RADARS[cfg.topology] * _SCENARIO_VEHICLES[cfg.scenario]
+
+
 def _load_cached(cache: Path, keys: Iterable[TaskKey], fingerprint: str) -> dict[TaskKey, dict[str, Any]]:
     done: dict[TaskKey, dict[str, Any]] = {}
     for key in keys:
@@ -150,7 +160,9 @@ def run_sweep(
     fingerprint = spec.fingerprint()
     keys = task_keys(spec)
     results = _load_cached(cache, keys, fingerprint)
-    todo = [k for k in keys if k not in results]
+    # longest tasks first (more radars: higher penetration, fuller topology, denser traffic), so
+    # the workers do not wait on one long task at the end
+    todo = sorted((k for k in keys if k not in results), key=_expected_cost, reverse=True)
     if not todo:
         return results
     cluster = None
