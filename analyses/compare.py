@@ -1,9 +1,18 @@
-"""Agreement of a measured curve with its simulated twin.
+"""Agreement of a measured curve with its simulated twin, judged against both curves' errors.
 
 Both curves are per-step (dim ``step`` with coordinate ``n_active``, see :mod:`analyses.steps`)
 and in dB (a noise-floor rise, an SNR loss). They are matched on ``n_active``; the difference
-is measured minus simulated, dB. The verdict passes when the largest absolute difference is at
-most the tolerance (default 1.5 dB, the paper's figure for its field validation).
+is measured minus simulated, dB. Each step carries a standard error per curve (the recording's
+frame bootstrap, the twin's Monte Carlo error, :mod:`analyses.uncertainty`); their combination
+``sqrt(se_m^2 + se_s^2)`` says how far apart two honest estimates of the same expectation may
+land. Per step the verdict is
+
+* ``pass`` when |measured - simulated| <= tolerance (default 1.5 dB, the paper's figure);
+* ``fail`` when it exceeds tolerance + 2 * combined standard error;
+* ``inconclusive`` in between: the data are too few to tell (a short recording).
+
+A curve fails when any step fails, passes when every step passes, and is inconclusive otherwise.
+Without standard errors (None) the errors count as zero: pass or fail on the tolerance alone.
 """
 
 from __future__ import annotations
@@ -13,7 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-__all__ = ["DEFAULT_TOLERANCE_DB", "Agreement", "agreement"]
+__all__ = ["DEFAULT_TOLERANCE_DB", "VERDICTS", "Agreement", "agreement", "step_verdicts"]
+
+#: The verdicts, best first.
+VERDICTS = ("pass", "inconclusive", "fail")
 
 #: The paper's measured-versus-simulated agreement, dB.
 DEFAULT_TOLERANCE_DB = 1.5
@@ -29,23 +41,46 @@ class Agreement:
     mean_difference_db: float
     mean_abs_difference_db: float
     tolerance_db: float
-    passed: bool
+    verdict: str
     missing_in_simulation: tuple[int, ...] = field(default=())
     missing_in_measurement: tuple[int, ...] = field(default=())
 
+    @property
+    def passed(self) -> bool:
+        """True when the verdict is ``pass``."""
+        return self.verdict == "pass"
+
     def summary(self) -> dict[str, object]:
         """The summary numbers as a plain dict (JSON-ready), with the per-step rows."""
-        rows = [
-            {"n_active": int(n), "measured_db": float(m), "simulated_db": float(s), "difference_db": float(d)}
-            for n, m, s, d in zip(self.table["n_active"].values, self.table["measured_db"].values,
-                                  self.table["simulated_db"].values, self.table["difference_db"].values)
+        t = self.table
+        keys = [
+            k
+            for k in (
+                "measured_db",
+                "measured_se_db",
+                "measured_lo_db",
+                "measured_hi_db",
+                "simulated_db",
+                "simulated_se_db",
+                "expected_db",
+                "difference_db",
+                "combined_se_db",
+            )
+            if k in t
         ]
+        rows = []
+        for j in range(t.sizes["step"]):
+            row: dict[str, object] = {"n_active": int(t["n_active"].values[j])}
+            row.update({k: float(t[k].values[j]) for k in keys})
+            row["verdict"] = str(t["verdict"].values[j])
+            rows.append(row)
         return {
             "name": self.name,
             "max_abs_difference_db": self.max_abs_difference_db,
             "mean_difference_db": self.mean_difference_db,
             "mean_abs_difference_db": self.mean_abs_difference_db,
             "tolerance_db": self.tolerance_db,
+            "verdict": self.verdict,
             "passed": self.passed,
             "missing_in_simulation": list(self.missing_in_simulation),
             "missing_in_measurement": list(self.missing_in_measurement),
@@ -55,12 +90,27 @@ class Agreement:
 
 def _by_n_active(curve: xr.DataArray, label: str) -> xr.DataArray:
     if curve.dims != ("step",) or "n_active" not in curve.coords:
-        raise ValueError(f"the {label} curve must have the single dim 'step' with coordinate 'n_active', "
-                         f"got dims {curve.dims}")
+        raise ValueError(
+            f"the {label} curve must have the single dim 'step' with coordinate 'n_active', "
+            f"got dims {curve.dims}"
+        )
     out = curve.swap_dims(step="n_active").drop_vars("step", errors="ignore")
     if np.unique(out["n_active"].values).size != out.sizes["n_active"]:
         raise ValueError(f"the {label} curve has repeated n_active values")
     return out.reset_coords(drop=True)
+
+
+def step_verdicts(difference_db: np.ndarray, combined_se_db: np.ndarray, tolerance_db: float) -> np.ndarray:
+    """Per-step verdicts (see the module docstring); a NaN standard error counts as zero."""
+    d = np.abs(np.asarray(difference_db, dtype=np.float64))
+    se = np.nan_to_num(np.asarray(combined_se_db, dtype=np.float64), nan=0.0)
+    return np.where(d <= tolerance_db, "pass", np.where(d > tolerance_db + 2.0 * se, "fail", "inconclusive"))
+
+
+def _curve_verdict(steps: np.ndarray) -> str:
+    if np.any(steps == "fail"):
+        return "fail"
+    return "pass" if np.all(steps == "pass") else "inconclusive"
 
 
 def agreement(
@@ -69,10 +119,17 @@ def agreement(
     *,
     tolerance_db: float = DEFAULT_TOLERANCE_DB,
     name: str = "",
+    measured_se_db: xr.DataArray | None = None,
+    simulated_se_db: xr.DataArray | None = None,
+    measured_interval_db: tuple[xr.DataArray, xr.DataArray] | None = None,
+    expected_db: xr.DataArray | None = None,
 ) -> Agreement:
     """Per step, measured minus simulated (dB), its maximum absolute value and its mean, and
-    pass/fail against ``tolerance_db``. Steps present in only one curve are listed and left out
-    of the numbers; NaN steps are left out too. Raises ``ValueError`` when no step is shared."""
+    the verdicts against ``tolerance_db`` and the combined standard error of the two curves
+    (``measured_se_db``, ``simulated_se_db``: per-step standard errors like the curves, None =
+    0). ``measured_interval_db`` (low, high) and ``expected_db`` (e.g. the closed form) are
+    carried into the table. Steps present in only one curve are listed and left out of the
+    numbers; NaN steps are left out too. Raises ``ValueError`` when no step is shared."""
     if not np.isfinite(tolerance_db) or tolerance_db < 0:
         raise ValueError(f"tolerance_db must be a non-negative number of dB, got {tolerance_db!r}")
     m = _by_n_active(measured_db, "measured")
@@ -85,13 +142,30 @@ def agreement(
         raise ValueError(f"the measured and simulated {name or 'curves'} share no step with finite values")
     m, s = m[both], s[both]
     diff = m - s
-    table = xr.Dataset(
-        {
-            "measured_db": m.assign_attrs(units="dB"),
-            "simulated_db": s.assign_attrs(units="dB"),
-            "difference_db": diff.assign_attrs(units="dB", long_name="measured minus simulated"),
-        }
-    ).swap_dims(n_active="step")
+
+    def on(curve: xr.DataArray | None, label: str) -> xr.DataArray:
+        if curve is None:
+            return xr.full_like(m, np.nan)
+        return _by_n_active(curve, label).reindex(n_active=m["n_active"])
+
+    se_m, se_s = on(measured_se_db, "measured error"), on(simulated_se_db, "simulated error")
+    combined = np.sqrt(se_m.fillna(0.0) ** 2 + se_s.fillna(0.0) ** 2)
+    verdicts = step_verdicts(diff.values, combined.values, float(tolerance_db))
+    data = {
+        "measured_db": m.assign_attrs(units="dB"),
+        "measured_se_db": se_m.assign_attrs(units="dB", long_name="standard error of the measurement"),
+        "simulated_db": s.assign_attrs(units="dB"),
+        "simulated_se_db": se_s.assign_attrs(units="dB", long_name="Monte Carlo standard error of the twin"),
+        "difference_db": diff.assign_attrs(units="dB", long_name="measured minus simulated"),
+        "combined_se_db": combined.assign_attrs(units="dB", long_name="sqrt(se_measured^2 + se_simulated^2)"),
+        "verdict": xr.DataArray(verdicts, dims="n_active", coords={"n_active": m["n_active"]}),
+    }
+    if measured_interval_db is not None:
+        data["measured_lo_db"] = on(measured_interval_db[0], "measured interval").assign_attrs(units="dB")
+        data["measured_hi_db"] = on(measured_interval_db[1], "measured interval").assign_attrs(units="dB")
+    if expected_db is not None:
+        data["expected_db"] = on(expected_db, "expected").assign_attrs(units="dB", long_name="closed form")
+    table = xr.Dataset(data).swap_dims(n_active="step")
     table = table.assign_coords(step=np.arange(table.sizes["step"]))
     abs_diff = np.abs(diff.values)
     max_abs = float(abs_diff.max())
@@ -102,7 +176,7 @@ def agreement(
         mean_difference_db=float(diff.values.mean()),
         mean_abs_difference_db=float(abs_diff.mean()),
         tolerance_db=float(tolerance_db),
-        passed=bool(max_abs <= tolerance_db),
+        verdict=_curve_verdict(verdicts),
         missing_in_simulation=tuple(int(v) for v in m_only),
         missing_in_measurement=tuple(int(v) for v in s_only),
     )

@@ -16,7 +16,7 @@ other reference target is compared and reported too, for information.
 from __future__ import annotations
 
 import warnings as pywarnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ from analyses.report import (
     ReportFigure,
     detector_figure,
     figure_png_base64,
+    mitigation_figure,
     noise_rise_figure,
     range_figure,
     snr_figure,
@@ -43,9 +44,9 @@ from radarlab.errors import InputError
 __all__ = ["ComparisonResult", "run_comparison"]
 
 #: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
-CURVES_FORMAT = 2
+CURVES_FORMAT = 3
 #: Steps of the job, for the progress bar.
-STAGES = ("ingest", "measured curves", "simulated twin", "compare", "figures", "report")
+STAGES = ("ingest", "measured curves", "simulated twin", "compare", "mitigation", "figures", "report")
 
 Progress = Callable[[str], None]
 
@@ -178,35 +179,76 @@ def _cached_curves(
     return curves, warns
 
 
+#: The twin's default seed (``radarlab compare --seed``). A fixed constant, independent of any
+#: seed the recording was made with: the twin knows the set-up, not the interferers' draws.
+DEFAULT_TWIN_SEED = 20261214
+#: Default twin length: ``TWIN_FACTOR`` times the recording's frames per step, at least
+#: ``TWIN_MIN_FACTOR`` times, and otherwise capped at ``TWIN_MAX_FRAMES`` frames in all.
+TWIN_FACTOR = 16
+TWIN_MIN_FACTOR = 8
+TWIN_MAX_FRAMES = 3000
+
+
 def twin_seed(session: Any, seed: int | None) -> int:
-    """The twin's seed: ``seed`` if given, else the session's ``[simulation] seed``, else 1."""
-    if seed is not None:
-        return int(seed)
-    return int(dict(session.simulation or {}).get("seed", 1))
+    """The twin's seed: ``seed`` if given, else :data:`DEFAULT_TWIN_SEED`. A ``[simulation] seed``
+    in the manifest is not used (see :func:`run_comparison`'s warning): a seed written beside a
+    recording may be the one it was made with, and replaying it would make measurement and twin
+    agree by construction."""
+    return DEFAULT_TWIN_SEED if seed is None else int(seed)
+
+
+def default_twin_frames_per_step(recording_frames_per_step: int, n_steps: int) -> int:
+    """Frames per activation step of the twin when not given: ``TWIN_FACTOR`` x the recording's
+    (largest) step, but no more than ``TWIN_MAX_FRAMES`` in all unless that would give fewer than
+    ``TWIN_MIN_FACTOR`` x."""
+    per = max(1, int(recording_frames_per_step))
+    cap = TWIN_MAX_FRAMES // max(1, int(n_steps))
+    return int(max(TWIN_MIN_FACTOR * per, min(TWIN_FACTOR * per, cap)))
+
+
+def twin_layout(session: Any, frames_per_step: int | None = None, *, n_frames: int | None = None) -> Any:
+    """The twin's layout (:func:`radarlab.sim.layouts.layout_from_session`): with
+    ``frames_per_step`` every activation step of the plan, in order, gets that many frames
+    (the twin estimates each step's expectation, so it runs longer than the recording);
+    else ``n_frames`` frames with the plan as recorded."""
+    from dataclasses import replace
+
+    from radarlab.sim.layouts import layout_from_session
+
+    layout = layout_from_session(session)
+    if frames_per_step is None:
+        return layout if n_frames is None else layout.with_frames(n_frames)
+    n = int(frames_per_step)
+    if n < 1:
+        raise InputError(f"twin frames per step must be >= 1, got {frames_per_step!r}")
+    if not layout.activation:
+        return layout.with_frames(n)
+    plan = tuple((j * n, ids) for j, (_, ids) in enumerate(layout.activation))
+    return replace(layout, activation=plan, n_frames=n * len(plan))
 
 
 def simulate_twin(
     session: Any,
     *,
-    seed: int,
+    seed: int | Sequence[int],
     detections: bool = False,
     noise: bool = True,
     n_frames: int | None = None,
+    frames_per_step: int | None = None,
     chain_config: Any = None,
 ) -> xr.Dataset:
     """The simulated twin of a session: the same waveform, receiver, targets, interferers and
-    activation plan (:func:`radarlab.sim.layouts.layout_from_session`), the scene and every
-    frame drawn from ``numpy.random.default_rng(seed)``. ``detections`` runs it through the
-    chain's detector (``chain_config``, default CA-CFAR) and returns a detection dataset, as a
-    detection-level radar logs it; ``noise=False`` leaves the thermal noise out (the fixture
-    generator adds its own)."""
+    activation plan (:func:`twin_layout`; ``frames_per_step`` frames in every step, else
+    ``n_frames`` or the recording's), the scene and every frame drawn from
+    ``numpy.random.default_rng(seed)``. ``detections`` runs it through the chain's detector
+    (``chain_config``, default CA-CFAR) and returns a detection dataset, as a detection-level
+    radar logs it; ``noise=False`` leaves the thermal noise out (the fixture generator adds its
+    own)."""
     from radarlab.sim.ifsim import simulate_adc, simulate_detections
-    from radarlab.sim.layouts import build_scene, layout_from_session
+    from radarlab.sim.layouts import build_scene
 
-    layout = layout_from_session(session)
-    if n_frames is not None:
-        layout = layout.with_frames(n_frames)
-    rng = np.random.default_rng(int(seed))
+    layout = twin_layout(session, frames_per_step, n_frames=n_frames)
+    rng = np.random.default_rng(seed)
     scene = build_scene(layout, rng)
     if detections:
         from radarlab.chain.pipeline import ChainConfig
@@ -219,6 +261,73 @@ def simulate_twin(
             config=chain_config or ChainConfig(detector="ca_cfar"),
         )
     return simulate_adc(layout.host, scene, n_frames=layout.n_frames, rng=rng, noise=noise)
+
+
+#: Frames the twin simulates at a time (bounded memory however long the twin is).
+TWIN_CHUNK_FRAMES = 200
+
+
+def _concat_frames(parts: list[Any]) -> Any:
+    return xr.concat(parts, dim="frame", coords="minimal", compat="override", combine_attrs="override")
+
+
+def twin_curves(
+    session: Any,
+    *,
+    seed: int,
+    frames_per_step: int,
+    detections: bool,
+    cfg: AnalysisConfig,
+    chain_cfg: Any,
+    progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
+) -> tuple[xr.Dataset, list[str]]:
+    """The twin's curves: every activation step simulated as ``frames_per_step`` frames, in
+    chunks of at most :data:`TWIN_CHUNK_FRAMES`, each chunk with its own scene (interferer
+    timing, drift and, for preset-type waveforms, the waveform draw) and frames from
+    ``numpy.random.default_rng([seed, step, chunk])``; each chunk goes through the chain (ADC
+    sessions) or the chain's detector and the target association (detection sessions) and
+    only the per-frame results are kept, so memory stays bounded."""
+    from dataclasses import replace
+
+    from radarlab.sim.ifsim import simulate_adc, simulate_detections
+    from radarlab.sim.layouts import build_scene
+
+    layout = twin_layout(session, frames_per_step)
+    plan = layout.activation or ((0, frozenset(p.id for p in layout.interferers)),)
+    n = int(frames_per_step)
+    chunks = [(j, ids, c0) for j, (_, ids) in enumerate(plan) for c0 in range(0, n, TWIN_CHUNK_FRAMES)]
+    ranges = [t.range_m for t in session.targets] or None
+    per: list[Any] = []
+    offset = 0
+    for j, ids, c0 in chunks:
+        m = min(TWIN_CHUNK_FRAMES, n - c0)
+        rng = np.random.default_rng([int(seed), j, c0])
+        scene = replace(build_scene(layout, rng), activation=((0, frozenset(ids)),))
+        frames = np.arange(offset, offset + m)
+        if detections:
+            from radarlab.chain.pipeline import ChainConfig
+
+            det = simulate_detections(
+                layout.host, scene, n_frames=m, rng=rng, config=chain_cfg or ChainConfig(detector="ca_cfar")
+            )
+            d, snr, n_false, noise = _association(det, session, cfg)
+            part = [
+                x.assign_coords(frame=frames) if x is not None else None for x in (d, snr, n_false, noise)
+            ]
+        else:
+            from radarlab.chain.pipeline import process
+
+            adc = simulate_adc(layout.host, scene, n_frames=m, rng=rng)
+            proc = process(adc, chain_cfg, target_ranges_m=ranges)
+            keep = [v for v in ("noise_floor_db", "reference_snr_db", "range_doppler") if v in proc]
+            part = proc[keep].assign_coords(frame=frames).load()
+        per.append(part)
+        offset += m
+    if detections:
+        cols = list(zip(*per))
+        joined = [None if col[0] is None else _concat_frames(list(col)) for col in cols]
+        return detection_curves(joined[0], joined[1], joined[2], session, cfg, noise_db=joined[3])
+    return adc_curves(_concat_frames(per), session, cfg)
 
 
 def expected_rise_db(session: Any, counts: Any, *, seed: int) -> list[float]:
@@ -247,37 +356,67 @@ def expected_rise_db(session: Any, counts: Any, *, seed: int) -> list[float]:
     return out
 
 
+def _curve_parts(curves: xr.Dataset, name: str) -> dict[str, xr.DataArray | None]:
+    """The curve ``name`` ("noise_rise_db" or "snr_loss_db[target]") of a curves dataset with its
+    standard error and interval (None where absent)."""
+    if name == "noise_rise_db":
+        if "noise_rise_db" not in curves:
+            return {}
+        pick = lambda v: curves[v] if v in curves else None  # noqa: E731
+        return {
+            "curve": curves["noise_rise_db"],
+            "se": pick("noise_rise_se_db"),
+            "lo": pick("noise_rise_lo_db"),
+            "hi": pick("noise_rise_hi_db"),
+            "expected": pick("noise_rise_expected_db"),
+        }
+    tname = name[len("snr_loss_db[") : -1]
+    if "snr_loss_db" not in curves or tname not in curves["target"].values:
+        return {}
+
+    def pick_t(v: str) -> xr.DataArray | None:
+        return curves[v].sel(target=tname, drop=True) if v in curves else None
+
+    return {
+        "curve": pick_t("snr_loss_db"),
+        "se": pick_t("snr_loss_se_db"),
+        "lo": pick_t("snr_loss_lo_db"),
+        "hi": pick_t("snr_loss_hi_db"),
+        "expected": None,
+    }
+
+
+def _agreement_of(
+    name: str, measured: xr.Dataset, simulated: xr.Dataset, tolerance_db: float
+) -> Agreement | None:
+    m, s = _curve_parts(measured, name), _curve_parts(simulated, name)
+    if not m or not s:
+        return None
+    interval = (m["lo"], m["hi"]) if m["lo"] is not None and m["hi"] is not None else None
+    try:
+        return agreement(
+            m["curve"],
+            s["curve"],
+            tolerance_db=tolerance_db,
+            name=name,
+            measured_se_db=m["se"],
+            simulated_se_db=s["se"],
+            measured_interval_db=interval,
+            expected_db=s["expected"],
+        )
+    except ValueError:
+        return None  # the target was never seen in one of the two: nothing to compare
+
+
 def _agreements(measured: xr.Dataset, simulated: xr.Dataset, tolerance_db: float) -> list[Agreement]:
-    out = []
+    names = []
     prim = primary_loss(measured)
     if prim is not None:
-        name, curve = prim
-        sim_curve = (
-            simulated["noise_rise_db"] if name == "noise_rise_db" and "noise_rise_db" in simulated else None
-        )
-        if sim_curve is None and name.startswith("snr_loss_db[") and "snr_loss_db" in simulated:
-            tname = name[len("snr_loss_db[") : -1]
-            if tname in simulated["target"].values:
-                sim_curve = simulated["snr_loss_db"].sel(target=tname, drop=True)
-        if sim_curve is not None:
-            out.append(agreement(curve, sim_curve, tolerance_db=tolerance_db, name=name))
-    if "snr_loss_db" in measured and "snr_loss_db" in simulated:
-        for tname in measured["target"].values:
-            label = f"snr_loss_db[{tname}]"
-            if any(a.name == label for a in out) or tname not in simulated["target"].values:
-                continue
-            try:
-                out.append(
-                    agreement(
-                        measured["snr_loss_db"].sel(target=tname, drop=True),
-                        simulated["snr_loss_db"].sel(target=tname, drop=True),
-                        tolerance_db=tolerance_db,
-                        name=label,
-                    )
-                )
-            except ValueError:
-                continue  # the target was never seen in one of the two: nothing to compare
-    return out
+        names.append(prim[0])
+    if "snr_loss_db" in measured:
+        names += [f"snr_loss_db[{t}]" for t in measured["target"].values if f"snr_loss_db[{t}]" not in names]
+    out = [_agreement_of(n, measured, simulated, tolerance_db) for n in names]
+    return [a for a in out if a is not None]
 
 
 def _headline(curves: xr.Dataset) -> dict[str, Any]:
@@ -335,14 +474,17 @@ def _figures(
     simulated: xr.Dataset | None,
     chain_cfg: Any,
     extra_warnings: list[str],
+    mitig: xr.Dataset | None = None,
 ) -> list[ReportFigure]:
     figs: list[ReportFigure] = []
     if "noise_rise_db" in measured:
         figs.append(
             ReportFigure(
                 "fig-noise-floor",
-                "Noise-floor rise and absolute floor per activation step, "
-                "measured (blue) against simulated (red); bars: 1-sigma spread of the frames.",
+                "Left: noise-floor rise per activation step, the recording (blue, bars: bootstrap interval "
+                "over its frames) against the simulated twin (red, bars: Monte Carlo interval) and the "
+                "simulator's closed-form expectation (black). Right: the recording's floor frame by frame "
+                "with each step's mean (blue) and the twin's (red dashed).",
                 figure_png_base64(noise_rise_figure(measured, simulated)),
             )
         )
@@ -350,7 +492,8 @@ def _figures(
         figs.append(
             ReportFigure(
                 "fig-snr",
-                "Reference-target SNR per activation step, measured against simulated.",
+                "Reference-target SNR loss per activation step against the clean step, the recording "
+                "(bootstrap interval) against the twin (Monte Carlo interval).",
                 figure_png_base64(snr_figure(measured, simulated)),
             )
         )
@@ -370,6 +513,15 @@ def _figures(
                 "Detector comparison on the measured maps: CA-CFAR against a "
                 "fixed threshold calibrated on the interference-free frames.",
                 figure_png_base64(detector_figure(measured)),
+            )
+        )
+    if mitig is not None:
+        figs.append(
+            ReportFigure(
+                "fig-mitigation",
+                "Noise-floor rise and reference-target SNR loss of the recording per activation step, "
+                "without mitigation and with each mitigation, against the unmitigated clean step.",
+                figure_png_base64(mitigation_figure(mitig)),
             )
         )
     from radarlab.viz import figures as vizfig
@@ -405,6 +557,57 @@ def _figures(
     return figs
 
 
+def _mitigation_eval(
+    ds: xr.Dataset, session: Any, cfg: AnalysisConfig, cache: Cache, files: list[Path], texts: list[str]
+) -> xr.Dataset | None:
+    """Noise-floor rise and reference-target SNR per step with and without every mitigation
+    (:func:`analyses.mitigation_eval.evaluate_mitigation`) on the measured ADC data, cached."""
+    from analyses.mitigation_eval import EVAL_METHODS, evaluate_mitigation
+
+    if not is_adc(ds) or not session.targets:
+        return None
+    key = cache.key(
+        "mitigation-eval", files=files, texts=texts, params={"methods": list(EVAL_METHODS), "v": 1}
+    )
+    stored = cache.get_dataset(key)
+    if stored is not None:
+        cache.hits += 1
+        return stored
+    cache.misses += 1
+    out = evaluate_mitigation(
+        ds,
+        target_ranges_m=[t.range_m for t in session.targets],
+        methods=EVAL_METHODS,
+        baseline=cfg.baseline if cfg.baseline in ("clean", "lowest") else "lowest",
+        frames_per_block=16,
+    )
+    out = out.assign_coords(target=[t.name for t in session.targets])
+    if cache.enabled:
+        cache.put_dataset(key, out)
+    return out
+
+
+def mitigation_to_json(ev: xr.Dataset) -> dict[str, Any]:
+    """The mitigation evaluation as plain lists: per method the rise, its reduction and per
+    target the SNR loss and the peak's range, over ``n_active``."""
+    out: dict[str, Any] = {"n_active": [int(v) for v in ev["n_active"].values], "methods": {}}
+    for m in ev["mitigation"].values:
+        e = ev.sel(mitigation=m)
+        out["methods"][str(m)] = {
+            "noise_rise_db": [float(v) for v in e["noise_rise_db"].values],
+            "rise_reduction_db": [float(v) for v in e["rise_reduction_db"].values],
+            "snr_loss_db": {
+                str(t): [float(v) for v in e["snr_loss_db"].sel(target=t).values] for t in ev["target"].values
+            },
+            "peak_range_m": {
+                str(t): [float(v) for v in e["peak_range_m"].sel(target=t).values]
+                for t in ev["target"].values
+            },
+            "hit_fraction": [float(v) for v in e["hit_fraction"].values],
+        }
+    return out
+
+
 def run_comparison(
     session_path: str | Path,
     *,
@@ -413,6 +616,8 @@ def run_comparison(
     seed: int | None = None,
     tolerance_db: float = DEFAULT_TOLERANCE_DB,
     mitigate: str | None = None,
+    twin_frames_per_step: int | None = None,
+    evaluate_mitigations: bool = True,
     rerun: bool = False,
     cache: Cache | None = None,
     step: Progress | None = None,
@@ -420,10 +625,22 @@ def run_comparison(
 ) -> ComparisonResult:
     """Run the comparison of one session and (with ``out_dir``) write the report folder:
     ``report.html``, ``metrics.json``, ``curves_measured.nc`` / ``curves_simulated.nc`` and,
-    with ``rerun``, ``session.rrd``. ``step(label)`` is called as each stage starts."""
+    with ``rerun``, ``session.rrd``. ``step(label)`` is called as each stage starts.
+
+    The twin is drawn from ``seed`` (default :data:`DEFAULT_TWIN_SEED`) with
+    ``twin_frames_per_step`` frames in every activation step (default
+    :func:`default_twin_frames_per_step`); its per-step Monte Carlo errors and the recording's
+    bootstrap errors decide the verdicts (:mod:`analyses.compare`). ``evaluate_mitigations``
+    adds, for ADC sessions with reference targets, the rise and SNR loss with each mitigation."""
     from ingest.recording import open_session
     from ingest.session import load_session
 
+    if mitigate is not None:
+        from radarlab.chain.mitigation import check_method
+
+        check_method(mitigate)
+    if twin_frames_per_step is not None and int(twin_frames_per_step) < 1:
+        raise InputError(f"twin frames per step must be >= 1, got {twin_frames_per_step!r}")
     note = step or (lambda label: None)
     cache = cache if cache is not None else Cache()
     note("ingest")
@@ -433,6 +650,11 @@ def run_comparison(
         pywarnings.simplefilter("always")
         ds = open_session(session)
     warns = [str(w.message) for w in caught]
+    if "seed" in dict(session.simulation or {}):
+        warns.append(
+            f"[simulation] seed = {session.simulation['seed']} in the manifest is not used: the twin draws "
+            f"its own interference timing from --seed (here {seed})"
+        )
     check_manifest(session, ds)
     cfg = _analysis_config(session)
     chain_cfg = _chain_config(session, mitigate)
@@ -450,8 +672,13 @@ def run_comparison(
     warns += w_m
     simulated = None
     agreements: list[Agreement] = []
+    twin_fps = None
     if simulate:
         note("simulated twin")
+        n_steps = int(measured.sizes["step"])
+        twin_fps = int(
+            twin_frames_per_step or default_twin_frames_per_step(int(measured["n_frames"].max()), n_steps)
+        )
         wf_files = (
             [session.recording.waveform_file] if session.recording and session.recording.waveform_file else []
         )
@@ -459,18 +686,18 @@ def run_comparison(
             "curves-simulated",
             files=wf_files,
             texts=[manifest_text],
-            params={**params, "seed": int(seed), "n_frames": int(ds.sizes["frame"])},
+            params={**params, "seed": int(seed), "frames_per_step": twin_fps},
         )
 
         def make_sim() -> tuple[xr.Dataset, list[str]]:
-            twin = simulate_twin(
+            return twin_curves(
                 session,
                 seed=seed,
+                frames_per_step=twin_fps,
                 detections=not is_adc(ds),
-                n_frames=int(ds.sizes["frame"]),
-                chain_config=chain_cfg,
+                cfg=cfg,
+                chain_cfg=chain_cfg,
             )
-            return _curves_of(twin, session, cfg, chain_cfg, frame_progress)
 
         simulated, w_s = _cached_curves(cache, key_s, make_sim)
         if "noise_rise_db" in simulated and session.activation and is_adc(ds):
@@ -486,6 +713,13 @@ def run_comparison(
             warns.append("the measured and simulated curves share no step: nothing to compare")
     else:
         note("compare")
+    mitig = None
+    note("mitigation")
+    if evaluate_mitigations and is_adc(ds):
+        try:
+            mitig = _mitigation_eval(ds, session, cfg, cache, files, [manifest_text])
+        except InputError as err:
+            warns.append(f"mitigation evaluation left out: {err}")
     primary = agreements[0] if agreements else None
     metrics: dict[str, Any] = {
         "session": {
@@ -504,6 +738,8 @@ def run_comparison(
         "mitigation": mitigate,
         "primary_curve": primary.name if primary else None,
         "passed": primary.passed if primary else None,
+        "verdict": primary.verdict if primary else None,
+        "twin_frames_per_step": twin_fps,
         "max_abs_difference_db": primary.max_abs_difference_db if primary else None,
         "mean_difference_db": primary.mean_difference_db if primary else None,
         "agreement": [a.summary() for a in agreements],
@@ -513,6 +749,7 @@ def run_comparison(
             "measured": _headline(measured),
             **({"simulated": _headline(simulated)} if simulated is not None else {}),
         },
+        "mitigation_eval": mitigation_to_json(mitig) if mitig is not None else None,
         "warnings": warns,
         "method": (
             f"Frames grouped by the number of active interferers; noise floor per frame "
@@ -520,13 +757,22 @@ def run_comparison(
             f"{measured.attrs.get('snr_averaging', 'db')}-averaged over the frames where the target was "
             f"seen; rises and losses relative to the step with {measured.attrs.get('baseline_n_active')} "
             f"active; a target counts as detected in a step when seen in at least "
-            f"{cfg.detect_fraction:.0%} of its frames; agreement = measured minus simulated per step, "
-            f"judged on the {primary.name if primary else 'primary'} curve against {tolerance_db:g} dB."
+            f"{cfg.detect_fraction:.0%} of its frames; errors: bootstrap over the frames of each step "
+            f"and of the reference step ({cfg.n_boot} resamples, seed {cfg.bootstrap_seed}, "
+            f"{cfg.confidence:.0%} intervals); the twin (seed {seed}) simulates {twin_fps} frames per "
+            f"step, so its bootstrap error is its Monte Carlo error; agreement = measured minus "
+            f"simulated per step, judged on the {primary.name if primary else 'primary'} curve: pass "
+            f"when within {tolerance_db:g} dB, fail when beyond {tolerance_db:g} dB + 2 combined "
+            f"standard errors, else inconclusive."
         ),
     }
     result = ComparisonResult(
         metrics=metrics,
-        curves={"measured": measured, **({"simulated": simulated} if simulated is not None else {})},
+        curves={
+            "measured": measured,
+            **({"simulated": simulated} if simulated is not None else {}),
+            **({"mitigation": mitig} if mitig is not None else {}),
+        },
         agreements=agreements,
     )
     if out_dir is None:
@@ -534,7 +780,7 @@ def run_comparison(
         note("report")
         return result
     note("figures")
-    figs = _figures(session, ds, measured, simulated, chain_cfg, warns)
+    figs = _figures(session, ds, measured, simulated, chain_cfg, warns, mitig)
     note("report")
     written = write_report(
         out_dir, metrics, figs, title=f"radarlab compare: {session.name}", curves=result.curves
@@ -545,8 +791,8 @@ def run_comparison(
         **{f"curves_{k}": v for k, v in written.curves.items()},
     }
     if rerun:
-        from radarlab.viz.rerun import write_rrd
+        from radarlab.viz.rerun import ViewOptions, write_rrd
 
         result.files["rrd"] = Path(out_dir) / f"{session.name}.rrd"
-        write_rrd(ds, result.files["rrd"], session=session)
+        write_rrd(ds, result.files["rrd"], session=session, options=ViewOptions(config=chain_cfg))
     return result

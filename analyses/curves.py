@@ -36,6 +36,12 @@ from analyses.pd import detection_rate_steps, false_detections_steps
 from analyses.similarity import extra_loss, interferer_similarity, similarity_steps
 from analyses.snr import snr_steps, target_snr_from_log
 from analyses.steps import NoCleanStepError, baseline_step, frame_steps
+from analyses.uncertainty import (
+    DEFAULT_BOOTSTRAP,
+    bootstrap_steps,
+    mean_db_statistic,
+    power_mean_db_statistic,
+)
 from radarlab.errors import InputError
 
 __all__ = ["AnalysisConfig", "adc_curves", "curves_to_json", "detection_curves", "primary_loss"]
@@ -50,7 +56,9 @@ class AnalysisConfig:
     fraction of its frames; ``degraded_fraction``: below it a target counts as degraded;
     ``pfa``, ``guard``, ``train`` (doppler, range cells): the detectors; ``gate_m``: range gate
     of the target association; ``clean_max_range_m``: interference-free R_max for the predicted
-    curve (default: the measured one of the clean step).
+    curve (default: the measured one of the clean step); ``n_boot``, ``bootstrap_seed``,
+    ``confidence``: the frame bootstrap of the rises' and losses' errors
+    (:mod:`analyses.uncertainty`).
     """
 
     noise_averaging: str = "power"
@@ -65,6 +73,9 @@ class AnalysisConfig:
     doppler_gate_bins: int = 1
     similarity_threshold: float = 0.5
     clean_max_range_m: float | None = None
+    n_boot: int = DEFAULT_BOOTSTRAP
+    bootstrap_seed: int = 0
+    confidence: float = 0.95
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> AnalysisConfig:
@@ -169,6 +180,36 @@ def primary_loss(curves: xr.Dataset) -> tuple[str, xr.DataArray] | None:
     return None
 
 
+def _statistic(how: str) -> Any:
+    return power_mean_db_statistic if how == "power" else mean_db_statistic
+
+
+def _errors(
+    cfg: AnalysisConfig, ref: int, floor_db: xr.DataArray | None, snr_db: xr.DataArray | None
+) -> list[xr.Dataset]:
+    """Bootstrap errors of the floor rise and the SNR losses (one seeded Generator, floor first)."""
+    rng = np.random.default_rng(cfg.bootstrap_seed)
+    out = []
+    common = {"baseline_n_active": ref, "rng": rng, "n_boot": cfg.n_boot, "confidence": cfg.confidence}
+    if floor_db is not None:
+        out.append(
+            bootstrap_steps(floor_db, statistic=_statistic(cfg.noise_averaging), name="noise_rise", **common)
+        )
+    if snr_db is not None:
+        out.append(
+            bootstrap_steps(
+                snr_db.transpose("frame", ...),
+                statistic=_statistic(cfg.snr_averaging),
+                sign=-1.0,
+                name="snr_loss",
+                **common,
+            )
+        )
+    for ds in out:
+        ds.attrs = {}
+    return out
+
+
 def _common(curves: list[xr.Dataset]) -> xr.Dataset:
     return xr.merge(curves, compat="override", join="outer", combine_attrs="drop_conflicts")
 
@@ -220,8 +261,16 @@ def adc_curves(
         )
     else:
         warnings.append("the session lists no reference target: SNR, detection and range curves are left out")
+    snr_frames = None
+    if "reference_snr_db" in processed:
+        snr_frames = processed["reference_snr_db"].assign_coords(
+            target=_target_names(session, processed["reference_snr_db"].sizes["target"])
+        )
+    parts += _errors(cfg, int(attrs["baseline_n_active"]), floor, snr_frames)
     curves = _common(parts)
     curves.attrs = attrs
+    curves.attrs["n_boot"] = int(cfg.n_boot)
+    curves.attrs["confidence"] = float(cfg.confidence)
     curves = _range_and_similarity(curves, session, floor, curves["noise_rise_db"], cfg, warnings)
     curves["frame_noise_floor_db"] = xr.DataArray(
         floor.values,
@@ -257,14 +306,19 @@ def detection_curves(
         xr.Dataset({"detection_rate": detection_rate_steps(detected)}),
         false_detections_steps(n_false)[["false_per_frame"]],
     ]
-    if noise_db is not None and np.isfinite(noise_db.values).any():
+    has_noise = noise_db is not None and bool(np.isfinite(noise_db.values).any())
+    if has_noise:
         parts.insert(0, noise_floor_steps(noise_db, how=cfg.noise_averaging, baseline=base))
+    ref = int(parts[0].attrs["baseline_n_active"])
+    parts += _errors(cfg, ref, noise_db if has_noise else None, snr)
     curves = _common(parts)
     curves.attrs = {
         "snr_averaging": cfg.snr_averaging,
         "averaging": cfg.noise_averaging,
         "kind": "detections",
-        "baseline_n_active": parts[0].attrs["baseline_n_active"],
+        "baseline_n_active": ref,
+        "n_boot": int(cfg.n_boot),
+        "confidence": float(cfg.confidence),
     }
     loss = primary_loss(curves)
     curves = _range_and_similarity(curves, session, n_false, None if loss is None else loss[1], cfg, warnings)

@@ -33,6 +33,7 @@ __all__ = [
     "curve_figure",
     "detector_figure",
     "figure_png_base64",
+    "mitigation_figure",
     "noise_rise_figure",
     "range_figure",
     "render_html",
@@ -77,26 +78,36 @@ def curve_figure(
     *,
     ylabel: str,
     title: str,
-    spread: tuple[xr.DataArray | None, xr.DataArray | None] = (None, None),
+    spread: tuple[Any, Any] = (None, None),
     ax: Any = None,
+    labels: tuple[str, str] = ("measured", "simulated"),
 ) -> Figure:
     """One per-step curve (dim ``step``, coordinate ``n_active``), measured against simulated,
-    with optional 1-sigma spreads as error bars."""
+    with optional error bars: a symmetric error (DataArray) or an interval ``(low, high)`` of
+    DataArrays in the curve's units."""
     if ax is None:
         fig = Figure(figsize=(6.4, 4.0), layout="constrained")
         ax = fig.subplots()
     else:
         fig = ax.figure
     for label, curve, err, style in (
-        ("measured", measured, spread[0], _MEAS),
-        ("simulated", simulated, spread[1], _SIM),
+        (labels[0], measured, spread[0], _MEAS),
+        (labels[1], simulated, spread[1], _SIM),
     ):
         if curve is None:
             continue
+        yerr = None
+        if isinstance(err, tuple):
+            lo, hi = (np.asarray(e.values, dtype=float) for e in err)
+            v = np.asarray(curve.values, dtype=float)
+            yerr = np.vstack([np.clip(v - lo, 0, None), np.clip(hi - v, 0, None)])
+            yerr = np.nan_to_num(yerr)
+        elif err is not None:
+            yerr = np.nan_to_num(np.asarray(err.values, dtype=float))
         ax.errorbar(
             curve["n_active"].values,
             curve.values,
-            yerr=None if err is None else err.values,
+            yerr=yerr,
             label=label,
             capsize=3,
             lw=1.5,
@@ -111,20 +122,40 @@ def curve_figure(
     return fig
 
 
+def _interval(curves: xr.Dataset | None, name: str, target: str | None = None) -> tuple[Any, Any] | None:
+    if curves is None or f"{name}_lo_db" not in curves:
+        return None
+    lo, hi = curves[f"{name}_lo_db"], curves[f"{name}_hi_db"]
+    if target is not None:
+        lo, hi = lo.sel(target=target), hi.sel(target=target)
+    return lo, hi
+
+
+def _labels(measured: xr.Dataset, simulated: xr.Dataset | None) -> tuple[str, str]:
+    conf = f"{float(measured.attrs.get('confidence', 0.95)):.0%}"
+    n_twin = ""
+    if simulated is not None and "n_frames" in simulated.coords:
+        n_twin = f", {int(simulated['n_frames'].max())} frames/step"
+    n_meas = f", {int(measured['n_frames'].max())} frames/step" if "n_frames" in measured.coords else ""
+    return (f"measured{n_meas} ({conf} bootstrap)", f"simulated twin{n_twin} ({conf} Monte Carlo)")
+
+
 def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
-    """Noise-floor rise per step (left: measured, simulated and, where known, the simulator's
-    closed-form expectation; bars: the frames' spread) and per frame (right), dB."""
-    fig = Figure(figsize=(12, 4.2), layout="constrained")
-    ax_rise, ax_frame = fig.subplots(1, 2)
+    """Noise-floor rise per step (left: measured with its bootstrap interval, the simulated twin
+    with its Monte Carlo interval and, where known, the simulator's closed-form expectation)
+    and the recording's floor frame by frame (right), dB."""
+    fig = Figure(figsize=(12, 4.4), layout="constrained")
+    ax_rise, ax_frame = fig.subplots(1, 2, width_ratios=(1.0, 1.25))
     how = measured.attrs.get("averaging", "power")
     sim = simulated if simulated is not None and "noise_rise_db" in simulated else None
     curve_figure(
         measured["noise_rise_db"],
         None if sim is None else sim["noise_rise_db"],
-        ylabel="noise-floor rise (dB)",
-        title=f"noise-floor rise ({how}-averaged per step)",
-        spread=(measured["noise_floor_std_db"], None if sim is None else sim["noise_floor_std_db"]),
+        ylabel="noise-floor rise over the clean step (dB)",
+        title=f"noise-floor rise ({how}-averaged over each step's frames)",
+        spread=(_interval(measured, "noise_rise"), _interval(sim, "noise_rise")),
         ax=ax_rise,
+        labels=_labels(measured, sim),
     )
     if sim is not None and "noise_rise_expected_db" in sim:
         ax_rise.plot(
@@ -133,56 +164,133 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
             color="black",
             ls=":",
             lw=1.5,
+            marker="x",
             label="closed-form expectation",
         )
-        ax_rise.legend(loc="best", fontsize=8)
+        ax_rise.legend(loc="upper left", fontsize=8)
+    ax_rise.set_xticks(measured["n_active"].values)
     _shade_similar(ax_rise, measured)
-    for label, curves, style in (("measured", measured, _MEAS), ("simulated", sim, _SIM)):
-        if curves is None or "frame_noise_floor_db" not in curves:
-            continue
-        per_frame = curves["frame_noise_floor_db"]
-        ref = float(curves["noise_floor_db"].isel(step=0))
+    if "frame_noise_floor_db" in measured:
+        per_frame = measured["frame_noise_floor_db"]
+        ref = float(measured["noise_floor_db"].isel(step=0))
+        y = per_frame.values - ref
+        x = per_frame["frame"].values
+        act = per_frame["active_interferers"].values if "active_interferers" in per_frame.coords else None
         ax_frame.plot(
-            per_frame["frame"].values,
-            per_frame.values - ref,
-            color=style["color"],
-            marker=".",
-            ls="-",
-            lw=0.8,
-            label=label,
+            x, y, color=_MEAS["color"], marker=".", ms=3, ls="-", lw=0.6, label="measured, per frame"
+        )
+        if act is not None:
+            for n in np.unique(act[act >= 0]):
+                sel = act == n
+                x0, x1 = x[sel].min(), x[sel].max()
+                if n % 2:
+                    ax_frame.axvspan(x0 - 0.5, x1 + 0.5, color="0.92", zorder=0)
+                ax_frame.text(
+                    (x0 + x1) / 2,
+                    1.0,
+                    f"{int(n)}",
+                    transform=ax_frame.get_xaxis_transform(),
+                    ha="center",
+                    va="bottom",
+                    fontsize=8,
+                )
+                k = int(np.flatnonzero(measured["n_active"].values == n)[0])
+                ax_frame.hlines(
+                    float(measured["noise_rise_db"].values[k]), x0, x1, color=_MEAS["color"], lw=2
+                )
+                if sim is not None and n in sim["n_active"].values:
+                    ks = int(np.flatnonzero(sim["n_active"].values == n)[0])
+                    ax_frame.hlines(
+                        float(sim["noise_rise_db"].values[ks]),
+                        x0,
+                        x1,
+                        color=_SIM["color"],
+                        lw=2,
+                        ls="--",
+                        label="twin, step mean" if k == 0 else None,
+                    )
+        ax_frame.set_title(
+            "recording's floor frame by frame (top labels: active interferers)", fontsize=10, pad=14
         )
     ax_frame.set_xlabel("frame")
-    ax_frame.set_ylabel("floor over the reference step (dB)")
-    ax_frame.set_title("noise floor of every frame")
+    ax_frame.set_ylabel("floor over the clean step (dB)")
     ax_frame.grid(alpha=0.3)
     if ax_frame.lines:
-        ax_frame.legend(loc="best", fontsize=8)
+        ax_frame.legend(loc="upper left", fontsize=8)
     return fig
 
 
 def snr_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
-    """Reference-target SNR per step, one panel per target, measured against simulated."""
+    """Reference-target SNR loss per step, one panel per target, measured (bootstrap interval)
+    against the simulated twin (Monte Carlo interval); the clean SNR in each title."""
     targets = list(measured["target"].values)
     ncol = min(3, len(targets))
     nrow = int(np.ceil(len(targets) / ncol))
-    fig = Figure(figsize=(4.6 * ncol, 3.6 * nrow), layout="constrained")
+    fig = Figure(figsize=(4.6 * ncol, 3.7 * nrow), layout="constrained")
     axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
     for ax, name in zip(axes, targets):
-        meas = measured["snr_db"].sel(target=name)
+        meas = measured["snr_loss_db"].sel(target=name)
         sim = None
-        if simulated is not None and "snr_db" in simulated and name in simulated["target"].values:
-            sim = simulated["snr_db"].sel(target=name)
+        if simulated is not None and "snr_loss_db" in simulated and name in simulated["target"].values:
+            sim = simulated["snr_loss_db"].sel(target=name)
         rng = np.nan
         if "target_range_m" in measured.coords:
             rng = float(measured["target_range_m"].sel(target=name))
-        curve_figure(meas, sim, ylabel="SNR (dB)", title=f"{name} at {rng:.0f} m", ax=ax)
+        clean = float(measured["snr_db"].sel(target=name).isel(step=0))
+        clean_s = ""
+        if simulated is not None and sim is not None:
+            clean_s = f", twin {float(simulated['snr_db'].sel(target=name).isel(step=0)):.1f}"
+        curve_figure(
+            meas,
+            sim,
+            ylabel="SNR loss (dB)",
+            title=f"{name} at {rng:.0f} m (clean SNR {clean:.1f} dB{clean_s})",
+            spread=(
+                _interval(measured, "snr_loss", name),
+                _interval(simulated, "snr_loss", name) if sim is not None else None,
+            ),
+            ax=ax,
+            labels=_labels(measured, simulated),
+        )
+        ax.legend(loc="upper left", fontsize=7)
         _shade_similar(ax, measured)
     for ax in axes[len(targets) :]:
         ax.set_visible(False)
     fig.suptitle(
-        f"reference-target SNR ({measured.attrs.get('snr_averaging', 'db')}-averaged over "
-        "the frames where the target was seen)"
+        "reference-target SNR loss against the clean step "
+        f"({measured.attrs.get('snr_averaging', 'db')}-averaged "
+        "over the frames where the target was seen)"
     )
+    return fig
+
+
+def mitigation_figure(ev: xr.Dataset) -> Figure:
+    """Noise-floor rise (left) and reference-target SNR loss (right, mean over the targets) per
+    activation step for each mitigation, both against the unmitigated clean step, dB."""
+    fig = Figure(figsize=(12, 4.2), layout="constrained")
+    ax_r, ax_s = fig.subplots(1, 2)
+    n = ev["n_active"].values
+    styles = {
+        "none": ("black", "o", "-"),
+        "zero": ("tab:orange", "s", "--"),
+        "taper": ("tab:green", "^", "-."),
+        "ar": ("tab:purple", "D", ":"),
+    }
+    for m in ev["mitigation"].values:
+        colour, marker, ls = styles.get(str(m), ("tab:gray", ".", "-"))
+        e = ev.sel(mitigation=m)
+        label = "no mitigation" if m == "none" else str(m)
+        ax_r.plot(n, e["noise_rise_db"].values, color=colour, marker=marker, ls=ls, label=label)
+        ax_s.plot(n, e["snr_loss_db"].mean("target").values, color=colour, marker=marker, ls=ls, label=label)
+    ax_r.set_ylabel("noise-floor rise (dB)")
+    ax_s.set_ylabel("SNR loss, mean over reference targets (dB)")
+    for ax, title in ((ax_r, "noise floor with each mitigation"), (ax_s, "reference-target SNR")):
+        ax.set_xlabel("active interferers")
+        ax.set_xticks(n)
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.legend(loc="upper left", fontsize=8)
     return fig
 
 
@@ -262,6 +370,7 @@ h1{margin-bottom:.2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margi
 table{border-collapse:collapse;margin:.6em 0;font-size:.92em} th,td{border:1px solid #bbb;padding:.25em .6em}
 th{background:#f0f0f0} td.num{text-align:right;font-variant-numeric:tabular-nums}
 .pass{color:#0a6b22;font-weight:bold} .fail{color:#b00020;font-weight:bold}
+.inconclusive{color:#8a5a00;font-weight:bold}
 .warn{background:#fff4d6;border-left:4px solid #e0a000;padding:.5em 1em;margin:.5em 0}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #ddd} figcaption{font-size:.9em;color:#555}
 code{background:#f4f4f4;padding:0 .2em}
@@ -288,11 +397,16 @@ def _cell(value: Any, key: str | None = None, digits: int = 2) -> str:
     return f"<td{cls}{attr}>{_fmt(value, digits)}</td>"
 
 
+def _verdict_cell(verdict: str, key: str | None = None) -> str:
+    attr = f' data-key="{html.escape(key)}"' if key else ""
+    return f'<td class="{html.escape(verdict)}"{attr}>{html.escape(verdict)}</td>'
+
+
 def _agreement_table(agreements: Sequence[Mapping[str, Any]]) -> str:
     head = (
         "<tr><th>curve</th><th>steps</th><th>max |measured − simulated| (dB)</th>"
         "<th>mean difference (dB)</th><th>mean |difference| (dB)</th><th>tolerance (dB)</th>"
-        "<th>verdict</th></tr>"
+        "<th>steps pass / inconclusive / fail</th><th>verdict</th></tr>"
     )
     rows = []
     for i, a in enumerate(agreements):
@@ -305,33 +419,89 @@ def _agreement_table(agreements: Sequence[Mapping[str, Any]]) -> str:
             + _cell(a["mean_difference_db"], f"{k}.mean_difference_db")
             + _cell(a["mean_abs_difference_db"], f"{k}.mean_abs_difference_db")
             + _cell(a["tolerance_db"], f"{k}.tolerance_db")
-            + _cell(bool(a["passed"]), f"{k}.passed")
+            + "<td>"
+            + " / ".join(
+                str(sum(st["verdict"] == v for st in a["steps"])) for v in ("pass", "inconclusive", "fail")
+            )
+            + "</td>"
+            + _verdict_cell(str(a["verdict"]), f"{k}.verdict")
             + "</tr>"
         )
     return f'<table id="agreement">{head}{"".join(rows)}</table>'
 
 
+_STEP_COLUMNS = (
+    ("measured_db", "measured (dB)"),
+    ("measured_se_db", "± SE"),
+    ("measured_lo_db", "interval low"),
+    ("measured_hi_db", "interval high"),
+    ("simulated_db", "twin (dB)"),
+    ("simulated_se_db", "± MC SE"),
+    ("expected_db", "closed form (dB)"),
+    ("difference_db", "difference (dB)"),
+    ("combined_se_db", "combined SE (dB)"),
+)
+
+
 def _step_table(agreements: Sequence[Mapping[str, Any]]) -> str:
-    """Per-step differences of every compared curve (one table, a column group per curve)."""
+    """Per-step values of every compared curve: measured with its standard error and bootstrap
+    interval, the twin with its Monte Carlo error, the closed form where there is one, the
+    difference, the combined error and the step's verdict. The primary curve is open."""
     if not agreements:
         return ""
     blocks = []
     for i, a in enumerate(agreements):
+        cols = [(k, label) for k, label in _STEP_COLUMNS if a["steps"] and k in a["steps"][0]]
         rows = "".join(
             "<tr>"
             + _cell(int(s["n_active"]), f"agreement.{i}.steps.{j}.n_active")
-            + _cell(s["measured_db"], f"agreement.{i}.steps.{j}.measured_db")
-            + _cell(s["simulated_db"], f"agreement.{i}.steps.{j}.simulated_db")
-            + _cell(s["difference_db"], f"agreement.{i}.steps.{j}.difference_db")
+            + "".join(_cell(s[k], f"agreement.{i}.steps.{j}.{k}") for k, _ in cols)
+            + _verdict_cell(str(s["verdict"]), f"agreement.{i}.steps.{j}.verdict")
             + "</tr>"
             for j, s in enumerate(a["steps"])
         )
+        head = (
+            "<tr><th>active</th>"
+            + "".join(f"<th>{html.escape(lbl)}</th>" for _, lbl in cols)
+            + "<th>verdict</th></tr>"
+        )
         blocks.append(
-            f"<details><summary>{html.escape(a['name'])}: per-step values</summary>"
-            f'<table class="steps"><tr><th>active</th><th>measured (dB)</th><th>simulated (dB)</th>'
-            f"<th>difference (dB)</th></tr>{rows}</table></details>"
+            f"<details{' open' if i == 0 else ''}><summary>{html.escape(a['name'])}: "
+            "per-step values</summary>"
+            f'<table class="steps">{head}{rows}</table></details>'
         )
     return "".join(blocks)
+
+
+def _mitigation_table(ev: Mapping[str, Any]) -> str:
+    """Per step, the rise and the mean SNR loss with each mitigation (dB)."""
+    methods = list(ev["methods"])
+    head = (
+        "<tr><th>active</th>"
+        + "".join(f"<th>rise, {html.escape(m)} (dB)</th>" for m in methods)
+        + "".join(
+            f"<th>SNR loss {html.escape(t)}, {html.escape(m)} (dB)</th>"
+            for t in ev["methods"][methods[0]]["snr_loss_db"]
+            for m in methods
+        )
+        + "</tr>"
+    )
+    rows = []
+    for j, n in enumerate(ev["n_active"]):
+        cells = [_cell(int(n), f"mitigation_eval.n_active.{j}")]
+        cells += [
+            _cell(ev["methods"][m]["noise_rise_db"][j], f"mitigation_eval.methods.{m}.noise_rise_db.{j}")
+            for m in methods
+        ]
+        for t in ev["methods"][methods[0]]["snr_loss_db"]:
+            cells += [
+                _cell(
+                    ev["methods"][m]["snr_loss_db"][t][j], f"mitigation_eval.methods.{m}.snr_loss_db.{t}.{j}"
+                )
+                for m in methods
+            ]
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return f'<table id="mitigation">{head}{"".join(rows)}</table>'
 
 
 def _kv_table(table_id: str, items: Sequence[tuple[str, Any, str | None]]) -> str:
@@ -367,16 +537,19 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
         )
         + "</p>"
     )
-    verdict = metrics.get("passed")
+    verdict = metrics.get("verdict")
     if verdict is None:
         parts.append("<p>No simulation (run without <code>--no-sim</code> to compare).</p>")
     else:
-        cls = "pass" if verdict else "fail"
         parts.append(
-            f'<p id="verdict">Agreement: <span class="{cls}" data-key="passed">'
-            f"{'pass' if verdict else 'fail'}</span> (largest difference "
-            f"{_fmt(metrics.get('max_abs_difference_db'))} dB, tolerance "
-            f"{_fmt(metrics.get('tolerance_db'))} dB).</p>"
+            f'<p id="verdict">Agreement on <code>{html.escape(str(metrics.get("primary_curve")))}</code>: '
+            f'<span class="{html.escape(verdict)}" data-key="verdict">{html.escape(verdict)}</span> (largest '
+            f"difference {_fmt(metrics.get('max_abs_difference_db'))} dB, tolerance "
+            f"{_fmt(metrics.get('tolerance_db'))} dB; twin of "
+            f"{metrics.get('twin_frames_per_step')} frames per step). "
+            "A step passes within the tolerance, fails beyond the tolerance plus two combined standard "
+            "errors of measurement and twin, and is <em>inconclusive</em> in between: the recording is too "
+            "short to tell.</p>"
         )
     for w in metrics.get("warnings", []):
         parts.append(f'<div class="warn">⚠ {html.escape(str(w))}</div>')
@@ -385,12 +558,28 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
         parts.append(_agreement_table(metrics["agreement"]))
         parts.append(_step_table(metrics["agreement"]))
     parts.append("<h2>Figures</h2>")
-    for f in figures:
+    for f in [f for f in figures if f.id != "fig-mitigation"]:
         parts.append(
             f'<figure id="{html.escape(f.id)}"><img alt="{html.escape(f.caption)}" '
             f'src="data:image/png;base64,{f.png_base64}"><figcaption>{html.escape(f.caption)}'
             "</figcaption></figure>"
         )
+    mitig = [f for f in figures if f.id == "fig-mitigation"]
+    if metrics.get("mitigation_eval"):
+        parts.append("<h2>Mitigation</h2>")
+        parts.append(
+            "<p>The measured recording processed with each signal-level mitigation "
+            "(<code>radarlab.chain.mitigation</code>: burst detection then zeroing, tapered zeroing or "
+            "autoregressive reconstruction of the hit samples); rises and losses against the "
+            "<em>unmitigated</em> clean step.</p>"
+        )
+        for f in mitig:
+            parts.append(
+                f'<figure id="{html.escape(f.id)}"><img alt="{html.escape(f.caption)}" '
+                f'src="data:image/png;base64,{f.png_base64}"><figcaption>{html.escape(f.caption)}'
+                "</figcaption></figure>"
+            )
+        parts.append(_mitigation_table(metrics["mitigation_eval"]))
     if metrics.get("headline"):
         parts.append("<h2>Headline numbers</h2>")
         items: list[tuple[str, Any, str | None]] = []

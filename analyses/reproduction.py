@@ -24,6 +24,9 @@ from analyses.comparison import ComparisonResult, run_comparison
 
 __all__ = [
     "CLAIMS_SESSIONS",
+    "DEFAULT_MC_FRAMES",
+    "SIMULATOR_CLAIMS",
+    "simulator_rises",
     "claims",
     "default_fixtures_dir",
     "expected_rise_db",
@@ -32,7 +35,12 @@ __all__ = [
 ]
 
 #: The bundled sessions the claims are reproduced from.
-CLAIMS_SESSIONS = ("field-radar-a", "anechoic-radar-a", "field-radar-b")
+CLAIMS_SESSIONS = ("field-radar-a", "anechoic-radar-a", "field-radar-b", "anechoic-radar-b")
+#: The paper's simulator-validation claims (Radar A noise-floor rise, dB) by (preset, n active).
+SIMULATOR_CLAIMS = {("anechoic", 5): 2.5, ("anechoic", 15): 5.0, ("anechoic", 30): 8.0, ("field-a", 15): 6.5}
+#: Frames per step of the simulator's Monte Carlo in ``radarlab reproduce`` (MC error ~0.6 dB;
+#: ``tests/test_sim_paper.py`` runs 2400 for ~0.35 dB).
+DEFAULT_MC_FRAMES = 800
 
 
 def default_fixtures_dir() -> Path:
@@ -71,6 +79,58 @@ def expected_rise_db(
     return expected(session, counts, seed=twin_seed(session, seed))
 
 
+def simulator_rises(
+    frames_per_step: int = DEFAULT_MC_FRAMES, *, seed: int = 7, scene_seed: int = 2026
+) -> dict[tuple[str, int], tuple[float, float, float]]:
+    """The simulator presets' noise-floor rise at the claims' interferer counts, as
+    ``tests/test_sim_paper.py`` measures it: ``{(preset, n): (rise_db, mc_se_db, closed_form_db)}``.
+
+    8-chirp, 1-RX host frames (the rise is a mean power ratio; the Monte Carlo variable is the
+    per-frame carrier redraw, so frames count, not chirps), ``frames_per_step`` frames per step,
+    each against its same-noise interference-free twin frame (:func:`radarlab.sim.rise.noise_floors_db`),
+    power-averaged; the standard error is the delta-method error of that mean ratio."""
+    import math
+    from dataclasses import replace
+
+    from radarlab.sim.layouts import build_scene, preset_layout
+    from radarlab.sim.rise import noise_floors_db, rise_by_step
+
+    counts: dict[str, list[int]] = {}
+    for preset, n in SIMULATOR_CLAIMS:
+        counts.setdefault(preset, []).append(n)
+    out: dict[tuple[str, int], tuple[float, float, float]] = {}
+    for preset, ns in counts.items():
+        layout = preset_layout(preset)
+        scene = build_scene(layout, np.random.default_rng(scene_seed))
+        wf = layout.host.waveform.replace(n_chirps=8, n_rx=1)
+        host = replace(layout.host, waveform=wf, rx_positions_m=None, tx_positions_m=None)
+        order = [p.id for p in layout.interferers]
+        plan = tuple((j * frames_per_step, frozenset(order[:c])) for j, c in enumerate(ns))
+        scene = replace(scene, activation=plan)
+        floor, base, _ = noise_floors_db(
+            host, scene, n_frames=frames_per_step * len(ns), rng=np.random.default_rng(seed), block_frames=250
+        )
+        for st in rise_by_step(host, scene, floor, base):
+            sl = slice(st["start_frame"], st["stop_frame"])
+            ratio = 10 ** ((floor[sl] - base[sl]) / 10)
+            se = 10 / math.log(10) * ratio.std(ddof=1) / math.sqrt(ratio.size) / ratio.mean()
+            out[(preset, int(st["n_active"]))] = (
+                float(st["rise_db"]),
+                float(se),
+                float(st["closed_form_rise_db"]),
+            )
+    return out
+
+
+def _step_value(
+    metrics: Mapping[str, Any], curve: str, n: int, target: str | None = None
+) -> tuple[float, float]:
+    """(value, standard error) of a curve at ``n`` active from a metrics source dict."""
+    v = _at(metrics, f"{curve}_db", n, target)
+    e = _at(metrics, f"{curve}_se_db", n, target)
+    return v, e
+
+
 def _at(curves: Mapping[str, Any], name: str, n: int, target: str | None = None) -> float:
     values = curves.get(name)
     if values is None:
@@ -86,12 +146,15 @@ def _at(curves: Mapping[str, Any], name: str, n: int, target: str | None = None)
     return float("nan") if v is None else float(v)
 
 
-def _row(claim: str, paper: float, value: float, unit: str, source: str) -> dict[str, Any]:
+def _row(
+    claim: str, paper: float, value: float, unit: str, source: str, error: float = float("nan")
+) -> dict[str, Any]:
     diff = value - paper if np.isfinite(value) and np.isfinite(paper) else float("nan")
     return {
         "claim": claim,
         "paper": paper,
         "radarlab": value,
+        "error": error,
         "difference": diff,
         "unit": unit,
         "source": source,
@@ -99,26 +162,51 @@ def _row(claim: str, paper: float, value: float, unit: str, source: str) -> dict
 
 
 def claims(
-    results: Mapping[str, ComparisonResult], expected: Mapping[str, Sequence[float]] | None = None
+    results: Mapping[str, ComparisonResult],
+    expected: Mapping[str, Sequence[float]] | None = None,
+    simulator: Mapping[tuple[str, int], tuple[float, float, float]] | None = None,
 ) -> list[dict[str, Any]]:
-    """The table rows: one per claim of the paper's Experiment section that a bundled session
-    speaks to. ``expected``: closed-form rises per session (``{name: [rise at each count]}``,
-    counts as in the claim)."""
+    """The table rows: the simulator presets' rises (``simulator``, from :func:`simulator_rises`:
+    Monte Carlo with its error, and the closed form), then one row per claim of the paper's
+    Experiment section that a bundled session speaks to, measured with its bootstrap standard
+    error and the twin with its Monte Carlo error. ``expected``: closed-form rises per session
+    (``{name: [rise at each count]}``, counts as in the claim)."""
     rows: list[dict[str, Any]] = []
     expected = expected or {}
+    for (preset, n), (rise, se, closed) in (simulator or {}).items():
+        paper = SIMULATOR_CLAIMS.get((preset, n), float("nan"))
+        where = "anechoic" if preset == "anechoic" else "field"
+        claim = f"Radar A {where}: noise-floor rise with {n} interferers"
+        rows.append(
+            _row(claim, paper, rise, "dB", f"simulator preset {preset}, Monte Carlo (± MC error)", se)
+        )
+        rows.append(_row(claim, paper, closed, "dB", f"simulator preset {preset}, closed form"))
     fa = results.get("field-radar-a")
     if fa is not None:
         m = fa.metrics["measured"]
-        rise = _at(m, "noise_rise_db", 15)
+        rise, rise_se = _step_value(m, "noise_rise", 15)
         rows.append(
             _row(
                 "Radar A field: noise-floor rise with 15 interferers",
                 6.5,
                 rise,
                 "dB",
-                "field-radar-a, measured",
+                f"field-radar-a, measured ({_frames(m, 15)} frames, ± bootstrap SE)",
+                rise_se,
             )
         )
+        if fa.metrics.get("simulated"):
+            tw, tw_se = _step_value(fa.metrics["simulated"], "noise_rise", 15)
+            rows.append(
+                _row(
+                    "Radar A field: noise-floor rise with 15 interferers",
+                    6.5,
+                    tw,
+                    "dB",
+                    f"field-radar-a twin ({_frames(fa.metrics['simulated'], 15)} frames, ± MC SE)",
+                    tw_se,
+                )
+            )
         if "field-radar-a" in expected:
             rows.append(
                 _row(
@@ -157,7 +245,7 @@ def claims(
                     1.5,
                     float(fa.metrics["max_abs_difference_db"]),
                     "dB",
-                    "field-radar-a vs its twin (noise-floor rise)",
+                    f"field-radar-a vs its twin (noise-floor rise; verdict {fa.metrics.get('verdict')})",
                 )
             )
     an = results.get("anechoic-radar-a")
@@ -165,15 +253,29 @@ def claims(
         m = an.metrics["measured"]
         exp = expected.get("anechoic-radar-a")
         for k, (n, paper) in enumerate(((5, 2.5), (15, 5.0), (30, 8.0))):
+            v, e = _step_value(m, "noise_rise", n)
             rows.append(
                 _row(
                     f"Radar A anechoic: noise-floor rise with {n} interferers",
                     paper,
-                    _at(m, "noise_rise_db", n),
+                    v,
                     "dB",
-                    "anechoic-radar-a, measured",
+                    f"anechoic-radar-a, measured ({_frames(m, n)} frames, ± bootstrap SE)",
+                    e,
                 )
             )
+            if an.metrics.get("simulated"):
+                tv, te = _step_value(an.metrics["simulated"], "noise_rise", n)
+                rows.append(
+                    _row(
+                        f"Radar A anechoic: noise-floor rise with {n} interferers",
+                        paper,
+                        tv,
+                        "dB",
+                        f"anechoic-radar-a twin ({_frames(an.metrics['simulated'], n)} frames, ± MC SE)",
+                        te,
+                    )
+                )
             if exp is not None:
                 rows.append(
                     _row(
@@ -207,6 +309,33 @@ def claims(
                     "per frame without interference)",
                 )
             )
+    ab = results.get("anechoic-radar-b")
+    if ab is not None:
+        m = ab.metrics["measured"]
+        for n, paper in ((5, 1.0), (15, 2.5), (30, 4.0)):
+            v, e = _step_value(m, "snr_loss", n, "cr")
+            rows.append(
+                _row(
+                    f"Radar B anechoic: reference-target SNR drop with {n} interferers",
+                    paper,
+                    v,
+                    "dB",
+                    f"anechoic-radar-b, measured from the log ({_frames(m, n)} frames, ± bootstrap SE)",
+                    e,
+                )
+            )
+            if ab.metrics.get("simulated"):
+                tv, te = _step_value(ab.metrics["simulated"], "snr_loss", n, "cr")
+                rows.append(
+                    _row(
+                        f"Radar B anechoic: reference-target SNR drop with {n} interferers",
+                        paper,
+                        tv,
+                        "dB",
+                        f"anechoic-radar-b twin ({_frames(ab.metrics['simulated'], n)} frames, ± MC SE)",
+                        te,
+                    )
+                )
     fb = results.get("field-radar-b")
     if fb is not None:
         m = fb.metrics["measured"]
@@ -266,6 +395,13 @@ def claims(
     return rows
 
 
+def _frames(curves: Mapping[str, Any], n: int) -> int:
+    """Frames of the step with ``n`` active in a metrics source dict (0 when absent)."""
+    if n not in curves.get("n_active", []):
+        return 0
+    return int(curves["n_frames"][curves["n_active"].index(n)])
+
+
 def _cell(v: float, unit: str) -> str:
     if not np.isfinite(v):
         return "–"
@@ -277,26 +413,29 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], *, seed: int | None = None
     lines = [
         "## Reproduction of the paper's claims",
         "",
-        "Generated by `radarlab reproduce -o reports/reproduction.md` from the bundled sessions in "
-        "`fixtures/` (simulated recordings with impairments the twin does not model; see "
-        "`fixtures/make_fixtures.py`). *Measured* values come from the session's data through the chain "
-        "and the analyses; *closed form* values are the simulator's expected noise-floor rise for the "
-        "session's set-up (what a long recording averages to).",
+        "Generated by `radarlab reproduce -o reports/reproduction.md`. Three kinds of radarlab value: the "
+        "*simulator presets* (`radarlab.sim.layouts`, the paper's set-ups) run as a Monte Carlo over many "
+        "frames, with its standard error, and the same model's *closed form* expectation; the bundled "
+        "sessions in `fixtures/` (simulated recordings with impairments the twin does not model, see "
+        "`fixtures/make_fixtures.py`) *measured* through the chain and the analyses, with the bootstrap "
+        "standard error over the frames of the step; and each session's simulated *twin* (its own seed, "
+        "independent of the recording's draws, many more frames per step) with its Monte Carlo error.",
         "",
-        "Read the *measured* rows with care: an interferer's ramps overlap the host's in time and RF in only "
-        "a few per cent of the host's frames (its frame duty is 10-30 % and its carrier is redrawn every "
-        "frame), and each bundled session has only 4-6 short frames per activation step, so a step sees "
-        "a handful of strong hits or none and its measured value scatters widely around the closed form. "
-        "The simulated twin replays the same interference events (the session records their seed), which "
-        "is why measurement and twin agree within the tolerance while both can differ from the paper. "
-        "The closed-form rows are the like-for-like comparison with the paper's long recordings.",
+        "Read the measured rows with their error: an interferer's ramps cross the host's sweep in only about "
+        "one interferer-frame in ten (carriers redrawn every frame), so a step of a few tens of frames "
+        "sees a "
+        "few strong hits and its power average scatters by several dB. The frame bootstrap also assumes the "
+        "frames are independent, while in a recording the interferers' timing relative to the host drifts "
+        "slowly, so frames of one step are correlated and the error shown is, if anything, too small.",
         "",
-        "| claim | paper | radarlab | difference | unit | source |",
-        "|---|---:|---:|---:|---|---|",
+        "| claim | paper | radarlab | ± (1 SE) | difference | unit | source |",
+        "|---|---:|---:|---:|---:|---|---|",
     ]
     for r in rows:
+        err = r.get("error", float("nan"))
         lines.append(
             f"| {r['claim']} | {_cell(r['paper'], r['unit'])} | {_cell(r['radarlab'], r['unit'])} | "
+            f"{_cell(err, r['unit']) if err is not None else '–'} | "
             f"{_cell(r['difference'], r['unit'])} | {r['unit']} | {r['source']} |"
         )
     if seed is not None:

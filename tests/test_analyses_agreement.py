@@ -64,3 +64,22 @@ def test_cache_hits_on_same_inputs_and_misses_on_changed_ones(tmp_path):
     off = Cache(tmp_path / "off", enabled=False)
     off.dataset(key, compute)
     assert len(calls) == 2 and not (tmp_path / "off").exists()
+
+
+def test_verdict_weighs_the_combined_standard_error():
+    # tolerance 1.5 dB; step 5 differs by 1.0 (pass), step 10 by 2.5 with combined SE 0.5 dB
+    # (2.5 <= 1.5 + 2 * 0.5: inconclusive), step 15 by 4.0 with combined SE 0.5 (fail)
+    m = _curve([0.0, 3.0, 7.5, 12.0], [0, 5, 10, 15])
+    s = _curve([0.0, 2.0, 5.0, 8.0], [0, 5, 10, 15])
+    se_m = _curve([0.0, 0.3, 0.3, 0.3], [0, 5, 10, 15])
+    se_s = _curve([0.0, 0.4, 0.4, 0.4], [0, 5, 10, 15])
+    a = agreement(m, s, measured_se_db=se_m, simulated_se_db=se_s)
+    assert a.table["combined_se_db"].values[1:] == pytest.approx([0.5, 0.5, 0.5])
+    assert list(a.table["verdict"].values) == ["pass", "pass", "inconclusive", "fail"]
+    assert a.verdict == "fail" and not a.passed
+    # without the failing step the curve is inconclusive, not passed
+    b = agreement(m[:3], s[:3], measured_se_db=se_m, simulated_se_db=se_s)
+    assert b.verdict == "inconclusive"
+    assert b.summary()["steps"][2]["verdict"] == "inconclusive"
+    # without errors, 2.5 dB against 1.5 dB fails outright
+    assert agreement(m[:3], s[:3]).verdict == "fail"

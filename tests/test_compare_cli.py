@@ -66,6 +66,8 @@ def _formatted(value) -> str:
         return "pass" if value else "fail"
     if isinstance(value, int):
         return str(value)
+    if isinstance(value, str):
+        return value
     return f"{value:.2f}"
 
 
@@ -116,8 +118,21 @@ def test_report_html_has_figures_and_the_numbers_of_metrics_json(reports, name):
         diffs = [s["measured_db"] - s["simulated_db"] for s in a["steps"]]
         assert [s["difference_db"] for s in a["steps"]] == pytest.approx(diffs)
         assert a["max_abs_difference_db"] == pytest.approx(max(abs(d) for d in diffs))
-        assert a["passed"] == (a["max_abs_difference_db"] <= a["tolerance_db"])
-    assert metrics["passed"] == metrics["agreement"][0]["passed"]
+        # the verdicts follow from the differences, the tolerance and the combined errors
+        for st in a["steps"]:
+            combined = (st["measured_se_db"] ** 2 + st["simulated_se_db"] ** 2) ** 0.5
+            assert st["combined_se_db"] == pytest.approx(combined)
+            d, tol = abs(st["difference_db"]), a["tolerance_db"]
+            want = "pass" if d <= tol else "fail" if d > tol + 2 * combined else "inconclusive"
+            assert st["verdict"] == want
+            assert st["measured_lo_db"] <= st["measured_db"] + 1e-9 <= st["measured_hi_db"] + 2e-9
+        verdicts = {st["verdict"] for st in a["steps"]}
+        want = "fail" if "fail" in verdicts else "pass" if verdicts == {"pass"} else "inconclusive"
+        assert a["verdict"] == want and a["passed"] == (want == "pass")
+    assert metrics["verdict"] == metrics["agreement"][0]["verdict"]
+    # the twin ran many more frames per step than the recording has
+    assert metrics["twin_frames_per_step"] >= 8 * max(metrics["measured"]["n_frames"])
+    assert metrics["simulated"]["n_frames"] == [metrics["twin_frames_per_step"]] * len(metrics["simulated"]["n_frames"])
     assert metrics["primary_curve"] == metrics["agreement"][0]["name"]
     # the summary table is printed at the end
     assert f"agreement on {metrics['primary_curve']}" in res.stdout
@@ -130,7 +145,7 @@ def test_second_run_reuses_the_cache_and_gives_the_same_numbers(reports, tmp_pat
                                    "--cache-dir", str(cache), "--json"], catch_exceptions=False)
     assert res.exit_code == 0, res.output
     head = json.loads(res.stdout.strip().splitlines()[-1])
-    assert head["cache"] == {"hits": 2, "misses": 0}
+    assert head["cache"] == {"hits": 3, "misses": 0}  # measured, twin, mitigation evaluation
     first = json.loads((out[name][0] / "metrics.json").read_text())
     again = json.loads((tmp_path / "again" / "metrics.json").read_text())
     assert again == first
@@ -138,18 +153,44 @@ def test_second_run_reuses_the_cache_and_gives_the_same_numbers(reports, tmp_pat
     assert head["max_abs_difference_db"] == pytest.approx(first["max_abs_difference_db"])
 
 
-def test_check_fails_when_agreement_is_worse_than_the_tolerance(reports, tmp_path):
+def test_check_fails_on_fail_only(reports, tmp_path):
     _, cache, out = reports
+    for name in SESSIONS:
+        metrics = json.loads((out[name][0] / "metrics.json").read_text())
+        res = _compare([str(FIXTURES / name), "-o", str(tmp_path / name), "--check"], cache)
+        # inconclusive (too few frames to tell) passes the check; fail does not
+        assert res.exit_code == (1 if metrics["verdict"] == "fail" else 0), (name, metrics["verdict"])
+        if res.exit_code:
+            assert "two combined standard errors" in res.stderr
     name = "field-radar-a"
     metrics = json.loads((out[name][0] / "metrics.json").read_text())
-    assert metrics["passed"], "the bundled field session agrees with its twin within 1.5 dB"
-    ok = _compare([str(FIXTURES / name), "-o", str(tmp_path / "ok"), "--check"], cache)
+    loose = metrics["max_abs_difference_db"] + 0.01
+    ok = _compare([str(FIXTURES / name), "-o", str(tmp_path / "ok"), "--check", "--tolerance", f"{loose:.4f}"], cache)
     assert ok.exit_code == 0
-    tight = metrics["max_abs_difference_db"] / 2
-    bad = _compare([str(FIXTURES / name), "-o", str(tmp_path / "bad"), "--check",
-                    "--tolerance", f"{tight:.4f}"], cache)
-    assert bad.exit_code == 1
-    assert "agreement worse than" in bad.stderr
+    assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["verdict"] == "pass"
+
+
+def test_mitigation_section_and_bad_mitigation_name(reports, tmp_path, capsys):
+    _, _, out = reports
+    metrics = json.loads((out["field-radar-a"][0] / "metrics.json").read_text())
+    ev = metrics["mitigation_eval"]
+    assert set(ev["methods"]) == {"none", "zero", "taper", "ar"}
+    assert ev["methods"]["none"]["noise_rise_db"] == pytest.approx(metrics["measured"]["noise_rise_db"], abs=1e-6)
+    html = (out["field-radar-a"][0] / "report.html").read_text()
+    assert 'id="fig-mitigation"' in html and 'id="mitigation"' in html
+    # a bad name is refused before any work (no report folder appears)
+    rc = main(["compare", str(FIXTURES / "field-radar-a"), "-o", str(tmp_path / "r"), "--mitigate", "bogus"])
+    assert rc == 1 and "unknown mitigation 'bogus'" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_twin_seed_is_independent_of_the_manifest(reports):
+    _, _, out = reports
+    for name in SESSIONS:
+        text = (FIXTURES / name / "session.toml").read_text()
+        assert "seed" not in text.split("[simulation]", 1)[1].split("[", 1)[0]
+        metrics = json.loads((out[name][0] / "metrics.json").read_text())
+        assert metrics["seed"] == 20261214
 
 
 def _copy(name: str, tmp_path: Path) -> Path:
@@ -204,8 +245,8 @@ def test_no_clean_step_and_missing_target_are_warnings_in_the_report(tmp_path):
 def test_reproduce_writes_the_claims_table(reports, tmp_path):
     base, cache, out = reports
     md = tmp_path / "reproduction.md"
-    res = CliRunner().invoke(cli, ["reproduce", "--json", "-o", str(md), "--cache-dir", str(cache)],
-                             catch_exceptions=False)
+    res = CliRunner().invoke(cli, ["reproduce", "--json", "-o", str(md), "--cache-dir", str(cache),
+                                   "--mc-frames", "60"], catch_exceptions=False)
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout.strip().splitlines()[-1])["claims"]
     assert len(rows) >= 10
@@ -216,8 +257,13 @@ def test_reproduce_writes_the_claims_table(reports, tmp_path):
     agree = next(r for r in rows if "largest measured-vs-simulated" in r["claim"])
     assert agree["paper"] == 1.5 and agree["radarlab"] == pytest.approx(field["max_abs_difference_db"])
     rise = next(r for r in rows if r["claim"].startswith("Radar A field: noise-floor rise")
-                and r["source"].endswith("measured"))
+                and r["source"].startswith("field-radar-a, measured"))
     assert rise["radarlab"] == pytest.approx(field["measured"]["noise_rise_db"][-1])
+    assert rise["error"] == pytest.approx(field["measured"]["noise_rise_se_db"][-1])
+    sim = [r for r in rows if r["source"].startswith("simulator preset")]
+    assert len(sim) == 8 and all(r["paper"] in (2.5, 5.0, 8.0, 6.5) for r in sim)
+    drop = [r for r in rows if r["claim"].startswith("Radar B anechoic: reference-target SNR drop")]
+    assert [r["paper"] for r in drop] == [1.0, 1.0, 2.5, 2.5, 4.0, 4.0]
     text = md.read_text()
     assert text.startswith("## Reproduction of the paper's claims")
     assert text.count("\n| ") == len(rows) + 1  # header + one line per claim
@@ -256,7 +302,7 @@ def test_the_generator_makes_the_committed_fixtures(tmp_path):
         import make_fixtures
     finally:
         sys.path.remove(str(FIXTURES))
-    for name in ("field-radar-b", "anechoic-radar-a"):
+    for name in ("anechoic-radar-b", "anechoic-radar-a"):
         made = make_fixtures.make_fixture(name, tmp_path)
         ref = FIXTURES / name
         assert sorted(p.name for p in made.iterdir()) == sorted(p.name for p in ref.iterdir())

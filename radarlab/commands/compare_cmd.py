@@ -3,8 +3,10 @@
 
 ``compare`` runs :func:`analyses.comparison.run_comparison` under one progress bar (stderr)
 and prints the agreement table at the end (or, with ``--json``, the headline numbers as one
-JSON object on stdout). ``--check`` exits with status 1 when the primary curve disagrees by
-more than the tolerance. ``reproduce`` runs the comparison of every bundled session and
+JSON object on stdout). ``--check`` exits with status 1 when the primary curve's verdict is
+``fail`` (beyond the tolerance plus two combined standard errors); ``inconclusive`` (the
+recording is too short to tell) does not fail the check. ``reproduce`` runs the comparison of
+every bundled session and
 writes the table of the paper's claims (:mod:`analyses.reproduction`).
 """
 
@@ -64,15 +66,32 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
         f"{s['n_frames']} frames"
     ]
     if metrics["agreement"]:
+        prim = metrics["agreement"][0]
+        lines.append(
+            f"{prim['name']} per step (measured ± SE vs twin ± MC SE, {metrics['twin_frames_per_step']} "
+            "twin frames per step):"
+        )
+        lines.append(
+            f"{'active':>6} {'measured dB':>16} {'twin dB':>14} {'closed form':>11} {'diff':>6}  verdict"
+        )
+        for st in prim["steps"]:
+            closed = st.get("expected_db")
+            lines.append(
+                f"{st['n_active']:>6} {st['measured_db']:>9.2f} ± {st['measured_se_db']:<4.2f} "
+                f"{st['simulated_db']:>7.2f} ± {st['simulated_se_db']:<4.2f} "
+                f"{'' if closed is None else f'{closed:.2f}':>11} "
+                f"{st['difference_db']:>6.2f}  {st['verdict']}"
+            )
         lines.append(f"{'curve':<28} {'steps':>5} {'max|diff| dB':>12} {'mean diff dB':>12}  verdict")
         for a in metrics["agreement"]:
             lines.append(
                 f"{a['name']:<28} {len(a['steps']):>5} {a['max_abs_difference_db']:>12.2f} "
-                f"{a['mean_difference_db']:>12.2f}  {'pass' if a['passed'] else 'FAIL'}"
+                f"{a['mean_difference_db']:>12.2f}  {a['verdict']}"
             )
-        verdict = "pass" if metrics["passed"] else "FAIL"
         lines.append(
-            f"agreement on {metrics['primary_curve']}: {verdict} (tolerance {metrics['tolerance_db']:g} dB)"
+            f"agreement on {metrics['primary_curve']}: {metrics['verdict']} (tolerance "
+            f"{metrics['tolerance_db']:g} dB; fail = beyond tolerance + 2 combined SE, inconclusive = "
+            "recording too short to tell)"
         )
     else:
         lines.append("no simulated curve to compare with")
@@ -102,7 +121,12 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
 @click.option("--no-sim", is_flag=True, help="Analyse the measurement only; no simulated twin.")
 @click.option("--rerun", "with_rerun", is_flag=True, help="Also write an .rrd for the rerun viewer.")
 @click.option(
-    "--check", is_flag=True, help="Exit with status 1 when the agreement is worse than the tolerance."
+    "--check",
+    is_flag=True,
+    help="Exit with status 1 when the verdict on the primary curve is 'fail': some step differs from the "
+    "twin by more than the tolerance plus two combined standard errors (measurement bootstrap and twin "
+    "Monte Carlo). 'inconclusive' (beyond the tolerance but within the errors: the recording is too "
+    "short to tell) does not fail the check.",
 )
 @click.option(
     "--tolerance",
@@ -116,10 +140,22 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     "--seed",
     type=int,
     default=None,
-    help="Seed of the simulated twin (default: the session's [simulation] seed, else 1).",
+    help="Seed of the simulated twin's interference timing, carriers and noise (default 20261214, a "
+    "fixed constant; a [simulation] seed in the manifest is not used, so the twin never replays the "
+    "recording's draws).",
 )
 @click.option(
-    "--mitigate", type=str, default=None, help="Interference mitigation applied before the range FFT."
+    "--twin-frames-per-step",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Frames the twin simulates in every activation step (default: 16x the recording's, capped at "
+    "3000 frames in all but never below 8x). More frames, smaller Monte Carlo error.",
+)
+@click.option(
+    "--mitigate",
+    type=str,
+    default=None,
+    help="Interference mitigation applied before the range FFT: zero, taper or ar.",
 )
 @click.option(
     "--cache-dir",
@@ -137,15 +173,22 @@ def compare(
     check: bool,
     tolerance_db: float,
     seed: int | None,
+    twin_frames_per_step: int | None,
     mitigate: str | None,
     cache_dir: Path | None,
     no_cache: bool,
     as_json: bool,
 ) -> None:
-    """Measurement vs simulation of SESSION: curves, agreement, report.html + metrics.json."""
+    """Measurement vs simulation of SESSION: curves with their errors, the agreement verdict
+    (pass / inconclusive / fail), the mitigation evaluation, report.html + metrics.json."""
     from analyses.cache import Cache
     from analyses.comparison import STAGES, run_comparison
     from ingest.session import load_session
+
+    if mitigate is not None:
+        from radarlab.chain.mitigation import check_method
+
+        check_method(mitigate)
 
     if out_dir is None:
         out_dir = Path("reports") / load_session(session).name
@@ -158,6 +201,7 @@ def compare(
             seed=seed,
             tolerance_db=tolerance_db,
             mitigate=mitigate,
+            twin_frames_per_step=twin_frames_per_step,
             rerun=with_rerun,
             cache=cache,
             step=bar.step,
@@ -168,6 +212,8 @@ def compare(
             {
                 "session": metrics["session"]["name"],
                 "passed": metrics["passed"],
+                "verdict": metrics["verdict"],
+                "twin_frames_per_step": metrics["twin_frames_per_step"],
                 "primary_curve": metrics["primary_curve"],
                 "max_abs_difference_db": metrics["max_abs_difference_db"],
                 "mean_difference_db": metrics["mean_difference_db"],
@@ -183,10 +229,10 @@ def compare(
     else:
         for line in _summary_lines(metrics, out_dir):
             click.echo(line)
-    if check and metrics["passed"] is False:
+    if check and metrics["verdict"] == "fail":
         click.echo(
-            f"Error: agreement worse than {tolerance_db:g} dB "
-            f"(largest difference {metrics['max_abs_difference_db']:.2f} dB)",
+            f"Error: the recording disagrees with its twin beyond {tolerance_db:g} dB plus two combined "
+            f"standard errors (largest difference {metrics['max_abs_difference_db']:.2f} dB)",
             err=True,
         )
         sys.exit(1)
@@ -208,7 +254,17 @@ def compare(
     default=None,
     help="Folder of the bundled sessions (default: the repository's fixtures/).",
 )
-@click.option("--seed", type=int, default=None, help="Seed of the simulated twins (default: each session's).")
+@click.option(
+    "--seed", type=int, default=None, help="Seed of the simulated twins (default 20261214, as for compare)."
+)
+@click.option(
+    "--mc-frames",
+    type=click.IntRange(min=10),
+    default=800,
+    show_default=True,
+    help="Frames per step of the simulator presets' Monte Carlo "
+    "(MC error ~0.6 dB at 800; 2400 for ~0.35 dB).",
+)
 @click.option(
     "--cache-dir",
     type=click.Path(file_okay=False, path_type=Path),
@@ -221,11 +277,13 @@ def reproduce(
     out_file: Path | None,
     fixtures_dir: Path | None,
     seed: int | None,
+    mc_frames: int,
     cache_dir: Path | None,
     no_cache: bool,
     as_json: bool,
 ) -> None:
-    """The paper's experimental claims: paper value, radarlab value, difference."""
+    """The paper's experimental claims: paper value, radarlab value with its standard error,
+    difference (simulator presets, bundled sessions measured, their twins)."""
     from analyses.cache import Cache
     from analyses.comparison import run_comparison
     from analyses.reproduction import (
@@ -234,6 +292,7 @@ def reproduce(
         default_fixtures_dir,
         expected_rise_db,
         markdown_table,
+        simulator_rises,
     )
 
     root = fixtures_dir or default_fixtures_dir()
@@ -252,8 +311,14 @@ def reproduce(
             results[name] = run_comparison(root / name, seed=seed, cache=cache)
             if name in counts:
                 expected[name] = expected_rise_db(root / name, counts[name], seed=seed)
-    rows = claims(results, expected)
-    table = markdown_table(rows, seed=seed)
+    with click.progressbar(length=1, label="simulator presets", file=sys.stderr) as bar:
+        sim = simulator_rises(mc_frames)
+        bar.update(1)
+    rows = claims(results, expected, sim)
+    from analyses.comparison import twin_seed
+
+    table = markdown_table(rows, seed=twin_seed(None, seed))
+    table += f"\nSimulator presets: {mc_frames} frames per step (scene seed 2026, frame seed 7).\n"
     if out_file is not None:
         from radarlab.io import atomic_path
 

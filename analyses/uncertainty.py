@@ -1,0 +1,133 @@
+"""Statistical uncertainty of the per-step curves: a bootstrap over the frames of each step.
+
+A step's rise (or loss) is a statistic of its frames against the reference step's frames. Both
+sets are resampled with replacement, independently (they are different frames), the statistic
+is recomputed, and the spread of the resampled differences gives the standard error (``se``)
+and a percentile interval (``lo``, ``hi``; ``confidence`` 0.95 by default). Every draw comes
+from the ``numpy.random.Generator`` passed in, so the same seed gives the same intervals.
+
+Applied to a recording, the standard error says how well its few frames per step pin the
+expected value down; applied to the simulated twin it is the twin's Monte Carlo error. The
+bootstrap only knows the frames it is given: a step where no interferer happened to hit the
+host in any frame gets a small interval around a rise near 0 dB. That is why the agreement
+judges against the *combined* error of measurement and twin (:mod:`analyses.compare`), and why
+the twin simulates many more frames than the recording has.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import xarray as xr
+
+from analyses.steps import frame_steps
+
+__all__ = ["DEFAULT_BOOTSTRAP", "bootstrap_steps", "mean_db_statistic", "power_mean_db_statistic"]
+
+#: Bootstrap resamples per step.
+DEFAULT_BOOTSTRAP = 1000
+
+Statistic = Callable[[np.ndarray], np.ndarray]
+
+
+def power_mean_db_statistic(x_db: np.ndarray) -> np.ndarray:
+    """10 log10 of the mean power over axis 1 of ``(resample, frame, ...)`` dB values (NaN skipped)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return 10.0 * np.log10(np.nanmean(10.0 ** (x_db / 10.0), axis=1))
+
+
+def mean_db_statistic(x_db: np.ndarray) -> np.ndarray:
+    """Mean of the dB values over axis 1 (NaN skipped; all-NaN gives NaN)."""
+    finite = np.isfinite(x_db)
+    n = finite.sum(axis=1)
+    total = np.where(finite, x_db, 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, total / np.maximum(n, 1), np.nan)
+
+
+def bootstrap_steps(
+    values_db: xr.DataArray,
+    *,
+    statistic: Statistic,
+    baseline_n_active: int,
+    rng: np.random.Generator,
+    n_boot: int = DEFAULT_BOOTSTRAP,
+    confidence: float = 0.95,
+    sign: float = 1.0,
+    name: str = "value",
+) -> xr.Dataset:
+    """Bootstrap standard error and interval of ``sign * (statistic(step) - statistic(reference))``
+    per activation step, dB.
+
+    ``values_db``: per-frame values with dim ``frame`` first (any further dims, e.g. ``target``,
+    are kept) and the ``active_interferers`` coordinate; ``statistic`` maps ``(resample, frame,
+    ...)`` arrays to ``(resample, ...)``; ``sign=-1`` gives a loss (reference minus step).
+    Returns ``{name}_se_db``, ``{name}_lo_db``, ``{name}_hi_db`` with dim ``step`` (coords
+    ``n_active``, ``n_frames``, as :func:`analyses.steps.per_step`) plus the other dims. The
+    reference step itself has zero error by definition (its rise is 0 dB exactly).
+    """
+    if n_boot < 2:
+        raise ValueError(f"n_boot must be at least 2, got {n_boot!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    if values_db.dims[0] != "frame":
+        raise ValueError(f"values_db must have 'frame' as its first dim, got {values_db.dims}")
+    steps = frame_steps(values_db)
+    sel = values_db.sel(frame=steps["frame"].values)
+    x = np.asarray(sel.values, dtype=np.float64)
+    counts = steps.values
+    levels = np.unique(counts)
+    rest = sel.dims[1:]
+
+    def resampled(rows: np.ndarray) -> np.ndarray:
+        idx = rng.integers(0, rows.size, size=(n_boot, rows.size))
+        return statistic(x[rows][idx])
+
+    ref_rows = np.flatnonzero(counts == baseline_n_active)
+    ref = resampled(ref_rows) if ref_rows.size else None
+    se, lo, hi, n_frames = [], [], [], []
+    alpha = (1.0 - confidence) / 2.0
+    for n in levels:
+        rows = np.flatnonzero(counts == n)
+        n_frames.append(rows.size)
+        if ref is None or n == baseline_n_active:
+            fill = 0.0 if ref is not None else np.nan
+            shape = x.shape[1:]
+            se.append(np.full(shape, fill))
+            lo.append(np.full(shape, fill))
+            hi.append(np.full(shape, fill))
+            continue
+        diff = sign * (resampled(rows) - ref)
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(diff).sum(axis=0) >= 2
+            se.append(
+                np.where(ok, np.nanstd(np.where(np.isfinite(diff), diff, np.nan), axis=0, ddof=1), np.nan)
+            )
+            q = np.nanquantile(np.where(np.isfinite(diff), diff, np.nan), [alpha, 1.0 - alpha], axis=0)
+        lo.append(np.where(ok, q[0], np.nan))
+        hi.append(np.where(ok, q[1], np.nan))
+    coords = {
+        "step": np.arange(levels.size),
+        "n_active": ("step", levels.astype(np.int64), {"units": "1", "long_name": "active interferers"}),
+        "n_frames": ("step", np.asarray(n_frames, dtype=np.int64), {"units": "1"}),
+    }
+    for d in rest:
+        for cname, c in sel.coords.items():
+            if c.dims == (d,):
+                coords[cname] = c
+    dims = ("step", *rest)
+    pct = f"{confidence:.0%}"
+    return xr.Dataset(
+        {
+            f"{name}_se_db": (dims, np.asarray(se), {"units": "dB", "long_name": "bootstrap standard error"}),
+            f"{name}_lo_db": (dims, np.asarray(lo), {"units": "dB", "long_name": f"{pct} interval, low end"}),
+            f"{name}_hi_db": (
+                dims,
+                np.asarray(hi),
+                {"units": "dB", "long_name": f"{pct} interval, high end"},
+            ),
+        },
+        coords=coords,
+        attrs={"n_boot": int(n_boot), "confidence": float(confidence)},
+    )
