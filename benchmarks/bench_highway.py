@@ -64,6 +64,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--tasks", type=int, default=60, help="tasks in the 1-vs-2-worker comparison")
     parser.add_argument("--full-sample", type=int, default=12, help="full-size tasks timed for the estimate")
+    parser.add_argument(
+        "--measure-config",
+        type=int,
+        default=None,
+        metavar="INDEX",
+        help="also run one configuration's full study (full-size and reduced dwells, every "
+        "frame of the 10 s, 5 techniques x 11 rates) on 2 workers: its wall time, and the "
+        "PD difference reduced - full on the same drop and frames",
+    )
     args = parser.parse_args()
 
     quick = quick_spec(5)
@@ -118,6 +127,35 @@ def main() -> None:
         f"quick study estimate: {expected_tasks(quick) * 16 / rate_q * t2 / t0:.0f} s on 2 workers "
         f"(+ cluster start), {len(CONFIGS)} configs x {len(quick.techniques)} techniques x "
         f"{len(quick.penetrations)} rates x {quick.settings.replicates} drops x 16 dwells"
+    )
+
+    if args.measure_config is not None:
+        measure_config(args.measure_config)
+
+
+def measure_config(index: int) -> None:
+    """One configuration's full study with full-size and with reduced dwells on 2 workers."""
+    from radarlab.sim.study import DwellSize
+    from radarlab.sim.sweep import assemble_dataset
+
+    spec = full_spec(0, configs=(index,))
+    reduced = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, size=DwellSize(32)))
+    out = {}
+    for name, sp in (("full-size", spec), ("reduced", reduced)):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            ds = assemble_dataset(sp, run_sweep(sp, Path(tmp) / "cache", workers=2, local_directory=tmp))
+            out[name] = (time.perf_counter() - t0, ds)
+    (t_full, full_ds), (t_red, red_ds) = out["full-size"], out["reduced"]
+    n = int(full_ds["n_dwells"].sum())
+    diff = (red_ds["pd"] - full_ds["pd"]).values
+    print(
+        f"config {index} full study: {n} dwells; full-size {t_full:.0f} s, reduced {t_red:.0f} s (2 workers) "
+        f"-> 27 configurations of this cost: {27 * t_full / 3600:.1f} h (full-size)"
+    )
+    print(
+        f"PD reduced - full-size over {diff.size} cells (same drop and frames): mean {diff.mean():+.4f}, "
+        f"mean |.| {np.abs(diff).mean():.4f}, max |.| {np.abs(diff).max():.3f}"
     )
 
 
