@@ -5,7 +5,11 @@ and in dB (a noise-floor rise, an SNR loss). They are matched on ``n_active``; t
 is measured minus simulated, dB. Each step carries a standard error per curve (the recording's
 frame bootstrap, the twin's Monte Carlo error, :mod:`analyses.uncertainty`); their combination
 ``sqrt(se_m^2 + se_s^2)`` says how far apart two honest estimates of the same expectation may
-land. Per step the verdict is
+land. The frame bootstrap treats the recording's frames as independent, but frames of one
+recording share the interferers' timing draw (and a step where nothing happened to hit the host
+bootstraps to a tiny error), so where the twin says how far a recording of this length scatters
+(``recording_sd_db``: the spread over its recording-length pseudo-recordings) the measurement's
+error is taken as the larger of the two. Per step the verdict is
 
 * ``pass`` when |measured - simulated| <= tolerance (default 1.5 dB, the paper's figure);
 * ``fail`` when it exceeds tolerance + 2 * combined standard error;
@@ -60,6 +64,7 @@ class Agreement:
                 "measured_se_db",
                 "measured_lo_db",
                 "measured_hi_db",
+                "recording_sd_db",
                 "simulated_db",
                 "simulated_se_db",
                 "expected_db",
@@ -123,13 +128,15 @@ def agreement(
     simulated_se_db: xr.DataArray | None = None,
     measured_interval_db: tuple[xr.DataArray, xr.DataArray] | None = None,
     expected_db: xr.DataArray | None = None,
+    recording_sd_db: xr.DataArray | None = None,
 ) -> Agreement:
     """Per step, measured minus simulated (dB), its maximum absolute value and its mean, and
     the verdicts against ``tolerance_db`` and the combined standard error of the two curves
     (``measured_se_db``, ``simulated_se_db``: per-step standard errors like the curves, None =
     0). ``measured_interval_db`` (low, high) and ``expected_db`` (e.g. the closed form) are
-    carried into the table. Steps present in only one curve are listed and left out of the
-    numbers; NaN steps are left out too. Raises ``ValueError`` when no step is shared."""
+    carried into the table. ``recording_sd_db``: the twin's spread of a recording-length
+    estimate (see the module docstring); the measurement's error is the larger of it and
+    ``measured_se_db``. Steps present in only one curve are listed and left out of the numbers; NaN steps are left out too. Raises ``ValueError`` when no step is shared."""
     if not np.isfinite(tolerance_db) or tolerance_db < 0:
         raise ValueError(f"tolerance_db must be a non-negative number of dB, got {tolerance_db!r}")
     m = _by_n_active(measured_db, "measured")
@@ -149,15 +156,22 @@ def agreement(
         return _by_n_active(curve, label).reindex(n_active=m["n_active"])
 
     se_m, se_s = on(measured_se_db, "measured error"), on(simulated_se_db, "simulated error")
-    combined = np.sqrt(se_m.fillna(0.0) ** 2 + se_s.fillna(0.0) ** 2)
+    rec_sd = on(recording_sd_db, "recording spread")
+    se_eff = np.fmax(se_m, rec_sd)
+    combined = np.sqrt(se_eff.fillna(0.0) ** 2 + se_s.fillna(0.0) ** 2)
     verdicts = step_verdicts(diff.values, combined.values, float(tolerance_db))
     data = {
         "measured_db": m.assign_attrs(units="dB"),
         "measured_se_db": se_m.assign_attrs(units="dB", long_name="standard error of the measurement"),
+        "recording_sd_db": rec_sd.assign_attrs(
+            units="dB", long_name="twin's spread of one recording-length estimate"
+        ),
         "simulated_db": s.assign_attrs(units="dB"),
         "simulated_se_db": se_s.assign_attrs(units="dB", long_name="Monte Carlo standard error of the twin"),
         "difference_db": diff.assign_attrs(units="dB", long_name="measured minus simulated"),
-        "combined_se_db": combined.assign_attrs(units="dB", long_name="sqrt(se_measured^2 + se_simulated^2)"),
+        "combined_se_db": combined.assign_attrs(
+            units="dB", long_name="sqrt(max(se_measured, recording_sd)^2 + se_simulated^2)"
+        ),
         "verdict": xr.DataArray(verdicts, dims="n_active", coords={"n_active": m["n_active"]}),
     }
     if measured_interval_db is not None:

@@ -200,10 +200,12 @@ def twin_seed(session: Any, seed: int | None) -> int:
 def default_twin_frames_per_step(recording_frames_per_step: int, n_steps: int) -> int:
     """Frames per activation step of the twin when not given: ``TWIN_FACTOR`` x the recording's
     (largest) step, but no more than ``TWIN_MAX_FRAMES`` in all unless that would give fewer than
-    ``TWIN_MIN_FACTOR`` x."""
+    ``TWIN_MIN_FACTOR`` x; always a whole multiple of the recording's step, so that the twin
+    splits into recording-length pseudo-recordings."""
     per = max(1, int(recording_frames_per_step))
     cap = TWIN_MAX_FRAMES // max(1, int(n_steps))
-    return int(max(TWIN_MIN_FACTOR * per, min(TWIN_FACTOR * per, cap)))
+    factor = max(TWIN_MIN_FACTOR, min(TWIN_FACTOR, cap // per))
+    return int(factor * per)
 
 
 def twin_layout(session: Any, frames_per_step: int | None = None, *, n_frames: int | None = None) -> Any:
@@ -279,14 +281,23 @@ def twin_curves(
     detections: bool,
     cfg: AnalysisConfig,
     chain_cfg: Any,
+    chunk_frames: int | None = None,
     progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
     """The twin's curves: every activation step simulated as ``frames_per_step`` frames, in
-    chunks of at most :data:`TWIN_CHUNK_FRAMES`, each chunk with its own scene (interferer
-    timing, drift and, for preset-type waveforms, the waveform draw) and frames from
-    ``numpy.random.default_rng([seed, step, chunk])``; each chunk goes through the chain (ADC
-    sessions) or the chain's detector and the target association (detection sessions) and
-    only the per-frame results are kept, so memory stays bounded."""
+    chunks of ``chunk_frames`` (the recording's frames per step; at most
+    :data:`TWIN_CHUNK_FRAMES`), each chunk with its own scene (interferer timing, drift and, for
+    preset-type waveforms, the waveform draw) and frames from
+    ``numpy.random.default_rng([seed, step, chunk])``: each chunk is a pseudo-recording of the
+    step. Each chunk goes through the chain (ADC sessions) or the chain's detector and the
+    target association (detection sessions) and only the per-frame results are kept, so memory
+    stays bounded.
+
+    Errors: frames of one chunk share a timing draw, so the twin's standard errors
+    (``noise_rise_se_db``, ``snr_loss_se_db``; intervals = value +- 1.96 SE) come from the spread
+    of the chunk means (:func:`analyses.uncertainty.chunk_errors`), and
+    ``*_recording_sd_db`` says how far one recording of the chunk's length scatters around the
+    expectation."""
     from dataclasses import replace
 
     from radarlab.sim.ifsim import simulate_adc, simulate_detections
@@ -295,12 +306,15 @@ def twin_curves(
     layout = twin_layout(session, frames_per_step)
     plan = layout.activation or ((0, frozenset(p.id for p in layout.interferers)),)
     n = int(frames_per_step)
-    chunks = [(j, ids, c0) for j, (_, ids) in enumerate(plan) for c0 in range(0, n, TWIN_CHUNK_FRAMES)]
+    size = max(1, min(TWIN_CHUNK_FRAMES, int(chunk_frames or TWIN_CHUNK_FRAMES), n))
+    chunks = [(j, ids, c0) for j, (_, ids) in enumerate(plan) for c0 in range(0, n, size)]
     ranges = [t.range_m for t in session.targets] or None
     per: list[Any] = []
+    chunk_of: list[np.ndarray] = []
     offset = 0
-    for j, ids, c0 in chunks:
-        m = min(TWIN_CHUNK_FRAMES, n - c0)
+    for k, (j, ids, c0) in enumerate(chunks):
+        m = min(size, n - c0)
+        chunk_of.append(np.full(m, k))
         rng = np.random.default_rng([int(seed), j, c0])
         scene = replace(build_scene(layout, rng), activation=((0, frozenset(ids)),))
         frames = np.arange(offset, offset + m)
@@ -323,11 +337,46 @@ def twin_curves(
             part = proc[keep].assign_coords(frame=frames).load()
         per.append(part)
         offset += m
+    chunk = np.concatenate(chunk_of)
     if detections:
+        from analyses.snr import target_snr_from_log
+
         cols = list(zip(*per))
         joined = [None if col[0] is None else _concat_frames(list(col)) for col in cols]
-        return detection_curves(joined[0], joined[1], joined[2], session, cfg, noise_db=joined[3])
-    return adc_curves(_concat_frames(per), session, cfg)
+        curves, warns = detection_curves(joined[0], joined[1], joined[2], session, cfg, noise_db=joined[3])
+        floor, snr = joined[3], target_snr_from_log(joined[0], joined[1])
+    else:
+        proc = _concat_frames(per)
+        curves, warns = adc_curves(proc, session, cfg)
+        floor = proc["noise_floor_db"]
+        snr = proc["reference_snr_db"] if "reference_snr_db" in proc else None
+        if snr is not None:
+            snr = snr.assign_coords(target=curves["target"].values)
+    return _chunk_errors(curves, chunk, floor, snr, cfg), warns
+
+
+def _chunk_errors(
+    curves: xr.Dataset, chunk: np.ndarray, floor: xr.DataArray | None, snr: xr.DataArray | None, cfg: Any
+) -> xr.Dataset:
+    """Replace the twin's frame-bootstrap errors by the chunk-based ones (see :func:`twin_curves`)."""
+    from analyses.uncertainty import chunk_errors
+
+    ref = int(curves.attrs["baseline_n_active"])
+    z = 1.959963984540054
+    for name, values, how in (
+        ("noise_rise", floor, cfg.noise_averaging),
+        ("snr_loss", snr, cfg.snr_averaging),
+    ):
+        if values is None or f"{name}_db" not in curves:
+            continue
+        err = chunk_errors(values.transpose("frame", ...), chunk, how=how, baseline_n_active=ref, name=name)
+        for var in (f"{name}_se_db", f"{name}_recording_sd_db"):
+            curves[var] = err[var].assign_coords(step=curves["step"]).drop_vars(["n_active", "n_frames"])
+        value, se = curves[f"{name}_db"], curves[f"{name}_se_db"]
+        curves[f"{name}_lo_db"] = (value - z * se).assign_attrs(units="dB", long_name="value - 1.96 SE")
+        curves[f"{name}_hi_db"] = (value + z * se).assign_attrs(units="dB", long_name="value + 1.96 SE")
+    curves.attrs["twin_chunk_frames"] = int(np.bincount(chunk).max())
+    return curves
 
 
 def expected_rise_db(session: Any, counts: Any, *, seed: int) -> list[float]:
@@ -369,6 +418,7 @@ def _curve_parts(curves: xr.Dataset, name: str) -> dict[str, xr.DataArray | None
             "lo": pick("noise_rise_lo_db"),
             "hi": pick("noise_rise_hi_db"),
             "expected": pick("noise_rise_expected_db"),
+            "recording_sd": pick("noise_rise_recording_sd_db"),
         }
     tname = name[len("snr_loss_db[") : -1]
     if "snr_loss_db" not in curves or tname not in curves["target"].values:
@@ -383,6 +433,7 @@ def _curve_parts(curves: xr.Dataset, name: str) -> dict[str, xr.DataArray | None
         "lo": pick_t("snr_loss_lo_db"),
         "hi": pick_t("snr_loss_hi_db"),
         "expected": None,
+        "recording_sd": pick_t("snr_loss_recording_sd_db"),
     }
 
 
@@ -403,6 +454,7 @@ def _agreement_of(
             simulated_se_db=s["se"],
             measured_interval_db=interval,
             expected_db=s["expected"],
+            recording_sd_db=s["recording_sd"],
         )
     except ValueError:
         return None  # the target was never seen in one of the two: nothing to compare
@@ -676,9 +728,8 @@ def run_comparison(
     if simulate:
         note("simulated twin")
         n_steps = int(measured.sizes["step"])
-        twin_fps = int(
-            twin_frames_per_step or default_twin_frames_per_step(int(measured["n_frames"].max()), n_steps)
-        )
+        rec_fps = int(measured["n_frames"].max())
+        twin_fps = int(twin_frames_per_step or default_twin_frames_per_step(rec_fps, n_steps))
         wf_files = (
             [session.recording.waveform_file] if session.recording and session.recording.waveform_file else []
         )
@@ -686,7 +737,7 @@ def run_comparison(
             "curves-simulated",
             files=wf_files,
             texts=[manifest_text],
-            params={**params, "seed": int(seed), "frames_per_step": twin_fps},
+            params={**params, "seed": int(seed), "frames_per_step": twin_fps, "chunk": rec_fps},
         )
 
         def make_sim() -> tuple[xr.Dataset, list[str]]:
@@ -697,6 +748,7 @@ def run_comparison(
                 detections=not is_adc(ds),
                 cfg=cfg,
                 chain_cfg=chain_cfg,
+                chunk_frames=rec_fps,
             )
 
         simulated, w_s = _cached_curves(cache, key_s, make_sim)

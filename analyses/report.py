@@ -435,6 +435,7 @@ _STEP_COLUMNS = (
     ("measured_se_db", "± SE"),
     ("measured_lo_db", "interval low"),
     ("measured_hi_db", "interval high"),
+    ("recording_sd_db", "twin: scatter of a recording this long"),
     ("simulated_db", "twin (dB)"),
     ("simulated_se_db", "± MC SE"),
     ("expected_db", "closed form (dB)"),

@@ -8,22 +8,32 @@ from the ``numpy.random.Generator`` passed in, so the same seed gives the same i
 
 Applied to a recording, the standard error says how well its few frames per step pin the
 expected value down; applied to the simulated twin it is the twin's Monte Carlo error. The
-bootstrap only knows the frames it is given: a step where no interferer happened to hit the
-host in any frame gets a small interval around a rise near 0 dB. That is why the agreement
-judges against the *combined* error of measurement and twin (:mod:`analyses.compare`), and why
-the twin simulates many more frames than the recording has.
+bootstrap only knows the frames it is given, and treats them as independent: a step where no
+interferer happened to hit the host in any frame gets a small interval around a rise near
+0 dB, and frames of one recording share the interferers' timing draw. So the simulated twin,
+which draws a new scene for every recording-length chunk of frames, gets its errors from the
+chunk means instead (:func:`chunk_errors`), and the spread of one chunk's estimate says how far
+a recording of that length scatters; the agreement (:mod:`analyses.compare`) takes the
+measurement's error as the larger of its bootstrap error and that spread.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from warnings import catch_warnings, simplefilter
 
 import numpy as np
 import xarray as xr
 
 from analyses.steps import frame_steps
 
-__all__ = ["DEFAULT_BOOTSTRAP", "bootstrap_steps", "mean_db_statistic", "power_mean_db_statistic"]
+__all__ = [
+    "DEFAULT_BOOTSTRAP",
+    "bootstrap_steps",
+    "chunk_errors",
+    "mean_db_statistic",
+    "power_mean_db_statistic",
+]
 
 #: Bootstrap resamples per step.
 DEFAULT_BOOTSTRAP = 1000
@@ -130,4 +140,95 @@ def bootstrap_steps(
         },
         coords=coords,
         attrs={"n_boot": int(n_boot), "confidence": float(confidence)},
+    )
+
+
+def chunk_errors(
+    values_db: xr.DataArray,
+    chunk: np.ndarray,
+    *,
+    how: str,
+    baseline_n_active: int,
+    name: str = "value",
+) -> xr.Dataset:
+    """Errors of a step's rise (or loss) from independent *chunks* of frames, dB.
+
+    Frames of one chunk share their interferers' timing draw (a simulated twin builds a new
+    scene per chunk), so they are not independent; chunk means are. ``values_db``: per-frame
+    values (dim ``frame`` first, coordinate ``active_interferers``); ``chunk``: the chunk id of
+    every frame; ``how``: "power" (mean of linear power) or "db" (mean of the dB values). Per
+    step (and further dims) returns ``{name}_se_db``, the standard error of the step's estimate
+    from the spread of its chunk means (delta method for power), and ``{name}_recording_sd_db``,
+    the spread of the estimate one chunk gives: what a recording of one chunk's length scatters
+    by around the expectation (step and reference chunk independent). The reference step has 0.
+    """
+    if how not in ("power", "db"):
+        raise ValueError(f"how must be 'power' or 'db', got {how!r}")
+    steps = frame_steps(values_db)
+    sel = values_db.sel(frame=steps["frame"].values)
+    x = np.asarray(sel.values, dtype=np.float64)
+    chunk = np.asarray(chunk)[np.searchsorted(values_db["frame"].values, steps["frame"].values)]
+    counts = steps.values
+    levels = np.unique(counts)
+
+    def chunk_means(rows: np.ndarray) -> np.ndarray:
+        ids = np.unique(chunk[rows])
+        vals = x[rows]
+        lin = 10.0 ** (vals / 10.0) if how == "power" else vals
+        with catch_warnings():
+            simplefilter("ignore", RuntimeWarning)
+            return np.stack([np.nanmean(lin[chunk[rows] == c], axis=0) for c in ids])
+
+    def spread(means: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(SE of the mean in dB, SD of one chunk's estimate in dB, n chunks)"""
+        with catch_warnings():
+            simplefilter("ignore", RuntimeWarning)
+            k = np.isfinite(means).sum(axis=0)
+            if how == "power":
+                mean = np.nanmean(means, axis=0)
+                se = 10.0 / np.log(10.0) * np.nanstd(means, axis=0, ddof=1) / np.sqrt(k) / mean
+                sd = np.nanstd(10.0 * np.log10(means), axis=0, ddof=1)
+            else:
+                se = np.nanstd(means, axis=0, ddof=1) / np.sqrt(k)
+                sd = np.nanstd(means, axis=0, ddof=1)
+        return se, sd, k
+
+    ref_rows = np.flatnonzero(counts == baseline_n_active)
+    r_se, r_sd, _ = spread(chunk_means(ref_rows)) if ref_rows.size else (np.nan, np.nan, 0)
+    se_out, sd_out, n_frames = [], [], []
+    for n in levels:
+        rows = np.flatnonzero(counts == n)
+        n_frames.append(rows.size)
+        if n == baseline_n_active:
+            se_out.append(np.zeros(x.shape[1:]))
+            sd_out.append(np.zeros(x.shape[1:]))
+            continue
+        se, sd, _ = spread(chunk_means(rows))
+        se_out.append(np.sqrt(se**2 + np.square(r_se)))
+        sd_out.append(np.sqrt(sd**2 + np.square(r_sd)))
+    coords = {
+        "step": np.arange(levels.size),
+        "n_active": ("step", levels.astype(np.int64), {"units": "1", "long_name": "active interferers"}),
+        "n_frames": ("step", np.asarray(n_frames, dtype=np.int64), {"units": "1"}),
+    }
+    rest = sel.dims[1:]
+    for d in rest:
+        for cname, c in sel.coords.items():
+            if c.dims == (d,):
+                coords[cname] = c
+    dims = ("step", *rest)
+    return xr.Dataset(
+        {
+            f"{name}_se_db": (
+                dims,
+                np.asarray(se_out),
+                {"units": "dB", "long_name": "Monte Carlo standard error from independent chunks"},
+            ),
+            f"{name}_recording_sd_db": (
+                dims,
+                np.asarray(sd_out),
+                {"units": "dB", "long_name": "spread of one recording-length estimate"},
+            ),
+        },
+        coords=coords,
     )

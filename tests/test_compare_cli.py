@@ -120,7 +120,8 @@ def test_report_html_has_figures_and_the_numbers_of_metrics_json(reports, name):
         assert a["max_abs_difference_db"] == pytest.approx(max(abs(d) for d in diffs))
         # the verdicts follow from the differences, the tolerance and the combined errors
         for st in a["steps"]:
-            combined = (st["measured_se_db"] ** 2 + st["simulated_se_db"] ** 2) ** 0.5
+            se_m = max(st["measured_se_db"], st["recording_sd_db"])
+            combined = (se_m**2 + st["simulated_se_db"] ** 2) ** 0.5
             assert st["combined_se_db"] == pytest.approx(combined)
             d, tol = abs(st["difference_db"]), a["tolerance_db"]
             want = "pass" if d <= tol else "fail" if d > tol + 2 * combined else "inconclusive"
