@@ -136,7 +136,8 @@ def agreement(
     0). ``measured_interval_db`` (low, high) and ``expected_db`` (e.g. the closed form) are
     carried into the table. ``recording_sd_db``: the twin's spread of a recording-length
     estimate (see the module docstring); the measurement's error is the larger of it and
-    ``measured_se_db``. Steps present in only one curve are listed and left out of the numbers; NaN steps are left out too. Raises ``ValueError`` when no step is shared."""
+    ``measured_se_db``. Steps present in only one curve are listed and left out of the numbers;
+    NaN steps are left out too. Raises ``ValueError`` when no step is shared."""
     if not np.isfinite(tolerance_db) or tolerance_db < 0:
         raise ValueError(f"tolerance_db must be a non-negative number of dB, got {tolerance_db!r}")
     m = _by_n_active(measured_db, "measured")
