@@ -23,6 +23,9 @@ jitter (aligned vehicles in a lane hide each other completely; jitter opens gaps
 rule. ``los_rule="any_radar"`` (default) counts a vehicle when any mount point of the full
 topology on it has an unblocked straight segment to any mount point of the host (the notes'
 rule); ``"centre"`` uses the body centres only (it saturates lower). See :func:`count_los`.
+The defaults -- 800 m, 70 % trucks, +-0.8 m jitter, the any-radar rule -- give on average
+about 32 / 29 / 21 LOS vehicles (6 drops; drop-to-drop spread +-4 to +-8); 40 % trucks and
++-0.5 m give 31 / 44 / 39, no jitter 33 / 52 / 56, the centre rule 14 / 16 / 14.
 
 Motion: the host frame moves with the host. Vehicles of the host's carriageway drive at the
 host's speed and keep their relative places; the opposite carriageway passes at twice the

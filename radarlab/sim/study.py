@@ -34,9 +34,14 @@ power is raised by 10 log10(n_full / n_kept), so the target's post-Doppler-FFT S
 full dwell's. Interference and noise are noise-like in the range-Doppler map: their mean
 power per cell is the mean over the kept chirps of the same per-chirp powers, unchanged in
 expectation, and the CFAR's training-cell count is the same. So the per-dwell margin of the
-target over the CFAR threshold -- what decides PD -- has the full dwell's distribution; only
-chirp-to-chirp coherence of interference (which the Doppler FFT could concentrate) is lost,
-and the randomised waveforms make that rare (cf. the time-dithering result).
+target over the CFAR threshold -- what decides PD -- has the full dwell's distribution for
+noise-like interference. What it cannot keep is chirp-to-chirp *coherent* interference: a
+Doppler line integrates over n chirps like the target does, so in the reduced dwell it sits
+up to 10 log10(D) dB lower relative to the (compensated) target. Measured with
+``benchmarks/bench_highway.py --measure-config`` on the same drop and frames (55 cells each):
+configuration 17 (medium/full/LRR host) reduced - full PD mean +0.003, mean |.| 0.005, max
+0.034; configuration 24 (high/full/SBZA host, SBZA-on-SBZA interference with similar slopes
+and PRIs is the most coherent) mean +0.057, max 0.154 -- the reduced dwell is optimistic there.
 
 Randomness (all from one root seed, :class:`numpy.random.SeedSequence` spawn keys):
 ``(0, scenario, replicate)`` the drop, the fitting numbers and every mount's waveform and
