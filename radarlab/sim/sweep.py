@@ -10,7 +10,7 @@ the PD dataset.
   default (``processes=False`` for an in-process one), or an existing cluster when
   ``scheduler`` gives its address.
 * Cache: every finished task is written at once, atomically, as ``<cache>/<key>.json`` with the
-  fingerprint of the settings; a run that is interrupted and started again with the same
+  fingerprint of the settings and of the code; a run that is interrupted and started again with the same
   settings loads those files and submits only the missing tasks. Files with another
   fingerprint are ignored (and overwritten when that task is run again).
 * Output: :func:`assemble_dataset` -- ``pd`` (config, technique, penetration) plus
@@ -80,8 +80,12 @@ class SweepSpec:
             raise ValueError("configs, techniques and penetrations must not repeat")
 
     def fingerprint(self) -> str:
-        """Hash of the settings that decide a task's result (not of what is selected)."""
-        text = json.dumps(dataclasses.asdict(self.settings), sort_keys=True, default=str)
+        """Hash of the settings that decide a task's result (not of what is selected) and of
+        radarlab's code, so a cache left by other code is never reused."""
+        from radarlab.provenance import code_fingerprint
+
+        settings = {**dataclasses.asdict(self.settings), "code": code_fingerprint()}
+        text = json.dumps(settings, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
