@@ -44,7 +44,7 @@ from radarlab.errors import InputError
 __all__ = ["ComparisonResult", "run_comparison"]
 
 #: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
-CURVES_FORMAT = 3
+CURVES_FORMAT = 4
 #: Steps of the job, for the progress bar.
 STAGES = ("ingest", "measured curves", "simulated twin", "compare", "mitigation", "figures", "report")
 
@@ -184,7 +184,7 @@ def _cached_curves(
 DEFAULT_TWIN_SEED = 20261214
 #: Default twin length: ``TWIN_FACTOR`` times the recording's frames per step, at least
 #: ``TWIN_MIN_FACTOR`` times, and otherwise capped at ``TWIN_MAX_FRAMES`` frames in all.
-TWIN_FACTOR = 16
+TWIN_FACTOR = 32
 TWIN_MIN_FACTOR = 8
 TWIN_MAX_FRAMES = 3000
 

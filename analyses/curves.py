@@ -323,10 +323,13 @@ def detection_curves(
     loss = primary_loss(curves)
     curves = _range_and_similarity(curves, session, n_false, None if loss is None else loss[1], cfg, warnings)
     if noise_db is not None and "noise_rise_db" in curves:
+        coords = {"frame": noise_db["frame"].values}
+        if "active_interferers" in noise_db.coords:
+            coords["active_interferers"] = ("frame", noise_db["active_interferers"].values)
         curves["frame_noise_floor_db"] = xr.DataArray(
             noise_db.values,
             dims="frame",
-            coords={"frame": noise_db["frame"].values},
+            coords=coords,
             attrs={"units": "dB", "long_name": "logged noise level of every frame"},
         )
     return curves, warnings

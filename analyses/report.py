@@ -168,7 +168,8 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
             label="closed-form expectation",
         )
         ax_rise.legend(loc="upper left", fontsize=8)
-    ax_rise.set_xticks(measured["n_active"].values)
+    if measured.sizes["step"] <= 16:
+        ax_rise.set_xticks(measured["n_active"].values)
     _shade_similar(ax_rise, measured)
     if "frame_noise_floor_db" in measured:
         per_frame = measured["frame_noise_floor_db"]
@@ -180,20 +181,23 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
             x, y, color=_MEAS["color"], marker=".", ms=3, ls="-", lw=0.6, label="measured, per frame"
         )
         if act is not None:
-            for n in np.unique(act[act >= 0]):
+            levels = np.unique(act[act >= 0])
+            every = 1 if levels.size <= 16 else 5
+            for i, n in enumerate(levels):
                 sel = act == n
                 x0, x1 = x[sel].min(), x[sel].max()
-                if n % 2:
+                if i % 2:
                     ax_frame.axvspan(x0 - 0.5, x1 + 0.5, color="0.92", zorder=0)
-                ax_frame.text(
-                    (x0 + x1) / 2,
-                    1.0,
-                    f"{int(n)}",
-                    transform=ax_frame.get_xaxis_transform(),
-                    ha="center",
-                    va="bottom",
-                    fontsize=8,
-                )
+                if i % every == 0:
+                    ax_frame.text(
+                        (x0 + x1) / 2,
+                        1.0,
+                        f"{int(n)}",
+                        transform=ax_frame.get_xaxis_transform(),
+                        ha="center",
+                        va="bottom",
+                        fontsize=8,
+                    )
                 k = int(np.flatnonzero(measured["n_active"].values == n)[0])
                 ax_frame.hlines(
                     float(measured["noise_rise_db"].values[k]), x0, x1, color=_MEAS["color"], lw=2
@@ -212,7 +216,7 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
         ax_frame.set_title(
             "recording's floor frame by frame (top labels: active interferers)", fontsize=10, pad=14
         )
-    ax_frame.set_xlabel("frame")
+    ax_frame.set_xlabel("frame (bands: activation steps)")
     ax_frame.set_ylabel("floor over the clean step (dB)")
     ax_frame.grid(alpha=0.3)
     if ax_frame.lines:

@@ -392,6 +392,17 @@ def claims(
                 "field-radar-b, farthest reflector detected in >= 50 % of frames",
             )
         )
+        for label, src in (("measured", m), ("twin", fb.metrics.get("simulated") or {})):
+            if "max_range_predicted_m" in src:
+                rows.append(
+                    _row(
+                        "Radar B field: maximum detection range, 30 interferers",
+                        80.0,
+                        _at(src, "max_range_predicted_m", 30),
+                        "m",
+                        f"field-radar-b {label}: radar equation, 200 m scaled by the noise-floor rise",
+                    )
+                )
     return rows
 
 

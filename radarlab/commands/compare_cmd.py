@@ -148,7 +148,7 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     "--twin-frames-per-step",
     type=click.IntRange(min=1),
     default=None,
-    help="Frames the twin simulates in every activation step (default: 16x the recording's, capped at "
+    help="Frames the twin simulates in every activation step (default: 32x the recording's, capped at "
     "3000 frames in all but never below 8x). More frames, smaller Monte Carlo error.",
 )
 @click.option(
