@@ -2,8 +2,9 @@
 
 An entry's key is the SHA-256 of everything its value depends on: the input files (their
 content hash for files up to :data:`HASH_LIMIT_BYTES`, size and modification time above that),
-the session manifest's text, the parameters of the step that made it, a ``kind`` label and the
-radarlab version. A changed input, parameter or version therefore misses; the same inputs hit
+the session manifest's text, the parameters of the step that made it, a ``kind`` label, the
+radarlab version and a fingerprint of radarlab's source (:mod:`radarlab.provenance`). A changed
+input, parameter or code therefore misses; the same inputs hit
 and give back the very numbers that were stored. Entries are netCDF files (datasets) or JSON
 files (plain values) written atomically (:mod:`radarlab.io`), so a crash never leaves a torn
 entry behind.
@@ -26,6 +27,7 @@ import xarray as xr
 
 from radarlab import __version__
 from radarlab.io import read_netcdf, write_json, write_netcdf
+from radarlab.provenance import code_fingerprint
 
 __all__ = ["HASH_LIMIT_BYTES", "Cache", "default_cache_dir", "file_fingerprint"]
 
@@ -91,6 +93,7 @@ class Cache:
         doc = {
             "kind": kind,
             "radarlab_version": __version__,
+            "code": code_fingerprint(),
             "files": [file_fingerprint(f) for f in files],
             "texts": [hashlib.sha256(t.encode("utf-8")).hexdigest() for t in texts],
             "params": _jsonable(dict(params or {})),
