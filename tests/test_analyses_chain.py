@@ -52,7 +52,8 @@ def test_a_6_5_db_rise_shortens_the_predicted_range_by_31_percent(rng):
     rise = float(curves["noise_rise_db"].values[1])
     assert rise == pytest.approx(6.5, abs=0.1)
     assert float(curves["max_range_predicted_m"].values[1]) == pytest.approx(100.0 * 10 ** (-rise / 40))
-    assert 1 - float(curves["max_range_predicted_m"].values[1]) / 100.0 == pytest.approx(0.312, abs=0.005)
+    loss = 1 - float(curves["max_range_predicted_m"].values[1]) / 100.0
+    assert loss == pytest.approx(0.312, abs=0.005)
     # fixed threshold calibrated on the clean frames floods once the floor is 6.5 dB up; CFAR does not
     fa = curves["det_false_per_frame"]
     assert fa.sel(detector="fixed").values[1] > 20 * max(fa.sel(detector="ca_cfar").values[1], 0.5)

@@ -80,7 +80,8 @@ def test_predicted_range_follows_the_fourth_root():
     loss = xr.DataArray([0.0, 6.5, np.nan], dims="step", coords={"n_active": ("step", [0, 15, 20])})
     r = predicted_max_range(loss, 200.0)
     assert r.values[:2] == pytest.approx([200.0, 200.0 * 10 ** (-6.5 / 40)])
-    assert 1 - r.values[1] / 200.0 == pytest.approx(0.312, abs=5e-4)  # the paper's 31 %
+    loss = 1 - r.values[1] / 200.0
+    assert loss == pytest.approx(0.312, abs=5e-4)  # the paper's 31 %
     assert np.isnan(r.values[2])
     # a target of 20 dB at 60 m with a 10 dB detection threshold: 60 * 10^(10/40)
     assert clean_max_range_m(60.0, 20.0, 10.0) == pytest.approx(60.0 * 10 ** 0.25)

@@ -19,7 +19,8 @@ def test_noise_rise_shortens_rmax_by_the_fourth_root():
     n = ph.thermal_noise_power_w(14.0, 25e6)
     r0 = ph.max_range_m(noise_power_w=n, **args)
     r1 = ph.max_range_m(noise_power_w=n * 10 ** 0.65, **args)
-    assert 1 - r1 / r0 == pytest.approx(0.3121, abs=1e-4)
+    loss = 1 - r1 / r0
+    assert loss == pytest.approx(0.3121, abs=1e-4)
 
 
 def test_field_emulation_55m_at_35dbm_is_5m_at_about_14_2dbm():
