@@ -78,16 +78,11 @@ class Receiver:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class Target:
-    """A reference reflector: RCS in dBsm, position in host polar coordinates."""
+class _PolarPosition:
+    """x/y of something placed by ``range_m`` and ``azimuth_deg`` around the host."""
 
-    name: str
-    rcs_dbsm: float
     range_m: float
-    azimuth_deg: float = 0.0
-    velocity_mps: float = 0.0
-    elevation_deg: float = 0.0
+    azimuth_deg: float
 
     @property
     def x_m(self) -> float:
@@ -101,6 +96,18 @@ class Target:
 
 
 @dataclass(frozen=True)
+class Target(_PolarPosition):
+    """A reference reflector: RCS in dBsm, position in host polar coordinates."""
+
+    name: str
+    rcs_dbsm: float
+    range_m: float
+    azimuth_deg: float = 0.0
+    velocity_mps: float = 0.0
+    elevation_deg: float = 0.0
+
+
+@dataclass(frozen=True)
 class Emulation:
     """The far radar that a near, weaker field interferer stands in for."""
 
@@ -109,7 +116,7 @@ class Emulation:
 
 
 @dataclass(frozen=True)
-class Interferer:
+class Interferer(_PolarPosition):
     """An interfering radar of the experiment.
 
     ``waveform`` is a preset name ("LRR", "SRR", "SBZA", "USRR": drawn from the paper's ranges)
@@ -128,16 +135,6 @@ class Interferer:
     polarization: str = "vertical"
     name: str = ""
     elevation_deg: float = 0.0
-
-    @property
-    def x_m(self) -> float:
-        """Along the host boresight, m."""
-        return self.range_m * math.cos(math.radians(self.azimuth_deg))
-
-    @property
-    def y_m(self) -> float:
-        """Across the host boresight, m."""
-        return self.range_m * math.sin(math.radians(self.azimuth_deg))
 
     @property
     def emulated_field_range_m(self) -> float | None:
