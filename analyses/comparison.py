@@ -98,45 +98,6 @@ def _association(
     return assoc["detected"], assoc["snr_db"], assoc["other_detections"], noise
 
 
-def check_manifest(session: Any, ds: xr.Dataset) -> None:
-    """Raise :class:`InputError` where the manifest contradicts its files: a ``[waveform]``
-    table that disagrees with the recording's waveform file, or a ``[simulation] n_frames``
-    that is not the recording's frame count."""
-    rec = session.recording
-    if session.waveform is not None and rec is not None and rec.waveform_file is not None:
-        from ingest.tiprofile import read_waveform_config
-
-        file_wf, _ = read_waveform_config(rec.waveform_file)
-        bad = []
-        for key in (
-            "carrier_hz",
-            "slope_hz_per_s",
-            "sample_rate_hz",
-            "n_samples",
-            "chirp_duration_s",
-            "pri_s",
-            "n_chirps",
-            "n_rx",
-            "n_tx",
-        ):
-            a, b = getattr(session.waveform, key), getattr(file_wf, key)
-            if not np.isclose(float(a), float(b), rtol=1e-6, atol=0.0):
-                bad.append(f"{key} = {a:g} in [waveform] but {b:g} in {rec.waveform_file.name}")
-        if bad:
-            raise InputError(
-                "the manifest disagrees with its waveform file: " + "; ".join(bad),
-                path=session.manifest,
-                fix="remove the [waveform] table or correct it to match the recording's profile",
-            )
-    n_sim = dict(session.simulation or {}).get("n_frames")
-    if n_sim is not None and "frame" in ds.sizes and int(n_sim) != int(ds.sizes["frame"]):
-        raise InputError(
-            f"[simulation] n_frames = {int(n_sim)} but the recording has {int(ds.sizes['frame'])} frames",
-            path=session.manifest,
-            fix="correct n_frames (or remove it: the twin then takes the recording's count)",
-        )
-
-
 def _curves_of(
     ds: xr.Dataset,
     session: Any,
@@ -707,7 +668,6 @@ def run_comparison(
             f"[simulation] seed = {session.simulation['seed']} in the manifest is not used: the twin draws "
             f"its own interference timing from --seed (here {seed})"
         )
-    check_manifest(session, ds)
     cfg = _analysis_config(session)
     chain_cfg = _chain_config(session, mitigate)
     manifest_text = session.manifest.read_text(encoding="utf-8")

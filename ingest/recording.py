@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import xarray as xr
 
 from ingest.formats import FORMATS, get_opener, guess_format
@@ -16,19 +17,51 @@ from radarlab.datasets import is_adc, validate_adc, validate_detections
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
 
-__all__ = ["open_recording", "open_session"]
+__all__ = ["check_manifest", "open_recording", "open_session"]
 
 
-def _check_manifest_against_data(ds: xr.Dataset, session: Session) -> None:
-    """A manifest that contradicts its files is an error naming both."""
-    if session.waveform is None or not is_adc(ds):
-        return
-    w = session.waveform
-    n_samples = ds.sizes["sample"]
-    if n_samples != w.n_samples:
-        raise InputError(f"the manifest's waveform says {w.n_samples} samples per chirp but the "
-                         f"recording has {n_samples}", path=session.manifest,
+def check_manifest(session: Session, ds: xr.Dataset) -> None:
+    """Raise :class:`InputError` where the manifest contradicts its files: a ``[waveform]``
+    table that disagrees with the recording's waveform file, or a ``[simulation] n_frames``
+    that is not the recording's frame count, a ``[waveform]`` whose samples per chirp are not
+    the recording's."""
+    if session.waveform is not None and is_adc(ds) and ds.sizes["sample"] != session.waveform.n_samples:
+        raise InputError(f"the manifest's waveform says {session.waveform.n_samples} samples per chirp "
+                         f"but the recording has {ds.sizes['sample']}", path=session.manifest,
                          fix="correct [waveform] n_samples or the recording's layout")
+    rec = session.recording
+    if session.waveform is not None and rec is not None and rec.waveform_file is not None:
+        from ingest.tiprofile import read_waveform_config
+
+        file_wf, _ = read_waveform_config(rec.waveform_file)
+        bad = []
+        for key in (
+            "carrier_hz",
+            "slope_hz_per_s",
+            "sample_rate_hz",
+            "n_samples",
+            "chirp_duration_s",
+            "pri_s",
+            "n_chirps",
+            "n_rx",
+            "n_tx",
+        ):
+            a, b = getattr(session.waveform, key), getattr(file_wf, key)
+            if not np.isclose(float(a), float(b), rtol=1e-6, atol=0.0):
+                bad.append(f"{key} = {a:g} in [waveform] but {b:g} in {rec.waveform_file.name}")
+        if bad:
+            raise InputError(
+                "the manifest disagrees with its waveform file: " + "; ".join(bad),
+                path=session.manifest,
+                fix="remove the [waveform] table or correct it to match the recording's profile",
+            )
+    n_sim = dict(session.simulation or {}).get("n_frames")
+    if n_sim is not None and "frame" in ds.sizes and int(n_sim) != int(ds.sizes["frame"]):
+        raise InputError(
+            f"[simulation] n_frames = {int(n_sim)} but the recording has {int(ds.sizes['frame'])} frames",
+            path=session.manifest,
+            fix="correct n_frames (or remove it: the twin then takes the recording's count)",
+        )
 
 
 def open_session(session: Session, *, partial: bool = False, chunks: Mapping[str, int] | None = None,
@@ -42,7 +75,7 @@ def open_session(session: Session, *, partial: bool = False, chunks: Mapping[str
     opener = get_opener(fmt)
     ds = opener(list(rec.files), waveform=session.waveform, config=rec.waveform_file,
                 options=dict(rec.options), partial=partial)
-    _check_manifest_against_data(ds, session)
+    check_manifest(session, ds)
     ds = apply_activation(ds, session)
     if "frame" in ds.dims and session.activation:
         n_frames = ds.sizes["frame"]
