@@ -12,7 +12,7 @@ import xarray as xr
 from radarlab.chain.angle import angle_fft, azimuth_axis_deg, virtual_order
 from radarlab.datasets import detection_dataset
 
-__all__ = ["detection_columns", "detection_list"]
+__all__ = ["detection_columns", "detection_list", "detections_from_columns"]
 
 
 def detection_columns(
@@ -123,14 +123,8 @@ def detection_list(
     ft = rd.coords["frame_time_s"].values if "frame_time_s" in rd.coords else np.full(n_frame, np.nan)
     act = rd.coords["active_interferers"].values if "active_interferers" in rd.coords else None
     a = rd_power.attrs
-    return detection_dataset(
-        np.asarray(frames)[cols["frame_pos"]],
-        range_m=cols["range_m"],
-        azimuth_deg=cols["azimuth_deg"],
-        velocity_mps=cols["velocity_mps"],
-        snr_db=cols["snr_db"],
-        power_db=cols["power_db"],
-        noise_db=cols["noise_db"],
+    return detections_from_columns(
+        cols,
         frame=frames,
         frame_time_s=ft,
         active_interferers=act,
@@ -138,5 +132,39 @@ def detection_list(
         source=source if source is not None else str(a.get("source", "recording")),
         format=format if format is not None else str(a.get("format", "chain")),
         source_files=source_files if source_files is not None else a.get("source_files", ()),
+        attrs=attrs,
+    )
+
+
+def detections_from_columns(
+    cols: dict[str, np.ndarray],
+    *,
+    frame: np.ndarray,
+    frame_time_s: np.ndarray,
+    active_interferers: np.ndarray | None,
+    radar: str,
+    source: str,
+    format: str,
+    source_files: Any,
+    attrs: dict[str, Any] | None = None,
+) -> xr.Dataset:
+    """A detection dataset from :func:`detection_columns` output (``frame_pos`` indexes
+    ``frame``); ranges in m, velocities in m/s, SNR / power / noise in dB."""
+    frame = np.asarray(frame)
+    return detection_dataset(
+        frame[cols["frame_pos"]],
+        range_m=cols["range_m"],
+        azimuth_deg=cols["azimuth_deg"],
+        velocity_mps=cols["velocity_mps"],
+        snr_db=cols["snr_db"],
+        power_db=cols["power_db"],
+        noise_db=cols["noise_db"],
+        frame=frame,
+        frame_time_s=frame_time_s,
+        active_interferers=active_interferers,
+        radar=radar,
+        source=source,
+        format=format,
+        source_files=source_files,
         attrs=attrs,
     )

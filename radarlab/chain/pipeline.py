@@ -22,12 +22,12 @@ import scipy.fft
 import xarray as xr
 
 from radarlab.chain.cfar import ca_cfar, os_cfar
-from radarlab.chain.detections import detection_columns
+from radarlab.chain.detections import detection_columns, detections_from_columns
 from radarlab.chain.fft import doppler_axis_mps, range_axis_m, scaled_window
 from radarlab.chain.noise import NOISE_METHODS, noise_floor_db, reference_snr_db
 from radarlab.chain.peaks import group_peaks
 from radarlab.chain.threshold import calibrate_fixed_threshold
-from radarlab.datasets import detection_dataset, validate_adc, validate_detections, validate_maps, waveform_of
+from radarlab.datasets import validate_adc, validate_detections, validate_maps, waveform_of
 from radarlab.waveform import Waveform
 
 __all__ = ["DETECTION_RENAMES", "DETECTORS", "ChainConfig", "detections_of", "process", "range_doppler_block"]
@@ -421,14 +421,8 @@ def _assemble(
     }
     if fixed_level is not None:
         attrs["fixed_level_db"] = float(fixed_level)
-    det = detection_dataset(
-        frame[cols["frame_pos"]],
-        range_m=cols["range_m"],
-        azimuth_deg=cols["azimuth_deg"],
-        velocity_mps=cols["velocity_mps"],
-        snr_db=cols["snr_db"],
-        power_db=cols["power_db"],
-        noise_db=cols["noise_db"],
+    det = detections_from_columns(
+        cols,
         frame=frame,
         frame_time_s=ft,
         active_interferers=act,
