@@ -10,24 +10,36 @@ phase), while bursts drift from chirp to chirp with the interferer's timing.
 
 Detection (:func:`detect_bursts`) is an order-statistic CFAR on a per-sample power:
 
-* ``feature`` -- what is squared: ``"residual"`` (default; the sample minus the coordinate-wise
-  median over the chirps of the frame at the same fast-time sample, which removes static echoes
-  however strong), ``"magnitude"`` (the sample itself) or ``"diff"`` (the fast-time first
-  difference ``x[n] - x[n-1]``, which suppresses near-DC tones and leakage);
-* ``reference`` -- where the noise level comes from: ``"slow_time"`` (default; the median of
-  the power over the chirps of the frame at the same sample and channel) or ``"fast_time"``
-  (the median over the samples of the chirp);
+* ``feature`` -- what is squared: ``"notch"`` (default) is the *residual* -- the sample minus
+  the coordinate-wise median over the chirps of the frame at the same fast-time sample, which
+  removes static echoes exactly -- with its stationary tones notched per chirp
+  (:func:`notch_tones`: the range bins whose median power over the frame's chirps stands
+  ``notch_db`` above the frame's spectral floor, widened by ``notch_guard`` bins, are zeroed in
+  every chirp). A strong echo with receiver phase noise, amplitude jitter or Doppler leaves a
+  residual that the median cannot remove (a slowly varying, one-dimensional deviation, with a
+  far heavier tail than noise: on the bundled ``anechoic-radar-a`` session the bare residual
+  marked 1.2 % of the samples of interference-free frames and zeroing raised their floor by
+  6.5 dB); that residual is narrowband around the echo, while a burst sweeps the whole IF band,
+  so the notch removes the one and keeps the other. ``"residual"`` is the same without the
+  notch, ``"magnitude"`` the sample itself and ``"diff"`` the fast-time first difference
+  ``x[n] - x[n-1]`` (suppresses near-DC tones and leakage);
+* ``reference`` -- where the noise level comes from: ``"slow_time"`` (default; the middle order
+  statistic ``n // 2`` of the power over the chirps of the frame at the same sample and
+  channel) or ``"fast_time"`` (the same over the samples of the chirp);
 * with ``share_channels`` the powers of all channels are summed first (an interferer hits every
-  RX channel at the same instants) and the one mask is broadcast to every channel; the
-  threshold factor then comes from a Gamma(n_channel) law instead of an exponential one.
+  RX channel at the same instants) and the one mask is broadcast to every channel.
 
-The threshold is ``level * Q(n, pfa) / median(Gamma(n))``, so ``pfa`` is the per-sample false
-alarm probability in noise (nominal: the level is itself estimated from the frame's chirps, which
-raises the rate by ~10 % for 256 chirps). Chirps that are entirely zero (lost packets) are never
-marked. Limits: the default residual removes *static* echoes only; moving echoes well above the
-noise per sample beat against each other in slow time and can be marked where they add up (on
-an interference-free public IWR cube with strong moving targets, 0.6 % of samples; the
-``"magnitude"`` feature marked none there). Runs of hits are then cleaned per chirp: gaps of at most
+The threshold is ``level * T`` with ``T`` from the exact order-statistic CFAR law for that
+many reference powers (:func:`threshold_factor`; exponential, or Gamma(n_channel) when channels
+are shared), so ``pfa`` is the per-sample false alarm probability in noise also for few chirps
+(taking the level for the true median would give 27 times ``pfa`` with 16 chirps). Lost
+packets (runs of at least :data:`LOST_MIN_RUN` samples that are exactly zero on every channel,
+as the DCA1000 reader zero-fills them) carry no residual and are never marked. Limits: the
+notch decides per frame, so an echo whose residual differs strongly between the chirps of one
+frame (a target crossing range bins within a frame) may leak past it; an interferer with the
+host's slope (a tone, not a burst) is notched like an echo and not detected. On the
+interference-free public IWR cube with strong moving targets the notch feature marks none of
+the samples (the bare residual 0.6 %). Runs of hits are then cleaned per chirp: gaps of at most
 ``max_gap`` samples are filled, runs shorter than ``min_length`` dropped and the survivors
 widened by ``guard`` samples on each side.
 
@@ -46,12 +58,18 @@ distinct interferers.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
+import scipy.fft
+import scipy.integrate
+import scipy.optimize
+import scipy.stats
 import xarray as xr
 from scipy.cluster.hierarchy import fcluster, linkage
-from scipy.special import gammainccinv, gammaincinv
+from scipy.ndimage import maximum_filter1d
+from scipy.special import gammaincc, gammainccinv, gammaincinv
 
 from radarlab.datasets import ADC_DIMS, waveform_of
 from radarlab.errors import InputError
@@ -67,23 +85,29 @@ __all__ = [
     "detect_bursts",
     "detect_bursts_block",
     "find_interferers",
+    "lost_samples",
+    "notch_tones",
     "mask_from_runs",
     "slow_time_centre",
     "threshold_factor",
 ]
 
-FEATURES = ("residual", "magnitude", "diff")
+FEATURES = ("notch", "residual", "magnitude", "diff")
 REFERENCES = ("slow_time", "fast_time")
 #: Keyword arguments of :func:`detect_bursts` (besides the ADC), with their defaults.
 DETECT_PARAMS: dict[str, Any] = {
-    "feature": "residual",
+    "feature": "notch",
     "reference": "slow_time",
     "pfa": 1e-4,
     "share_channels": True,
     "max_gap": 4,
     "min_length": 3,
     "guard": 1,
+    "notch_db": 6.0,
+    "notch_guard": 1,
 }
+#: Fewest consecutive all-zero samples taken as a lost (zero-filled) stretch, never a burst.
+LOST_MIN_RUN = 4
 _CORE = ADC_DIMS[1:]  # (chirp, channel, sample): one frame is the unit of work
 
 
@@ -107,12 +131,68 @@ def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
         raise InputError(f"unknown {name} {value!r}; valid names: {', '.join(choices)}")
 
 
-def threshold_factor(n_channels: int, pfa: float) -> float:
-    """Threshold over the median level for a sum of ``n_channels`` exponential powers so that
-    noise alone exceeds it with probability ``pfa`` (Gamma(n) upper quantile over its median)."""
+def threshold_factor(n_channels: int, pfa: float, n_reference: int | None = None) -> float:
+    """Threshold over the reference level for a sum of ``n_channels`` exponential powers so that
+    noise alone exceeds it with probability ``pfa``.
+
+    ``n_reference=None``: the level is the true median (Gamma(n) upper quantile over its median).
+    Otherwise the level is the order statistic ``n_reference // 2`` (0-based, the upper middle)
+    of ``n_reference`` powers *including* the one tested, as :func:`detect_bursts_block` takes
+    it: the factor ``T`` then solves the order-statistic CFAR false-alarm law exactly (for one
+    channel ``prod_{i=0}^{k} (n-1-i) / (n-1-i+T) = pfa``, k = n // 2; numerically for more
+    channels), which matters for few chirps: with 16 the median rule alone gives 27 times
+    ``pfa``. Needs ``n_reference >= 3``.
+    """
     if not 0.0 < pfa < 1.0:
         raise InputError(f"pfa must lie in (0, 1), got {pfa!r}")
-    return float(gammainccinv(n_channels, pfa) / gammaincinv(n_channels, 0.5))
+    if int(n_channels) != n_channels or n_channels < 1:
+        raise InputError(f"n_channels must be a positive whole number, got {n_channels!r}")
+    if n_reference is None:
+        return float(gammainccinv(n_channels, pfa) / gammaincinv(n_channels, 0.5))
+    if int(n_reference) != n_reference or n_reference < 3:
+        raise InputError(
+            f"the noise level needs at least 3 reference powers, got {n_reference!r}",
+            fix="use reference='fast_time' for frames of fewer than 3 chirps",
+        )
+    return _os_factor(int(n_channels), float(pfa), int(n_reference))
+
+
+@functools.lru_cache(maxsize=256)
+def _os_factor(n_channels: int, pfa: float, n_reference: int) -> float:
+    # a power above T * level (T > 1) lies above the order statistic, which is then the
+    # (k+1)-th smallest of the other n-1 powers: its CDF value u ~ Beta(k + 1, n - 1 - k)
+    n_other = n_reference - 1
+    k = n_reference // 2
+    if n_channels == 1:
+        i = np.arange(k + 1, dtype=np.float64)
+
+        def log_pfa(t: float) -> float:
+            return float(np.sum(np.log((n_other - i) / (n_other - i + t))))
+    else:
+        a, b = k + 1.0, float(n_other - k)
+        mode = (a - 1.0) / (a + b - 2.0)
+
+        def log_pfa(t: float) -> float:
+            def integrand(u: float) -> float:
+                level = gammaincinv(n_channels, u)  # the reference power at CDF value u
+                return float(scipy.stats.beta.pdf(u, a, b) * gammaincc(n_channels, t * level))
+
+            val, _ = scipy.integrate.quad(
+                integrand,
+                0.0,
+                1.0,
+                points=[mode],
+                epsabs=0.0,
+                epsrel=1e-7,
+                limit=200,
+            )
+            return float(np.log(max(val, 1e-300)))
+
+    target = np.log(pfa)
+    hi = 2.0 * float(gammainccinv(n_channels, pfa) / gammaincinv(n_channels, 0.5))
+    while log_pfa(hi) > target:
+        hi *= 2.0
+    return float(scipy.optimize.brentq(lambda t: log_pfa(t) - target, 1e-9, hi, xtol=1e-9, rtol=1e-10))
 
 
 # --- runs of hits along fast time ----------------------------------------------------------
@@ -178,7 +258,50 @@ def slow_time_centre(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(mid).reshape(n_f, 1, *x.shape[2:-1], x.shape[-1] * 2).view(np.complex64)
 
 
-def _feature(x: np.ndarray, feature: str) -> np.ndarray:
+def lost_samples(x: np.ndarray, min_run: int = LOST_MIN_RUN) -> np.ndarray:
+    """(frame, chirp, 1, sample) mask of zero-filled samples of a (frame, chirp, channel,
+    sample) block: runs of at least ``min_run`` samples that are exactly 0 on every channel (a
+    lost packet; live ADC noise of a few counts is exactly zero on that many samples in a row
+    with negligible probability)."""
+    zero = ~np.any(x != 0, axis=2)  # (frame, chirp, sample)
+    row, start, stop = burst_runs(zero)
+    keep = (stop - start) >= min_run
+    return mask_from_runs(row[keep], start[keep], stop[keep], zero.shape)[:, :, None, :]
+
+
+def _upper_median(a: np.ndarray, axis: int) -> np.ndarray:
+    """Order statistic ``n // 2`` (0-based) along ``axis``, keepdims (the level of the CFAR)."""
+    k = a.shape[axis] // 2
+    return np.take(np.partition(a, k, axis=axis), [k], axis=axis)
+
+
+def notch_tones(y: np.ndarray, *, notch_db: float = 6.0, notch_guard: int = 1) -> np.ndarray:
+    """Remove the stationary tones of a (frame, chirp, channel, sample) block per chirp.
+
+    Range bins (unwindowed fast-time DFT) whose power, summed over channels, has a median over
+    the chirps of the frame more than ``notch_db`` dB above the frame's spectral floor (the
+    median of that over the bins) hold target echoes, whatever their chirp-to-chirp phase and
+    amplitude jitter (phase noise, Doppler); they and ``notch_guard`` bins on each side are
+    zeroed in every chirp and channel, and the block is transformed back. An interference burst
+    sweeps across the whole IF band, so it loses only the notched share of its energy; and as a
+    burst raises every bin of a chirp alike, bursts in most chirps do not make bins tonal.
+    """
+    spec = scipy.fft.fft(y, axis=-1, workers=1)
+    power = (spec.real * spec.real + spec.imag * spec.imag).sum(axis=2, keepdims=True)
+    typical = _upper_median(power, axis=1)  # (frame, 1, 1, bin)
+    floor = np.median(typical, axis=-1, keepdims=True)
+    tonal = typical > floor * 10.0 ** (notch_db / 10.0)
+    if notch_guard > 0:
+        tonal = maximum_filter1d(tonal, size=2 * int(notch_guard) + 1, axis=-1, mode="wrap")
+    if not tonal.any():
+        return y
+    spec *= ~tonal
+    return scipy.fft.ifft(spec, axis=-1, workers=1).astype(y.dtype, copy=False)
+
+
+def _feature(x: np.ndarray, feature: str, *, notch_db: float = 6.0, notch_guard: int = 1) -> np.ndarray:
+    if feature == "notch":
+        return notch_tones(x - slow_time_centre(x), notch_db=notch_db, notch_guard=notch_guard)
     if feature == "residual":
         return x - slow_time_centre(x)
     if feature == "diff":
@@ -192,35 +315,50 @@ def _feature(x: np.ndarray, feature: str) -> np.ndarray:
 def detect_bursts_block(
     x: np.ndarray,
     *,
-    feature: str = "residual",
+    feature: str = "notch",
     reference: str = "slow_time",
     pfa: float = 1e-4,
     share_channels: bool = True,
     max_gap: int = 4,
     min_length: int = 3,
     guard: int = 1,
+    notch_db: float = 6.0,
+    notch_guard: int = 1,
 ) -> np.ndarray:
     """Burst mask of a numpy (frame, chirp, channel, sample) block; see :func:`detect_bursts`."""
     _check_choice("feature", feature, FEATURES)
     _check_choice("reference", reference, REFERENCES)
-    for name, value in (("max_gap", max_gap), ("min_length", min_length), ("guard", guard)):
+    for name, value in (
+        ("max_gap", max_gap),
+        ("min_length", min_length),
+        ("guard", guard),
+        ("notch_guard", notch_guard),
+    ):
         if int(value) != value or value < 0:
             raise InputError(f"{name} must be a non-negative whole number of samples, got {value!r}")
     if x.ndim != 4:
         raise InputError(f"ADC block must have 4 dims {ADC_DIMS}, got shape {x.shape}")
-    y = _feature(np.asarray(x), feature)
+    if not np.isfinite(notch_db) or notch_db <= 0:
+        raise InputError(f"notch_db must be a positive number of dB, got {notch_db!r}")
+    x = np.asarray(x)
+    # lost packets are zero-filled: their samples carry no residual (so the notch sees no edge)
+    # and are never bursts
+    lost = lost_samples(x)
+    if feature in ("residual", "notch"):
+        y = np.where(lost, np.complex64(0), x - slow_time_centre(x))
+        if feature == "notch":
+            y = notch_tones(y, notch_db=float(notch_db), notch_guard=int(notch_guard))
+    else:
+        y = _feature(np.where(lost, np.complex64(0), x), feature)
     power = (y.real * y.real + y.imag * y.imag).astype(np.float32, copy=False)
     n_dof = 1
     if share_channels:
         n_dof = power.shape[2]
         power = power.sum(axis=2, keepdims=True)
-    level = np.median(power, axis=1 if reference == "slow_time" else 3, keepdims=True)
-    hit = power > level * threshold_factor(n_dof, pfa)
-    # chirps that hold no data (lost packets are zero-filled) are never bursts
-    empty = ~np.any(np.asarray(x) != 0, axis=3, keepdims=True)
-    if share_channels:
-        empty = empty.all(axis=2, keepdims=True)
-    hit &= ~empty
+    axis = 1 if reference == "slow_time" else 3
+    level = _upper_median(power, axis=axis)
+    hit = power > level * threshold_factor(n_dof, pfa, power.shape[axis])
+    hit &= ~lost
     hit = _clean_runs(hit, max_gap=int(max_gap), min_length=int(min_length), guard=int(guard))
     return np.broadcast_to(hit, x.shape).copy() if share_channels else hit
 
@@ -231,7 +369,9 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
     ``adc`` is an ADC dataset or its ``adc`` DataArray, numpy- or dask-backed (dask blocks are
     re-chunked to whole frames; the result stays lazy). Keyword arguments and defaults:
     :data:`DETECT_PARAMS` (``feature``, ``reference``, ``pfa`` per sample, ``share_channels``,
-    ``max_gap``, ``min_length`` and ``guard`` in samples); the module docstring explains them.
+    ``max_gap``, ``min_length`` and ``guard`` in samples, ``notch_db`` in dB over the spectral
+    floor and ``notch_guard`` in range bins); the module docstring explains them. The slow-time
+    reference needs at least 3 chirps per frame.
     """
     unknown = sorted(set(params) - set(DETECT_PARAMS))
     if unknown:
@@ -241,8 +381,9 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
     kw = {**DETECT_PARAMS, **params}
     _check_choice("feature", kw["feature"], FEATURES)
     _check_choice("reference", kw["reference"], REFERENCES)
-    threshold_factor(1, kw["pfa"])
     arr = _adc_array(adc)
+    n_ref = arr.sizes["chirp"] if kw["reference"] == "slow_time" else arr.sizes["sample"]
+    threshold_factor(1, kw["pfa"], n_ref)
     if arr.chunks is not None:
         arr = arr.chunk({d: -1 for d in _CORE})
     hit = xr.apply_ufunc(
