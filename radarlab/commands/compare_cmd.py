@@ -108,6 +108,17 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     return lines
 
 
+def cache_options(fn: Any) -> Any:
+    """The --cache-dir and --no-cache options shared by compare and reproduce."""
+    fn = click.option("--no-cache", is_flag=True, help="Recompute everything; store nothing.")(fn)
+    return click.option(
+        "--cache-dir",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=None,
+        help="Cache folder (default $RADARLAB_CACHE_DIR or ~/.cache/radarlab).",
+    )(fn)
+
+
 @click.command("compare")
 @click.argument("session", type=click.Path(exists=True, path_type=Path))
 @click.option(
@@ -157,13 +168,7 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     default=None,
     help="Interference mitigation applied before the range FFT: zero, taper or ar.",
 )
-@click.option(
-    "--cache-dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=None,
-    help="Cache folder (default $RADARLAB_CACHE_DIR or ~/.cache/radarlab).",
-)
-@click.option("--no-cache", is_flag=True, help="Recompute everything; store nothing.")
+@cache_options
 @json_option
 def compare(
     session: Path,
@@ -265,13 +270,7 @@ def compare(
     help="Frames per step of the simulator presets' Monte Carlo "
     "(MC error ~0.6 dB at 800; 2400 for ~0.35 dB).",
 )
-@click.option(
-    "--cache-dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=None,
-    help="Cache folder (default $RADARLAB_CACHE_DIR or ~/.cache/radarlab).",
-)
-@click.option("--no-cache", is_flag=True, help="Recompute everything; store nothing.")
+@cache_options
 @json_option
 def reproduce(
     out_file: Path | None,
