@@ -67,25 +67,43 @@ def test_threshold_factor_known_answer():
         bursts.threshold_factor(1, 1.5)
 
 
+@pytest.mark.parametrize("n_chirps", [16, 256])
 @pytest.mark.parametrize("feature", bursts.FEATURES)
-def test_false_alarm_rate_in_noise_matches_pfa(feature, rng):
-    wf = RADAR_A.replace(n_chirps=256)
-    shape = (1, 256, 4, wf.n_samples)
+def test_false_alarm_rate_in_noise_matches_pfa(feature, n_chirps, rng):
+    wf = RADAR_A.replace(n_chirps=n_chirps)
+    n_frames = 4096 // n_chirps
+    shape = (n_frames, n_chirps, 1, wf.n_samples)
     x = ((rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2)).astype(np.complex64)
-    ds = adc_dataset(x, wf, source="simulation")
+    ds = adc_dataset(x, wf, frame=np.arange(n_frames), source="simulation")
     pfa = 1e-2
     hit = bursts.detect_bursts(
         ds, feature=feature, pfa=pfa, share_channels=False, max_gap=0, min_length=1, guard=0
     )
     rate = float(hit.mean())
-    # 483 k samples: binomial sd of the rate 1.4e-4; the median over 256 chirps as the level
-    # raises the rate by ~10 % (its own spread)
-    assert rate == pytest.approx(pfa, rel=0.2)
+    # 1.9 M samples: binomial sd of the rate 7e-5; the threshold solves the order-statistic
+    # law for this many chirps (with the median rule alone 16 chirps would give 0.044)
+    assert rate == pytest.approx(pfa, rel=0.15)
+
+
+def test_order_statistic_threshold_known_answer():
+    # 3 chirps, 1 channel: the level is the 2nd smallest power; a power above T times it has
+    # the smaller of the other two as level, so pfa = 2/(2+T) * 1/(1+T)
+    pfa = 1e-2
+    expect = (-3.0 + math.sqrt(1.0 + 8.0 / pfa)) / 2.0
+    assert bursts.threshold_factor(1, pfa, 3) == pytest.approx(expect, rel=1e-8)
+    # more channels: the numerical law; 4 Gamma(4) chirp-powers in a million draws
+    rng = np.random.default_rng(5)
+    p = rng.gamma(4.0, size=(400_000, 16))
+    t4 = bursts.threshold_factor(4, pfa, 16)
+    level = np.partition(p, 8, axis=1)[:, 8]
+    assert float(np.mean(p[:, 0] > t4 * level)) == pytest.approx(pfa, rel=0.05)
+    with pytest.raises(InputError, match="at least 3"):
+        bursts.threshold_factor(1, pfa, 2)
 
 
 def test_unknown_detector_options_are_input_errors(session):
     _, _, ds, _ = session
-    with pytest.raises(InputError, match="residual, magnitude, diff"):
+    with pytest.raises(InputError, match="notch, residual, magnitude, diff"):
         bursts.detect_bursts(ds, feature="nope")
     with pytest.raises(InputError, match="unknown burst-detection parameter"):
         bursts.detect_bursts(ds, threshold=3)
