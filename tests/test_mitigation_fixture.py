@@ -139,3 +139,16 @@ def test_lost_samples_known_answer():
     expect = np.zeros((1, 2, 1, 12), bool)
     expect[0, 0, 0, 2:6] = True
     np.testing.assert_array_equal(lost, expect)
+
+
+def test_leave_one_out_residual_against_brute_force(rng):
+    x = (rng.standard_normal((2, 16, 2, 30)) + 1j * rng.standard_normal((2, 16, 2, 30))).astype(np.complex64)
+    expect = np.empty_like(x)
+    for c in range(16):
+        others = np.delete(x, c, axis=1)  # 15 chirps: the median is the 8th smallest
+        centre = np.sort(others.real, axis=1)[:, 7] + 1j * np.sort(others.imag, axis=1)[:, 7]
+        expect[:, c] = x[:, c] - centre
+    np.testing.assert_array_equal(bursts.slow_time_residual(x), expect)
+    # a static echo cancels exactly, however strong
+    static = x + np.complex64(1e4 + 2e4j)
+    np.testing.assert_allclose(bursts.slow_time_residual(static), expect, atol=5e-3)

@@ -317,8 +317,11 @@ def slow_time_residual(x: np.ndarray) -> np.ndarray:
         return np.zeros_like(x)
     parts = x.view(np.float32).reshape(n_f, n_c, -1)
     j = (n_c - 1) // 2
-    ordered = np.partition(parts, [j, j + 1], axis=1)
-    lo, hi = ordered[:, j : j + 1], ordered[:, j + 1 : j + 2]
+    # one partition along a contiguous last axis (a two-index partition, or one along the
+    # chirps, is several times slower); the j-th is the largest of those below the (j+1)-th
+    ordered = np.partition(np.moveaxis(parts, 1, -1).copy(), j + 1, axis=-1)
+    hi = np.ascontiguousarray(ordered[:, None, :, j + 1])
+    lo = ordered[:, None, :, : j + 1].max(axis=-1)
     # without chirp c the j-th smallest is the j-th of all if c ranks above it, else the (j+1)-th
     centre = np.where(parts >= hi, lo, hi)
     return np.ascontiguousarray(parts - centre).reshape(x.shape[:-1] + (2 * x.shape[-1],)).view(np.complex64)
@@ -369,12 +372,11 @@ def detect_bursts_block(
     # lost packets are zero-filled: their samples carry no residual (so the notch sees no edge)
     # and are never bursts
     lost = lost_samples(x)
-    if feature in ("residual", "notch"):
-        y = np.where(lost, np.complex64(0), slow_time_residual(x))
-        if feature == "notch":
-            y = notch_tones(y, notch_db=float(notch_db), notch_guard=int(notch_guard))
-    else:
-        y = _feature(np.where(lost, np.complex64(0), x), feature)
+    y = slow_time_residual(x) if feature in ("residual", "notch") else _feature(x, feature)
+    if lost.any():
+        y = np.where(lost, np.complex64(0), y)
+    if feature == "notch":
+        y = notch_tones(y, notch_db=float(notch_db), notch_guard=int(notch_guard))
     power = (y.real * y.real + y.imag * y.imag).astype(np.float32, copy=False)
     n_dof = 1
     if share_channels:
