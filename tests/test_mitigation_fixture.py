@@ -152,3 +152,48 @@ def test_leave_one_out_residual_against_brute_force(rng):
     # a static echo cancels exactly, however strong
     static = x + np.complex64(1e4 + 2e4j)
     np.testing.assert_allclose(bursts.slow_time_residual(static), expect, atol=5e-3)
+
+
+def test_burst_in_every_chirp_is_found_through_the_fast_time_rescue(rng):
+    # an interferer in step with the host: the same burst in all 16 chirps (random phases),
+    # so the slow-time level at its samples is the burst itself
+    shape = (2, 16, 1, 472)
+    x = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2)
+    n = np.arange(40)
+    burst = 30.0 * np.exp(1j * 2 * np.pi * (-0.1 * n + 0.5 * 0.005 * n**2))
+    x[1, :, 0, 250:290] += burst * np.exp(1j * rng.uniform(0, 2 * np.pi, (16, 1)))
+    x = x.astype(np.complex64)
+    # (the bare residual: a burst repeated in most chirps has a steady spectrum, which the
+    # notch would take for an echo -- a documented limit)
+    assert (
+        bursts.detect_bursts_block(x, feature="residual", reference="slow_time")[1, :, 0, 250:290].mean()
+        < 0.2
+    )
+    hit = bursts.detect_bursts_block(x, feature="residual")
+    assert hit[1, :, 0, 250:290].mean() > 0.95
+    assert hit[0].mean() < 1e-3  # the frame without it stays clean
+
+
+def test_field_session_in_step_interferers_are_mitigated():
+    from ingest.session import load_session
+
+    path = FIXTURE.parent / "field-radar-a"
+    session = load_session(path)
+    ds = ingest.open_recording(path)
+    frames = np.flatnonzero(np.isin(ds["active_interferers"].values, (0, 9)))
+    out = mitigation_steps(
+        mitigation_frames(
+            ds, target_ranges_m=[t.range_m for t in session.targets], frames=frames, frames_per_block=19
+        )
+    )
+    rise = out["noise_rise_db"].sel(step=1)
+    print(
+        "field-radar-a rise at 9 interferers (dB):",
+        {m: round(float(rise.sel(mitigation=m)), 2) for m in rise.mitigation.values},
+    )
+    # measured: 11.0 dB unmitigated; with the slow-time reference alone zeroing left 6.0 dB
+    # (one frame has interferers in all 16 chirps at the same samples), now -0.1 dB
+    assert float(rise.sel(mitigation="none")) > 8.0
+    for m in MITIGATIONS:
+        assert abs(float(rise.sel(mitigation=m))) < 1.0
+        assert abs(float(out["noise_rise_db"].sel(step=0, mitigation=m))) < 0.5

@@ -24,28 +24,37 @@ Detection (:func:`detect_bursts`) is an order-statistic CFAR on a per-sample pow
   one and keeps the other. ``"residual"`` is the same without the notch, ``"magnitude"`` the
   sample itself and ``"diff"`` the fast-time first difference ``x[n] - x[n-1]`` (suppresses
   near-DC tones and leakage);
-* ``reference`` -- where the noise level comes from: ``"slow_time"`` (default; the middle order
+* ``reference`` -- where the noise level comes from: ``"slow_time"`` (the middle order
   statistic ``n // 2`` of the power over the chirps of the frame at the same sample and
-  channel) or ``"fast_time"`` (the same over the samples of the chirp);
+  channel), ``"fast_time"`` (the same over the samples of the chirp) or ``"either"``
+  (default): the slow-time test, and where the slow-time level stands ``rescue_db`` (15 dB)
+  above the chirp's fast-time level -- most chirps of the frame hit at that sample, as by an
+  interferer in step with the host's chirps -- also the fast-time test (on the bundled
+  ``field-radar-a`` session one frame has bursts in all 16 chirps at the same samples: with
+  the slow-time test alone zeroing left 6.0 of the 11.0 dB rise of its step, with ``"either"``
+  -0.1 dB). Chirps with zero-filled samples keep the slow-time test only;
 * with ``share_channels`` the powers of all channels are summed first (an interferer hits every
   RX channel at the same instants) and the one mask is broadcast to every channel.
 
 The threshold is ``level * T`` with ``T`` from the exact order-statistic CFAR law for that
-many reference powers (:func:`threshold_factor`; exponential, or Gamma(n_channel) when channels
-are shared), so ``pfa`` is the per-sample false alarm probability in noise also for few chirps
-(taking the level for the true median would give 27 times ``pfa`` with 16 chirps). Lost
-packets (runs of at least :data:`LOST_MIN_RUN` samples that are exactly zero on every channel,
-as the DCA1000 reader zero-fills them) carry no residual and are never marked. Limits: the
-notch decides per frame, so an echo whose residual differs strongly between the chirps of one
-frame (a target crossing range bins within a frame) may leak past it; an interferer with the
-host's slope (a tone, not a burst) is notched like an echo and not detected; the part of a
-burst that sweeps through the notched band is lost (a few bins for moderate echoes, but an
-echo 45 dB above the noise with the fixture's phase noise, 2e-3 rad per sqrt sample, has ~45 of
-472 bins notched and a burst crossing it then shows ~4 % fewer hit samples). On the
-interference-free public IWR cube with strong moving targets the notch feature marks none of
-the samples (the bare residual 0.6 %). Runs of hits are then cleaned per chirp: gaps of at most
-``max_gap`` samples are filled, runs shorter than ``min_length`` dropped and the survivors
-widened by ``guard`` samples on each side.
+many reference powers (:func:`threshold_factor`; exponential, or Gamma(n_channel) when
+channels are shared), so ``pfa`` is the per-sample false alarm probability in noise also for
+few chirps (taking the level for the true median would give 27 times ``pfa`` with 16 chirps).
+Lost packets (runs of at least :data:`LOST_MIN_RUN` samples that are exactly zero on every
+channel, as the DCA1000 reader zero-fills them) carry no residual and are never marked.
+Limits: the notch decides per frame, so an echo whose residual differs strongly between the
+chirps of one frame (a target crossing range bins within a frame) may leak past it; an
+interferer with the host's slope (a tone, not a burst) is notched like an echo and not
+detected, and so may be a burst repeated with the same sweep in more than half the chirps of a
+frame (its spectrum is then as steady as an echo's; found only where its energy per range bin
+stays within ``notch_db`` of the floor); the part of a burst that sweeps through the notched
+band is lost (a few bins for moderate echoes, but an echo 45 dB above the noise with the
+fixture's phase noise, 2e-3 rad per sqrt sample, has ~45 of 472 bins notched and a burst
+crossing it then shows ~4 % fewer hit samples). On the interference-free public IWR cube with
+strong moving targets the notch feature marks none of the samples (the bare residual 0.6 %).
+Runs of hits are then cleaned per chirp: gaps of at most ``max_gap`` samples are filled, runs
+shorter than ``min_length`` dropped and the survivors widened by ``guard`` samples on each
+side.
 
 Characterisation (:func:`characterise_bursts`) estimates ``alpha_m`` of each burst from the
 second-order phase difference of its samples: with ``p[n] = sum_ch x[n+1] conj(x[n])`` (the
@@ -98,11 +107,11 @@ __all__ = [
 ]
 
 FEATURES = ("notch", "residual", "magnitude", "diff")
-REFERENCES = ("slow_time", "fast_time")
+REFERENCES = ("either", "slow_time", "fast_time")
 #: Keyword arguments of :func:`detect_bursts` (besides the ADC), with their defaults.
 DETECT_PARAMS: dict[str, Any] = {
     "feature": "notch",
-    "reference": "slow_time",
+    "reference": "either",
     "pfa": 1e-4,
     "share_channels": True,
     "max_gap": 4,
@@ -110,6 +119,7 @@ DETECT_PARAMS: dict[str, Any] = {
     "guard": 1,
     "notch_db": 6.0,
     "notch_guard": 1,
+    "rescue_db": 15.0,
 }
 #: Fewest consecutive all-zero samples taken as a lost (zero-filled) stretch, never a burst.
 LOST_MIN_RUN = 4
@@ -344,7 +354,7 @@ def detect_bursts_block(
     x: np.ndarray,
     *,
     feature: str = "notch",
-    reference: str = "slow_time",
+    reference: str = "either",
     pfa: float = 1e-4,
     share_channels: bool = True,
     max_gap: int = 4,
@@ -352,6 +362,7 @@ def detect_bursts_block(
     guard: int = 1,
     notch_db: float = 6.0,
     notch_guard: int = 1,
+    rescue_db: float = 15.0,
 ) -> np.ndarray:
     """Burst mask of a numpy (frame, chirp, channel, sample) block; see :func:`detect_bursts`."""
     _check_choice("feature", feature, FEATURES)
@@ -366,8 +377,9 @@ def detect_bursts_block(
             raise InputError(f"{name} must be a non-negative whole number of samples, got {value!r}")
     if x.ndim != 4:
         raise InputError(f"ADC block must have 4 dims {ADC_DIMS}, got shape {x.shape}")
-    if not np.isfinite(notch_db) or notch_db <= 0:
-        raise InputError(f"notch_db must be a positive number of dB, got {notch_db!r}")
+    for name, value in (("notch_db", notch_db), ("rescue_db", rescue_db)):
+        if not np.isfinite(value) or value <= 0:
+            raise InputError(f"{name} must be a positive number of dB, got {value!r}")
     x = np.asarray(x)
     # lost packets are zero-filled: their samples carry no residual (so the notch sees no edge)
     # and are never bursts
@@ -382,9 +394,20 @@ def detect_bursts_block(
     if share_channels:
         n_dof = power.shape[2]
         power = power.sum(axis=2, keepdims=True)
-    axis = 1 if reference == "slow_time" else 3
-    level = _upper_median(power, axis=axis)
-    hit = power > level * threshold_factor(n_dof, pfa, power.shape[axis])
+    if reference == "fast_time":
+        hit = power > _upper_median(power, axis=3) * threshold_factor(n_dof, pfa, power.shape[3])
+    else:
+        slow_level = _upper_median(power, axis=1)
+        hit = power > slow_level * threshold_factor(n_dof, pfa, power.shape[1])
+        if reference == "either":
+            # where the slow-time level stands far above the chirp's own level, most chirps of
+            # the frame are hit at that sample (interferers in step with the host's chirps):
+            # there the chirp's fast-time level decides. Chirps with zero-filled samples keep
+            # the slow-time test (the zeros would pull their fast-time level down).
+            fast_level = _upper_median(power, axis=3)
+            rescue = slow_level > fast_level * 10.0 ** (rescue_db / 10.0)
+            rescue &= ~lost.any(axis=3, keepdims=True)
+            hit |= rescue & (power > fast_level * threshold_factor(n_dof, pfa, power.shape[3]))
     hit &= ~lost
     hit = _clean_runs(hit, max_gap=int(max_gap), min_length=int(min_length), guard=int(guard))
     return np.broadcast_to(hit, x.shape).copy() if share_channels else hit
@@ -397,7 +420,8 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
     re-chunked to whole frames; the result stays lazy). Keyword arguments and defaults:
     :data:`DETECT_PARAMS` (``feature``, ``reference``, ``pfa`` per sample, ``share_channels``,
     ``max_gap``, ``min_length`` and ``guard`` in samples, ``notch_db`` in dB over the spectral
-    floor and ``notch_guard`` in range bins); the module docstring explains them. The slow-time
+    floor and ``notch_guard`` in range bins, ``rescue_db`` in dB); the module docstring
+    explains them. The slow-time
     reference needs at least 3 chirps per frame.
     """
     unknown = sorted(set(params) - set(DETECT_PARAMS))
@@ -409,8 +433,10 @@ def detect_bursts(adc: xr.DataArray | xr.Dataset, **params: Any) -> xr.DataArray
     _check_choice("feature", kw["feature"], FEATURES)
     _check_choice("reference", kw["reference"], REFERENCES)
     arr = _adc_array(adc)
-    n_ref = arr.sizes["chirp"] if kw["reference"] == "slow_time" else arr.sizes["sample"]
-    threshold_factor(1, kw["pfa"], n_ref)
+    if kw["reference"] != "fast_time":
+        threshold_factor(1, kw["pfa"], arr.sizes["chirp"])
+    if kw["reference"] != "slow_time":
+        threshold_factor(1, kw["pfa"], arr.sizes["sample"])
     if arr.chunks is not None:
         arr = arr.chunk({d: -1 for d in _CORE})
     hit = xr.apply_ufunc(
