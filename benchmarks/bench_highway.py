@@ -123,10 +123,11 @@ def main() -> None:
         f"scaled by the measured cluster/in-process times: {serial * t1 / t0 / 3600:.1f} h on 1 worker, "
         f"{serial * t2 / t0 / 3600:.1f} h on 2 workers (estimated from the measured rates, not run)"
     )
+    qs = quick.settings
     print(
-        f"quick study estimate: {expected_tasks(quick) * 16 / rate_q * t2 / t0:.0f} s on 2 workers "
+        f"quick study estimate: {expected_tasks(quick) * qs.dwells / rate_q * t2 / t0:.0f} s on 2 workers "
         f"(+ cluster start), {len(CONFIGS)} configs x {len(quick.techniques)} techniques x "
-        f"{len(quick.penetrations)} rates x {quick.settings.replicates} drops x 16 dwells"
+        f"{len(quick.penetrations)} rates x {qs.replicates} drops x {qs.dwells} dwells"
     )
 
     if args.measure_config is not None:

@@ -154,12 +154,13 @@ def test_predefined_frequency_and_tf_coding_transformations():
     r = draw_mount_waveforms(6, np.random.default_rng(1))
     mounts = np.tile(np.arange(7), 6)
     lanes = np.repeat(np.arange(6), 7)
-    # default plan: one 4/7 GHz band per mounting position, in mount order
+    # default plan: one 4/7 GHz band per mounting position, in mount order, 50 MHz apart
     f, _ = transform_radars("predefined_frequency", r, mounts, lanes, plan)
-    width = 4e9 / 7
-    assert f.carrier_lo_hz[:7] == pytest.approx(77e9 + width * np.arange(7))
+    width = 4e9 / 7 - 50e6
+    assert f.carrier_lo_hz[:7] == pytest.approx(77e9 + 25e6 + 4e9 / 7 * np.arange(7))
+    assert f.carrier_lo_hz[1] - f.carrier_hi_hz[0] == pytest.approx(50e6)
     assert np.all(f.sweep_hz <= f.carrier_hi_hz - f.carrier_lo_hz)
-    # the bandwidth cost: every SBZA (sweeps 700-975 MHz) is shortened to the 571 MHz band
+    # the bandwidth cost: every SBZA (sweeps 700-975 MHz) is shortened to the 521 MHz band
     sbza = r.kind == 2
     assert np.all(r.sweep_hz[sbza] > width) and np.all(f.sweep_hz[sbza] <= width)
     assert np.array_equal(f.slope_hz_per_s, r.slope_hz_per_s)  # same slope, shorter ramp
@@ -167,7 +168,8 @@ def test_predefined_frequency_and_tf_coding_transformations():
     c, _ = transform_radars("predefined_frequency", r, mounts, lanes, replace(plan, frequency_plan="class"))
     lo, hi = subband_hz(np.arange(4), 4)
     assert (hi - lo).tolist() == [1e9] * 4
-    assert c.carrier_lo_hz[0] == 77e9 and c.carrier_lo_hz[3] == 77e9 and c.carrier_lo_hz[4] == 79e9
+    assert c.carrier_lo_hz[0] == 77.025e9 and c.carrier_lo_hz[3] == 77.025e9
+    assert c.carrier_lo_hz[4] == 79.025e9
     tf, timing = transform_radars("time_frequency_coding", r, mounts, lanes, plan)
     slot, band = tf_resource(lanes, mounts, plan)
     pairs = set(zip(slot.tolist(), band.tolist(), strict=True))

@@ -137,7 +137,7 @@ def test_highway_command(tmp_path):
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary["tasks"] == 1 * 2 * 2 * 3
+    assert summary["tasks"] == 1 * 2 * 2 * 6  # --quick: 6 drops of one task each
     assert out.exists() and out.with_suffix(".png").exists()
     with xr.open_dataset(out, engine="h5netcdf") as ds:
         assert ds["pd"].shape == (1, 2, 2)

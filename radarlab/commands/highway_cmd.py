@@ -87,7 +87,7 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
 
 @click.command("highway")
 @click.option(
-    "--quick", is_flag=True, help="Reduced dwells (32 chirps), 3 drops x 16 dwells, penetration 0/0.5/1."
+    "--quick", is_flag=True, help="Reduced dwells (32 chirps), 6 drops x 8 dwells, penetration 0/0.5/1."
 )
 @click.option(
     "--configs", default=None, help="Configuration indices of the paper's table, e.g. 0-8,17 (default all)."

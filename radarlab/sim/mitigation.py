@@ -5,20 +5,29 @@ Every technique acts on the *same* traffic, radars and waveform draws; only what
 below changes.
 
 ``none``
-    Carriers redrawn per frame uniformly in 77-81 GHz (ramp kept inside), free-running frame
+    Every radar's ramp start is drawn once, uniformly in 77-81 GHz (ramp kept inside), and kept
+    for the whole scenario (a configured property of the radar, like its slope and PRI; a
+    per-frame redraw would be frequency hopping, itself a mitigation), free-running frame
     clocks (random phase, clock drift), every radar vertically polarised.
 
 ``predefined_frequency`` (MOSARIM: frequency bands by mounting position)
     77-81 GHz is split into one sub-band per mounting position (``frequency_plan = "mount"``,
     default: 7 bands of 571 MHz -- front LRR, front SRR, rear SRR and the four corners each
     their own) or per position class (``"class"``: front centre, front corners, rear centre,
-    rear corners, 1 GHz each). Every radar, the host included, redraws its ramp start per
-    frame inside its sub-band. A sweep wider than the sub-band is shortened to fit (same
+    rear corners, 1 GHz each). Every radar, the host included, keeps its ramp start at the
+    same relative place inside its sub-band as it has in 77-81 GHz without mitigation. A
+    sweep wider than the sub-band is shortened to fit (same
     slope, shorter ramp): that is the bandwidth cost -- the host's range resolution coarsens
     by the bandwidth ratio and its echo energy (samples per chirp) falls by the same ratio, an
     SNR cost of 10 log10(ratio) dB. With 571 MHz bands every SBZA (700-975 MHz sweeps) and the
-    widest SRRs pay it. A second price is physical: radars of one position now share a
-    seventh of the band, so when they meet they collide more often.
+    widest SRRs pay it. Neighbouring sub-bands are ``subband_guard_hz`` (50 MHz) apart:
+    without a gap of at least the receivers' IF bandwidth (25 MHz complex IF here) a ramp
+    ending at the top of one band beats inside the IF band of a radar starting at the bottom
+    of the next (seen in the study: with contiguous bands the only interferers that still
+    reached an SBZA host under time-frequency coding were the neighbouring band's SBZAs,
+    whose shortened ramps end exactly where the host's begins). A second price is physical:
+    radars of one position now share a seventh of the band, so when they meet they collide
+    more often.
 
 ``predefined_polarization``
     Forward-facing radars transmit and receive vertical, backward-facing ones horizontal
@@ -45,7 +54,8 @@ below changes.
     ``r = lane * n_classes + class``, slot ``r % tf_time_slots``, sub-band
     ``r // tf_time_slots`` (6 lanes x 4 classes = 24 = 4 slots x 6 sub-bands). Frames start at
     their slot's start with no drift (disciplined clocks) and are shortened to fit the slot
-    (``n_chirps`` cut, guard ``tf_guard_s``); sweeps wider than a sub-band (667 MHz) are
+    (``n_chirps`` cut, guard ``tf_guard_s``), the sub-bands ``subband_guard_hz`` apart as
+    above; sweeps wider than a sub-band (617 MHz usable) are
     shortened (the SBZA pays that bandwidth cost). Radars on different resources cannot
     overlap in time or in frequency; only same-lane same-class radars share one, and those
     face away from each other.
@@ -110,6 +120,7 @@ class MitigationPlan:
     tf_time_slots: int = 4
     tf_subbands: int = 6
     tf_guard_s: float = 0.2e-3
+    subband_guard_hz: float = 50e6
 
     def __post_init__(self) -> None:
         if self.frequency_subbands < len(FREQUENCY_CLASSES):
@@ -122,6 +133,10 @@ class MitigationPlan:
             raise ValueError(f"dither_fraction must lie in [0, 1], got {self.dither_fraction}")
         if self.tf_time_slots < 1 or self.tf_subbands < 1:
             raise ValueError("tf_time_slots and tf_subbands must be >= 1")
+        if not 0.0 <= self.subband_guard_hz < (BAND_HZ[1] - BAND_HZ[0]) / max(
+            self.frequency_subbands, len(MOUNTS), self.tf_subbands
+        ):
+            raise ValueError(f"subband_guard_hz must lie in [0, one sub-band), got {self.subband_guard_hz}")
 
     @property
     def tf_slot_s(self) -> float:
@@ -140,15 +155,16 @@ def frequency_band(mount_ids: np.ndarray, plan: MitigationPlan) -> tuple[np.ndar
     (``plan.frequency_plan == "class"``, ``frequency_subbands`` bands) or one band per
     mounting position (``"mount"``, 7 bands of 571 MHz)."""
     if plan.frequency_plan == "mount":
-        return subband_hz(np.asarray(mount_ids, dtype=int), len(MOUNTS))
-    return subband_hz(class_index(mount_ids), plan.frequency_subbands)
+        return subband_hz(np.asarray(mount_ids, dtype=int), len(MOUNTS), plan.subband_guard_hz)
+    return subband_hz(class_index(mount_ids), plan.frequency_subbands, plan.subband_guard_hz)
 
 
-def subband_hz(index: np.ndarray, n_subbands: int) -> tuple[np.ndarray, np.ndarray]:
-    """Edges (lo, hi) of sub-band ``index`` when 77-81 GHz is cut into ``n_subbands``, Hz."""
+def subband_hz(index: np.ndarray, n_subbands: int, guard_hz: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Edges (lo, hi) of sub-band ``index`` when 77-81 GHz is cut into ``n_subbands``, Hz, each
+    narrowed by ``guard_hz / 2`` on both sides (so neighbours are ``guard_hz`` apart)."""
     width = (BAND_HZ[1] - BAND_HZ[0]) / n_subbands
     lo = BAND_HZ[0] + np.asarray(index, dtype=float) * width
-    return lo, lo + width
+    return lo + 0.5 * guard_hz, lo + width - 0.5 * guard_hz
 
 
 def tf_resource(
@@ -189,7 +205,7 @@ def transform_radars(
         return radars.replace(carrier_lo_hz=lo, carrier_hi_hz=hi, chirp_duration_s=tc), timing
     if technique == "time_frequency_coding":
         slot, band = tf_resource(lane, mount_ids, plan)
-        lo, hi = subband_hz(band, plan.tf_subbands)
+        lo, hi = subband_hz(band, plan.tf_subbands, plan.subband_guard_hz)
         tc = fit_sweep(radars.slope_hz_per_s, radars.chirp_duration_s, hi - lo)
         usable = plan.tf_slot_s - plan.tf_guard_s
         n_chirps = np.minimum(radars.n_chirps, np.floor(usable / radars.pri_s).astype(int))

@@ -113,6 +113,9 @@ SCENARIO_NAMES = ("low", "medium", "high")
 TOPOLOGY_NAMES = ("front", "partial", "full")
 HOST_TYPES = ("SBZA", "SRR", "LRR")
 SCENARIO_SECONDS = 10.0
+#: "fixed": every radar's ramp start is drawn once per drop (a property of the radar, like its
+#: slope and PRI); "per_frame": redrawn every host frame (the earlier model, kept to compare)
+CARRIER_MODES = ("fixed", "per_frame")
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,11 @@ class StudySettings:
     target_rcs_offset_db: float = 0.0
     truck_fraction: float | None = None
     lateral_jitter_m: float | None = None
+    carriers: str = "fixed"
+
+    def __post_init__(self) -> None:
+        if self.carriers not in CARRIER_MODES:
+            raise ValueError(f"carriers must be one of {CARRIER_MODES}, got {self.carriers!r}")
 
     def scenario(self, name: str) -> HighwayConfig:
         """The scenario preset with this study's drop overrides."""
@@ -210,6 +218,7 @@ class SceneDraw:
     phase: np.ndarray  # (N * 7,) frame phase in [0, 1)
     drift_ppm: np.ndarray  # (N * 7,)
     los_count: int
+    carrier_u: np.ndarray  # (N * 7,) where in its band each radar's ramp starts, [0, 1)
 
 
 def _seed(root: int, *key: int) -> np.random.Generator:
@@ -225,15 +234,25 @@ def scene_draw(root_seed: int, scenario: str, replicate: int, cfg: HighwayConfig
     radars = draw_mount_waveforms(len(traffic), rng)
     phase = rng.random(len(radars))
     drift = rng.normal(0.0, 20.0, len(radars))
-    return SceneDraw(traffic, fit_u, radars, phase, drift, count_los(traffic))
+    carrier_u = rng.random(len(radars))
+    return SceneDraw(traffic, fit_u, radars, phase, drift, count_los(traffic), carrier_u)
 
 
 @functools.lru_cache(maxsize=64)
 def host_draw(root_seed: int, scenario: str, host_type: str, replicate: int) -> tuple[Waveform, float]:
     """The host radar's full-size waveform and clock drift (ppm) for ``replicate``."""
+    return _host_draw(root_seed, scenario, host_type, replicate)[:2]
+
+
+@functools.lru_cache(maxsize=64)
+def _host_draw(
+    root_seed: int, scenario: str, host_type: str, replicate: int
+) -> tuple[Waveform, float, float]:
+    """:func:`host_draw` plus where in its band the host's ramp starts, [0, 1)."""
     rng = _seed(root_seed, 1, SCENARIO_NAMES.index(scenario), HOST_TYPES.index(host_type), replicate)
     waveform, _ = draw_radar(host_type, rng)
-    return waveform, float(rng.normal(0.0, 20.0))
+    drift = float(rng.normal(0.0, 20.0))
+    return waveform, drift, float(rng.random())
 
 
 class DitheredHost(Host):
@@ -263,7 +282,7 @@ def _host_waveform(
             lo, hi = frequency_band(np.array([host_mount]), plan)
         else:
             _, sub = tf_resource(np.array([host_lane]), np.array([host_mount]), plan)
-            lo, hi = subband_hz(sub, plan.tf_subbands)
+            lo, hi = subband_hz(sub, plan.tf_subbands, plan.subband_guard_hz)
         band = (float(lo[0]), float(hi[0]))
         tc = float(
             fit_sweep(
@@ -392,7 +411,7 @@ def simulate_batch(
     # the host
     host_mount = HOST_MOUNT[cfg.host_radar]
     host_lane = hw.host_lane
-    full_wf, host_drift = host_draw(settings.root_seed, cfg.scenario, cfg.host_radar, replicate)
+    full_wf, host_drift, host_u = _host_draw(settings.root_seed, cfg.scenario, cfg.host_radar, replicate)
     wf, band, chirp_factor, idle = _host_waveform(
         full_wf, technique, host_mount, host_lane, plan, settings.size
     )
@@ -449,8 +468,11 @@ def simulate_batch(
             t0 = host_slot * plan.tf_slot_s + frame * plan.tf_frame_period_s
         else:
             t0 = frame * full_wf.frame_period_s * host.clock_scale
-        frng = _seed(settings.root_seed, 2, SCENARIO_NAMES.index(cfg.scenario), replicate, int(frame))
-        u_all = frng.random(len(scene.radars) + 1)
+        if settings.carriers == "per_frame":
+            frng = _seed(settings.root_seed, 2, SCENARIO_NAMES.index(cfg.scenario), replicate, int(frame))
+            u_all = frng.random(len(scene.radars) + 1)
+        else:
+            u_all = np.append(scene.carrier_u, host_u)
         f_host = band[0] + u_all[-1] * max(band[1] - band[0] - wf.sweep_bandwidth_hz, 0.0)
         hst = replace(host, waveform=wf.replace(carrier_hz=f_host))
         if isinstance(hst, DitheredHost):
@@ -613,7 +635,7 @@ def _frame_interferers(
                 power_w=float(power[p]),
                 start_s=float(start + paths.length_m[p] / SPEED_OF_LIGHT_M_PER_S),
                 drift_ppm=float(drift),
-                carrier_policy="per_frame",
+                carrier_policy="fixed",
                 carrier_band_hz=(float(r.carrier_lo_hz[jj]), float(r.carrier_hi_hz[jj])),
                 id=len(itfs),
             )

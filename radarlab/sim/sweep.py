@@ -321,11 +321,17 @@ def quick_spec(
     penetrations: Sequence[float] | None = None,
     dwells: int | None = None,
 ) -> SweepSpec:
-    """The ``--quick`` study: reduced dwells (32 chirps), 3 drops x 16 dwells, penetration 0, 0.5, 1."""
+    """The ``--quick`` study: reduced dwells (32 chirps), 6 drops x 8 dwells, penetration 0, 0.5, 1.
+
+    Six drops of eight dwells rather than three of sixteen (the same 48 dwells): vehicles of the
+    host's carriageway keep their places for the whole 10 s and every radar keeps its carrier,
+    so a drop's PD is set by the few radars that sit near the host and share its band
+    (per-drop PD of one configuration spans 0.25-1.0) -- the drop-to-drop spread dominates the
+    within-drop binomial noise, and more drops estimate the mean PD better at the same cost."""
     from radarlab.sim.study import DwellSize
 
     settings = StudySettings(
-        root_seed=seed, dwells=dwells or 16, replicates=3, batch_dwells=16, size=DwellSize(32)
+        root_seed=seed, dwells=dwells or 8, replicates=6, batch_dwells=8, size=DwellSize(32)
     )
     return SweepSpec(
         tuple(configs) if configs is not None else tuple(range(len(CONFIGS))),

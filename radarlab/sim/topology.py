@@ -156,8 +156,8 @@ class RadarSet:
     """Waveform parameters of many radars as arrays (one row per radar), SI units.
 
     ``kind`` is the index into ``TYPE_NAMES``; ``carrier_lo_hz``/``carrier_hi_hz`` the range
-    the ramp start may take (carriers are redrawn per frame within it); ``eirp_dbm`` the
-    type's EIRP.
+    the ramp start may take (where in it a radar's ramp starts is drawn once per drop,
+    :mod:`radarlab.sim.study`); ``eirp_dbm`` the type's EIRP.
     """
 
     kind: np.ndarray
