@@ -43,6 +43,39 @@ configuration 17 (medium/full/LRR host) reduced - full PD mean +0.003, mean |.| 
 0.034; configuration 24 (high/full/SBZA host, SBZA-on-SBZA interference with similar slopes
 and PRIs is the most coherent) mean +0.057, max 0.154 -- the reduced dwell is optimistic there.
 
+Carriers: every radar's ramp start is drawn once per drop (``StudySettings.carriers =
+"fixed"``), like every other parameter of the paper's waveform table; ``"per_frame"`` redraws
+it every host frame (the earlier model; in effect frequency hopping, itself a mitigation).
+Both give the same mean PD (12 drops x 8 dwells, root seed 0, no mitigation, penetration 1:
+0.880 fixed, 0.876 per frame); with fixed carriers a radar that shares the host's band and
+sits near it stays there for the whole 10 s, so PD varies more from drop to drop.
+
+Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick dwells):
+
+* Interference that arrives is a kill, whatever the density. One-way interference from a radar
+  in line of sight with either antenna's main lobe on the path is 20-60 dB above the noise per
+  IF sample out to a few hundred metres, while the clean target clears the CA-CFAR threshold
+  by only ~8 dB (LRR host; ~6 dB SBZA). Binned by the strongest path's per-sample INR, dwells
+  below 20 dB were never missed (>300 dwells); above, 16-30 % were. A 10 dB stronger target
+  lifts every PD (0.96 at full penetration) but leaves the densities as flat as before.
+* So PD is the chance that none of the strong radars overlaps the host in RF *and* time.
+  Per radar and dwell that is small: with carriers uniform over 77-81 GHz, a pair's ramps come
+  within the host's IF band with probability about (S_host + S_int) / 4 GHz = 0.1-0.3, and
+  the frames (15-30 % transmit duty at 25-30 FPS, by the paper's own table) overlap in about a
+  third of the dwells -- the 16-30 % above. Time dithering cannot change that, which is why it
+  gives little.
+* Blockage equalises the densities. The count of vehicles in line of sight is about the same
+  (~32 / 29 / 21); the high density cuts the interferer paths per dwell (penetration 1, all
+  configurations: low 16, medium 8.5, high 3.8) but the radars it leaves are the nearest
+  ones, each still a kill. PD at full penetration, no mitigation, 6 drops: low 0.88, medium
+  0.91, high 0.85 (root seed 0); 0.91 / 0.92 / 0.87 (seed 1). The paper's "low density
+  above 95 %" holds here up to half penetration (0.95-0.97) only, and its "medium worse than
+  high" is not reproduced; PD never falls near its 20 %.
+* The drop matters more than the density: same-direction vehicles keep their places, and the
+  per-drop PD of one configuration spans 0.25-1.0 (typical drops are clean, a few are hit in
+  most dwells). The paper simulates one drop per density, so its density ordering may well
+  lie within this spread; the quick study averages 6 drops.
+
 Randomness (all from one root seed, :class:`numpy.random.SeedSequence` spawn keys):
 ``(0, scenario, replicate)`` the drop, the fitting numbers and every mount's waveform and
 clock; ``(1, scenario, host type, replicate)`` the host; ``(2, scenario, replicate, frame)``
