@@ -58,7 +58,11 @@ below changes.
     above; sweeps wider than a sub-band (617 MHz usable) are
     shortened (the SBZA pays that bandwidth cost). Radars on different resources cannot
     overlap in time or in frequency; only same-lane same-class radars share one, and those
-    face away from each other.
+    face away from each other -- but a same-lane neighbour a few metres away still reaches
+    the host through a back lobe (-25 dB) with the same slot, sub-band and nearly the same
+    slope, a coherent collision in every frame of the drop: the residual loss of this
+    technique (mostly for the SBZA host), which a plan keyed also on the position along the
+    lane would remove.
 """
 
 from __future__ import annotations
