@@ -44,7 +44,7 @@ def test_real_bag_geometry_and_timing(bag_ds):
     # header stamps are zero in this bag: the time is the bag's record time (2021, s since 1970)
     assert ds.attrs["time_source"] == "bag record time (header.stamp is zero in every message)"
     t0 = float(ds["frame_time_s"][0])
-    assert 1.6e9 < t0 < 1.7e9
+    assert t0 > 1.6e9 and t0 < 1.7e9  # bag record time: seconds since 1970 (2020-2023)
     assert float(ds["frame_time_s"][-1] - ds["frame_time_s"][0]) == pytest.approx(40.2, abs=0.3)
     assert int(np.median(ds["n_detections"])) == 41
     # the TI driver's intensity is its SNR in dB (0.1 dB steps, >= its CFAR threshold)
