@@ -20,6 +20,9 @@ from typing import Any, ClassVar
 import xarray as xr
 from xarray.backends import BackendEntrypoint
 
+from ingest.formats import FORMATS, guess_format
+from radarlab.errors import InputError
+
 __all__ = ["CsvBackend", "Dca1000Backend", "H5TableBackend", "MatBackend", "Mdf4Backend", "MmwcasBackend",
            "NpyBackend", "PcapBackend", "RadarlabBackend", "RosbagBackend", "SessionBackend"]
 
@@ -36,7 +39,6 @@ class RadarlabBackend(BackendEntrypoint):
 
     format: ClassVar[str | None] = None
     description = "radarlab recording"
-    url = "https://github.com/radarlab/radarlab"
     open_dataset_parameters = ("filename_or_obj", "drop_variables", "config", "options", "partial",
                                "waveform")
 
@@ -64,70 +66,59 @@ class RadarlabBackend(BackendEntrypoint):
         return ds
 
     def guess_can_open(self, filename_or_obj: Any) -> bool:
-        from ingest.formats import FORMATS
-
         path = _path(filename_or_obj)
         if path is None or self.format is None:
             return False
-        return path.suffix.lower() in FORMATS[self.format].suffixes
+        try:
+            return guess_format(path) == self.format
+        except InputError:
+            return False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.format is not None:
+            cls.description = FORMATS[cls.format].description
 
 
+# One engine per format; description and file-name rules come from the registry
+# (ingest.formats), so a backend can never disagree with open_recording about a file.
 class Dca1000Backend(RadarlabBackend):
     format = "dca1000"
-    description = "TI DCA1000 raw ADC capture (adc_data.bin, *_Raw_0.bin ...)"
-
-    def guess_can_open(self, filename_or_obj: Any) -> bool:
-        path = _path(filename_or_obj)
-        return (path is not None and path.suffix.lower() == ".bin"
-                and not path.name.lower().startswith(("master_", "slave")))
 
 
 class PcapBackend(RadarlabBackend):
     format = "pcap"
-    description = "libpcap/pcapng capture of the DCA1000 UDP data stream"
 
 
 class MmwcasBackend(RadarlabBackend):
     format = "mmwcas"
-    description = "TI MMWCAS 4-chip cascade capture (master_0000_data.bin ...)"
-
-    def guess_can_open(self, filename_or_obj: Any) -> bool:
-        path = _path(filename_or_obj)
-        return (path is not None and path.name.lower().startswith(("master_", "slave"))
-                and path.name.lower().endswith(("_data.bin", "_idx.bin")))
 
 
 class NpyBackend(RadarlabBackend):
     format = "npy"
-    description = "complex ADC cube in a .npy file (e.g. OpenRadar)"
 
 
 class CsvBackend(RadarlabBackend):
     format = "csv"
-    description = "CSV/TSV detection log"
 
 
 class Mdf4Backend(RadarlabBackend):
     format = "mdf4"
-    description = "ASAM MDF4 detection log"
 
 
 class RosbagBackend(RadarlabBackend):
     format = "rosbag"
-    description = "ROS1/ROS2 bag or MCAP of radar detections"
 
 
 class MatBackend(RadarlabBackend):
     format = "mat"
-    description = "MATLAB .mat detection log"
 
 
 class H5TableBackend(RadarlabBackend):
-    format = "h5table"
-    description = "detection tables in HDF5"
+    """Only by ``engine=``: an .h5 file goes to radarlab's own HDF5 reader, which hands
+    detection tables on to this one."""
 
-    def guess_can_open(self, filename_or_obj: Any) -> bool:
-        return False  # .h5 files go to radarlab's own HDF5 reader unless asked for by engine
+    format = "h5table"
 
 
 class SessionBackend(RadarlabBackend):

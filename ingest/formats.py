@@ -70,7 +70,7 @@ def guess_format(path: str | Path) -> str:
     """The format of a file from its name (and, for .bin, its companions)."""
     p = Path(path)
     name = p.name.lower()
-    if name.startswith(("master_", "slave")) and name.endswith("_data.bin"):
+    if name.startswith(("master_", "slave")) and name.endswith(("_data.bin", "_idx.bin")):
         return "mmwcas"
     suffix = p.suffix.lower()
     for spec in FORMATS.values():
