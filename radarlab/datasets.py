@@ -82,15 +82,6 @@ _ADC_REQUIRED_ATTRS = ("radar", "source", "format", "source_files", "iq_order", 
 _UNIT_SUFFIXES = ("_hz", "_s", "_m", "_deg", "_db", "_dbm", "_dbi", "_dbsm", "_mps", "_hz_per_s", "_v")
 
 
-def _units(name: str) -> str:
-    for suffix, unit in (("_hz_per_s", "Hz/s"), ("_hz", "Hz"), ("_s", "s"), ("_mps", "m/s"),
-                         ("_deg", "deg"), ("_dbsm", "dBsm"), ("_dbm", "dBm"), ("_dbi", "dBi"),
-                         ("_db", "dB"), ("_m", "m")):
-        if name.endswith(suffix):
-            return unit
-    return "1"
-
-
 def _as_array(name: str, value: Any, length: int | None = None, dtype: Any = None) -> np.ndarray:
     arr = np.asarray(value, dtype=dtype)
     if arr.ndim != 1:
@@ -427,11 +418,3 @@ def validate_maps(ds: xr.Dataset) -> xr.Dataset:
         if dim in ds.dims:
             _require_coord(ds, coord, (dim,), "f")
     return ds
-
-
-def coordinate_attrs(name: str, long_name: str | None = None) -> dict[str, str]:
-    """Attributes for a variable called ``name``: its ``units`` from the name's suffix."""
-    out = {"units": _units(name)}
-    if long_name:
-        out["long_name"] = long_name
-    return out

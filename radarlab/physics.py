@@ -6,8 +6,6 @@ Everything here is vectorised over numpy arrays.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -214,12 +212,3 @@ def fresnel_te(n: complex | ArrayLike, theta_rad: ArrayLike) -> np.ndarray | com
     root = np.sqrt(nn**2 - np.sin(th) ** 2)
     r = (np.cos(th) - root) / (np.cos(th) + root)
     return r.item() if np.ndim(r) == 0 else r
-
-
-def coherent_gain_db(n_samples: int, n_chirps: int, window_gain_range: float = 1.0,
-                     window_gain_doppler: float = 1.0) -> float:
-    """Coherent processing gain of a range + Doppler FFT over ``n_samples`` x ``n_chirps``, dB,
-    including the windows' SNR loss factors (|sum w|^2 / (N sum w^2), 1 for rectangular)."""
-    if n_samples < 1 or n_chirps < 1:
-        raise ValueError("n_samples and n_chirps must be >= 1")
-    return 10.0 * math.log10(n_samples * n_chirps * window_gain_range * window_gain_doppler)
