@@ -100,7 +100,7 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
     "--dwells",
     type=click.IntRange(min=1),
     default=None,
-    help="Dwells per drop (default: quick 16, full every frame of the 10-s scenario).",
+    help="Dwells per drop (default: quick 8, full every frame of the 10-s scenario).",
 )
 @click.option(
     "--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: CPUs)."
