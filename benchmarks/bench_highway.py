@@ -2,8 +2,10 @@
 speed-up from 1 to 2 dask workers on the same tasks, and the wall time of the full study
 (estimated from a measured sample when running it would take more than ~10 minutes).
 
-Run: ``python benchmarks/bench_highway.py [--full-sample N] [--tasks N]``. Ratios are against
-baselines measured in the same run (1 worker; the reduced dwell).
+Run: ``python benchmarks/bench_highway.py [--full-sample N] [--tasks N] [--run-full DIR]``.
+Ratios are against baselines measured in the same run (1 worker; the reduced dwell).
+``--run-full DIR`` runs the whole full study on 2 local workers (resumable: tasks finished in
+``DIR`` are kept) and reports its wall time and the PD it gives.
 """
 
 from __future__ import annotations
@@ -73,7 +75,17 @@ def main() -> None:
         "frame of the 10 s, 5 techniques x 11 rates) on 2 workers: its wall time, and the "
         "PD difference reduced - full on the same drop and frames",
     )
+    parser.add_argument(
+        "--run-full",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="run the whole full study on 2 workers with its cache in DIR (1-3 h on 2 cores) and time it",
+    )
     args = parser.parse_args()
+    if args.run_full is not None:
+        run_full(args.run_full)
+        return
 
     quick = quick_spec(5)
     full = full_spec(5)
@@ -158,6 +170,26 @@ def measure_config(index: int) -> None:
         f"PD reduced - full-size over {diff.size} cells (same drop and frames): mean {diff.mean():+.4f}, "
         f"mean |.| {np.abs(diff).mean():.4f}, max |.| {np.abs(diff).max():.3f}"
     )
+
+
+def run_full(directory: Path) -> None:
+    """The whole full study on 2 local workers: wall time (a resumed run counts only what it ran)
+    and PD without mitigation by scenario and topology at penetration 0, 0.5 and 1."""
+    from radarlab.sim.sweep import assemble_dataset
+
+    spec = full_spec(0)
+    directory.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    ds = assemble_dataset(spec, run_sweep(spec, directory / "cache", workers=2, local_directory=directory))
+    wall = time.perf_counter() - t0
+    n = int(ds["n_dwells"].sum())
+    print(f"full study: {expected_tasks(spec)} tasks, {n:,} dwells in {wall / 3600:.2f} h on 2 workers")
+    pd = ds["pd"].sel(technique="none")
+    for coord in ("scenario", "topology"):
+        for value in np.unique(ds[coord].values):
+            sel = pd.isel(config=np.flatnonzero(ds[coord].values == value))
+            row = ", ".join(f"{p:.1f}: {float(sel.sel(penetration=p).mean()):.3f}" for p in (0.0, 0.5, 1.0))
+            print(f"  PD without mitigation, {coord} {value:8s} at penetration {row}")
 
 
 if __name__ == "__main__":
