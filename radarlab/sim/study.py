@@ -71,6 +71,14 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   0.91, high 0.85 (root seed 0); 0.91 / 0.92 / 0.87 (seed 1). The paper's "low density
   above 95 %" holds here up to half penetration (0.95-0.97) only, and its "medium worse than
   high" is not reproduced; PD never falls near its 20 %.
+* What masks the target (:func:`radarlab.sim.attribution.explain_misses`, quick dwells,
+  penetration 1, no mitigation, all nine configurations of a density): the dominant path of
+  a missed dwell is a direct path from a near neighbour, never a wall image. Median path
+  length low 45 m (76 % within 50 m), medium 15 m (68 % within 20 m), high 7 m (92 % within
+  20 m, all from the host's own carriageway). Such a neighbour exists at every density --
+  the 3GPP gaps are exponential, so even the low density puts a vehicle within 20 m of the
+  host in some drops -- while the far radars that blockage hides in dense traffic mask
+  nothing. That is why blockage does not make the high density better than the medium one.
 * The drop matters more than the density: same-direction vehicles keep their places, and the
   per-drop PD of one configuration spans 0.25-1.0 (typical drops are clean, a few are hit in
   most dwells). The paper simulates one drop per density, so its density ordering may well
@@ -149,6 +157,8 @@ SCENARIO_SECONDS = 10.0
 #: "fixed": every radar's ramp start is drawn once per drop (a property of the radar, like its
 #: slope and PRI); "per_frame": redrawn every host frame (the earlier model, kept to compare)
 CARRIER_MODES = ("fixed", "per_frame")
+#: names of the path kinds of :mod:`radarlab.sim.geometry` (PATH_DIRECT, PATH_LEFT_WALL, PATH_RIGHT_WALL)
+PATH_NAMES = ("direct", "left_wall", "right_wall")
 
 
 @dataclass(frozen=True)
@@ -408,11 +418,21 @@ def _waveform_of(tr: _TaskRadars, j: int) -> Waveform:
 
 
 def simulate_batch(
-    config_index: int, technique: str, penetration: float, batch: int, settings: StudySettings
+    config_index: int,
+    technique: str,
+    penetration: float,
+    batch: int,
+    settings: StudySettings,
+    *,
+    attribute: bool = False,
 ) -> dict[str, object]:
     """Run one task: the dwells of batch ``batch`` for one (configuration, technique,
     penetration). Returns ``n_dwells``, ``n_detected``, ``replicate``, ``los_count`` and
-    ``mean_interferers`` (paths reaching the host per dwell)."""
+    ``mean_interferers`` (paths reaching the host per dwell).
+
+    ``attribute``: also return ``misses``, one record per missed dwell naming the interferer
+    path that put the most power into the host's frame (see :func:`explain_misses`); the
+    detections are the same as without it."""
     check_technique(technique)
     if not 0.0 <= penetration <= 1.0:
         raise ValueError(f"penetration must lie in [0, 1], got {penetration}")
@@ -496,6 +516,7 @@ def simulate_batch(
     n_paths_total = 0
     rises: list[float] = []
     hits: list[bool] = []
+    misses: list[dict[str, object]] = []
     for frame, nrng in zip(frames, noise_rngs):
         if synchronized_host:
             t0 = host_slot * plan.tf_slot_s + frame * plan.tf_frame_period_s
@@ -510,7 +531,7 @@ def simulate_batch(
         hst = replace(host, waveform=wf.replace(carrier_hz=f_host))
         if isinstance(hst, DitheredHost):
             hst.with_offsets(dither_offsets_s(wf, idle, nrng, plan))
-        itfs, carriers = _frame_interferers(
+        itfs, carriers, sources = _frame_interferers(
             tr,
             scene,
             traffic.at_time(t0),
@@ -550,8 +571,10 @@ def simulate_batch(
         hit = bool(mask[d0, lo_bin:hi_bin].any())
         detected += hit
         hits.append(hit)
+        if attribute and not hit:
+            misses.append(_dominant(hst, itfs, carriers, sources, tr, traffic.at_time(t0), t0, int(frame)))
         rises.append(float(np.mean(power[0]) / hst.noise_power_w))
-    return {
+    out: dict[str, object] = {
         "n_dwells": len(frames),
         "n_detected": detected,
         "replicate": replicate,
@@ -563,6 +586,62 @@ def simulate_batch(
         "n_radars": len(rows),
         "mean_interferers": n_paths_total / max(len(frames), 1),
     }
+    if attribute:
+        out["misses"] = misses
+    return out
+
+
+def _dominant(
+    host: Host,
+    itfs: list[Interferer],
+    carriers: np.ndarray,
+    sources: list[tuple[int, int, float]],
+    tr: _TaskRadars,
+    traffic: Traffic,
+    t0: float,
+    frame: int,
+) -> dict[str, object]:
+    """The interferer path with the most energy in the host's frame (one missed dwell)."""
+    record: dict[str, object] = dict(
+        frame=frame,
+        n_paths=len(itfs),
+        mount="",
+        radar_type="",
+        path="",
+        length_m=math.nan,
+        x_m=math.nan,
+        y_m=math.nan,
+        same_direction=False,
+        inr_db=-math.inf,
+        total_inr_db=-math.inf,
+    )
+    if not itfs:
+        return record
+    inr = (
+        np.array(
+            [
+                np.mean(np.abs(synthesize_interference(host, [i], frame_start_s=t0, carriers_hz=[c])) ** 2)
+                for i, c in zip(itfs, carriers)
+            ]
+        )
+        / host.noise_power_w
+    )
+    k = int(np.argmax(inr))
+    jj, kind, length = sources[k]
+    v = int(tr.vehicle[jj])
+    with np.errstate(divide="ignore"):
+        record.update(
+            mount=MOUNTS[int(tr.mount[jj])].name,
+            radar_type=TYPE_NAMES[int(tr.radars.kind[jj])],
+            path=PATH_NAMES[kind],
+            length_m=length,
+            x_m=float(traffic.x_m[v]),
+            y_m=float(traffic.y_m[v]),
+            same_direction=bool(traffic.heading[v] > 0),
+            inr_db=float(10 * np.log10(inr[k])),
+            total_inr_db=float(10 * np.log10(inr.sum())),
+        )
+    return record
 
 
 def _tech_id(technique: str) -> int:
@@ -586,11 +665,12 @@ def _frame_interferers(
     sup_lo: float,
     sup_hi: float,
     plan: MitigationPlan,
-) -> tuple[list[Interferer], np.ndarray]:
-    """The interferer paths that reach the host in one frame, with their ramp starts."""
+) -> tuple[list[Interferer], np.ndarray, list[tuple[int, int, float]]]:
+    """The interferer paths that reach the host in one frame, their ramp starts, and per path
+    its source: (row into ``tr``, path kind, path length in m)."""
     r = tr.radars
     if len(r) == 0:
-        return [], np.empty(0)
+        return [], np.empty(0), []
     sweep = r.sweep_hz
     carriers = r.carrier_lo_hz + u_all[tr.rows] * np.maximum(r.carrier_hi_hz - r.carrier_lo_hz - sweep, 0.0)
     w = host.waveform
@@ -603,7 +683,7 @@ def _frame_interferers(
         cand &= ~tr.synchronized | (tr.slot == host_slot)
     idx = np.flatnonzero(cand)
     if idx.size == 0:
-        return [], np.empty(0)
+        return [], np.empty(0), []
     veh = tr.vehicle[idx]
     pos, bore = mount_positions(
         traffic.x_m[veh],
@@ -619,7 +699,7 @@ def _frame_interferers(
     bound = eirp_w * g_r_peak * (lam / (4 * np.pi * np.maximum(dist, 0.1))) ** 2
     keep = bound >= floor_w
     if not keep.any():
-        return [], np.empty(0)
+        return [], np.empty(0), []
     idx, pos, bore, lam, eirp_w = idx[keep], pos[keep], bore[keep], lam[keep], eirp_w[keep]
     paths = trace_paths(
         pos,
@@ -647,13 +727,14 @@ def _frame_interferers(
     )
     strong = np.flatnonzero(power >= floor_w)
     if strong.size == 0:
-        return [], np.empty(0)
+        return [], np.empty(0), []
     paths = test_blockage(paths.select(strong), pos, host_xy[None, :], traffic.rectangles())
     power = power[strong]
     j = paths.tx
     ok = ~paths.blocked
     itfs: list[Interferer] = []
     carrier_list = []
+    sources: list[tuple[int, int, float]] = []
     for p in np.flatnonzero(ok):
         jj = int(idx[j[p]])
         wf = _waveform_of(tr, jj)
@@ -674,4 +755,5 @@ def _frame_interferers(
             )
         )
         carrier_list.append(carriers[jj])
-    return itfs, np.array(carrier_list)
+        sources.append((jj, int(paths.kind[p]), float(paths.length_m[p])))
+    return itfs, np.array(carrier_list), sources
