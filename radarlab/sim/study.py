@@ -79,6 +79,12 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   the 3GPP gaps are exponential, so even the low density puts a vehicle within 20 m of the
   host in some drops -- while the far radars that blockage hides in dense traffic mask
   nothing. That is why blockage does not make the high density better than the medium one.
+* Parameters the paper does not state move the level, not the ordering (quick dwells, no
+  mitigation, mean PD at penetration 1 for low / medium / high): as built 0.88 / 0.91 / 0.85;
+  reference target 6 dB weaker 0.49 / 0.62 / 0.54, 3 dB weaker 0.78 / 0.85 / 0.75, 6 dB
+  stronger 0.94 / 0.97 / 0.91; antenna floor 35 or 45 dB instead of 25 dB unchanged (the
+  masking paths are main-lobe paths); trucks 30 % 0.89 / 0.89 / 0.82, none 0.88 / 0.85 /
+  0.74. No setting gives both "low above 95 %" and "medium below high".
 * The drop matters more than the density: same-direction vehicles keep their places, and the
   per-drop PD of one configuration spans 0.25-1.0 (typical drops are clean, a few are hit in
   most dwells). The paper simulates one drop per density, so its density ordering may well
