@@ -179,15 +179,18 @@ def write_pcap(path: str | Path, adc: Any = None, *, data: bytes | None = None, 
 
 # --- MMWCAS cascade --------------------------------------------------------------------------
 def write_mmwcas(folder: str | Path, adc: Any, *, n_tx: int, rx_order: Sequence[int] | None = None,
-                 frame_period_us: int = 100_000, prefix: str = "0000") -> list[Path]:
+                 frame_period_us: int = 100_000, prefix: str = "0000",
+                 timestamp_unit: str = "us") -> list[Path]:
     """Write a 4-device cascade capture of ``adc`` (frame, loop, n_tx * 16, sample) whose 16
     channels per TX slot are in ``rx_order`` (device RX numbers 0..15, device d holding
     4d..4d+3; default :data:`ingest.mmwcas.MMWCAS_RX_ORDER`). Each device file holds, per
     frame, loop, chirp and sample, its 4 RX as I,Q pairs; each index file a 24-byte header
     (tag, version, flags, number of frames as uint32, data file size as uint64) and one 48-byte
-    record per frame (size, timestamp in microseconds, offset). Returns all files written."""
+    record per frame (size, timestamp as uint64 in ``timestamp_unit`` "us" or "ns", offset).
+    Returns all files written."""
     from ingest.mmwcas import DEVICE_NAMES, MMWCAS_RX_ORDER
 
+    ticks_per_us = {"us": 1, "ns": 1000}[timestamp_unit]
     order = list(MMWCAS_RX_ORDER if rx_order is None else rx_order)
     cube = _as_cube(adc)
     n_frames, n_loops, n_channels, n_samples = cube.shape
@@ -207,8 +210,8 @@ def write_mmwcas(folder: str | Path, adc: Any, *, n_tx: int, rx_order: Sequence[
         frame_bytes = len(data) // max(n_frames, 1)
         header = struct.pack("<IIIIQ", 0x01, 1, 0, n_frames, len(data))
         records = b"".join(
-            struct.pack("<HHIHH4III4xQ", 0, 1, 0, 0, 0, 0, 0, 0, 0, frame_bytes, f * frame_period_us,
-                        f * frame_bytes) for f in range(n_frames))
+            struct.pack("<HHIHH4IIQQ", 0, 1, 0, 0, 0, 0, 0, 0, 0, frame_bytes,
+                        f * frame_period_us * ticks_per_us, f * frame_bytes) for f in range(n_frames))
         idx_path = out_dir / f"{name}_{prefix}_idx.bin"
         idx_path.write_bytes(header + records)
         written += [data_path, idx_path]

@@ -11,9 +11,16 @@ assembled in TI's documented processing order ``RxForMIMOProcess`` (one-based
 The index file (TI ``getValidNumFrames``) starts with a 24-byte header: uint32 tag, version,
 flags, number of frames, then uint64 data file size; then one 48-byte record per frame
 (uint16 tag, version; uint32 flags; uint16 width, height; 4 x uint32 pitch/meta size;
-uint32 size; uint32 timestamp; 4 bytes padding; uint64 offset). Frames are read at their
-offsets; frame times come from the timestamps, taken as microseconds (wraps of the 32-bit
-counter are unwrapped). Several capture sets (``_0000``, ``_0001`` ...) are one recording.
+uint32 size; uint64 timestamp; uint64 offset). Frames are read at their offsets. Several
+capture sets (``_0000``, ``_0001`` ...) are one recording.
+
+Timestamp unit: TI's struct comment says nanoseconds, while user tools that checked the
+frame times against the wall clock (the RWU-RADAR repack scripts) read them as
+microseconds. The unit is therefore taken from the recording: of ns and us, the one whose
+median frame interval is nearer (in ratio) to the configured frame period 1 / frame_rate_hz;
+``options={"timestamp_unit": "us" | "ns"}`` states it instead. When the chosen unit's interval
+is more than 20 % from the configured period, the frame times are still taken from the index,
+and the dataset's ``frame_time_source`` attribute says so.
 """
 
 from __future__ import annotations
@@ -43,8 +50,10 @@ MMWCAS_RX_ORDER = (12, 13, 14, 15, 0, 1, 2, 3, 8, 9, 10, 11, 4, 5, 6, 7)
 _IDX_HEADER = np.dtype([("tag", "<u4"), ("version", "<u4"), ("flags", "<u4"), ("num_idx", "<u4"),
                         ("data_file_size", "<u8")])
 _IDX_RECORD = np.dtype([("tag", "<u2"), ("version", "<u2"), ("flags", "<u4"), ("width", "<u2"),
-                        ("height", "<u2"), ("pitch", "<u4", (4,)), ("size", "<u4"), ("timestamp", "<u4"),
-                        ("pad", "<u4"), ("offset", "<u8")])
+                        ("height", "<u2"), ("pitch", "<u4", (4,)), ("size", "<u4"), ("timestamp", "<u8"),
+                        ("offset", "<u8")])
+#: seconds per timestamp tick
+TIMESTAMP_UNITS = {"us": 1e-6, "ns": 1e-9}
 _NAME_RE = re.compile(r"^(master|slave[123])_(\d+)_(data|idx)\.bin$", re.IGNORECASE)
 
 
@@ -203,15 +212,14 @@ def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None
                              fix="check the waveform, or pass --partial")
         streams.append(dev_streams)
         offsets.append(recs["offset"][:n_keep].astype(np.int64))
-        ts = recs["timestamp"][:n_keep].astype(np.int64)
-        if len(ts) > 1:
-            ts = ts + np.concatenate([[0], np.cumsum(np.diff(ts) < 0)]) * (1 << 32)
-        times.append(ts * 1e-6)
+        times.append(recs["timestamp"][:n_keep].astype(np.float64))
         valid_frames.append(np.arange(n_keep) < n_ok)
     reader = MmwcasReader(streams, offsets, layout, waveform.n_samples, waveform.n_chirps, waveform.n_tx,
                           rx_order)
     t = np.concatenate(times)
-    t = t - t[0] if len(t) else t
+    unit, time_note = timestamp_unit(t, waveform.frame_period_s, (options or {}).get("timestamp_unit"),
+                                     path=sets[0]["master"])
+    t = (t - t[0]) * TIMESTAMP_UNITS[unit] if len(t) else t
     vf = np.concatenate(valid_frames)
     valid = np.repeat(vf[:, None], reader.shape[1], axis=1)
     tx = np.repeat(np.asarray(tx_order), 16)
@@ -221,4 +229,30 @@ def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None
                        tx=tx, rx=rx, format="mmwcas", source_files=all_files, iq_order=layout.iq_order,
                        attrs={**layout.to_attrs(), "n_devices": 4, "rx_order": list(rx_order),
                               "config_file": str(config) if config else "",
-                              "frame_time_source": "index file timestamps (us)"})
+                              "frame_time_source": f"index file timestamps ({unit}{time_note})"})
+
+
+def timestamp_unit(ticks: np.ndarray, frame_period_s: float, stated: str | None = None, *,
+                   path: Path | None = None) -> tuple[str, str]:
+    """The unit ("us" or "ns") of cascade index timestamps ``ticks`` (one per frame, in
+    order), and a note for the dataset: ``stated`` when given, else the unit whose median
+    frame interval is nearer in ratio to ``frame_period_s``."""
+    if stated is not None:
+        if stated not in TIMESTAMP_UNITS:
+            raise InputError(f"timestamp_unit must be one of {sorted(TIMESTAMP_UNITS)}, got {stated!r}",
+                             path=path)
+        return stated, ", as stated"
+    steps = np.diff(np.asarray(ticks, dtype=np.float64))
+    if steps.size == 0 or not np.all(np.isfinite(steps)) or np.median(steps) <= 0 or frame_period_s <= 0:
+        return "us", ", assumed: too few frames to tell"
+    if np.any(steps <= 0):
+        raise InputError("the index timestamps do not increase from frame to frame", path=path,
+                         fix="check that the index file belongs to this capture")
+    step = float(np.median(steps))
+    unit = min(TIMESTAMP_UNITS, key=lambda u: abs(np.log(step * TIMESTAMP_UNITS[u] / frame_period_s)))
+    ratio = step * TIMESTAMP_UNITS[unit] / frame_period_s
+    note = f", the unit whose frame interval matches the configured {frame_period_s * 1e3:.3g} ms"
+    if abs(ratio - 1.0) > 0.2:
+        note = (f", nearest unit: frame interval {step * TIMESTAMP_UNITS[unit] * 1e3:.4g} ms against the "
+                f"configured {frame_period_s * 1e3:.4g} ms")
+    return unit, note

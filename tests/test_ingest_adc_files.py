@@ -113,6 +113,26 @@ def test_mmwcas_cascade_assembles_the_virtual_array(tmp_path, rng):
     assert len(recs) == 4 and size == 4 * 12 * 4 * 32 * 4 and recs["offset"][2] == 2 * size // 4
 
 
+def test_mmwcas_timestamps_in_ns_or_us_give_the_same_frame_times(tmp_path):
+    """TI's struct says ns, user tools read us: the unit whose frame interval matches the
+    configured frame period is taken, or the one stated."""
+    wf = WF.replace(n_samples=8, n_chirps=3, n_tx=3, n_rx=16, frame_rate_hz=15.0)
+    cube = np.zeros((3, 1, 48, 8), complex)
+    for unit in ("us", "ns"):
+        write_mmwcas(tmp_path / unit, cube, n_tx=3, frame_period_us=66_667, timestamp_unit=unit)
+        ds = open_mmwcas([tmp_path / unit], waveform=wf)
+        np.testing.assert_allclose(ds["frame_time_s"].values, [0, 0.066667, 0.133334])
+        assert f"({unit}, the unit whose frame interval matches" in ds.attrs["frame_time_source"]
+    # stated: read the ns file as us, as told -- 1000x longer frame times
+    ds = open_mmwcas([tmp_path / "ns"], waveform=wf, options={"timestamp_unit": "us"})
+    np.testing.assert_allclose(ds["frame_time_s"].values[1], 66.667)
+    with pytest.raises(InputError, match="timestamp_unit must be one of"):
+        open_mmwcas([tmp_path / "ns"], waveform=wf, options={"timestamp_unit": "ms"})
+    # an interval far from the configured period is kept, and the dataset says so
+    ds = open_mmwcas([tmp_path / "us"], waveform=wf.replace(frame_rate_hz=5.0))
+    assert "against the configured 200 ms" in ds.attrs["frame_time_source"]
+
+
 def test_mmwcas_bad_inputs_are_named(tmp_path, rng):
     wf = WF.replace(n_samples=32, n_chirps=12, n_tx=3, n_rx=16)
     cube = np.zeros((2, 4, 48, 32), complex)
