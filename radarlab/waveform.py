@@ -53,6 +53,15 @@ WAVEFORM_KEYS = (
 )
 
 
+def _is_number(value: object) -> bool:
+    """A finite real number (a bool is not one: ``True`` would read as 1)."""
+    return (
+        not isinstance(value, bool | np.bool_)
+        and isinstance(value, int | float | np.floating | np.integer)
+        and math.isfinite(value)
+    )
+
+
 @dataclass(frozen=True)
 class Waveform:
     """One LFM-CW radar waveform, in SI units.
@@ -79,13 +88,13 @@ class Waveform:
     def __post_init__(self) -> None:
         for key in ("carrier_hz", "sample_rate_hz", "chirp_duration_s", "pri_s", "frame_rate_hz"):
             value = getattr(self, key)
-            if not isinstance(value, int | float | np.floating | np.integer) or not math.isfinite(value):
+            if not _is_number(value):
                 raise ValueError(f"waveform {key} must be a finite number, got {value!r}")
             if value <= 0:
                 raise ValueError(f"waveform {key} must be positive, got {value!r}")
             object.__setattr__(self, key, float(value))
         slope = self.slope_hz_per_s
-        if not isinstance(slope, int | float | np.floating | np.integer) or not math.isfinite(slope):
+        if not _is_number(slope):
             raise ValueError(f"waveform slope_hz_per_s must be a finite number, got {slope!r}")
         if slope == 0:
             raise ValueError("waveform slope_hz_per_s must be non-zero")
@@ -95,9 +104,11 @@ class Waveform:
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise ValueError(f"waveform {key} must be a positive integer, got {value!r}")
             object.__setattr__(self, key, int(value))
-        if not math.isfinite(self.adc_start_s) or self.adc_start_s < 0:
+        if not _is_number(self.adc_start_s) or self.adc_start_s < 0:
             raise ValueError(f"waveform adc_start_s must be >= 0, got {self.adc_start_s!r}")
         object.__setattr__(self, "adc_start_s", float(self.adc_start_s))
+        if not isinstance(self.complex_if, bool | np.bool_):
+            raise ValueError(f"waveform complex_if must be true or false, got {self.complex_if!r}")
         object.__setattr__(self, "complex_if", bool(self.complex_if))
         if self.chirp_duration_s > self.pri_s * (1 + 1e-9):
             raise ValueError(
@@ -245,6 +256,9 @@ class Waveform:
         for key in ("n_samples", "n_chirps", "n_rx", "n_tx"):
             if key in kwargs and isinstance(kwargs[key], float) and kwargs[key].is_integer():
                 kwargs[key] = int(kwargs[key])
+        flag = kwargs.get("complex_if")
+        if not isinstance(flag, bool) and isinstance(flag, int) and flag in (0, 1):
+            kwargs["complex_if"] = bool(flag)  # stored as 0 / 1 (netCDF has no bool attribute)
         name = attrs.get("waveform_name", attrs.get("name", ""))
         return cls(**kwargs, name=str(name))
 

@@ -80,6 +80,15 @@ def test_waveform_validation_names_the_field():
         Waveform(**{**base, "n_tx": 3})
     with pytest.raises(ValueError, match="missing pri_s"):
         Waveform.from_attrs({k: v for k, v in base.items() if k != "pri_s"})
+    # a bool is not a number (True would read as 1 Hz), a number is not a flag
+    with pytest.raises(ValueError, match="frame_rate_hz must be a finite number, got True"):
+        Waveform(**{**base, "frame_rate_hz": True})
+    with pytest.raises(ValueError, match="adc_start_s"):
+        Waveform(**{**base, "adc_start_s": False})
+    with pytest.raises(ValueError, match="complex_if must be true or false, got 'no'"):
+        Waveform(**{**base, "complex_if": "no"})
+    # netCDF stores the flag as 0 / 1: read back as a bool
+    assert Waveform.from_attrs({**base, "complex_if": 0}).complex_if is False
     with pytest.raises(ValueError, match="unknown radar type"):
         draw_waveform("XRR", np.random.default_rng(0))
     with pytest.raises(ValueError, match="rng must be a numpy.random.Generator"):
