@@ -19,6 +19,7 @@ COMMANDS: dict[str, str] = {
     "simulate": "radarlab.commands.simulate_cmd:simulate",
     "compare": "radarlab.commands.compare_cmd:compare",
     "highway": "radarlab.commands.highway_cmd:highway",
+    "highway-misses": "radarlab.commands.highway_cmd:highway_misses",
     "view": "radarlab.commands.view_cmd:view",
     "reproduce": "radarlab.commands.compare_cmd:reproduce",
 }
@@ -30,6 +31,7 @@ _HELP = {
     "simulate": "The simulated twin of a session, or a preset layout.",
     "compare": "Measurement vs simulation: curves, agreement, report.",
     "highway": "Highway study: PD vs penetration for every mitigation (dask).",
+    "highway-misses": "Which interferer masked the target in each missed dwell of one configuration.",
     "view": "Signal maps and detections in the rerun viewer.",
     "reproduce": "The paper's experimental claims, paper value vs radarlab value.",
 }

@@ -43,3 +43,35 @@ def test_the_targets_are_masked_by_near_neighbours():
     ds = explain_misses(LOW_FULL_LRR, "none", 1.0, QUICK)
     assert np.median(ds["length_m"].values) < 60.0
     assert np.median(ds["inr_db"].values) > 5.0
+
+
+def test_highway_misses_command(tmp_path):
+    import json
+
+    import xarray as xr
+    from click.testing import CliRunner
+
+    from radarlab.cli import cli
+
+    out = tmp_path / "misses.nc"
+    res = CliRunner().invoke(cli, ["highway-misses", "8", "--quick", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["n_dwells"] == 48 and summary["n_missed"] == len(summary["misses"]) > 0
+    assert sum(summary["by_mount"].values()) + summary["noise_misses"] == summary["n_missed"]
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["miss"] == summary["n_missed"] and ds["length_m"].attrs["units"] == "m"
+    text = CliRunner().invoke(cli, ["highway-misses", "8", "--quick"])
+    assert text.exit_code == 0 and "of 48 dwells missed" in text.output and "direct path" in text.output
+    bad = CliRunner().invoke(cli, ["highway-misses", "27", "--quick"])
+    assert bad.exit_code != 0 and "27" in bad.output
+    bad = CliRunner().invoke(cli, ["highway-misses", "8", "--technique", "jamming", "--quick"])
+    assert bad.exit_code != 0 and "jamming" in bad.output
+
+
+def test_the_command_offers_every_technique():
+    from radarlab.commands.highway_cmd import highway_misses
+    from radarlab.sim.mitigation import TECHNIQUES
+
+    (option,) = [p for p in highway_misses.params if p.name == "technique"]
+    assert tuple(option.type.choices) == TECHNIQUES

@@ -10,11 +10,12 @@ from pathlib import Path
 from typing import Any
 
 import click
+import numpy as np
 
 from radarlab.commands.common import emit_json, json_option
 from radarlab.errors import InputError
 
-__all__ = ["highway", "parse_configs", "parse_penetrations", "parse_techniques"]
+__all__ = ["highway", "highway_misses", "parse_configs", "parse_penetrations", "parse_techniques"]
 
 
 def parse_configs(text: str | None) -> tuple[int, ...] | None:
@@ -179,3 +180,84 @@ def highway(
             click.echo(
                 f"  PD at {100 * summary['penetration']:.0f} % penetration, {tech}: {100 * value:.1f} %"
             )
+
+
+@click.command("highway-misses")
+@click.argument("config", type=click.IntRange(0, 26))
+@click.option(
+    "--technique",
+    type=click.Choice(
+        ["none", "predefined_frequency", "predefined_polarization", "time_dithering", "time_frequency_coding"]
+    ),
+    default="none",
+    show_default=True,
+    help="Mitigation technique.",
+)
+@click.option(
+    "--penetration", type=click.FloatRange(0.0, 1.0), default=1.0, show_default=True, help="Penetration rate."
+)
+@click.option("--quick", is_flag=True, help="The --quick study's dwells (reduced, 6 drops x 8 dwells).")
+@click.option("--dwells", type=click.IntRange(min=1), default=None, help="Dwells per drop.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None, help="OUT.nc")
+@json_option
+def highway_misses(
+    config: int,
+    technique: str,
+    penetration: float,
+    quick: bool,
+    dwells: int | None,
+    seed: int,
+    output: Path | None,
+    as_json: bool,
+) -> None:
+    """Which interferer masked the target: every missed dwell of one highway configuration
+    (index into the paper's table) with the interferer path that put the most power into the
+    host's frame -- its mount, radar type, path (direct or wall), length and INR."""
+    from radarlab.io import write_netcdf
+    from radarlab.sim.attribution import explain_misses
+    from radarlab.sim.sweep import full_spec, quick_spec
+
+    name = technique
+    spec = (quick_spec if quick else full_spec)(seed, dwells=dwells)
+    ds = explain_misses(config, name, penetration, spec.settings)
+    if output is not None:
+        if output.suffix.lower() != ".nc":
+            raise InputError(f"output {output} must end in .nc", path=output, fix="write e.g. -o misses.nc")
+        write_netcdf(ds, output)
+    strong = ds["mount"].values != ""
+    lengths = ds["length_m"].values[strong]
+
+    def counts(var: str) -> dict[str, int]:
+        names, n = np.unique(ds[var].values[strong], return_counts=True)
+        return {str(k): int(v) for k, v in zip(names, n)}
+
+    keys = ("config", "scenario", "topology", "host_radar", "technique", "penetration")
+    summary = {
+        **{k: ds.attrs[k] for k in keys},
+        "n_dwells": int(ds.attrs["n_dwells"]),
+        "n_missed": int(ds.sizes["miss"]),
+        "pd": float(ds.attrs["pd"]),
+        "noise_misses": int((~strong).sum()),
+        "median_length_m": float(np.median(lengths)) if lengths.size else None,
+        "by_mount": counts("mount"),
+        "by_path": counts("path"),
+    }
+    if as_json:
+        emit_json({**summary, "misses": ds.to_dataframe().reset_index().to_dict(orient="records")})
+        return
+    click.echo(
+        f"config {config} ({summary['scenario']} / {summary['topology']} / {summary['host_radar']} host), "
+        f"{name}, penetration {penetration:g}: {summary['n_missed']} of {summary['n_dwells']} dwells missed "
+        f"(PD {100 * summary['pd']:.1f} %)"
+    )
+    for row in ds.to_dataframe().itertuples():
+        if not row.mount:
+            click.echo(f"  drop {row.replicate} frame {row.frame:4d}: no interferer (a noise miss)")
+            continue
+        side = "same direction" if row.same_direction else "oncoming"
+        click.echo(
+            f"  drop {row.replicate} frame {row.frame:4d}: {row.mount} ({row.radar_type}, {side}) "
+            f"{row.path} path {row.length_m:6.1f} m, INR {row.inr_db:5.1f} dB of {row.total_inr_db:5.1f} dB "
+            f"from {row.n_paths} paths"
+        )
