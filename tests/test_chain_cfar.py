@@ -7,7 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radarlab.chain.cfar import ca_cfar, cfar_threshold_factor, os_cfar, os_pfa, os_threshold_factor
+from radarlab.chain.cfar import (
+    ca_cfar,
+    cfar_threshold_factor,
+    os_cfar,
+    os_pfa,
+    os_threshold_factor,
+    training_variance_factor,
+)
+from radarlab.chain.fft import scaled_window
+from radarlab.chain.pipeline import map_cell_correlation
+from radarlab.chain.windows import cell_power_correlation
 from radarlab.chain.peaks import group_peaks
 from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
 
@@ -48,6 +58,40 @@ def test_ca_cfar_2d_holds_design_pfa(rng, pfa):
     # the edge columns (shrunken range windows) hold it as well
     edge = mask[..., :8].mean()
     assert edge == pytest.approx(pfa, rel=0.5 if pfa == 1e-4 else 0.3)
+
+
+def test_window_cell_correlation_known_values():
+    # periodic Hann: w^2 = 3/8 - cos/2 + cos(2.)/8 -> amplitude correlation 2/3 and 1/6
+    hann = scaled_window("hann", 256)
+    np.testing.assert_allclose(cell_power_correlation(hann, 256, 3), [1, 4 / 9, 1 / 36, 0], atol=1e-12)
+    np.testing.assert_allclose(cell_power_correlation(np.ones(64), 64, 4), [1, 0, 0, 0, 0], atol=1e-12)
+    # zero padding x2 with a rectangular window: half-bin neighbours, |sinc|^2 = (2 / pi)^2
+    assert cell_power_correlation(np.ones(64), 128, 1)[1] == pytest.approx((2 / np.pi) ** 2, rel=1e-3)
+    # two training cells 2 apart (guard 0, train 1): F = (2 + 2 rho(2)) / 2
+    assert training_variance_factor((0,), (1,), [[1.0, 0.7, 0.3]]) == pytest.approx(1.3)
+    assert training_variance_factor((1, 2), (4, 8), [[1.0], [1.0]]) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="lag 0"):
+        training_variance_factor((1,), (2,), [[0.5, 0.2]])
+    with pytest.raises(ValueError, match="one array per CFAR axis"):
+        training_variance_factor((1, 2), (2, 4), [[1.0]])
+
+
+def test_ca_cfar_holds_design_pfa_with_hann_windows(rng):
+    """Hann x Hann makes neighbouring cells correlated: the textbook factor lets through ~1.45x
+    the design P_fa; with the windows' cell correlation the CFAR holds it."""
+    n_frames, n_doppler, n_range = 250, 64, 256  # 4.1e6 cells
+    w_d, w_r = scaled_window("hann", n_doppler), scaled_window("hann", n_range)
+    x = rng.standard_normal((n_frames, n_doppler, n_range)) + 1j * rng.standard_normal(
+        (n_frames, n_doppler, n_range)
+    )
+    power = np.abs(np.fft.fft2(x * w_d[:, None] * w_r[None, :] / np.sqrt(2))) ** 2
+    guard, train, pfa = (1, 2), (4, 8), 1e-4
+    corr = map_cell_correlation(w_d, w_r, n_doppler, n_range, guard, train)
+    inner = (slice(None), slice(None), slice(12, -12))  # away from the shrunken range edges
+    mask, _ = ca_cfar(power, guard=guard, train=train, pfa=pfa, axes=(-2, -1), cell_correlation=corr)
+    assert mask[inner].mean() == pytest.approx(pfa, rel=0.2)
+    plain, _ = ca_cfar(power, guard=guard, train=train, pfa=pfa, axes=(-2, -1))
+    assert plain[inner].mean() > 1.25 * pfa
 
 
 def test_ca_cfar_after_channel_integration_holds_design_pfa(rng):

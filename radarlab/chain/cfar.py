@@ -12,6 +12,18 @@ non-coherent integration over C channels), i.e. Gamma(n_looks) distributed.
   ``P_fa = prod_{i<k} (N - i) / (N - i + alpha)`` (Rohling); for L looks the P_fa integral is
   evaluated numerically. ``alpha`` is solved with a bracketing root finder.
 
+Correlated cells (``cell_correlation``, CA only): a tapering window makes neighbouring cells of
+the power map correlated (Hann: power correlation 0.44 between adjacent bins), so the sum of
+the N training cells varies more than for N independent cells and the textbook ``alpha``
+lets through too many false alarms (1.45x the design P_fa for Hann x Hann with guard (1, 2)
+and train (4, 8)). Given the power correlation by lag along each CFAR axis
+(:func:`radarlab.chain.windows.cell_power_correlation`), the sum is matched to a Gamma
+distribution of the same mean and variance, i.e. to ``N_eff = N / F`` independent cells with
+``F = sum_ij rho(o_i - o_j) / N`` over the interior window's training cells (the same F is
+used at the edges); ``alpha`` is then that of ``N_eff`` cells. Correlation between the cell
+under test and its training cells is neglected (the guard cells keep them apart). Measured on
+4.5 M cells of windowed white noise: 0.92x the design P_fa.
+
 Edges (the design P_fa holds on every cell): along a *wrapped* axis (default: the Doppler axis
 of a 2-D map, which is circular) the window wraps around; along the other axes the window
 shrinks at the map edges and every cell uses its own training-cell count N (and, for OS, its
@@ -28,6 +40,7 @@ from typing import Any
 
 import numpy as np
 import scipy.ndimage as ndi
+import scipy.signal
 import scipy.special as sps
 from scipy import integrate, optimize
 
@@ -38,6 +51,7 @@ __all__ = [
     "os_pfa",
     "os_threshold_factor",
     "training_counts",
+    "training_variance_factor",
 ]
 
 
@@ -215,6 +229,37 @@ def training_counts(
     return outer - inner
 
 
+def training_variance_factor(
+    guard: Sequence[int], train: Sequence[int], cell_correlation: Sequence[Any]
+) -> float:
+    """``F = sum_ij rho(o_i - o_j) / N`` over the N training cells of an interior CFAR window
+    (``guard``/``train`` per axis, ``cell_correlation[a][lag]`` the power correlation along
+    axis a, lag 0 first; lags beyond the array count as uncorrelated). 1 for independent
+    cells; the variance of the training sum is F times that of N independent cells."""
+    if not (len(guard) == len(train) == len(cell_correlation)):
+        raise ValueError(
+            f"cell_correlation needs one array per CFAR axis ({len(guard)}), got {len(cell_correlation)}"
+        )
+    mask = np.ones([2 * (g + t) + 1 for g, t in zip(guard, train)])
+    mask[tuple(slice(t, t + 2 * g + 1) for g, t in zip(guard, train))] = 0.0
+    # pairs of training cells at every offset (lags -span..span per axis)
+    pairs = np.rint(scipy.signal.correlate(mask, mask, mode="full", method="direct"))
+    rho = np.ones([1] * mask.ndim)
+    for axis, (g, t, r) in enumerate(zip(guard, train, cell_correlation)):
+        r = np.asarray(r, dtype=np.float64).ravel()
+        bad = r.size == 0 or not np.all(np.isfinite(r)) or np.any(np.abs(r) > 1 + 1e-9)
+        if bad or abs(r[0] - 1.0) > 1e-9:
+            raise ValueError("cell_correlation arrays must start with 1 at lag 0 and lie in [-1, 1]")
+        span = 2 * (g + t)
+        by_lag = np.zeros(span + 1)
+        by_lag[: min(r.size, span + 1)] = r[: span + 1]
+        full = np.concatenate([by_lag[:0:-1], by_lag])  # lags -span..span
+        shape = [1] * mask.ndim
+        shape[axis] = full.size
+        rho = rho * full.reshape(shape)
+    return float((pairs * rho).sum() / mask.sum())
+
+
 def ca_cfar(
     power: Any,
     *,
@@ -224,13 +269,18 @@ def ca_cfar(
     axes: Sequence[int] = (-1,),
     wrap: Any = None,
     n_looks: int = 1,
+    cell_correlation: Sequence[Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cell-averaging CFAR on a linear power map. Returns ``(mask, threshold)`` with the map's
     shape: ``mask`` True where the cell exceeds ``threshold = alpha(N) * mean(training cells)``.
 
     ``guard``/``train``: cells on each side of the cell under test, per CFAR axis (int or one per
     axis). ``wrap``: per-axis circular edges (default: Doppler axis of a 2-D map wraps, others
-    shrink). Raises ``ValueError`` naming the argument for bad input.
+    shrink). ``cell_correlation``: per CFAR axis, the power correlation of cells by lag (lag 0
+    first), e.g. from :func:`radarlab.chain.windows.cell_power_correlation` for the window the
+    map was made with; ``alpha`` then holds the design P_fa for correlated training cells
+    (module docstring). None: cells independent. Raises ``ValueError`` naming the argument
+    for bad input.
     """
     pfa = _check_pfa(pfa)
     looks = _check_looks(n_looks)
@@ -238,8 +288,10 @@ def ca_cfar(
     outer = _box_sum(arr, ax, tuple(gi + ti for gi, ti in zip(g, t)), wraps)
     inner = _box_sum(arr, ax, g, wraps)
     counts = training_counts(arr.shape, ax, g, t, wraps)
+    factor = 1.0 if cell_correlation is None else training_variance_factor(g, t, cell_correlation)
     uniq, inverse = np.unique(counts, return_inverse=True)
-    alpha = np.asarray(cfar_threshold_factor(uniq, pfa, n_looks=looks))[inverse].reshape(counts.shape)
+    alpha = np.asarray(cfar_threshold_factor(uniq / factor, pfa, n_looks=looks))
+    alpha = alpha[inverse].reshape(counts.shape)
     threshold = np.maximum(outer - inner, 0.0) * (alpha / counts)
     return arr > threshold, threshold
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import scipy.signal.windows as sw
 
-__all__ = ["WINDOW_NAMES", "get_window", "window_gains"]
+__all__ = ["WINDOW_NAMES", "cell_power_correlation", "get_window", "window_gains"]
 
 WINDOW_NAMES = ("hann", "hamming", "blackman", "chebyshev", "none", "rect")
 
@@ -50,3 +50,22 @@ def window_gains(w: np.ndarray) -> tuple[float, float]:
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"window w must be a non-empty 1-D array, got shape {arr.shape}")
     return float(arr.mean()), float(np.mean(arr * arr))
+
+
+def cell_power_correlation(w: np.ndarray, n_fft: int, max_lag: int) -> np.ndarray:
+    """Correlation coefficient of the powers of two FFT cells ``0..max_lag`` bins apart when
+    white complex Gaussian noise is windowed by ``w`` and transformed with ``n_fft`` points
+    (zero padding included): ``|sum_n w_n^2 exp(-2j pi lag n / n_fft)|^2 / (sum_n w_n^2)^2``.
+    1 at lag 0; 0 at every other lag for the rectangular window without padding (Hann: 0.444
+    and 0.028 at lags 1 and 2)."""
+    arr = np.asarray(w, dtype=np.float64)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"window w must be a non-empty 1-D array, got shape {arr.shape}")
+    if isinstance(n_fft, bool) or not isinstance(n_fft, int | np.integer) or n_fft < arr.size:
+        raise ValueError(f"n_fft must be an integer >= the window length {arr.size}, got {n_fft!r}")
+    if isinstance(max_lag, bool) or not isinstance(max_lag, int | np.integer) or max_lag < 0:
+        raise ValueError(f"max_lag must be a non-negative integer, got {max_lag!r}")
+    w2 = arr * arr
+    lags = np.arange(int(max_lag) + 1)
+    phase = np.exp(-2j * np.pi * np.outer(lags, np.arange(arr.size)) / int(n_fft))
+    return np.abs(phase @ w2) ** 2 / w2.sum() ** 2
