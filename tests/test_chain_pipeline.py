@@ -190,10 +190,12 @@ def test_detection_list_from_the_building_blocks(eager_ds):
 
 
 def test_whole_chain_false_alarm_rate_on_noise():
-    """Rectangular windows keep the map's cells independent: the chain's CA-CFAR then runs at
-    its design P_fa (Hann windows correlate neighbouring cells and raise it by ~15 %)."""
+    """The chain's CA-CFAR runs at its design P_fa with rectangular windows (independent cells)
+    and with its default Hann windows (the threshold accounts for the cell correlation)."""
     x = complex_noise(np.random.default_rng(21), (16, 128, 4, WF.n_samples))
     ds = adc_dataset(x, WF.replace(n_chirps=128))
-    cfg = ChainConfig(pfa=1e-3, group_peaks=False, range_window="none", doppler_window="none")
-    out = process(ds, cfg)
-    assert out.sizes["detection"] / (16 * 128 * WF.n_samples) == pytest.approx(1e-3, rel=0.2)
+    cells = 16 * 128 * WF.n_samples
+    rect = ChainConfig(pfa=1e-3, group_peaks=False, range_window="none", doppler_window="none")
+    assert process(ds, rect).sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
+    hann = ChainConfig(pfa=1e-3, group_peaks=False)
+    assert process(ds, hann).sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)

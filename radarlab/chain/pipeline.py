@@ -27,10 +27,19 @@ from radarlab.chain.fft import doppler_axis_mps, range_axis_m, scaled_window
 from radarlab.chain.noise import NOISE_METHODS, noise_floor_db, reference_snr_db
 from radarlab.chain.peaks import group_peaks
 from radarlab.chain.threshold import calibrate_fixed_threshold
+from radarlab.chain.windows import cell_power_correlation
 from radarlab.datasets import validate_adc, validate_detections, validate_maps, waveform_of
 from radarlab.waveform import Waveform
 
-__all__ = ["DETECTION_RENAMES", "DETECTORS", "ChainConfig", "detections_of", "process", "range_doppler_block"]
+__all__ = [
+    "DETECTION_RENAMES",
+    "DETECTORS",
+    "ChainConfig",
+    "detections_of",
+    "map_cell_correlation",
+    "process",
+    "range_doppler_block",
+]
 
 DETECTORS = ("ca_cfar", "os_cfar", "fixed", "none")
 #: bytes of complex cube per block the chain aims at when ``block_frames`` is not given
@@ -45,6 +54,9 @@ class ChainConfig:
     ``detector``: "ca_cfar", "os_cfar", "fixed" (level ``fixed_level_db``, or calibrated as
     ``fixed_margin_db`` above ``fixed_reference_db``; without either, above the noise floor of
     the first processed frame, set once like a deployed radar) or "none".
+    ``cfar_correlation``: the CA-CFAR threshold accounts for the correlation that the range and
+    Doppler windows put between neighbouring cells, so the design ``pfa`` holds with tapering
+    windows (:mod:`radarlab.chain.cfar`); False gives the textbook factor for independent cells.
     """
 
     range_window: str = "hann"
@@ -57,6 +69,7 @@ class ChainConfig:
     guard: tuple[int, int] = (2, 2)
     train: tuple[int, int] = (4, 8)
     pfa: float = 1e-4
+    cfar_correlation: bool = True
     os_rank: int | None = None
     fixed_level_db: float | None = None
     fixed_margin_db: float = 15.0
@@ -184,8 +197,31 @@ def _default_block(ds: xr.Dataset, frame_bytes: int) -> int:
     return by_budget
 
 
+def map_cell_correlation(
+    doppler_window: np.ndarray,
+    range_window: np.ndarray,
+    doppler_n_fft: int,
+    range_n_fft: int,
+    guard: Any,
+    train: Any,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Power correlation by lag of the (doppler, range) cells of a map made with these windows
+    and FFT lengths, out to the widest lag a CFAR window of ``guard``/``train`` spans."""
+    g = np.broadcast_to(np.asarray(guard, dtype=int), (2,))
+    t = np.broadcast_to(np.asarray(train, dtype=int), (2,))
+    return (
+        cell_power_correlation(doppler_window, doppler_n_fft, int(2 * (g[0] + t[0]))),
+        cell_power_correlation(range_window, range_n_fft, int(2 * (g[1] + t[1]))),
+    )
+
+
 def _detect(
-    power: np.ndarray, power_db: np.ndarray, cfg: ChainConfig, n_looks: int, fixed_level: float | None
+    power: np.ndarray,
+    power_db: np.ndarray,
+    cfg: ChainConfig,
+    n_looks: int,
+    fixed_level: float | None,
+    correlation: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     if cfg.detector == "none":
         return np.zeros(power.shape, dtype=bool)
@@ -193,7 +229,13 @@ def _detect(
         return power_db > fixed_level
     if cfg.detector == "ca_cfar":
         mask, _ = ca_cfar(
-            power, guard=cfg.guard, train=cfg.train, pfa=cfg.pfa, axes=(-2, -1), n_looks=n_looks
+            power,
+            guard=cfg.guard,
+            train=cfg.train,
+            pfa=cfg.pfa,
+            axes=(-2, -1),
+            n_looks=n_looks,
+            cell_correlation=correlation if cfg.cfar_correlation else None,
         )
     else:
         mask, _ = os_cfar(
@@ -249,6 +291,7 @@ def process(
         raise ValueError(f"doppler_n_fft ({dop_nfft}) must be >= the chirps per frame ({n_chirp})")
     w_r = scaled_window(cfg.range_window, n_sample, sidelobe_db=cfg.sidelobe_db)
     w_d = scaled_window(cfg.doppler_window, n_chirp, sidelobe_db=cfg.sidelobe_db)
+    correlation = map_cell_correlation(w_d, w_r, dop_nfft, rng_nfft, cfg.guard, cfg.train)
     range_m = range_axis_m(wf, rng_nfft, two_sided=cfg.two_sided)
     n_range = range_m.size
     t_chirp = np.asarray(ds["chirp_time_s"].values, dtype=np.float64)
@@ -333,7 +376,7 @@ def process(
         floor = noise_floor_db(rd, method=cfg.noise_method, **noise_kw).values
         if cfg.detector == "fixed" and fixed_level is None:
             fixed_level = calibrate_fixed_threshold(floor[0], cfg.fixed_margin_db)
-        mask = _detect(power, power_db, cfg, n_looks, fixed_level)
+        mask = _detect(power, power_db, cfg, n_looks, fixed_level, correlation)
         if cfg.group_peaks and mask.any():
             mask = group_peaks(mask, power)
         cols = (

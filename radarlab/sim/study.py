@@ -17,7 +17,8 @@ One dwell (one host frame):
 5. IF synthesis by the simulator (:func:`radarlab.sim.interference.synthesize_interference`,
    :func:`radarlab.sim.ifsim.compose_frame`: target + interference + thermal noise);
 6. the chain: Hann windows, range and Doppler FFT (:func:`radarlab.chain.pipeline.range_doppler_block`),
-   2-D CA-CFAR (:func:`radarlab.chain.cfar.ca_cfar`); the dwell is a detection when the CFAR
+   2-D CA-CFAR (:func:`radarlab.chain.cfar.ca_cfar`, threshold for the windows' correlated
+   cells, as in the chain); the dwell is a detection when the CFAR
    fires on the target's zero-Doppler cell or a range neighbour.
 
 Host: the radar under test, drawn with :func:`radarlab.waveform.draw_radar` from its type's
@@ -110,7 +111,7 @@ import scipy.fft
 
 from radarlab.chain.cfar import ca_cfar
 from radarlab.chain.fft import scaled_window
-from radarlab.chain.pipeline import range_doppler_block
+from radarlab.chain.pipeline import map_cell_correlation, range_doppler_block
 from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, undb
 from radarlab.sim.geometry import PATH_DIRECT, test_blockage, trace_paths
 from radarlab.sim.highway import SCENARIOS, HighwayConfig, Traffic, count_los, drop_traffic
@@ -503,6 +504,7 @@ def simulate_batch(
     target_bin = int(round(beat / wf.sample_rate_hz * n_range_fft))
     w_r = scaled_window("hann", wf.n_samples)
     w_d = scaled_window("hann", wf.n_chirps)
+    correlation = map_cell_correlation(w_d, w_r, n_doppler_fft, n_range_fft, settings.guard, settings.train)
 
     # which frames of the 10-s scenario this batch simulates
     period = plan.tf_frame_period_s if synchronized_host else full_wf.frame_period_s
@@ -570,7 +572,12 @@ def simulate_batch(
             workers=1,
         )
         mask, _ = ca_cfar(
-            power[0], guard=settings.guard, train=settings.train, pfa=settings.pfa, axes=(-2, -1)
+            power[0],
+            guard=settings.guard,
+            train=settings.train,
+            pfa=settings.pfa,
+            axes=(-2, -1),
+            cell_correlation=correlation,
         )
         d0 = n_doppler_fft // 2
         lo_bin, hi_bin = max(target_bin - 1, 0), min(target_bin + 2, n_range_fft)
