@@ -75,6 +75,9 @@ def detector_outcomes(
     ``velocity_mps`` and the ``active_interferers`` coordinate; ``noise_floor_db``: its
     per-frame floor (the fixed threshold is calibrated on the frames of the ``baseline`` step).
     ``n_looks`` defaults to the map's ``n_looks`` attribute (channels integrated), else 1.
+    The CA-CFAR takes the map's cell correlation from its ``cell_correlation_doppler`` /
+    ``cell_correlation_range`` attributes (written by :func:`radarlab.chain.pipeline.process`;
+    absent: independent cells).
     The attribute ``fixed_level_db`` records the calibrated fixed threshold.
     """
     rd = range_doppler_db.transpose("frame", "doppler", "range")
@@ -93,8 +96,17 @@ def detector_outcomes(
     near = np.abs(ranges[None, :] - t_ranges[:, None]) <= gate_m          # (target, range)
     on_target = near.any(axis=0)                                          # (range,)
     slow = np.abs(_doppler_offsets(rd)) <= doppler_gate_bins              # (doppler,)
+    corr = [rd.attrs.get(f"cell_correlation_{axis}") for axis in ("doppler", "range")]
     masks = {
-        "ca_cfar": ca_cfar(power, guard=guard, train=train, pfa=pfa, axes=(-2, -1), n_looks=looks)[0],
+        "ca_cfar": ca_cfar(
+            power,
+            guard=guard,
+            train=train,
+            pfa=pfa,
+            axes=(-2, -1),
+            n_looks=looks,
+            cell_correlation=None if any(c is None for c in corr) else [np.ravel(c) for c in corr],
+        )[0],
         "fixed": fixed_threshold(power_db, level),
     }
     n_false = []

@@ -198,4 +198,9 @@ def test_whole_chain_false_alarm_rate_on_noise():
     rect = ChainConfig(pfa=1e-3, group_peaks=False, range_window="none", doppler_window="none")
     assert process(ds, rect).sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
     hann = ChainConfig(pfa=1e-3, group_peaks=False)
-    assert process(ds, hann).sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
+    out = process(ds, hann)
+    assert out.sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
+    # the map says how its cells are correlated, for CFARs run on it later (Hann: 4/9 at lag 1)
+    attrs = out["range_doppler"].attrs
+    assert attrs["cell_correlation_range"][:2] == pytest.approx([1.0, 4 / 9], abs=1e-3)
+    assert attrs["cell_correlation_doppler"][0] == pytest.approx(1.0)

@@ -420,6 +420,7 @@ def process(
         doppler_bins,
         n_looks,
         fixed_level,
+        correlation,
     )
 
 
@@ -438,6 +439,7 @@ def _assemble(
     doppler_bins: np.ndarray,
     n_looks: int,
     fixed_level: float | None,
+    correlation: tuple[np.ndarray, np.ndarray],
 ) -> xr.Dataset:
     sel = ds.isel(frame=positions)
     frame = np.asarray(sel["frame"].values)
@@ -482,6 +484,9 @@ def _assemble(
                 "units": "dB",
                 "long_name": "range-Doppler power, channels integrated",
                 "comment": "noise-scaled windows: noise cells read the input noise power per sample",
+                # power correlation of cells by lag (lag 0 first), what a CFAR on this map needs
+                "cell_correlation_doppler": np.asarray(correlation[0], dtype=np.float64),
+                "cell_correlation_range": np.asarray(correlation[1], dtype=np.float64),
             },
         ),
         "noise_floor_db": (
