@@ -69,7 +69,7 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   (~32 / 29 / 21); the high density cuts the interferer paths per dwell (penetration 1, all
   configurations: low 16, medium 8.5, high 3.8) but the radars it leaves are the nearest
   ones, each still a kill. PD at full penetration, no mitigation, 6 drops: low 0.88, medium
-  0.91, high 0.85 (root seed 0); 0.91 / 0.92 / 0.87 (seed 1). The paper's "low density
+  0.91, high 0.84 (root seed 0). The paper's "low density
   above 95 %" holds here up to half penetration (0.95-0.97) only, and its "medium worse than
   high" is not reproduced; PD never falls near its 20 %.
 * What masks the target (:func:`radarlab.sim.attribution.explain_misses`, quick dwells,
@@ -81,7 +81,9 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   host in some drops -- while the far radars that blockage hides in dense traffic mask
   nothing. That is why blockage does not make the high density better than the medium one.
 * Parameters the paper does not state move the level, not the ordering (quick dwells, no
-  mitigation, mean PD at penetration 1 for low / medium / high): as built 0.88 / 0.91 / 0.85;
+  mitigation, mean PD at penetration 1 for low / medium / high, measured with the textbook
+  CFAR factor, before the window correction that lowers PD by about 0.005): as built
+  0.88 / 0.91 / 0.85;
   reference target 6 dB weaker 0.49 / 0.62 / 0.54, 3 dB weaker 0.78 / 0.85 / 0.75, 6 dB
   stronger 0.94 / 0.97 / 0.91; antenna floor 35 or 45 dB instead of 25 dB unchanged (the
   masking paths are main-lobe paths); trucks 30 % 0.89 / 0.89 / 0.82, none 0.88 / 0.85 /
