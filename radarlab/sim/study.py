@@ -440,7 +440,8 @@ def simulate_batch(
     ``mean_interferers`` (paths reaching the host per dwell).
 
     ``attribute``: also return ``misses``, one record per missed dwell naming the interferer
-    path that put the most power into the host's frame (see :func:`explain_misses`); the
+    path that put the most power into the host's frame (see
+    :func:`radarlab.sim.attribution.explain_misses`); the
     detections are the same as without it."""
     check_technique(technique)
     if not 0.0 <= penetration <= 1.0:
@@ -541,10 +542,11 @@ def simulate_batch(
         hst = replace(host, waveform=wf.replace(carrier_hz=f_host))
         if isinstance(hst, DitheredHost):
             hst.with_offsets(dither_offsets_s(wf, idle, nrng, plan))
+        scene_now = traffic.at_time(t0)
         itfs, carriers, sources = _frame_interferers(
             tr,
             scene,
-            traffic.at_time(t0),
+            scene_now,
             t0,
             u_all,
             hst,
@@ -587,7 +589,7 @@ def simulate_batch(
         detected += hit
         hits.append(hit)
         if attribute and not hit:
-            misses.append(_dominant(hst, itfs, carriers, sources, tr, traffic.at_time(t0), t0, int(frame)))
+            misses.append(_dominant(hst, itfs, carriers, sources, tr, scene_now, t0, int(frame)))
         rises.append(float(np.mean(power[0]) / hst.noise_power_w))
     out: dict[str, object] = {
         "n_dwells": len(frames),
