@@ -5,7 +5,11 @@ A session is a folder with its raw files and a ``session.toml`` (see ARCHITECTUR
 waveform_file, ``[recording.layout]``, ``[recording.columns]``, ``[recording.units]`` and other
 format options); ``[waveform]``; ``[receiver]``; ``[[targets]]``; ``[[interferers]]`` (with
 ``emulates`` for power-scaled field placements); ``[[activation]]``; and the free-form
-``[simulation]`` and ``[analysis]`` tables read by the simulator and the analyses.
+``[simulation]`` and ``[analysis]`` tables read by the simulator and the analyses. Within
+``[analysis]``, ``[analysis.chain]`` holds processing-chain settings (the fields of
+:class:`radarlab.chain.pipeline.ChainConfig`); for a detection-level radar it describes the
+radar's own detector, which the simulated twin then runs -- e.g. ``cfar_correlation = false``
+for a CA-CFAR with the textbook factor for independent cells.
 
 :func:`load_session` validates everything and reports every problem at once with its key path.
 """
