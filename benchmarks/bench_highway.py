@@ -80,7 +80,7 @@ def main() -> None:
         type=Path,
         default=None,
         metavar="DIR",
-        help="run the whole full study on 2 workers with its cache in DIR (1-3 h on 2 cores) and time it",
+        help="run and time the whole full study on 2 workers, cache in DIR (about 50 min on 2 cores)",
     )
     args = parser.parse_args()
     if args.run_full is not None:
