@@ -42,6 +42,26 @@ def serial_rate(spec: SweepSpec, n_tasks: int, seed: int = 1) -> tuple[float, in
     return dwells / elapsed, dwells, elapsed
 
 
+def _run_keys(keys: list, settings) -> int:
+    return sum(
+        simulate_batch(k.config, k.technique, k.penetration, k.batch, settings)["n_dwells"] for k in keys
+    )
+
+
+def two_process_time(spec: SweepSpec) -> float:
+    """Wall time of the sweep's tasks split in two halves run at once by two plain processes
+    (no dask): what two cores of this machine give at best, s."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    keys = task_keys(spec)
+    halves = [keys[0::2], keys[1::2]]
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_run_keys, [[] for _ in halves], [spec.settings] * 2))  # start both processes
+        t0 = time.perf_counter()
+        list(pool.map(_run_keys, halves, [spec.settings] * 2))
+        return time.perf_counter() - t0
+
+
 def cluster_time(spec: SweepSpec, workers: int) -> float:
     """Wall time of the whole sweep on a fresh local cluster, cluster start included, s."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,7 +84,14 @@ def startup_time(workers: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--tasks", type=int, default=60, help="tasks in the 1-vs-2-worker comparison")
+    parser.add_argument(
+        "--tasks", type=int, default=144, help="about this many tasks in the 1-vs-2-worker comparison"
+    )
+    parser.add_argument(
+        "--full-dwells",
+        action="store_true",
+        help="compare 1 and 2 workers on full-size dwells (the full study's tasks) instead of reduced ones",
+    )
     parser.add_argument("--full-sample", type=int, default=12, help="full-size tasks timed for the estimate")
     parser.add_argument(
         "--measure-config",
@@ -102,13 +129,16 @@ def main() -> None:
         f"  -> {rate_q / rate_f:.1f}x the reduced dwell's cost"
     )
 
-    # 1 vs 2 workers on the same tasks (reduced dwells); the machine's load says how many
-    # cores were really free
+    # 1 vs 2 workers on the same tasks (reduced dwells, or the full study's full-size ones);
+    # the machine's load says how many cores were really free
+    base = small_full.settings if args.full_dwells else quick.settings
+    configs, techniques, pens = (6, 15, 24, 8, 17, 26), TECHNIQUES[:2], (0.5, 1.0)
+    per_replicate = len(configs) * len(techniques) * len(pens) * base.batches_per_replicate
     sub = SweepSpec(
-        configs=(6, 15, 24, 8, 17, 26),
-        techniques=TECHNIQUES[:2],
-        penetrations=(0.5, 1.0),
-        settings=dataclasses.replace(quick.settings, root_seed=9),
+        configs=configs,
+        techniques=techniques,
+        penetrations=pens,
+        settings=dataclasses.replace(base, root_seed=9, replicates=max(1, round(args.tasks / per_replicate))),
     )
     n = expected_tasks(sub)
     start = time.perf_counter()
@@ -116,14 +146,17 @@ def main() -> None:
         simulate_batch(key.config, key.technique, key.penetration, key.batch, sub.settings)
     t0 = time.perf_counter() - start
     load = os.getloadavg()[0]
+    t_two = two_process_time(sub)
     t1 = cluster_time(sub, 1)
     t2 = cluster_time(sub, 2)
     s1, s2 = startup_time(1), startup_time(2)
     print(
-        f"{n} tasks: in-process {t0:.1f} s, 1 worker {t1:.1f} s, 2 workers {t2:.1f} s (start included) "
+        f"{n} tasks ({'full-size' if args.full_dwells else 'reduced'} dwells): in-process {t0:.1f} s, "
+        f"1 worker {t1:.1f} s, 2 workers {t2:.1f} s (start included) "
         f"-> speed-up {t1 / t2:.2f}x, {(t1 - s1) / (t2 - s2):.2f}x without the start ({s1:.1f}/{s2:.1f} s); "
-        f"target >= 1.7x; load average {load:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs "
-        f"before / after"
+        f"target >= 1.7x; two plain processes (no dask) on the same tasks: {t0 / t_two:.2f}x the "
+        f"in-process time, the machine's own ceiling; load average {load:.1f} / "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after"
     )
 
     # full study estimate: every host frame of 10 s (25-30 FPS) x 27 configs x 5 techniques x 11 rates

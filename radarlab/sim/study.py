@@ -71,7 +71,10 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   ones, each still a kill. PD at full penetration, no mitigation, 6 drops: low 0.88, medium
   0.91, high 0.84 (root seed 0). The paper's "low density
   above 95 %" holds here up to half penetration (0.95-0.97) only, and its "medium worse than
-  high" is not reproduced; PD never falls near its 20 %.
+  high" is not reproduced. Averaged over 6 drops PD never falls near the paper's 20 %; in the
+  full study's single drop per density (``reports/highway_full.md``) two high-density
+  SRR-host configurations do, from 70 % penetration on -- the drop's nested penetration
+  draws equip a near neighbour there, which then masks the target in most dwells.
 * What masks the target (:func:`radarlab.sim.attribution.explain_misses`, quick dwells,
   penetration 1, no mitigation, all nine configurations of a density): the dominant path of
   a missed dwell is a direct path from a near neighbour, never a wall image. Median path
