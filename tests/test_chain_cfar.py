@@ -16,10 +16,10 @@ from radarlab.chain.cfar import (
     training_variance_factor,
 )
 from radarlab.chain.fft import scaled_window
-from radarlab.chain.pipeline import map_cell_correlation
-from radarlab.chain.windows import cell_power_correlation
 from radarlab.chain.peaks import group_peaks
+from radarlab.chain.pipeline import map_cell_correlation
 from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
+from radarlab.chain.windows import cell_power_correlation
 
 
 def exp_power(rng: np.random.Generator, shape: tuple[int, ...], looks: int = 1) -> np.ndarray:
