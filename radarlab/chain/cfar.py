@@ -15,14 +15,14 @@ non-coherent integration over C channels), i.e. Gamma(n_looks) distributed.
 Correlated cells (``cell_correlation``, CA only): a tapering window makes neighbouring cells of
 the power map correlated (Hann: power correlation 0.44 between adjacent bins), so the sum of
 the N training cells varies more than for N independent cells and the textbook ``alpha``
-lets through too many false alarms (1.45x the design P_fa for Hann x Hann with guard (1, 2)
-and train (4, 8)). Given the power correlation by lag along each CFAR axis
+lets through too many false alarms (1.45-1.6x the design P_fa for Hann x Hann with guard
+(1, 2) and train (4, 8)). Given the power correlation by lag along each CFAR axis
 (:func:`radarlab.chain.windows.cell_power_correlation`), the sum is matched to a Gamma
 distribution of the same mean and variance, i.e. to ``N_eff = N / F`` independent cells with
 ``F = sum_ij rho(o_i - o_j) / N`` over the interior window's training cells (the same F is
 used at the edges); ``alpha`` is then that of ``N_eff`` cells. Correlation between the cell
 under test and its training cells is neglected (the guard cells keep them apart). Measured on
-4.5 M cells of windowed white noise: 0.92x the design P_fa.
+4-5 M cells of windowed white noise (four seeds): 0.92-1.02x the design P_fa.
 
 Edges (the design P_fa holds on every cell): along a *wrapped* axis (default: the Doppler axis
 of a 2-D map, which is circular) the window wraps around; along the other axes the window
