@@ -90,7 +90,9 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   reference target 6 dB weaker 0.49 / 0.62 / 0.54, 3 dB weaker 0.78 / 0.85 / 0.75, 6 dB
   stronger 0.94 / 0.97 / 0.91; antenna floor 35 or 45 dB instead of 25 dB unchanged (the
   masking paths are main-lobe paths); trucks 30 % 0.89 / 0.89 / 0.82, none 0.88 / 0.85 /
-  0.74. No setting gives both "low above 95 %" and "medium below high".
+  0.74; carriers redrawn every frame (``carriers="per_frame"``) 0.92 / 0.85 / 0.87 -- medium
+  below high, but by 0.02, about one binomial standard error of these 432 dwells per
+  density, so not a robust reproduction. No setting gives "low above 95 %".
 * The drop matters more than the density: same-direction vehicles keep their places, and the
   per-drop PD of one configuration spans 0.25-1.0 (typical drops are clean, a few are hit in
   most dwells). The paper simulates one drop per density, so its density ordering may well
