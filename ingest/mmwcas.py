@@ -243,9 +243,9 @@ def timestamp_unit(ticks: np.ndarray, frame_period_s: float, stated: str | None 
                              path=path)
         return stated, ", as stated"
     steps = np.diff(np.asarray(ticks, dtype=np.float64))
-    if steps.size == 0 or not np.all(np.isfinite(steps)) or np.median(steps) <= 0 or frame_period_s <= 0:
+    if steps.size == 0 or frame_period_s <= 0:
         return "us", ", assumed: too few frames to tell"
-    if np.any(steps <= 0):
+    if not np.all(np.isfinite(steps)) or np.any(steps <= 0):
         raise InputError("the index timestamps do not increase from frame to frame", path=path,
                          fix="check that the index file belongs to this capture")
     step = float(np.median(steps))

@@ -14,6 +14,7 @@ import numpy as np
 
 from radarlab.commands.common import emit_json, json_option
 from radarlab.errors import InputError
+from radarlab.sim.mitigation import TECHNIQUES
 
 __all__ = ["highway", "highway_misses", "parse_configs", "parse_penetrations", "parse_techniques"]
 
@@ -186,9 +187,7 @@ def highway(
 @click.argument("config", type=click.IntRange(0, 26))
 @click.option(
     "--technique",
-    type=click.Choice(
-        ["none", "predefined_frequency", "predefined_polarization", "time_dithering", "time_frequency_coding"]
-    ),
+    type=click.Choice(TECHNIQUES),
     default="none",
     show_default=True,
     help="Mitigation technique.",
@@ -218,9 +217,8 @@ def highway_misses(
     from radarlab.sim.attribution import explain_misses
     from radarlab.sim.sweep import full_spec, quick_spec
 
-    name = technique
     spec = (quick_spec if quick else full_spec)(seed, dwells=dwells)
-    ds = explain_misses(config, name, penetration, spec.settings)
+    ds = explain_misses(config, technique, penetration, spec.settings)
     if output is not None:
         if output.suffix.lower() != ".nc":
             raise InputError(f"output {output} must end in .nc", path=output, fix="write e.g. -o misses.nc")
@@ -248,8 +246,8 @@ def highway_misses(
         return
     click.echo(
         f"config {config} ({summary['scenario']} / {summary['topology']} / {summary['host_radar']} host), "
-        f"{name}, penetration {penetration:g}: {summary['n_missed']} of {summary['n_dwells']} dwells missed "
-        f"(PD {100 * summary['pd']:.1f} %)"
+        f"{technique}, penetration {penetration:g}: {summary['n_missed']} of {summary['n_dwells']} "
+        f"dwells missed (PD {100 * summary['pd']:.1f} %)"
     )
     for row in ds.to_dataframe().itertuples():
         if not row.mount:

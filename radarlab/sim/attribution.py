@@ -17,23 +17,10 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-from radarlab.sim.study import CONFIGS, StudySettings, simulate_batch
+from radarlab.sim.study import CONFIGS, MISS_FIELDS, StudySettings, simulate_batch
 
 __all__ = ["explain_misses"]
 
-_FIELDS = (
-    "frame",
-    "n_paths",
-    "mount",
-    "radar_type",
-    "path",
-    "length_m",
-    "x_m",
-    "y_m",
-    "same_direction",
-    "inr_db",
-    "total_inr_db",
-)
 _UNITS = {"length_m": "m", "x_m": "m", "y_m": "m", "inr_db": "dB", "total_inr_db": "dB"}
 
 
@@ -57,7 +44,7 @@ def explain_misses(
         rows += [dict(record, replicate=result["replicate"]) for record in result["misses"]]
     data = {
         name: ("miss", np.array([r[name] for r in rows]) if rows else np.empty(0))
-        for name in ("replicate", *_FIELDS)
+        for name in ("replicate", *MISS_FIELDS)
     }
     ds = xr.Dataset(data)
     for name, unit in _UNITS.items():

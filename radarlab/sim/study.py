@@ -171,6 +171,23 @@ SCENARIO_SECONDS = 10.0
 #: "fixed": every radar's ramp start is drawn once per drop (a property of the radar, like its
 #: slope and PRI); "per_frame": redrawn every host frame (the earlier model, kept to compare)
 CARRIER_MODES = ("fixed", "per_frame")
+#: a missed dwell's record (:func:`radarlab.sim.attribution.explain_misses`) before its
+#: dominant path is known -- what a noise miss (no interferer path) keeps
+_NO_MISS_SOURCE: dict[str, object] = dict(
+    frame=-1,
+    n_paths=0,
+    mount="",
+    radar_type="",
+    path="",
+    length_m=math.nan,
+    x_m=math.nan,
+    y_m=math.nan,
+    same_direction=False,
+    inr_db=-math.inf,
+    total_inr_db=-math.inf,
+)
+#: the fields of a missed dwell's record
+MISS_FIELDS = tuple(_NO_MISS_SOURCE)
 #: names of the path kinds of :mod:`radarlab.sim.geometry` (PATH_DIRECT, PATH_LEFT_WALL, PATH_RIGHT_WALL)
 PATH_NAMES = ("direct", "left_wall", "right_wall")
 
@@ -624,19 +641,7 @@ def _dominant(
     frame: int,
 ) -> dict[str, object]:
     """The interferer path with the most energy in the host's frame (one missed dwell)."""
-    record: dict[str, object] = dict(
-        frame=frame,
-        n_paths=len(itfs),
-        mount="",
-        radar_type="",
-        path="",
-        length_m=math.nan,
-        x_m=math.nan,
-        y_m=math.nan,
-        same_direction=False,
-        inr_db=-math.inf,
-        total_inr_db=-math.inf,
-    )
+    record: dict[str, object] = {**_NO_MISS_SOURCE, "frame": frame, "n_paths": len(itfs)}
     if not itfs:
         return record
     inr = (
