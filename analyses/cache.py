@@ -86,8 +86,14 @@ class Cache:
         self.hits = 0
         self.misses = 0
 
-    def key(self, kind: str, *, files: Iterable[str | Path] = (), texts: Iterable[str] = (),
-            params: Mapping[str, Any] | None = None) -> str:
+    def key(
+        self,
+        kind: str,
+        *,
+        files: Iterable[str | Path] = (),
+        texts: Iterable[str] = (),
+        params: Mapping[str, Any] | None = None,
+    ) -> str:
         """The content key of a result of ``kind`` made from ``files``, ``texts`` (e.g. the
         manifest) and ``params``."""
         doc = {

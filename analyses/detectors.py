@@ -91,11 +91,12 @@ def detector_outcomes(
     power = 10.0 ** (power_db / 10.0)
     ranges = np.asarray(rd["range_m"].values, dtype=float)
     t_ranges = np.asarray(target_range_m, dtype=float)
-    names = [str(n) for n in (target_names if target_names is not None else
-                              [f"target_{r:g}m" for r in t_ranges])]
-    near = np.abs(ranges[None, :] - t_ranges[:, None]) <= gate_m          # (target, range)
-    on_target = near.any(axis=0)                                          # (range,)
-    slow = np.abs(_doppler_offsets(rd)) <= doppler_gate_bins              # (doppler,)
+    names = [
+        str(n) for n in (target_names if target_names is not None else [f"target_{r:g}m" for r in t_ranges])
+    ]
+    near = np.abs(ranges[None, :] - t_ranges[:, None]) <= gate_m  # (target, range)
+    on_target = near.any(axis=0)  # (range,)
+    slow = np.abs(_doppler_offsets(rd)) <= doppler_gate_bins  # (doppler,)
     corr = [rd.attrs.get(f"cell_correlation_{axis}") for axis in ("doppler", "range")]
     masks = {
         "ca_cfar": ca_cfar(
@@ -112,22 +113,38 @@ def detector_outcomes(
     n_false = []
     detected = []
     for name in DETECTORS:
-        peaks = group_peaks(masks[name], power, axes=(-2, -1))            # (frame, doppler, range)
+        peaks = group_peaks(masks[name], power, axes=(-2, -1))  # (frame, doppler, range)
         n_false.append(peaks[:, :, ~on_target].sum(axis=(1, 2)))
-        hit = peaks[:, slow, :].any(axis=1)                               # (frame, range)
+        hit = peaks[:, slow, :].any(axis=1)  # (frame, range)
         detected.append((hit[:, None, :] & near[None, :, :]).any(axis=2))  # (frame, target)
     frame_coords = {k: v for k, v in rd.coords.items() if v.dims == ("frame",)}
     return xr.Dataset(
         {
-            "n_false": (("detector", "frame"), np.asarray(n_false, dtype=np.int64),
-                        {"units": "1", "long_name": "false detections"}),
-            "detected": (("detector", "frame", "target"), np.asarray(detected, dtype=bool),
-                         {"units": "1", "long_name": "reference target detected"}),
+            "n_false": (
+                ("detector", "frame"),
+                np.asarray(n_false, dtype=np.int64),
+                {"units": "1", "long_name": "false detections"},
+            ),
+            "detected": (
+                ("detector", "frame", "target"),
+                np.asarray(detected, dtype=bool),
+                {"units": "1", "long_name": "reference target detected"},
+            ),
         },
-        coords={**frame_coords, "detector": list(DETECTORS), "target": names,
-                "target_range_m": ("target", t_ranges, {"units": "m"})},
-        attrs={"fixed_level_db": level, "fixed_margin_db": margin, "pfa": pfa, "n_looks": looks,
-               "gate_m": gate_m, "baseline_n_active": int(ref)},
+        coords={
+            **frame_coords,
+            "detector": list(DETECTORS),
+            "target": names,
+            "target_range_m": ("target", t_ranges, {"units": "m"}),
+        },
+        attrs={
+            "fixed_level_db": level,
+            "fixed_margin_db": margin,
+            "pfa": pfa,
+            "n_looks": looks,
+            "gate_m": gate_m,
+            "baseline_n_active": int(ref),
+        },
     )
 
 
@@ -143,9 +160,11 @@ def detector_steps(outcomes: xr.Dataset) -> xr.Dataset:
     out = xr.Dataset(
         {
             "det_false_per_frame": xr.concat(false_rows, dim="detector").assign_attrs(
-                units="1", long_name="false detections per frame"),
+                units="1", long_name="false detections per frame"
+            ),
             "det_detection_rate": xr.concat(rate_rows, dim="detector").assign_attrs(
-                units="1", long_name="reference-target detection rate"),
+                units="1", long_name="reference-target detection rate"
+            ),
         }
     )
     out = out.assign_coords(detector=list(outcomes["detector"].values))

@@ -93,10 +93,16 @@ def target_degradation(
     coords = {k: v for k, v in rate.coords.items() if v.dims == (target_dim,)}
     return xr.Dataset(
         {
-            "degraded_from_n_active": (target_dim, first_below(degraded_fraction, False),
-                                       {"units": "1", "threshold_fraction": degraded_fraction}),
-            "lost_from_n_active": (target_dim, first_below(fraction, True),
-                                   {"units": "1", "threshold_fraction": fraction}),
+            "degraded_from_n_active": (
+                target_dim,
+                first_below(degraded_fraction, False),
+                {"units": "1", "threshold_fraction": degraded_fraction},
+            ),
+            "lost_from_n_active": (
+                target_dim,
+                first_below(fraction, True),
+                {"units": "1", "threshold_fraction": fraction},
+            ),
             "clean_rate": (target_dim, rate.values[0], {"units": "1"}),
         },
         coords=coords,

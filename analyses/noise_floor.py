@@ -59,16 +59,20 @@ def noise_floor_steps(
     out = xr.Dataset(
         {
             "noise_floor_db": floor.assign_attrs(units="dB", long_name=f"noise floor ({how}-averaged)"),
-            "noise_floor_std_db": per_step(noise_floor_db, lambda x: x.std("frame", skipna=True))
-            .assign_attrs(units="dB", long_name="spread of the per-frame floor (1 sigma)"),
-            "noise_floor_min_db": per_step(noise_floor_db, lambda x: x.min("frame", skipna=True))
-            .assign_attrs(units="dB"),
-            "noise_floor_max_db": per_step(noise_floor_db, lambda x: x.max("frame", skipna=True))
-            .assign_attrs(units="dB"),
+            "noise_floor_std_db": per_step(
+                noise_floor_db, lambda x: x.std("frame", skipna=True)
+            ).assign_attrs(units="dB", long_name="spread of the per-frame floor (1 sigma)"),
+            "noise_floor_min_db": per_step(
+                noise_floor_db, lambda x: x.min("frame", skipna=True)
+            ).assign_attrs(units="dB"),
+            "noise_floor_max_db": per_step(
+                noise_floor_db, lambda x: x.max("frame", skipna=True)
+            ).assign_attrs(units="dB"),
         }
     )
     ref_floor = out["noise_floor_db"].where(out["n_active"] == ref, drop=True).item()
     out["noise_rise_db"] = (out["noise_floor_db"] - ref_floor).assign_attrs(
-        units="dB", long_name=f"noise-floor rise over the step with {ref} active")
+        units="dB", long_name=f"noise-floor rise over the step with {ref} active"
+    )
     out.attrs = {"averaging": how, "baseline_n_active": int(ref)}
     return out

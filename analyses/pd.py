@@ -32,9 +32,11 @@ def false_detections_steps(n_false: xr.DataArray) -> xr.Dataset:
     return xr.Dataset(
         {
             "false_per_frame": per_step(n, lambda x: x.mean("frame")).assign_attrs(
-                units="1", long_name="false detections per frame"),
+                units="1", long_name="false detections per frame"
+            ),
             "false_per_frame_std": per_step(n, lambda x: x.std("frame")).assign_attrs(units="1"),
             "frames_with_false": per_step(n, lambda x: (x > 0).mean("frame")).assign_attrs(
-                units="1", long_name="fraction of frames with a false detection"),
+                units="1", long_name="fraction of frames with a false detection"
+            ),
         }
     )

@@ -46,13 +46,15 @@ def snr_steps(
         {
             "snr_db": snr.assign_attrs(units="dB", long_name=f"reference-target SNR ({how}-averaged)"),
             "snr_std_db": per_step(snr_db, lambda x: x.std("frame", skipna=True)).assign_attrs(units="dB"),
-            "seen_fraction": per_step(snr_db, lambda x: np.isfinite(x).mean("frame"))
-            .assign_attrs(units="1", long_name="fraction of frames with an SNR for the target"),
+            "seen_fraction": per_step(snr_db, lambda x: np.isfinite(x).mean("frame")).assign_attrs(
+                units="1", long_name="fraction of frames with an SNR for the target"
+            ),
         }
     )
     ref_snr = out["snr_db"].where(out["n_active"] == ref, drop=True).squeeze("step", drop=True)
     out["snr_loss_db"] = (ref_snr - out["snr_db"]).assign_attrs(
-        units="dB", long_name=f"SNR loss against the step with {ref} active")
+        units="dB", long_name=f"SNR loss against the step with {ref} active"
+    )
     out.attrs = {"averaging": how, "baseline_n_active": int(ref)}
     return out
 

@@ -40,15 +40,19 @@ def frame_steps(obj: xr.Dataset | xr.DataArray) -> xr.DataArray:
     Raises :class:`InputError` when the coordinate is missing or no frame has a known count.
     """
     if "active_interferers" not in obj.coords:
-        raise InputError("the data have no 'active_interferers' coordinate",
-                         fix="open the recording through its session.toml so the activation plan is applied")
+        raise InputError(
+            "the data have no 'active_interferers' coordinate",
+            fix="open the recording through its session.toml so the activation plan is applied",
+        )
     act = obj.coords["active_interferers"]
     if act.dims != ("frame",):
         raise InputError(f"'active_interferers' has dims {act.dims}, expected ('frame',)")
     known = act.where(act != UNKNOWN_INTERFERERS, drop=True).astype(np.int64)
     if known.size == 0:
-        raise InputError("no frame has a known number of active interferers",
-                         fix="add an [[activation]] plan to the session manifest")
+        raise InputError(
+            "no frame has a known number of active interferers",
+            fix="add an [[activation]] plan to the session manifest",
+        )
     return known
 
 
@@ -68,7 +72,8 @@ def baseline_step(obj: xr.Dataset | xr.DataArray, baseline: str | int = "clean")
         if 0 not in counts:
             raise NoCleanStepError(
                 f"no interference-free step: the fewest active interferers in any frame is {counts[0]}",
-                fix="record some frames with every interferer off, or pass baseline='lowest'")
+                fix="record some frames with every interferer off, or pass baseline='lowest'",
+            )
         return 0
     if baseline == "lowest":
         return int(counts[0])

@@ -65,11 +65,22 @@ def main() -> None:
     frame_bytes = N_CHIRPS * N_RX * N_SAMPLES * 4
     n_frames = max(8, args.mib * 2**20 // frame_bytes)
     n_complex = n_frames * N_CHIRPS * N_RX * N_SAMPLES
-    wf = Waveform(carrier_hz=77e9, slope_hz_per_s=30e12, sample_rate_hz=10e6, n_samples=N_SAMPLES,
-                  chirp_duration_s=30e-6, pri_s=40e-6, n_chirps=N_CHIRPS, frame_rate_hz=10.0, n_rx=N_RX)
-    print(f"capture: {n_frames} frames x {N_CHIRPS} chirps x {N_RX} RX x {N_SAMPLES} samples = "
-          f"{n_complex / 1e6:.1f} M complex samples, {n_frames * frame_bytes / 2**20:.0f} MiB; "
-          f"{os.cpu_count()} CPUs")
+    wf = Waveform(
+        carrier_hz=77e9,
+        slope_hz_per_s=30e12,
+        sample_rate_hz=10e6,
+        n_samples=N_SAMPLES,
+        chirp_duration_s=30e-6,
+        pri_s=40e-6,
+        n_chirps=N_CHIRPS,
+        frame_rate_hz=10.0,
+        n_rx=N_RX,
+    )
+    print(
+        f"capture: {n_frames} frames x {N_CHIRPS} chirps x {N_RX} RX x {N_SAMPLES} samples = "
+        f"{n_complex / 1e6:.1f} M complex samples, {n_frames * frame_bytes / 2**20:.0f} MiB; "
+        f"{os.cpu_count()} CPUs"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         for scheme in ("two_lane", "four_lane", "iq_pairs"):
             path = Path(tmp) / f"{scheme}.bin"
@@ -85,9 +96,11 @@ def main() -> None:
                     reader.read_frames(f0, min(n_frames, f0 + block))
 
             dec_s = _best(decode, args.repeat)
-            print(f"decode {scheme:9s}: {n_complex / dec_s / 1e6:7.1f} M complex/s into complex64 "
-                  f"({dec_s:.3f} s); memory copy {n_complex / copy_s / 1e6:7.1f} M complex-equivalent/s "
-                  f"({copy_s:.3f} s); decode/copy time {dec_s / copy_s:.2f}x")
+            print(
+                f"decode {scheme:9s}: {n_complex / dec_s / 1e6:7.1f} M complex/s into complex64 "
+                f"({dec_s:.3f} s); memory copy {n_complex / copy_s / 1e6:7.1f} M complex-equivalent/s "
+                f"({copy_s:.3f} s); decode/copy time {dec_s / copy_s:.2f}x"
+            )
             del mm
 
         path = Path(tmp) / "two_lane.bin"
@@ -114,7 +127,7 @@ def main() -> None:
                 x = reader.read_frames(f0, min(n_frames, f0 + block))
                 x *= w32
                 spec = scipy.fft.fft(x, axis=-1, workers=2, overwrite_x=True)
-                acc += (spec.real ** 2 + spec.imag ** 2).sum(axis=(0, 1, 2), dtype=np.float64)
+                acc += (spec.real**2 + spec.imag**2).sum(axis=(0, 1, 2), dtype=np.float64)
             return acc / (n_frames * N_CHIRPS * N_RX)
 
         ref = baseline()
@@ -123,9 +136,11 @@ def main() -> None:
         assert int(np.argmax(ref)) == 26
         base_s = _best(baseline, args.repeat)
         ours_s = _best(radarlab_path, args.repeat)
-        print(f"ingest + range FFT: radarlab {ours_s:.3f} s ({n_complex / ours_s / 1e6:.1f} M complex/s), "
-              f"np.fromfile + reshape + np.fft {base_s:.3f} s ({n_complex / base_s / 1e6:.1f} M complex/s): "
-              f"speed-up {base_s / ours_s:.2f}x (spectra agree to 1e-3, tone at bin 26)")
+        print(
+            f"ingest + range FFT: radarlab {ours_s:.3f} s ({n_complex / ours_s / 1e6:.1f} M complex/s), "
+            f"np.fromfile + reshape + np.fft {base_s:.3f} s ({n_complex / base_s / 1e6:.1f} M complex/s): "
+            f"speed-up {base_s / ours_s:.2f}x (spectra agree to 1e-3, tone at bin 26)"
+        )
 
 
 if __name__ == "__main__":

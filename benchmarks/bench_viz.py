@@ -55,18 +55,23 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.rrd"
         t_chain = timed(lambda: process(ds, block, target_ranges_m=targets), args.repeat)
-        t_view = timed(lambda: write_rrd(ds, out, session=layout,
-                                         options=ViewOptions(max_frames=args.frames)), args.repeat)
+        t_view = timed(
+            lambda: write_rrd(ds, out, session=layout, options=ViewOptions(max_frames=args.frames)),
+            args.repeat,
+        )
         size_all = out.stat().st_size
         quarter = max(1, args.frames // 4)
-        t_dec = timed(lambda: write_rrd(ds, out, session=layout, options=ViewOptions(max_frames=quarter)),
-                      args.repeat)
+        t_dec = timed(
+            lambda: write_rrd(ds, out, session=layout, options=ViewOptions(max_frames=quarter)), args.repeat
+        )
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"chain           {t_chain:7.2f} s  ({args.frames / t_chain:5.1f} frames/s)")
     print(f"view            {t_view:7.2f} s  ratio view / chain = {t_view / t_chain:.2f}  (target <= 2)")
     print(f"view_decimated  {t_dec:7.2f} s  ratio = {t_dec / t_chain:.2f}  (maps for {quarter} frames)")
-    print(f".rrd size: {size_all / 2**20:.1f} MiB for {args.frames} mapped frames "
-          f"({size_all / args.frames / 2**20:.2f} MiB per frame)")
+    print(
+        f".rrd size: {size_all / 2**20:.1f} MiB for {args.frames} mapped frames "
+        f"({size_all / args.frames / 2**20:.2f} MiB per frame)"
+    )
     print(f"peak resident memory: {peak_mib:.0f} MiB (cube itself {ds['adc'].nbytes / 2**20:.0f} MiB)")
 
 

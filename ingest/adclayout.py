@@ -32,17 +32,42 @@ import numpy as np
 
 from radarlab.errors import InputError
 
-__all__ = ["COMPLEX_MODES", "IQ_ORDERS", "LAYOUT_KEYS", "SCHEMES", "Layout", "decode_chirps",
-           "encode_chirps", "merge_layout_options"]
+__all__ = [
+    "COMPLEX_MODES",
+    "IQ_ORDERS",
+    "LAYOUT_KEYS",
+    "SCHEMES",
+    "Layout",
+    "decode_chirps",
+    "encode_chirps",
+    "merge_layout_options",
+]
 
 SCHEMES = ("two_lane", "four_lane", "iq_pairs")
 IQ_ORDERS = ("IQ", "QI")
 COMPLEX_MODES = ("complex1x", "complex2x", "real")
 #: every key a ``[recording.layout]`` table may hold
-LAYOUT_KEYS = ("scheme", "iq_order", "complex", "complex_mode", "offset_binary", "rx_mask",
-               "rx_slots", "tx_order", "packet_headers", "adc_bits", "fill_word")
-_SCHEME_ALIASES = {"2lane": "two_lane", "two-lane": "two_lane", "4lane": "four_lane",
-                   "four-lane": "four_lane", "iq-pairs": "iq_pairs", "interleaved": "iq_pairs"}
+LAYOUT_KEYS = (
+    "scheme",
+    "iq_order",
+    "complex",
+    "complex_mode",
+    "offset_binary",
+    "rx_mask",
+    "rx_slots",
+    "tx_order",
+    "packet_headers",
+    "adc_bits",
+    "fill_word",
+)
+_SCHEME_ALIASES = {
+    "2lane": "two_lane",
+    "two-lane": "two_lane",
+    "4lane": "four_lane",
+    "four-lane": "four_lane",
+    "iq-pairs": "iq_pairs",
+    "interleaved": "iq_pairs",
+}
 
 
 @dataclass(frozen=True)
@@ -92,58 +117,79 @@ class Layout:
 
     def to_attrs(self) -> dict[str, Any]:
         """The layout as dataset attributes."""
-        return {"layout_scheme": self.scheme, "complex_mode": self.complex_mode,
-                "offset_binary": int(self.offset_binary), "rx_mask": list(self.rx_mask),
-                "adc_bits": self.adc_bits, "lanes": 4 if self.scheme == "four_lane" else 2}
+        return {
+            "layout_scheme": self.scheme,
+            "complex_mode": self.complex_mode,
+            "offset_binary": int(self.offset_binary),
+            "rx_mask": list(self.rx_mask),
+            "adc_bits": self.adc_bits,
+            "lanes": 4 if self.scheme == "four_lane" else 2,
+        }
 
     def check(self, n_samples: int, path: str | Path | None = None) -> None:
         """Raise :class:`InputError` when the layout cannot hold ``n_samples`` samples."""
         if self.scheme == "two_lane" and self.is_complex and n_samples % 2:
-            raise InputError(f"layout option scheme='two_lane' stores complex samples in pairs "
-                             f"(I0 I1 Q0 Q1) but the waveform has an odd n_samples = {n_samples}",
-                             path=path, fix="check n_samples or use scheme = 'iq_pairs'")
+            raise InputError(
+                f"layout option scheme='two_lane' stores complex samples in pairs "
+                f"(I0 I1 Q0 Q1) but the waveform has an odd n_samples = {n_samples}",
+                path=path,
+                fix="check n_samples or use scheme = 'iq_pairs'",
+            )
 
     @classmethod
-    def from_options(cls, options: Mapping[str, Any] | None, *, path: str | Path | None = None,
-                     base: Layout | None = None) -> Layout:
+    def from_options(
+        cls, options: Mapping[str, Any] | None, *, path: str | Path | None = None, base: Layout | None = None
+    ) -> Layout:
         """Build a layout from a ``[recording.layout]`` table (unknown or contradictory
         options raise :class:`InputError` naming the option)."""
         opts = dict(options or {})
         unknown = sorted(set(opts) - set(LAYOUT_KEYS))
         if unknown:
-            raise InputError(f"unknown layout option(s) {', '.join(unknown)}; "
-                             f"known: {', '.join(LAYOUT_KEYS)}",
-                             path=path, fix="fix the [recording.layout] key names")
+            raise InputError(
+                f"unknown layout option(s) {', '.join(unknown)}; known: {', '.join(LAYOUT_KEYS)}",
+                path=path,
+                fix="fix the [recording.layout] key names",
+            )
         out = base or cls()
         changes: dict[str, Any] = {}
         if "scheme" in opts:
             scheme = str(opts["scheme"]).lower()
             scheme = _SCHEME_ALIASES.get(scheme, scheme)
             if scheme not in SCHEMES:
-                raise InputError(f"layout option scheme={opts['scheme']!r} is unknown; expected one of "
-                                 f"{', '.join(SCHEMES)}", path=path)
+                raise InputError(
+                    f"layout option scheme={opts['scheme']!r} is unknown; expected one of "
+                    f"{', '.join(SCHEMES)}",
+                    path=path,
+                )
             changes["scheme"] = scheme
         if "iq_order" in opts:
             order = str(opts["iq_order"]).upper()
             if order not in IQ_ORDERS:
-                raise InputError(f"layout option iq_order={opts['iq_order']!r} is unknown; "
-                                 "expected 'IQ' or 'QI'",
-                                 path=path)
+                raise InputError(
+                    f"layout option iq_order={opts['iq_order']!r} is unknown; expected 'IQ' or 'QI'",
+                    path=path,
+                )
             changes["iq_order"] = order
         mode = None
         if "complex_mode" in opts:
             mode = str(opts["complex_mode"]).lower().replace("_", "").replace("-", "")
             mode = {"complex": "complex1x", "c1x": "complex1x", "c2x": "complex2x"}.get(mode, mode)
             if mode not in COMPLEX_MODES:
-                raise InputError(f"layout option complex_mode={opts['complex_mode']!r} is unknown; expected "
-                                 f"one of {', '.join(COMPLEX_MODES)}", path=path)
+                raise InputError(
+                    f"layout option complex_mode={opts['complex_mode']!r} is unknown; expected "
+                    f"one of {', '.join(COMPLEX_MODES)}",
+                    path=path,
+                )
         if "complex" in opts:
             flag = opts["complex"]
             if not isinstance(flag, bool | np.bool_):
                 raise InputError(f"layout option complex must be true or false, got {flag!r}", path=path)
             if mode is not None and (mode != "real") != bool(flag):
-                raise InputError(f"contradictory layout: complex={bool(flag)} but complex_mode={mode!r}",
-                                 path=path, fix="drop one of the two options")
+                raise InputError(
+                    f"contradictory layout: complex={bool(flag)} but complex_mode={mode!r}",
+                    path=path,
+                    fix="drop one of the two options",
+                )
             if mode is None:
                 mode = "complex1x" if flag else "real"
                 if flag and out.complex_mode == "complex2x":
@@ -152,8 +198,10 @@ class Layout:
             changes["complex_mode"] = mode
         if "offset_binary" in opts:
             if not isinstance(opts["offset_binary"], bool | np.bool_):
-                raise InputError(f"layout option offset_binary must be true or false, got "
-                                 f"{opts['offset_binary']!r}", path=path)
+                raise InputError(
+                    f"layout option offset_binary must be true or false, got {opts['offset_binary']!r}",
+                    path=path,
+                )
             changes["offset_binary"] = bool(opts["offset_binary"])
         if "rx_mask" in opts:
             changes["rx_mask"] = _index_list("rx_mask", opts["rx_mask"], path)
@@ -162,36 +210,52 @@ class Layout:
         if "rx_slots" in opts:
             slots = opts["rx_slots"]
             if isinstance(slots, bool) or not isinstance(slots, int | np.integer) or slots < 1:
-                raise InputError(f"layout option rx_slots must be a positive integer, got {slots!r}",
-                                 path=path)
+                raise InputError(
+                    f"layout option rx_slots must be a positive integer, got {slots!r}", path=path
+                )
             changes["rx_slots"] = int(slots)
         if "packet_headers" in opts:
             ph = opts["packet_headers"]
             ph = {True: "yes", False: "no"}.get(ph, ph) if isinstance(ph, bool) else str(ph).lower()
             if ph not in ("auto", "yes", "no"):
-                raise InputError(f"layout option packet_headers={opts['packet_headers']!r} is unknown; "
-                                 "expected true, false or 'auto'", path=path)
+                raise InputError(
+                    f"layout option packet_headers={opts['packet_headers']!r} is unknown; "
+                    "expected true, false or 'auto'",
+                    path=path,
+                )
             changes["packet_headers"] = ph
         if "adc_bits" in opts:
             bits = opts["adc_bits"]
             if bits not in (12, 14, 16):
-                raise InputError(f"layout option adc_bits={bits!r} is unsupported; expected 12, 14 or 16 "
-                                 "(samples are stored in 16-bit words)", path=path)
+                raise InputError(
+                    f"layout option adc_bits={bits!r} is unsupported; expected 12, 14 or 16 "
+                    "(samples are stored in 16-bit words)",
+                    path=path,
+                )
             changes["adc_bits"] = int(bits)
         if "fill_word" in opts:
             changes["fill_word"] = int(opts["fill_word"])
         out = replace(out, **changes)
         if out.rx_slots is not None:
             if out.rx_slots < len(out.rx_mask):
-                raise InputError(f"contradictory layout: rx_slots={out.rx_slots} is fewer than the "
-                                 f"{len(out.rx_mask)} receivers of rx_mask={list(out.rx_mask)}", path=path)
+                raise InputError(
+                    f"contradictory layout: rx_slots={out.rx_slots} is fewer than the "
+                    f"{len(out.rx_mask)} receivers of rx_mask={list(out.rx_mask)}",
+                    path=path,
+                )
             if out.rx_slots != len(out.rx_mask) and max(out.rx_mask) >= out.rx_slots:
-                raise InputError(f"contradictory layout: rx_mask={list(out.rx_mask)} names a receiver beyond "
-                                 f"the {out.rx_slots} stored slots", path=path)
+                raise InputError(
+                    f"contradictory layout: rx_mask={list(out.rx_mask)} names a receiver beyond "
+                    f"the {out.rx_slots} stored slots",
+                    path=path,
+                )
         if not out.is_complex and "iq_order" in opts and out.iq_order == "QI":
-            raise InputError("contradictory layout: iq_order='QI' (sample swap) but real samples "
-                             "(complex=false) have no Q word", path=path,
-                             fix="drop iq_order or set complex = true")
+            raise InputError(
+                "contradictory layout: iq_order='QI' (sample swap) but real samples "
+                "(complex=false) have no Q word",
+                path=path,
+                fix="drop iq_order or set complex = true",
+            )
         return out
 
 
@@ -199,8 +263,9 @@ def _index_list(name: str, value: Any, path: str | Path | None, unique: bool = T
     if isinstance(value, int | np.integer) and not isinstance(value, bool):
         value = [value]
     if not isinstance(value, Sequence | np.ndarray) or isinstance(value, str) or len(value) == 0:
-        raise InputError(f"layout option {name} must be a non-empty list of channel numbers, got {value!r}",
-                         path=path)
+        raise InputError(
+            f"layout option {name} must be a non-empty list of channel numbers, got {value!r}", path=path
+        )
     out = []
     for v in value:
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
@@ -213,16 +278,20 @@ def _index_list(name: str, value: Any, path: str | Path | None, unique: bool = T
     return tuple(out)
 
 
-def merge_layout_options(stated: Mapping[str, Any], given: Mapping[str, Any], *,
-                         source: str | Path, path: str | Path | None = None) -> dict[str, Any]:
+def merge_layout_options(
+    stated: Mapping[str, Any], given: Mapping[str, Any], *, source: str | Path, path: str | Path | None = None
+) -> dict[str, Any]:
     """Merge the layout a configuration file implies (``stated``) with the user's options
     (``given``); a key both state differently is a contradiction naming the option."""
     out = dict(stated)
     for key, value in given.items():
         if key in stated and _norm(stated[key]) != _norm(value):
-            raise InputError(f"contradictory layout: option {key}={value!r} but {Path(source).name} "
-                             f"implies {key}={stated[key]!r}", path=path,
-                             fix=f"drop {key} from the options or fix the configuration file")
+            raise InputError(
+                f"contradictory layout: option {key}={value!r} but {Path(source).name} "
+                f"implies {key}={stated[key]!r}",
+                path=path,
+                fix=f"drop {key} from the options or fix the configuration file",
+            )
         out[key] = value
     return out
 
@@ -325,8 +394,9 @@ def _decode_block(words: np.ndarray, layout: Layout, k: int, out: np.ndarray) ->
         np.copyto(dest[..., 1], src_q.transpose(0, 2, 1))
 
 
-def decode_chirps(words: np.ndarray, layout: Layout, n_samples: int,
-                  out: np.ndarray | None = None, block_chirps: int = 256) -> np.ndarray:
+def decode_chirps(
+    words: np.ndarray, layout: Layout, n_samples: int, out: np.ndarray | None = None, block_chirps: int = 256
+) -> np.ndarray:
     """Decode ``(n_chirps, words_per_chirp)`` 16-bit words (int16 or uint16, any memory) into a
     ``(n_chirps, n_rx, n_samples)`` complex64 cube (I + jQ; imaginary part 0 for real data).
 
@@ -335,8 +405,10 @@ def decode_chirps(words: np.ndarray, layout: Layout, n_samples: int,
     if out is None:
         out = np.empty((n, layout.n_rx, n_samples), np.complex64)
     if words.shape[1:] != (layout.words_per_chirp(n_samples),):
-        raise ValueError(f"words have shape {words.shape}, the layout needs "
-                         f"(n_chirps, {layout.words_per_chirp(n_samples)})")
+        raise ValueError(
+            f"words have shape {words.shape}, the layout needs "
+            f"(n_chirps, {layout.words_per_chirp(n_samples)})"
+        )
     for a in range(0, n, block_chirps):
         b = min(n, a + block_chirps)
         _decode_block(words[a:b], layout, n_samples, out[a:b])

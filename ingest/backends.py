@@ -23,8 +23,19 @@ from xarray.backends import BackendEntrypoint
 from ingest.formats import FORMATS, guess_format
 from radarlab.errors import InputError
 
-__all__ = ["CsvBackend", "Dca1000Backend", "H5TableBackend", "MatBackend", "Mdf4Backend", "MmwcasBackend",
-           "NpyBackend", "PcapBackend", "RadarlabBackend", "RosbagBackend", "SessionBackend"]
+__all__ = [
+    "CsvBackend",
+    "Dca1000Backend",
+    "H5TableBackend",
+    "MatBackend",
+    "Mdf4Backend",
+    "MmwcasBackend",
+    "NpyBackend",
+    "PcapBackend",
+    "RadarlabBackend",
+    "RosbagBackend",
+    "SessionBackend",
+]
 
 
 def _path(filename_or_obj: Any) -> Path | None:
@@ -39,8 +50,14 @@ class RadarlabBackend(BackendEntrypoint):
 
     format: ClassVar[str | None] = None
     description = "radarlab recording"
-    open_dataset_parameters = ("filename_or_obj", "drop_variables", "config", "options", "partial",
-                               "waveform")
+    open_dataset_parameters = (
+        "filename_or_obj",
+        "drop_variables",
+        "config",
+        "options",
+        "partial",
+        "waveform",
+    )
 
     def open_dataset(  # type: ignore[override]
         self,
@@ -58,11 +75,13 @@ class RadarlabBackend(BackendEntrypoint):
         if path is None:
             kind = type(filename_or_obj).__name__
             raise TypeError(f"{type(self).__name__} opens files by path, got {kind}")
-        ds = open_recording(path, format=self.format, config=config, options=options, partial=partial,
-                            waveform=waveform)
+        ds = open_recording(
+            path, format=self.format, config=config, options=options, partial=partial, waveform=waveform
+        )
         if drop_variables:
-            ds = ds.drop_vars([drop_variables] if isinstance(drop_variables, str) else list(drop_variables),
-                              errors="ignore")
+            ds = ds.drop_vars(
+                [drop_variables] if isinstance(drop_variables, str) else list(drop_variables), errors="ignore"
+            )
         return ds
 
     def guess_can_open(self, filename_or_obj: Any) -> bool:

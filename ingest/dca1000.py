@@ -36,8 +36,15 @@ from radarlab.datasets import adc_dataset
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
 
-__all__ = ["AdcStreamReader", "detect_packet_headers", "open_dca1000", "open_adc_stream",
-           "resolve_waveform_layout", "rollover_files", "size_diagnosis"]
+__all__ = [
+    "AdcStreamReader",
+    "detect_packet_headers",
+    "open_dca1000",
+    "open_adc_stream",
+    "resolve_waveform_layout",
+    "rollover_files",
+    "size_diagnosis",
+]
 
 HEADER_BYTES = 10  # uint32 sequence number + 48-bit byte count
 _CONFIG_SUFFIXES = (".cfg", ".lua", ".json")
@@ -55,13 +62,17 @@ def _layout_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
 
 def find_config_beside(path: Path) -> Path | None:
     """The one waveform configuration file in ``path``'s folder, if there is exactly one."""
-    found = [p for p in sorted(path.parent.iterdir())
-             if p.is_file() and p.suffix.lower() in _CONFIG_SUFFIXES and p != path]
+    found = [
+        p
+        for p in sorted(path.parent.iterdir())
+        if p.is_file() and p.suffix.lower() in _CONFIG_SUFFIXES and p != path
+    ]
     return found[0] if len(found) == 1 else None
 
 
-def resolve_waveform_layout(path: Path, waveform: Waveform | None, config: Path | None,
-                            options: Mapping[str, Any] | None) -> tuple[Waveform, Layout, Path | None]:
+def resolve_waveform_layout(
+    path: Path, waveform: Waveform | None, config: Path | None, options: Mapping[str, Any] | None
+) -> tuple[Waveform, Layout, Path | None]:
     """The waveform and layout of a recording from its manifest waveform, configuration file
     and layout options (contradictions between file and options name the option)."""
     from ingest.tiprofile import read_waveform_config
@@ -71,9 +82,11 @@ def resolve_waveform_layout(path: Path, waveform: Waveform | None, config: Path 
     if config is None and waveform is None:
         config = find_config_beside(path)
         if config is None:
-            raise InputError("no waveform: the raw samples need the waveform they were recorded with",
-                             path=path, fix="pass --config profile.cfg/.lua/.json or use a session.toml "
-                             "with a [waveform] table")
+            raise InputError(
+                "no waveform: the raw samples need the waveform they were recorded with",
+                path=path,
+                fix="pass --config profile.cfg/.lua/.json or use a session.toml with a [waveform] table",
+            )
     if config is not None:
         cfg_wf, stated = read_waveform_config(config)
         waveform = waveform or cfg_wf
@@ -85,9 +98,11 @@ def resolve_waveform_layout(path: Path, waveform: Waveform | None, config: Path 
     if layout.tx_order is None:
         layout = layout.with_changes(tx_order=tuple(range(waveform.n_tx)))
     elif len(layout.tx_order) != waveform.n_tx:
-        raise InputError(f"contradictory layout: tx_order={list(layout.tx_order)} names "
-                         f"{len(layout.tx_order)} TX slots but the waveform has n_tx = {waveform.n_tx}",
-                         path=path)
+        raise InputError(
+            f"contradictory layout: tx_order={list(layout.tx_order)} names "
+            f"{len(layout.tx_order)} TX slots but the waveform has n_tx = {waveform.n_tx}",
+            path=path,
+        )
     if layout.is_complex != waveform.complex_if:
         if "complex" in given or "complex_mode" in given:
             waveform = waveform.replace(complex_if=layout.is_complex)
@@ -135,7 +150,7 @@ def detect_packet_headers(path: Path, max_payload: int = 8192) -> int | None:
         return None
     for payload in range(2, min(max_payload, len(head) - 2 * HEADER_BYTES) + 1, 2):
         p = HEADER_BYTES + payload
-        if struct.unpack_from("<I", head, p)[0] == seq0 + 1 and _u48(head[p + 4: p + 10]) == bc0 + payload:
+        if struct.unpack_from("<I", head, p)[0] == seq0 + 1 and _u48(head[p + 4 : p + 10]) == bc0 + payload:
             return payload
     return None
 
@@ -151,8 +166,11 @@ def _packets_in_stream(cat: ByteStream, payload: int, path: Path) -> tuple[np.nd
     if tail > HEADER_BYTES:
         positions = np.append(positions, n_full * step)
     elif tail:
-        raise InputError(f"the file keeps packet headers ({payload}-byte payloads) but ends with a "
-                         f"{tail}-byte fragment after packet {n_full}", path=path)
+        raise InputError(
+            f"the file keeps packet headers ({payload}-byte payloads) but ends with a "
+            f"{tail}-byte fragment after packet {n_full}",
+            path=path,
+        )
     rows = cat.gather(positions, HEADER_BYTES)
     seq = rows[:, :4].copy().view("<u4").ravel().astype(np.int64)
     bc8 = np.zeros((len(rows), 8), np.uint8)
@@ -166,9 +184,12 @@ def _packets_in_stream(cat: ByteStream, payload: int, path: Path) -> tuple[np.nd
         bad = np.nonzero((jumps < -(1 << 16)) | (jumps > (1 << 24)) | (np.diff(bc) % 2 != 0))[0]
         if len(bad):
             k = int(bad[0]) + 1
-            raise InputError(f"packet {k} at byte {k * step} has an implausible header (sequence "
-                             f"{int(seq[k])} after {int(seq[k - 1])}); the packets are not all "
-                             f"{payload} bytes or the file is corrupted", path=path)
+            raise InputError(
+                f"packet {k} at byte {k * step} has an implausible header (sequence "
+                f"{int(seq[k])} after {int(seq[k - 1])}); the packets are not all "
+                f"{payload} bytes or the file is corrupted",
+                path=path,
+            )
     return seq, bc, lengths, np.zeros(len(seq), np.int64), positions + HEADER_BYTES
 
 
@@ -180,9 +201,11 @@ def open_stream(paths: Sequence[Path], layout: Layout) -> tuple[ByteStream, dict
     if use_headers != "no":
         payload = detect_packet_headers(paths[0])
         if payload is None and use_headers == "yes":
-            raise InputError("layout option packet_headers = true but the file does not start with "
-                             "DCA1000 packet headers (sequence n, n+1 with consistent byte counts)",
-                             path=paths[0])
+            raise InputError(
+                "layout option packet_headers = true but the file does not start with "
+                "DCA1000 packet headers (sequence n, n+1 with consistent byte counts)",
+                path=paths[0],
+            )
     if payload is None:
         return ByteStream.concatenated(paths), None
     cat = ByteStream.concatenated(paths)
@@ -231,22 +254,40 @@ def size_diagnosis(actual: int, waveform: Waveform, layout: Layout) -> str:
     s, c, r = waveform.n_samples, waveform.n_chirps, layout.slots
     w = 2 if layout.is_complex else 1
     candidates = [
-        (f"{'real' if layout.is_complex else 'complex'} samples instead of "
-         f"{'complex' if layout.is_complex else 'real'} (complex/real mode)", s * c * r * (3 - w) * 2),
+        (
+            f"{'real' if layout.is_complex else 'complex'} samples instead of "
+            f"{'complex' if layout.is_complex else 'real'} (complex/real mode)",
+            s * c * r * (3 - w) * 2,
+        ),
     ]
-    candidates += [(f"{k} RX channels instead of {r} (RX count / rx_mask)", s * c * k * w * 2)
-                   for k in (1, 2, 3, 4, 8, 16) if k != r]
-    candidates += [(f"{k} samples per chirp instead of {s} (sample count)", k * c * r * w * 2)
-                   for k in sorted({s // 2, s * 2, 64, 128, 256, 512, 1024}) if k != s and k > 0]
+    candidates += [
+        (f"{k} RX channels instead of {r} (RX count / rx_mask)", s * c * k * w * 2)
+        for k in (1, 2, 3, 4, 8, 16)
+        if k != r
+    ]
+    candidates += [
+        (f"{k} samples per chirp instead of {s} (sample count)", k * c * r * w * 2)
+        for k in sorted({s // 2, s * 2, 64, 128, 256, 512, 1024})
+        if k != s and k > 0
+    ]
     if waveform.n_tx > 1:
-        candidates.append((f"{c // waveform.n_tx} chirps per frame instead of {c} (TX count)",
-                           s * (c // waveform.n_tx) * r * w * 2))
-    fits = [f"{cause} (the size is {actual // fb} whole frame(s) of {fb} bytes)"
-            for cause, fb in candidates if fb and actual >= fb and actual % fb == 0]
+        candidates.append(
+            (
+                f"{c // waveform.n_tx} chirps per frame instead of {c} (TX count)",
+                s * (c // waveform.n_tx) * r * w * 2,
+            )
+        )
+    fits = [
+        f"{cause} (the size is {actual // fb} whole frame(s) of {fb} bytes)"
+        for cause, fb in candidates
+        if fb and actual >= fb and actual % fb == 0
+    ]
     if fits:
         return "most likely cause: " + "; or ".join(fits[:3])
-    return ("no single change of sample count, RX count or complex/real mode fits the size; "
-            "check n_samples, n_chirps, the RX mask and the complex mode")
+    return (
+        "no single change of sample count, RX count or complex/real mode fits the size; "
+        "check n_samples, n_chirps, the RX mask and the complex mode"
+    )
 
 
 def _valid_mask(reader: AdcStreamReader, data_end: int, holes: list[tuple[int, int]]) -> np.ndarray:
@@ -255,19 +296,28 @@ def _valid_mask(reader: AdcStreamReader, data_end: int, holes: list[tuple[int, i
     n_raw = reader.n_frames * reader.n_chirps
     ok = np.ones(n_raw, bool)
     first_missing = max(0, (data_end - reader.base_offset) // cb)  # first chirp not wholly received
-    ok[min(first_missing, n_raw):] = False
+    ok[min(first_missing, n_raw) :] = False
     for a, b in holes:
         lo = (a - reader.base_offset) // cb
         hi = -(-(b - reader.base_offset) // cb)
-        ok[max(0, lo): max(0, min(n_raw, hi))] = False
+        ok[max(0, lo) : max(0, min(n_raw, hi))] = False
     per_loop = ok.reshape(reader.n_frames, reader.n_chirps // reader.n_tx, reader.n_tx)
     return per_loop.all(axis=-1)
 
 
-def open_adc_stream(stream: ByteStream, *, path: Path, waveform: Waveform, layout: Layout,
-                    partial: bool, format: str, source_files: Sequence[Path],
-                    report: Mapping[str, int] | None = None, attrs: Mapping[str, Any] | None = None,
-                    always_valid: bool = False) -> xr.Dataset:
+def open_adc_stream(
+    stream: ByteStream,
+    *,
+    path: Path,
+    waveform: Waveform,
+    layout: Layout,
+    partial: bool,
+    format: str,
+    source_files: Sequence[Path],
+    report: Mapping[str, int] | None = None,
+    attrs: Mapping[str, Any] | None = None,
+    always_valid: bool = False,
+) -> xr.Dataset:
     """A lazy ADC dataset over a raw byte stream (shared by the file and packet readers)."""
     cb = layout.chirp_bytes(waveform.n_samples)
     fb = cb * waveform.n_chirps
@@ -282,39 +332,58 @@ def open_adc_stream(stream: ByteStream, *, path: Path, waveform: Waveform, layou
     n_whole, tail = divmod(actual, fb)
     if n_whole == 0 and not partial:
         sample_bytes = 4 if layout.is_complex else 2
-        raise InputError(f"the data hold {actual} bytes but one frame of this configuration needs {fb} "
-                         f"bytes ({waveform.n_chirps} chirps x {layout.slots} RX x {waveform.n_samples} "
-                         f"samples x {sample_bytes} bytes); {size_diagnosis(actual, waveform, layout)}",
-                         path=path,
-                         fix="fix the configuration, or pass --partial to keep the chirps there are")
+        raise InputError(
+            f"the data hold {actual} bytes but one frame of this configuration needs {fb} "
+            f"bytes ({waveform.n_chirps} chirps x {layout.slots} RX x {waveform.n_samples} "
+            f"samples x {sample_bytes} bytes); {size_diagnosis(actual, waveform, layout)}",
+            path=path,
+            fix="fix the configuration, or pass --partial to keep the chirps there are",
+        )
     if tail and not partial:
         hint = size_diagnosis(actual, waveform, layout)
         extra = f" ({hint})" if hint.startswith("most likely") else ""
-        warnings.warn(f"{path}: dropping a trailing partial frame of {tail} bytes "
-                      f"({tail // cb} whole chirps); pass --partial to keep it{extra}", stacklevel=3)
+        warnings.warn(
+            f"{path}: dropping a trailing partial frame of {tail} bytes "
+            f"({tail // cb} whole chirps); pass --partial to keep it{extra}",
+            stacklevel=3,
+        )
         n_frames = n_whole
     else:
         n_frames = n_whole + (1 if tail else 0)
-    reader = AdcStreamReader(stream, layout, waveform.n_samples, waveform.n_chirps, waveform.n_tx,
-                             n_frames, base)
+    reader = AdcStreamReader(
+        stream, layout, waveform.n_samples, waveform.n_chirps, waveform.n_tx, n_frames, base
+    )
     valid = _valid_mask(reader, data_end, holes)
     tx = np.repeat(np.asarray(layout.tx_order), layout.n_rx)
     rx = np.tile(np.asarray(layout.rx_mask), waveform.n_tx)
-    all_attrs: dict[str, Any] = {**layout.to_attrs(), "stream_bytes": int(data_end),
-                                 "frame_bytes": int(fb)}
+    all_attrs: dict[str, Any] = {**layout.to_attrs(), "stream_bytes": int(data_end), "frame_bytes": int(fb)}
     if report:
         all_attrs.update({k: int(v) for k, v in report.items()})
     if attrs:
         all_attrs.update(attrs)
     return adc_dataset(
-        lazy_variable(reader), waveform, frame=np.arange(first_frame, first_frame + n_frames),
+        lazy_variable(reader),
+        waveform,
+        frame=np.arange(first_frame, first_frame + n_frames),
         frame_time_s=np.arange(first_frame, first_frame + n_frames) / waveform.frame_rate_hz,
-        valid=valid if (always_valid or not valid.all()) else None, tx=tx, rx=rx, format=format,
-        source_files=[str(p) for p in source_files], iq_order=layout.iq_order, attrs=all_attrs)
+        valid=valid if (always_valid or not valid.all()) else None,
+        tx=tx,
+        rx=rx,
+        format=format,
+        source_files=[str(p) for p in source_files],
+        iq_order=layout.iq_order,
+        attrs=all_attrs,
+    )
 
 
-def open_dca1000(paths: Sequence[str | Path], *, waveform: Waveform | None = None, config: Path | None = None,
-                 options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
+def open_dca1000(
+    paths: Sequence[str | Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
     """Open DCA1000 raw file(s) as a lazy ADC dataset (see the module docstring)."""
     files = [Path(p) for p in paths]
     if not files:
@@ -328,12 +397,22 @@ def open_dca1000(paths: Sequence[str | Path], *, waveform: Waveform | None = Non
     stream, report = open_stream(files, layout)
     layout = _auto_slots(stream, files[0], wf, layout, options)
     attrs = {"config_file": str(cfg) if cfg else "", "packet_headers": int(report is not None)}
-    return open_adc_stream(stream, path=files[0], waveform=wf, layout=layout, partial=partial,
-                           format="dca1000", source_files=files, report=report, attrs=attrs)
+    return open_adc_stream(
+        stream,
+        path=files[0],
+        waveform=wf,
+        layout=layout,
+        partial=partial,
+        format="dca1000",
+        source_files=files,
+        report=report,
+        attrs=attrs,
+    )
 
 
-def _auto_slots(stream: ByteStream, path: Path, waveform: Waveform, layout: Layout,
-                options: Mapping[str, Any] | None) -> Layout:
+def _auto_slots(
+    stream: ByteStream, path: Path, waveform: Waveform, layout: Layout, options: Mapping[str, Any] | None
+) -> Layout:
     """A file that keeps all 4 channel slots while the RX mask enables fewer: accept it when
     the slots of the disabled receivers hold constant words (never mistaking them for data)."""
     given = _layout_options(options)
@@ -345,8 +424,9 @@ def _auto_slots(stream: ByteStream, path: Path, waveform: Waveform, layout: Layo
         return layout
     first = stream.read(0, fb4).view(np.int16).reshape(waveform.n_chirps, -1)
     disabled = [s for s in range(4) if s not in layout.rx_mask]
-    probe = Layout.from_options({"scheme": four.scheme, "complex_mode": four.complex_mode,
-                                 "rx_mask": disabled, "rx_slots": 4})
+    probe = Layout.from_options(
+        {"scheme": four.scheme, "complex_mode": four.complex_mode, "rx_mask": disabled, "rx_slots": 4}
+    )
     fill = decode_chirps(first, probe, waveform.n_samples)
     if np.all(fill == fill.flat[0]):
         return four

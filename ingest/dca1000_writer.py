@@ -43,8 +43,9 @@ def _as_cube(adc: Any) -> np.ndarray:
     return a
 
 
-def encode_stream(adc: Any, *, n_tx: int = 1, layout: Layout | None = None, quantize: bool = False,
-                  **layout_options: Any) -> bytes:
+def encode_stream(
+    adc: Any, *, n_tx: int = 1, layout: Layout | None = None, quantize: bool = False, **layout_options: Any
+) -> bytes:
     """The raw byte stream of a (frame, chirp, channel, sample) cube in ``layout`` (or a layout
     built from ``layout_options``, the keys of ``[recording.layout]``). With ``quantize`` the
     samples are rounded to the nearest integer and clipped to the int16 range (e.g. simulator
@@ -73,9 +74,19 @@ def encode_stream(adc: Any, *, n_tx: int = 1, layout: Layout | None = None, quan
     return encode_chirps(raw, layout).tobytes()
 
 
-def write_dca1000(path: str | Path, adc: Any, *, n_tx: int = 1, rollover_bytes: int | None = None,
-                  packet_headers: bool = False, payload_bytes: int = 1456, drop_packets: Iterable[int] = (),
-                  trailing_bytes: int = 0, quantize: bool = False, **layout_options: Any) -> list[Path]:
+def write_dca1000(
+    path: str | Path,
+    adc: Any,
+    *,
+    n_tx: int = 1,
+    rollover_bytes: int | None = None,
+    packet_headers: bool = False,
+    payload_bytes: int = 1456,
+    drop_packets: Iterable[int] = (),
+    trailing_bytes: int = 0,
+    quantize: bool = False,
+    **layout_options: Any,
+) -> list[Path]:
     """Write a DCA1000 capture of ``adc`` (see the module docstring) and return the files.
 
     ``rollover_bytes`` splits the stream into files of that size named ``<stem>_Raw_<k>.bin``
@@ -90,8 +101,11 @@ def write_dca1000(path: str | Path, adc: Any, *, n_tx: int = 1, rollover_bytes: 
         data += bytes(np.arange(trailing_bytes, dtype=np.uint8))
     if packet_headers:
         drop = set(drop_packets)
-        chunks = [struct.pack("<I", seq) + bc.to_bytes(6, "little") + payload
-                  for i, (seq, bc, payload) in enumerate(packetize(data, payload_bytes)) if i not in drop]
+        chunks = [
+            struct.pack("<I", seq) + bc.to_bytes(6, "little") + payload
+            for i, (seq, bc, payload) in enumerate(packetize(data, payload_bytes))
+            if i not in drop
+        ]
         data = b"".join(chunks)
     if rollover_bytes is None:
         target.write_bytes(data)
@@ -101,23 +115,39 @@ def write_dca1000(path: str | Path, adc: Any, *, n_tx: int = 1, rollover_bytes: 
     out = []
     for k, start in enumerate(range(0, max(len(data), 1), rollover_bytes)):
         p = target.with_name(f"{stem}_Raw_{k}.bin")
-        p.write_bytes(data[start: start + rollover_bytes])
+        p.write_bytes(data[start : start + rollover_bytes])
         out.append(p)
     return out
 
 
 def packetize(data: bytes, payload_bytes: int = 1456, start_seq: int = 1) -> list[tuple[int, int, bytes]]:
     """Split a stream into DCA1000 packets: (sequence number, byte count before it, payload)."""
-    return [(start_seq + i, off, data[off: off + payload_bytes])
-            for i, off in enumerate(range(0, len(data), payload_bytes))]
+    return [
+        (start_seq + i, off, data[off : off + payload_bytes])
+        for i, off in enumerate(range(0, len(data), payload_bytes))
+    ]
 
 
 # --- pcap ------------------------------------------------------------------------------------
 def _udp_frame(payload: bytes, src_port: int, dst_port: int, linktype: int = 1) -> bytes:
     """A link-layer frame (Ethernet 1, Linux cooked 113, raw IPv4 101) carrying one UDP datagram."""
     udp = struct.pack("!HHHH", src_port, dst_port, 8 + len(payload), 0) + payload
-    ip = struct.pack("!BBHHHBBH4s4s", 0x45, 0, 20 + len(udp), 0, 0x4000, 64, 17, 0,
-                     bytes([192, 168, 33, 180]), bytes([192, 168, 33, 30])) + udp
+    ip = (
+        struct.pack(
+            "!BBHHHBBH4s4s",
+            0x45,
+            0,
+            20 + len(udp),
+            0,
+            0x4000,
+            64,
+            17,
+            0,
+            bytes([192, 168, 33, 180]),
+            bytes([192, 168, 33, 30]),
+        )
+        + udp
+    )
     if linktype == 101:
         return ip
     if linktype == 113:
@@ -128,11 +158,23 @@ def _udp_frame(payload: bytes, src_port: int, dst_port: int, linktype: int = 1) 
     return eth + ip
 
 
-def write_pcap(path: str | Path, adc: Any = None, *, data: bytes | None = None, n_tx: int = 1,
-               payload_bytes: int = 1456, drop: Iterable[int] = (), order: Sequence[int] | None = None,
-               config_packets: int = 2, pcapng: bool = False, start_seq: int = 1,
-               start_time_s: float = 1.7e9, packet_interval_s: float = 1e-5, linktype: int = 1,
-               **layout_options: Any) -> Path:
+def write_pcap(
+    path: str | Path,
+    adc: Any = None,
+    *,
+    data: bytes | None = None,
+    n_tx: int = 1,
+    payload_bytes: int = 1456,
+    drop: Iterable[int] = (),
+    order: Sequence[int] | None = None,
+    config_packets: int = 2,
+    pcapng: bool = False,
+    start_seq: int = 1,
+    start_time_s: float = 1.7e9,
+    packet_interval_s: float = 1e-5,
+    linktype: int = 1,
+    **layout_options: Any,
+) -> Path:
     """Write a capture of the DCA1000 UDP stream of ``adc`` (or of raw stream bytes ``data``).
 
     ``drop`` lists packet indices that are lost, ``order`` a permutation of the kept packets'
@@ -178,9 +220,16 @@ def write_pcap(path: str | Path, adc: Any = None, *, data: bytes | None = None, 
 
 
 # --- MMWCAS cascade --------------------------------------------------------------------------
-def write_mmwcas(folder: str | Path, adc: Any, *, n_tx: int, rx_order: Sequence[int] | None = None,
-                 frame_period_us: int = 100_000, prefix: str = "0000",
-                 timestamp_unit: str = "us") -> list[Path]:
+def write_mmwcas(
+    folder: str | Path,
+    adc: Any,
+    *,
+    n_tx: int,
+    rx_order: Sequence[int] | None = None,
+    frame_period_us: int = 100_000,
+    prefix: str = "0000",
+    timestamp_unit: str = "us",
+) -> list[Path]:
     """Write a 4-device cascade capture of ``adc`` (frame, loop, n_tx * 16, sample) whose 16
     channels per TX slot are in ``rx_order`` (device RX numbers 0..15, device d holding
     4d..4d+3; default :data:`ingest.mmwcas.MMWCAS_RX_ORDER`). Each device file holds, per
@@ -203,17 +252,31 @@ def write_mmwcas(folder: str | Path, adc: Any, *, n_tx: int, rx_order: Sequence[
     layout = Layout.from_options({"scheme": "iq_pairs", "rx_mask": [0, 1, 2, 3]})
     written = []
     for d, name in enumerate(DEVICE_NAMES):
-        part = dev_rx[:, :, :, 4 * d: 4 * d + 4].reshape(n_frames * n_loops * n_tx, 4, n_samples)
+        part = dev_rx[:, :, :, 4 * d : 4 * d + 4].reshape(n_frames * n_loops * n_tx, 4, n_samples)
         data = encode_chirps(part, layout).tobytes()
         data_path = out_dir / f"{name}_{prefix}_data.bin"
         data_path.write_bytes(data)
         frame_bytes = len(data) // max(n_frames, 1)
         header = struct.pack("<IIIIQ", 0x01, 1, 0, n_frames, len(data))
         records = b"".join(
-            struct.pack("<HHIHH4IIQQ", 0, 1, 0, 0, 0, 0, 0, 0, 0, frame_bytes,
-                        f * frame_period_us * ticks_per_us, f * frame_bytes) for f in range(n_frames))
+            struct.pack(
+                "<HHIHH4IIQQ",
+                0,
+                1,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                frame_bytes,
+                f * frame_period_us * ticks_per_us,
+                f * frame_bytes,
+            )
+            for f in range(n_frames)
+        )
         idx_path = out_dir / f"{name}_{prefix}_idx.bin"
         idx_path.write_bytes(header + records)
         written += [data_path, idx_path]
     return written
-

@@ -40,28 +40,94 @@ class FormatSpec:
 FORMATS: dict[str, FormatSpec] = {
     spec.name: spec
     for spec in (
-        FormatSpec("dca1000", "ingest.dca1000", "open_dca1000", "adc", (".bin",),
-                   "TI DCA1000 raw ADC file(s): adc_data.bin, *_Raw_0.bin, *_Raw_1.bin ..."),
-        FormatSpec("pcap", "ingest.pcap", "open_pcap", "adc", (".pcap", ".pcapng"),
-                   "libpcap capture of the DCA1000 UDP data stream"),
-        FormatSpec("mmwcas", "ingest.mmwcas", "open_mmwcas", "adc", (),
-                   "TI MMWCAS 4-chip cascade: master_0000_data.bin, slave*_0000_data.bin, *_idx.bin"),
-        FormatSpec("npy", "ingest.npycube", "open_npy_cube", "adc", (".npy",),
-                   "an already organised complex cube in a .npy file (e.g. OpenRadar)"),
-        FormatSpec("netcdf", "ingest.hdf5", "open_netcdf", "any", (".nc",),
-                   "radarlab's own netCDF (ADC, detections or maps)"),
-        FormatSpec("hdf5", "ingest.hdf5", "open_hdf5", "any", (".h5", ".hdf5", ".he5"),
-                   "radarlab HDF5 (h5py) ADC files, or detection tables in HDF5"),
-        FormatSpec("h5table", "ingest.h5table", "open_h5table", "detections", (),
-                   "detection tables in HDF5 (compound datasets or column datasets)"),
-        FormatSpec("csv", "ingest.csvlog", "open_csv", "detections", (".csv", ".tsv", ".txt"),
-                   "CSV / TSV detection logs with a column map"),
-        FormatSpec("mdf4", "ingest.mdf4", "open_mdf4", "detections", (".mf4", ".mdf"),
-                   "ASAM MDF4 logs (asammdf) with a signal-name map"),
-        FormatSpec("rosbag", "ingest.rosbag", "open_rosbag", "detections", (".bag", ".db3", ".mcap"),
-                   "ROS1 / ROS2 bags and MCAP with PointCloud2 or radar detection messages"),
-        FormatSpec("mat", "ingest.matlog", "open_mat", "detections", (".mat",),
-                   "MATLAB .mat detection logs (v5 via scipy.io, v7.3 via h5py)"),
+        FormatSpec(
+            "dca1000",
+            "ingest.dca1000",
+            "open_dca1000",
+            "adc",
+            (".bin",),
+            "TI DCA1000 raw ADC file(s): adc_data.bin, *_Raw_0.bin, *_Raw_1.bin ...",
+        ),
+        FormatSpec(
+            "pcap",
+            "ingest.pcap",
+            "open_pcap",
+            "adc",
+            (".pcap", ".pcapng"),
+            "libpcap capture of the DCA1000 UDP data stream",
+        ),
+        FormatSpec(
+            "mmwcas",
+            "ingest.mmwcas",
+            "open_mmwcas",
+            "adc",
+            (),
+            "TI MMWCAS 4-chip cascade: master_0000_data.bin, slave*_0000_data.bin, *_idx.bin",
+        ),
+        FormatSpec(
+            "npy",
+            "ingest.npycube",
+            "open_npy_cube",
+            "adc",
+            (".npy",),
+            "an already organised complex cube in a .npy file (e.g. OpenRadar)",
+        ),
+        FormatSpec(
+            "netcdf",
+            "ingest.hdf5",
+            "open_netcdf",
+            "any",
+            (".nc",),
+            "radarlab's own netCDF (ADC, detections or maps)",
+        ),
+        FormatSpec(
+            "hdf5",
+            "ingest.hdf5",
+            "open_hdf5",
+            "any",
+            (".h5", ".hdf5", ".he5"),
+            "radarlab HDF5 (h5py) ADC files, or detection tables in HDF5",
+        ),
+        FormatSpec(
+            "h5table",
+            "ingest.h5table",
+            "open_h5table",
+            "detections",
+            (),
+            "detection tables in HDF5 (compound datasets or column datasets)",
+        ),
+        FormatSpec(
+            "csv",
+            "ingest.csvlog",
+            "open_csv",
+            "detections",
+            (".csv", ".tsv", ".txt"),
+            "CSV / TSV detection logs with a column map",
+        ),
+        FormatSpec(
+            "mdf4",
+            "ingest.mdf4",
+            "open_mdf4",
+            "detections",
+            (".mf4", ".mdf"),
+            "ASAM MDF4 logs (asammdf) with a signal-name map",
+        ),
+        FormatSpec(
+            "rosbag",
+            "ingest.rosbag",
+            "open_rosbag",
+            "detections",
+            (".bag", ".db3", ".mcap"),
+            "ROS1 / ROS2 bags and MCAP with PointCloud2 or radar detection messages",
+        ),
+        FormatSpec(
+            "mat",
+            "ingest.matlog",
+            "open_mat",
+            "detections",
+            (".mat",),
+            "MATLAB .mat detection logs (v5 via scipy.io, v7.3 via h5py)",
+        ),
     )
 }
 
@@ -77,8 +143,11 @@ def guess_format(path: str | Path) -> str:
         if suffix in spec.suffixes:
             return spec.name
     known = ", ".join(f"{s.name} ({' '.join(s.suffixes) or 'by name'})" for s in FORMATS.values())
-    raise InputError(f"cannot tell the format from the file name; known formats: {known}",
-                     path=p, fix="pass --format NAME or use a session.toml with [recording] format")
+    raise InputError(
+        f"cannot tell the format from the file name; known formats: {known}",
+        path=p,
+        fix="pass --format NAME or use a session.toml with [recording] format",
+    )
 
 
 def get_opener(format_name: str) -> Any:

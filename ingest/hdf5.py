@@ -33,8 +33,14 @@ _DIMS_ATTR = "radarlab_dims"
 _TYPE_ATTR = "radarlab_attr_types"
 
 
-def open_netcdf(paths: Sequence[str | Path], *, waveform: Waveform | None = None, config: Path | None = None,
-                options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
+def open_netcdf(
+    paths: Sequence[str | Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
     """A radarlab netCDF file (ADC, detections or maps), lazily."""
     if len(paths) != 1:
         raise InputError(f"a netCDF dataset is one file, got {len(paths)}")
@@ -106,8 +112,17 @@ def _read_attrs(obj: h5py.HLObject) -> dict[str, Any]:
     types = json.loads(obj.attrs.get(_TYPE_ATTR, "{}"))
     out = {}
     for key, value in obj.attrs.items():
-        if key in (_TYPE_ATTR, _COORDS_ATTR, _DIMS_ATTR, "radarlab_format", "CLASS", "NAME",
-                   "REFERENCE_LIST", "DIMENSION_LIST", "radarlab_dtype"):
+        if key in (
+            _TYPE_ATTR,
+            _COORDS_ATTR,
+            _DIMS_ATTR,
+            "radarlab_format",
+            "CLASS",
+            "NAME",
+            "REFERENCE_LIST",
+            "DIMENSION_LIST",
+            "radarlab_dtype",
+        ):
             continue
         out[key] = _decode_attr(value, types.get(key, "np"))
     return out
@@ -146,8 +161,8 @@ def write_hdf5(ds: xr.Dataset, path: str | Path, *, compression: str | None = No
             elif var.ndim and var.shape[0]:
                 step = max(1, (64 << 20) // max(1, var.nbytes // var.shape[0]))
                 for a in range(0, var.shape[0], step):
-                    block = np.asarray(data[a: a + step].values)
-                    dset[a: a + step] = block.astype(str if dtype.kind in "OUS" else store_dtype)
+                    block = np.asarray(data[a : a + step].values)
+                    dset[a : a + step] = block.astype(str if dtype.kind in "OUS" else store_dtype)
             _write_attrs(dset, var.attrs)
             dset.attrs[_DIMS_ATTR] = json.dumps([str(d) for d in var.dims])
             dset.attrs["radarlab_dtype"] = str(dtype)
@@ -185,8 +200,14 @@ def is_radarlab_hdf5(path: str | Path) -> bool:
         return False
 
 
-def open_hdf5(paths: Sequence[str | Path], *, waveform: Waveform | None = None, config: Path | None = None,
-              options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
+def open_hdf5(
+    paths: Sequence[str | Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
     """A radarlab HDF5 file (written by :func:`write_hdf5`), data variables lazy; any other
     HDF5 file is read as a detection table by :func:`ingest.h5table.open_h5table`."""
     files = [Path(p) for p in paths]
@@ -221,7 +242,8 @@ def open_hdf5(paths: Sequence[str | Path], *, waveform: Waveform | None = None, 
                     data = np.asarray(data).astype(np.dtype(stated))
             else:
                 data = indexing.LazilyIndexedArray(
-                    H5BackendArray(path, name, dset.shape, np.dtype(stated), as_bool))
+                    H5BackendArray(path, name, dset.shape, np.dtype(stated), as_bool)
+                )
             variables[name] = xr.Variable(dims, data, attrs=var_attrs)
     coords = {k: v for k, v in variables.items() if k in coord_names}
     data_vars = {k: v for k, v in variables.items() if k not in coord_names}

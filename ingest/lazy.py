@@ -36,8 +36,9 @@ class FrameBackendArray(BackendArray):
         self.max_block_frames = max_block_frames
 
     def __getitem__(self, key: indexing.ExplicitIndexer) -> np.ndarray:
-        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC,
-                                                  self._raw_getitem)
+        return indexing.explicit_indexing_adapter(
+            key, self.shape, indexing.IndexingSupport.BASIC, self._raw_getitem
+        )
 
     def _raw_getitem(self, key: tuple[Any, ...]) -> np.ndarray:
         key = tuple(key) + (slice(None),) * (4 - len(key))
@@ -65,7 +66,7 @@ class FrameBackendArray(BackendArray):
         out = np.empty((stop - start, *self.shape[1:]), np.complex64)
         for a in range(start, stop, self.max_block_frames):
             b = min(stop, a + self.max_block_frames)
-            out[a - start: b - start] = self.reader.read_frames(a, b)
+            out[a - start : b - start] = self.reader.read_frames(a, b)
         return out
 
 

@@ -47,11 +47,22 @@ __all__ = ["DEVICE_NAMES", "MMWCAS_RX_ORDER", "open_mmwcas", "read_idx"]
 DEVICE_NAMES = ("master", "slave1", "slave2", "slave3")
 #: TI's RxForMIMOProcess (zero-based): the device RX numbers in virtual-array order
 MMWCAS_RX_ORDER = (12, 13, 14, 15, 0, 1, 2, 3, 8, 9, 10, 11, 4, 5, 6, 7)
-_IDX_HEADER = np.dtype([("tag", "<u4"), ("version", "<u4"), ("flags", "<u4"), ("num_idx", "<u4"),
-                        ("data_file_size", "<u8")])
-_IDX_RECORD = np.dtype([("tag", "<u2"), ("version", "<u2"), ("flags", "<u4"), ("width", "<u2"),
-                        ("height", "<u2"), ("pitch", "<u4", (4,)), ("size", "<u4"), ("timestamp", "<u8"),
-                        ("offset", "<u8")])
+_IDX_HEADER = np.dtype(
+    [("tag", "<u4"), ("version", "<u4"), ("flags", "<u4"), ("num_idx", "<u4"), ("data_file_size", "<u8")]
+)
+_IDX_RECORD = np.dtype(
+    [
+        ("tag", "<u2"),
+        ("version", "<u2"),
+        ("flags", "<u4"),
+        ("width", "<u2"),
+        ("height", "<u2"),
+        ("pitch", "<u4", (4,)),
+        ("size", "<u4"),
+        ("timestamp", "<u8"),
+        ("offset", "<u8"),
+    ]
+)
 #: seconds per timestamp tick
 TIMESTAMP_UNITS = {"us": 1e-6, "ns": 1e-9}
 _NAME_RE = re.compile(r"^(master|slave[123])_(\d+)_(data|idx)\.bin$", re.IGNORECASE)
@@ -62,15 +73,16 @@ def read_idx(path: str | Path) -> tuple[np.ndarray, int]:
     p = Path(path)
     raw = p.read_bytes()
     if len(raw) < _IDX_HEADER.itemsize:
-        raise InputError(f"an index file needs a {_IDX_HEADER.itemsize}-byte header, it has {len(raw)} bytes",
-                         path=p)
+        raise InputError(
+            f"an index file needs a {_IDX_HEADER.itemsize}-byte header, it has {len(raw)} bytes", path=p
+        )
     head = np.frombuffer(raw, _IDX_HEADER, count=1)[0]
     n = int(head["num_idx"])
     need = _IDX_HEADER.itemsize + n * _IDX_RECORD.itemsize
     if len(raw) < need:
-        raise InputError(f"the index header lists {n} frames ({need} bytes) but the file has "
-                         f"{len(raw)} bytes",
-                         path=p)
+        raise InputError(
+            f"the index header lists {n} frames ({need} bytes) but the file has {len(raw)} bytes", path=p
+        )
     recs = np.frombuffer(raw, _IDX_RECORD, count=n, offset=_IDX_HEADER.itemsize)
     return recs, int(head["data_file_size"])
 
@@ -90,11 +102,17 @@ def _capture_sets(paths: Sequence[Path]) -> list[dict[str, Path]]:
         for idx in sorted(indices):
             files = {d: folder / f"{d}_{idx}_data.bin" for d in DEVICE_NAMES}
             missing = [f.name for f in files.values() if not f.exists()]
-            missing += [f.name.replace("_data", "_idx") for f in files.values()
-                        if not f.with_name(f.name.replace("_data", "_idx")).exists()]
+            missing += [
+                f.name.replace("_data", "_idx")
+                for f in files.values()
+                if not f.with_name(f.name.replace("_data", "_idx")).exists()
+            ]
             if missing:
-                raise InputError(f"the cascade capture {idx} lacks {', '.join(missing)}", path=folder,
-                                 fix="copy all four devices' _data.bin and _idx.bin files")
+                raise InputError(
+                    f"the cascade capture {idx} lacks {', '.join(missing)}",
+                    path=folder,
+                    fix="copy all four devices' _data.bin and _idx.bin files",
+                )
             out.append(files)
     if not out:
         raise InputError("no MMWCAS capture files (master_0000_data.bin ...)", path=next(iter(folders)))
@@ -139,15 +157,25 @@ class MmwcasReader:
                 raw = self.streams[s][d].read(off, off + fb)
                 if raw.shape[0] < fb:
                     raw = np.concatenate([raw, np.zeros(fb - raw.shape[0], np.uint8)])
-                decode_chirps(raw.view(np.int16).reshape(self.n_chirps, -1), self.layout, self.n_samples,
-                              out=dev[k, :, 4 * d: 4 * d + 4])
+                decode_chirps(
+                    raw.view(np.int16).reshape(self.n_chirps, -1),
+                    self.layout,
+                    self.n_samples,
+                    out=dev[k, :, 4 * d : 4 * d + 4],
+                )
         out = dev[:, :, list(self.rx_order)]
         n_loops = self.n_chirps // self.n_tx
         return out.reshape(n, n_loops, self.n_tx, 16, self.n_samples).reshape(n, n_loops, -1, self.n_samples)
 
 
-def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None, config: Path | None = None,
-                options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
+def open_mmwcas(
+    paths: Sequence[str | Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
     """Open a cascade capture (any of its files, or its folder) as a lazy ADC dataset.
 
     The waveform gives samples, chirps per loop (``n_tx``) and loops; a configuration file
@@ -167,24 +195,30 @@ def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None
     extra = dict(options or {})
     rx_order = tuple(int(r) for r in extra.get("rx_order", opts.pop("rx_order", MMWCAS_RX_ORDER)))
     if sorted(rx_order) != list(range(16)):
-        raise InputError(f"option rx_order must order the 16 cascade receivers 0..15, got {list(rx_order)}",
-                         path=first)
+        raise InputError(
+            f"option rx_order must order the 16 cascade receivers 0..15, got {list(rx_order)}", path=first
+        )
     if waveform is None:
         if config is None:
-            raise InputError("no waveform: the cascade samples need the waveform they were recorded with",
-                             path=first, fix="pass --config (the Studio .json/.lua) or a session [waveform]")
+            raise InputError(
+                "no waveform: the cascade samples need the waveform they were recorded with",
+                path=first,
+                fix="pass --config (the Studio .json/.lua) or a session [waveform]",
+            )
         waveform, _ = read_waveform_config(config)
     tx_order = opts.pop("tx_order", list(range(waveform.n_tx)))
     if len(tx_order) != waveform.n_tx:
-        raise InputError(f"option tx_order names {len(tx_order)} TX but the waveform has "
-                         f"n_tx = {waveform.n_tx}",
-                         path=first)
+        raise InputError(
+            f"option tx_order names {len(tx_order)} TX but the waveform has n_tx = {waveform.n_tx}",
+            path=first,
+        )
     for key in ("scheme", "rx_mask", "rx_slots"):
         opts.pop(key, None)
     layout = Layout.from_options({**opts, "scheme": "iq_pairs", "rx_mask": [0, 1, 2, 3]}, path=first)
     if not layout.is_complex:
-        raise InputError("cascade captures are complex; layout option complex = false does not apply",
-                         path=first)
+        raise InputError(
+            "cascade captures are complex; layout option complex = false does not apply", path=first
+        )
     waveform = waveform.replace(n_rx=16)
     fb = layout.chirp_bytes(waveform.n_samples) * waveform.n_chirps
     streams, offsets, times, valid_frames = [], [], [], []
@@ -199,60 +233,88 @@ def open_mmwcas(paths: Sequence[str | Path], *, waveform: Waveform | None = None
             sizes = recs["size"].astype(np.int64)
             if len(recs) and np.any((sizes != fb) & (sizes != 0)):
                 bad = int(sizes[sizes != fb][0])
-                raise InputError(f"the index lists frames of {bad} bytes but this configuration's frame is "
-                                 f"{fb} "
-                                 f"bytes; {size_diagnosis(bad, waveform.replace(n_rx=4), layout)}", path=data)
+                raise InputError(
+                    f"the index lists frames of {bad} bytes but this configuration's frame is "
+                    f"{fb} "
+                    f"bytes; {size_diagnosis(bad, waveform.replace(n_rx=4), layout)}",
+                    path=data,
+                )
             fits = int(np.count_nonzero(recs["offset"].astype(np.int64) + fb <= size))
             n_ok = min(n_ok, fits)
             dev_streams.append(ByteStream.concatenated([data]))
         n_keep = len(recs) if partial else n_ok
         if n_keep == 0 and len(recs):
-            raise InputError(f"the index lists {len(recs)} frames of {fb} bytes but the data file holds "
-                             f"{sets[0]['master'].stat().st_size} bytes", path=files_of_set["master"],
-                             fix="check the waveform, or pass --partial")
+            raise InputError(
+                f"the index lists {len(recs)} frames of {fb} bytes but the data file holds "
+                f"{sets[0]['master'].stat().st_size} bytes",
+                path=files_of_set["master"],
+                fix="check the waveform, or pass --partial",
+            )
         streams.append(dev_streams)
         offsets.append(recs["offset"][:n_keep].astype(np.int64))
         times.append(recs["timestamp"][:n_keep].astype(np.float64))
         valid_frames.append(np.arange(n_keep) < n_ok)
-    reader = MmwcasReader(streams, offsets, layout, waveform.n_samples, waveform.n_chirps, waveform.n_tx,
-                          rx_order)
+    reader = MmwcasReader(
+        streams, offsets, layout, waveform.n_samples, waveform.n_chirps, waveform.n_tx, rx_order
+    )
     t = np.concatenate(times)
-    unit, time_note = timestamp_unit(t, waveform.frame_period_s, (options or {}).get("timestamp_unit"),
-                                     path=sets[0]["master"])
+    unit, time_note = timestamp_unit(
+        t, waveform.frame_period_s, (options or {}).get("timestamp_unit"), path=sets[0]["master"]
+    )
     t = (t - t[0]) * TIMESTAMP_UNITS[unit] if len(t) else t
     vf = np.concatenate(valid_frames)
     valid = np.repeat(vf[:, None], reader.shape[1], axis=1)
     tx = np.repeat(np.asarray(tx_order), 16)
     rx = np.tile(np.asarray(rx_order), waveform.n_tx)
     all_files = [str(f) for s in sets for f in s.values()]
-    return adc_dataset(lazy_variable(reader), waveform, frame_time_s=t, valid=None if vf.all() else valid,
-                       tx=tx, rx=rx, format="mmwcas", source_files=all_files, iq_order=layout.iq_order,
-                       attrs={**layout.to_attrs(), "n_devices": 4, "rx_order": list(rx_order),
-                              "config_file": str(config) if config else "",
-                              "frame_time_source": f"index file timestamps ({unit}{time_note})"})
+    return adc_dataset(
+        lazy_variable(reader),
+        waveform,
+        frame_time_s=t,
+        valid=None if vf.all() else valid,
+        tx=tx,
+        rx=rx,
+        format="mmwcas",
+        source_files=all_files,
+        iq_order=layout.iq_order,
+        attrs={
+            **layout.to_attrs(),
+            "n_devices": 4,
+            "rx_order": list(rx_order),
+            "config_file": str(config) if config else "",
+            "frame_time_source": f"index file timestamps ({unit}{time_note})",
+        },
+    )
 
 
-def timestamp_unit(ticks: np.ndarray, frame_period_s: float, stated: str | None = None, *,
-                   path: Path | None = None) -> tuple[str, str]:
+def timestamp_unit(
+    ticks: np.ndarray, frame_period_s: float, stated: str | None = None, *, path: Path | None = None
+) -> tuple[str, str]:
     """The unit ("us" or "ns") of cascade index timestamps ``ticks`` (one per frame, in
     order), and a note for the dataset: ``stated`` when given, else the unit whose median
     frame interval is nearer in ratio to ``frame_period_s``."""
     if stated is not None:
         if stated not in TIMESTAMP_UNITS:
-            raise InputError(f"timestamp_unit must be one of {sorted(TIMESTAMP_UNITS)}, got {stated!r}",
-                             path=path)
+            raise InputError(
+                f"timestamp_unit must be one of {sorted(TIMESTAMP_UNITS)}, got {stated!r}", path=path
+            )
         return stated, ", as stated"
     steps = np.diff(np.asarray(ticks, dtype=np.float64))
     if steps.size == 0 or frame_period_s <= 0:
         return "us", ", assumed: too few frames to tell"
     if not np.all(np.isfinite(steps)) or np.any(steps <= 0):
-        raise InputError("the index timestamps do not increase from frame to frame", path=path,
-                         fix="check that the index file belongs to this capture")
+        raise InputError(
+            "the index timestamps do not increase from frame to frame",
+            path=path,
+            fix="check that the index file belongs to this capture",
+        )
     step = float(np.median(steps))
     unit = min(TIMESTAMP_UNITS, key=lambda u: abs(np.log(step * TIMESTAMP_UNITS[u] / frame_period_s)))
     ratio = step * TIMESTAMP_UNITS[unit] / frame_period_s
     note = f", the unit whose frame interval matches the configured {frame_period_s * 1e3:.3g} ms"
     if abs(ratio - 1.0) > 0.2:
-        note = (f", nearest unit: frame interval {step * TIMESTAMP_UNITS[unit] * 1e3:.4g} ms against the "
-                f"configured {frame_period_s * 1e3:.4g} ms")
+        note = (
+            f", nearest unit: frame interval {step * TIMESTAMP_UNITS[unit] * 1e3:.4g} ms against the "
+            f"configured {frame_period_s * 1e3:.4g} ms"
+        )
     return unit, note

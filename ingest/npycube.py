@@ -83,9 +83,14 @@ class NpyCubeReader:
         return np.asarray(a, dtype=np.complex64)
 
 
-def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = None,
-                  config: Path | None = None,
-                  options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
+def open_npy_cube(
+    paths: Sequence[str | Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
     """Open a ``.npy`` cube (see the module docstring) as a lazy ADC dataset."""
     from ingest.tiprofile import read_waveform_config
 
@@ -95,9 +100,12 @@ def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = No
     opts = dict(options or {})
     if waveform is None:
         if config is None:
-            raise InputError("a .npy cube carries no waveform", path=path,
-                             fix="pass --config (SDK .cfg / Studio .lua) or a session [waveform] with its "
-                             "stated parameters")
+            raise InputError(
+                "a .npy cube carries no waveform",
+                path=path,
+                fix="pass --config (SDK .cfg / Studio .lua) or a session [waveform] with its "
+                "stated parameters",
+            )
         waveform, _ = read_waveform_config(config)
     try:
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
@@ -105,8 +113,11 @@ def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = No
         raise InputError(f"not a readable .npy array: {err}", path=path) from None
     dims = tuple(opts.get("dims", _DEFAULT_DIMS.get(arr.ndim, ())))
     if len(dims) != arr.ndim or len(set(dims)) != len(dims) or not set(dims) <= set(ADC_DIMS):
-        raise InputError(f"cannot name the {arr.ndim} axes of shape {arr.shape} as {list(dims)}", path=path,
-                         fix="give option dims, e.g. dims = ['chirp', 'channel', 'sample']")
+        raise InputError(
+            f"cannot name the {arr.ndim} axes of shape {arr.shape} as {list(dims)}",
+            path=path,
+            fix="give option dims, e.g. dims = ['chirp', 'channel', 'sample']",
+        )
     expand = []
     named = list(dims)
     for i, d in enumerate(ADC_DIMS):
@@ -119,8 +130,19 @@ def open_npy_cube(paths: Sequence[str | Path], *, waveform: Waveform | None = No
     reader = NpyCubeReader(path, order, tuple(expand), reinterpret, tuple(arr.shape))
     n_samples = reader.shape[3]
     if n_samples != waveform.n_samples:
-        raise InputError(f"the cube has {n_samples} samples per chirp but the waveform states "
-                         f"{waveform.n_samples}", path=path, fix="check the stated parameters or option dims")
-    return adc_dataset(lazy_variable(reader), waveform, format="npy", source_files=[str(path)],
-                       attrs={"uint16_bits_reinterpreted": int(reinterpret), "source_dims": list(dims),
-                              "config_file": str(config) if config else ""})
+        raise InputError(
+            f"the cube has {n_samples} samples per chirp but the waveform states {waveform.n_samples}",
+            path=path,
+            fix="check the stated parameters or option dims",
+        )
+    return adc_dataset(
+        lazy_variable(reader),
+        waveform,
+        format="npy",
+        source_files=[str(path)],
+        attrs={
+            "uint16_bits_reinterpreted": int(reinterpret),
+            "source_dims": list(dims),
+            "config_file": str(config) if config else "",
+        },
+    )

@@ -30,8 +30,12 @@ __all__ = ["DATA_PORT", "CONFIG_PORT", "DcaPackets", "open_pcap", "read_dca_pack
 
 DATA_PORT = 4098
 CONFIG_PORT = 4096
-_PCAP_MAGIC = {b"\xd4\xc3\xb2\xa1": ("<", 1e-6), b"\xa1\xb2\xc3\xd4": (">", 1e-6),
-               b"\x4d\x3c\xb2\xa1": ("<", 1e-9), b"\xa1\xb2\x3c\x4d": (">", 1e-9)}
+_PCAP_MAGIC = {
+    b"\xd4\xc3\xb2\xa1": ("<", 1e-6),
+    b"\xa1\xb2\xc3\xd4": (">", 1e-6),
+    b"\x4d\x3c\xb2\xa1": ("<", 1e-9),
+    b"\xa1\xb2\x3c\x4d": (">", 1e-9),
+}
 
 
 class DcaPackets:
@@ -46,8 +50,17 @@ class DcaPackets:
         self.time_s: list[float] = []
         self.other = 0  # packets that are not DCA1000 data
 
-    def add(self, index: int, frame: memoryview, file_offset: int, linktype: int, t: float,
-            truncated: bool, path: Path, port: int) -> None:
+    def add(
+        self,
+        index: int,
+        frame: memoryview,
+        file_offset: int,
+        linktype: int,
+        t: float,
+        truncated: bool,
+        path: Path,
+        port: int,
+    ) -> None:
         """Parse one captured link-layer frame; data packets are kept, others counted."""
         payload = _udp_payload(frame, linktype, port, index, path)
         if payload is None:
@@ -55,17 +68,26 @@ class DcaPackets:
             return
         start, length = payload
         if truncated:
-            raise InputError(f"packet {index} (UDP port {port}) was cut short by the capture's snap length; "
-                             "its ADC bytes are incomplete", path=path,
-                             fix="capture with a larger snaplen (-s 0)")
+            raise InputError(
+                f"packet {index} (UDP port {port}) was cut short by the capture's snap length; "
+                "its ADC bytes are incomplete",
+                path=path,
+                fix="capture with a larger snaplen (-s 0)",
+            )
         if length < HEADER_BYTES:
-            raise InputError(f"packet {index} on UDP port {port} holds {length} bytes, fewer than the "
-                             f"{HEADER_BYTES}-byte DCA1000 header: the capture is corrupted", path=path)
+            raise InputError(
+                f"packet {index} on UDP port {port} holds {length} bytes, fewer than the "
+                f"{HEADER_BYTES}-byte DCA1000 header: the capture is corrupted",
+                path=path,
+            )
         seq = struct.unpack_from("<I", frame, start)[0]
-        bc = int.from_bytes(frame[start + 4: start + 10], "little")
+        bc = int.from_bytes(frame[start + 4 : start + 10], "little")
         if bc % 2:
-            raise InputError(f"packet {index} (sequence {seq}) has an odd byte count {bc}: not DCA1000 "
-                             "data or a corrupted capture", path=path)
+            raise InputError(
+                f"packet {index} (sequence {seq}) has an odd byte count {bc}: not DCA1000 "
+                "data or a corrupted capture",
+                path=path,
+            )
         self.seq.append(seq)
         self.byte_count.append(bc)
         self.length.append(length - HEADER_BYTES)
@@ -73,8 +95,9 @@ class DcaPackets:
         self.time_s.append(t)
 
 
-def _udp_payload(frame: memoryview, linktype: int, port: int, index: int,
-                 path: Path) -> tuple[int, int] | None:
+def _udp_payload(
+    frame: memoryview, linktype: int, port: int, index: int, path: Path
+) -> tuple[int, int] | None:
     """(offset, length) of the UDP payload of a datagram to ``port``, else None."""
     n = len(frame)
     if linktype == 1:  # Ethernet
@@ -104,8 +127,11 @@ def _udp_payload(frame: memoryview, linktype: int, port: int, index: int,
             family = struct.unpack_from(">I", frame, 0)[0]
         pos, ethertype = 4, 0x0800 if family == 2 else 0x86DD
     else:
-        raise InputError(f"packet {index} uses link type {linktype}, which radarlab cannot parse", path=path,
-                         fix="capture on an Ethernet interface")
+        raise InputError(
+            f"packet {index} uses link type {linktype}, which radarlab cannot parse",
+            path=path,
+            fix="capture on an Ethernet interface",
+        )
     if ethertype == 0x0800:
         if n < pos + 20:
             return None
@@ -119,9 +145,12 @@ def _udp_payload(frame: memoryview, linktype: int, port: int, index: int,
         if frag & 0x3FFF:
             dst = struct.unpack_from("!H", frame, udp + 2)[0] if frag & 0x1FFF == 0 and n >= udp + 4 else None
             if dst in (None, port):
-                raise InputError(f"packet {index} is an IP fragment of a UDP datagram; radarlab does not "
-                                 "reassemble IP fragments", path=path,
-                                 fix="set the DCA1000 packet size below the MTU")
+                raise InputError(
+                    f"packet {index} is an IP fragment of a UDP datagram; radarlab does not "
+                    "reassemble IP fragments",
+                    path=path,
+                    fix="set the DCA1000 packet size below the MTU",
+                )
             return None
         ip_end = pos + total
     elif ethertype == 0x86DD:
@@ -138,8 +167,11 @@ def _udp_payload(frame: memoryview, linktype: int, port: int, index: int,
         return None
     udp_len = struct.unpack_from("!H", frame, udp + 4)[0]
     if udp_len < 8 or udp + udp_len > max(n, ip_end) or udp_len > ip_end - udp + 1:
-        raise InputError(f"packet {index} has a UDP length of {udp_len} bytes that does not fit its "
-                         f"{n - udp}-byte datagram: the capture is corrupted", path=path)
+        raise InputError(
+            f"packet {index} has a UDP length of {udp_len} bytes that does not fit its "
+            f"{n - udp}-byte datagram: the capture is corrupted",
+            path=path,
+        )
     return udp + 8, min(udp_len - 8, n - udp - 8)
 
 
@@ -158,8 +190,11 @@ def read_dca_packets(path: str | Path, port: int = DATA_PORT) -> DcaPackets:
     elif magic == b"\x0a\x0d\x0d\x0a":
         _read_pcapng(mv, p, out, port)
     else:
-        raise InputError(f"not a pcap or pcapng capture (magic {magic.hex()})", path=p,
-                         fix="record the DCA1000 stream with tcpdump/Wireshark, or pick the right --format")
+        raise InputError(
+            f"not a pcap or pcapng capture (magic {magic.hex()})",
+            path=p,
+            fix="record the DCA1000 stream with tcpdump/Wireshark, or pick the right --format",
+        )
     return out
 
 
@@ -173,13 +208,19 @@ def _read_pcap(mv: memoryview, path: Path, magic: bytes, out: DcaPackets, port: 
     while pos < n:
         index += 1
         if pos + 16 > n:
-            raise InputError(f"packet {index} (record at byte {pos}) has a truncated record header: the "
-                             "capture is corrupted or was cut off", path=path)
+            raise InputError(
+                f"packet {index} (record at byte {pos}) has a truncated record header: the "
+                "capture is corrupted or was cut off",
+                path=path,
+            )
         sec, frac, caplen, origlen = rec.unpack_from(mv, pos)
         if caplen > 0x4000000 or pos + 16 + caplen > n:
-            raise InputError(f"packet {index} (record at byte {pos}) claims {caplen} bytes but only "
-                             f"{n - pos - 16} remain: the capture is corrupted or was cut off", path=path)
-        frame = mv[pos + 16: pos + 16 + caplen]
+            raise InputError(
+                f"packet {index} (record at byte {pos}) claims {caplen} bytes but only "
+                f"{n - pos - 16} remain: the capture is corrupted or was cut off",
+                path=path,
+            )
+        frame = mv[pos + 16 : pos + 16 + caplen]
         out.add(index, frame, pos + 16, linktype, sec + frac * tick, caplen < origlen, path, port)
         pos += 16 + caplen
 
@@ -193,13 +234,16 @@ def _read_pcapng(mv: memoryview, path: Path, out: DcaPackets, port: int) -> None
             raise InputError(f"pcapng block at byte {pos} is truncated", path=path)
         btype = struct.unpack_from(endian + "I", mv, pos)[0]
         if btype == 0x0A0D0D0A:
-            bom = bytes(mv[pos + 8: pos + 12])
+            bom = bytes(mv[pos + 8 : pos + 12])
             endian = "<" if bom == b"\x4d\x3c\x2b\x1a" else ">"
             interfaces = []
         blen = struct.unpack_from(endian + "I", mv, pos + 4)[0]
         if blen < 12 or pos + blen > n:
-            raise InputError(f"pcapng block at byte {pos} (after packet {index}) claims {blen} bytes but "
-                             f"{n - pos} remain: the capture is corrupted or was cut off", path=path)
+            raise InputError(
+                f"pcapng block at byte {pos} (after packet {index}) claims {blen} bytes but "
+                f"{n - pos} remain: the capture is corrupted or was cut off",
+                path=path,
+            )
         body = pos + 8
         if btype == 1:  # interface description
             linktype = struct.unpack_from(endian + "H", mv, body)[0]
@@ -211,7 +255,7 @@ def _read_pcapng(mv: memoryview, path: Path, out: DcaPackets, port: int) -> None
                     break
                 if code == 9 and olen >= 1:  # if_tsresol
                     r = mv[opt + 4]
-                    tick = 2.0 ** -(r & 0x7F) if r & 0x80 else 10.0 ** -r
+                    tick = 2.0 ** -(r & 0x7F) if r & 0x80 else 10.0**-r
                 opt += 4 + olen + (-olen % 4)
             interfaces.append((linktype, tick))
         elif btype in (6, 3):
@@ -225,19 +269,31 @@ def _read_pcapng(mv: memoryview, path: Path, out: DcaPackets, port: int) -> None
                 caplen = min(origlen, blen - 16)
                 data_at = body + 4
             if iface >= len(interfaces):
-                raise InputError(f"packet {index} refers to interface {iface}, which the capture never "
-                                 "described: the capture is corrupted", path=path)
+                raise InputError(
+                    f"packet {index} refers to interface {iface}, which the capture never "
+                    "described: the capture is corrupted",
+                    path=path,
+                )
             if data_at + caplen > pos + blen:
-                raise InputError(f"packet {index} (block at byte {pos}) claims {caplen} captured bytes in a "
-                                 f"{blen}-byte block: the capture is corrupted", path=path)
+                raise InputError(
+                    f"packet {index} (block at byte {pos}) claims {caplen} captured bytes in a "
+                    f"{blen}-byte block: the capture is corrupted",
+                    path=path,
+                )
             linktype, tick = interfaces[iface]
-            frame = mv[data_at: data_at + caplen]
+            frame = mv[data_at : data_at + caplen]
             out.add(index, frame, data_at, linktype, ((hi << 32) | lo) * tick, caplen < origlen, path, port)
         pos += blen
 
 
-def open_pcap(paths: Sequence[str | Path], *, waveform: Waveform | None = None, config: Path | None = None,
-              options: Mapping[str, Any] | None = None, partial: bool = False) -> xr.Dataset:
+def open_pcap(
+    paths: Sequence[str | Path],
+    *,
+    waveform: Waveform | None = None,
+    config: Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    partial: bool = False,
+) -> xr.Dataset:
     """Open packet capture(s) of the DCA1000 data stream as a lazy ADC dataset; ``options``
     may set ``data_port`` (default 4098) besides the layout keys."""
     files = [Path(p) for p in paths]
@@ -261,22 +317,47 @@ def open_pcap(paths: Sequence[str | Path], *, waveform: Waveform | None = None, 
         times += pk.time_s
         other += pk.other
     if not cols[0]:
-        raise InputError(f"the capture holds no DCA1000 data packets on UDP port {port} "
-                         f"({other} other packets)", path=files[0],
-                         fix="capture the card's data port (4098), not only its configuration port (4096)")
+        raise InputError(
+            f"the capture holds no DCA1000 data packets on UDP port {port} ({other} other packets)",
+            path=files[0],
+            fix="capture the card's data port (4098), not only its configuration port (4096)",
+        )
     arrays = [np.asarray(c, np.int64) for c in cols]
     stream, report = stream_from_packets(files, *arrays)
-    attrs = {"config_file": str(cfg) if cfg else "", "data_port": port, "other_packets": other,
-             "capture_start_unix_s": float(min(times))}
-    ds = open_adc_stream(stream, path=files[0], waveform=wf, layout=layout, partial=partial,
-                         format="pcap", source_files=files, report=report, attrs=attrs, always_valid=True)
-    return ds.assign_coords(packet_time_s=("frame", _frame_capture_times(ds, arrays[1], arrays[2], times),
-                                           {"units": "s", "long_name": "capture time of the packet holding "
-                                            "the frame's first byte (s since 1970; NaN where lost)"}))
+    attrs = {
+        "config_file": str(cfg) if cfg else "",
+        "data_port": port,
+        "other_packets": other,
+        "capture_start_unix_s": float(min(times)),
+    }
+    ds = open_adc_stream(
+        stream,
+        path=files[0],
+        waveform=wf,
+        layout=layout,
+        partial=partial,
+        format="pcap",
+        source_files=files,
+        report=report,
+        attrs=attrs,
+        always_valid=True,
+    )
+    return ds.assign_coords(
+        packet_time_s=(
+            "frame",
+            _frame_capture_times(ds, arrays[1], arrays[2], times),
+            {
+                "units": "s",
+                "long_name": "capture time of the packet holding "
+                "the frame's first byte (s since 1970; NaN where lost)",
+            },
+        )
+    )
 
 
-def _frame_capture_times(ds: xr.Dataset, byte_count: np.ndarray, length: np.ndarray,
-                         times: list[float]) -> np.ndarray:
+def _frame_capture_times(
+    ds: xr.Dataset, byte_count: np.ndarray, length: np.ndarray, times: list[float]
+) -> np.ndarray:
     """Capture time of the packet whose payload holds each frame's first byte."""
     order = np.argsort(byte_count, kind="stable")
     bc, ln, t = byte_count[order], length[order], np.asarray(times, float)[order]

@@ -26,9 +26,12 @@ def check_manifest(session: Session, ds: xr.Dataset) -> None:
     that is not the recording's frame count, a ``[waveform]`` whose samples per chirp are not
     the recording's."""
     if session.waveform is not None and is_adc(ds) and ds.sizes["sample"] != session.waveform.n_samples:
-        raise InputError(f"the manifest's waveform says {session.waveform.n_samples} samples per chirp "
-                         f"but the recording has {ds.sizes['sample']}", path=session.manifest,
-                         fix="correct [waveform] n_samples or the recording's layout")
+        raise InputError(
+            f"the manifest's waveform says {session.waveform.n_samples} samples per chirp "
+            f"but the recording has {ds.sizes['sample']}",
+            path=session.manifest,
+            fix="correct [waveform] n_samples or the recording's layout",
+        )
     rec = session.recording
     if session.waveform is not None and rec is not None and rec.waveform_file is not None:
         from ingest.tiprofile import read_waveform_config
@@ -64,25 +67,41 @@ def check_manifest(session: Session, ds: xr.Dataset) -> None:
         )
 
 
-def open_session(session: Session, *, partial: bool = False, chunks: Mapping[str, int] | None = None,
-                 format: str | None = None) -> xr.Dataset:
+def open_session(
+    session: Session,
+    *,
+    partial: bool = False,
+    chunks: Mapping[str, int] | None = None,
+    format: str | None = None,
+) -> xr.Dataset:
     """Open the recording of a validated session, with its activation plan applied."""
     if session.recording is None:
-        raise InputError("the session has no [recording] table", path=session.manifest,
-                         fix="add [recording] with format and files, or use 'radarlab simulate' for a layout")
+        raise InputError(
+            "the session has no [recording] table",
+            path=session.manifest,
+            fix="add [recording] with format and files, or use 'radarlab simulate' for a layout",
+        )
     rec = session.recording
     fmt = format or rec.format
     opener = get_opener(fmt)
-    ds = opener(list(rec.files), waveform=session.waveform, config=rec.waveform_file,
-                options=dict(rec.options), partial=partial)
+    ds = opener(
+        list(rec.files),
+        waveform=session.waveform,
+        config=rec.waveform_file,
+        options=dict(rec.options),
+        partial=partial,
+    )
     check_manifest(session, ds)
     ds = apply_activation(ds, session)
     if "frame" in ds.dims and session.activation:
         n_frames = ds.sizes["frame"]
         first = min((s.start_frame for s in session.activation if s.start_frame is not None), default=0)
         if first >= n_frames:
-            warnings.warn(f"{session.manifest}: the activation plan starts at frame {first} but the "
-                          f"recording has only {n_frames} frames", stacklevel=2)
+            warnings.warn(
+                f"{session.manifest}: the activation plan starts at frame {first} but the "
+                f"recording has only {n_frames} frames",
+                stacklevel=2,
+            )
     if chunks is not None:
         ds = ds.chunk(dict(chunks))
     return ds
@@ -114,14 +133,22 @@ def open_recording(
         session = load_session(p)
         return open_session(session, partial=partial, chunks=chunks, format=format)
     if p.is_dir():
-        raise InputError("a folder without session.toml", path=p,
-                         fix="point at a file, or add a session.toml describing the recording")
+        raise InputError(
+            "a folder without session.toml",
+            path=p,
+            fix="point at a file, or add a session.toml describing the recording",
+        )
     fmt = format or guess_format(p)
     if fmt not in FORMATS:
         raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
     opener = get_opener(fmt)
-    ds = opener([p], waveform=waveform, config=Path(config) if config else None,
-                options=dict(options or {}), partial=partial)
+    ds = opener(
+        [p],
+        waveform=waveform,
+        config=Path(config) if config else None,
+        options=dict(options or {}),
+        partial=partial,
+    )
     if is_adc(ds):
         validate_adc(ds)
     elif "detection" in ds.dims:

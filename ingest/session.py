@@ -48,13 +48,36 @@ __all__ = [
 
 MANIFEST_NAME = "session.toml"
 ENVIRONMENTS = ("anechoic", "field")
-_TOP_KEYS = {"name", "environment", "radar", "description", "recording", "waveform", "receiver",
-             "targets", "interferers", "activation", "simulation", "analysis"}
+_TOP_KEYS = {
+    "name",
+    "environment",
+    "radar",
+    "description",
+    "recording",
+    "waveform",
+    "receiver",
+    "targets",
+    "interferers",
+    "activation",
+    "simulation",
+    "analysis",
+}
 _RECORDING_KEYS = {"format", "files", "waveform_file"}  # + format options passed through
 _RECEIVER_KEYS = ("tx_power_dbm", "tx_gain_dbi", "rx_gain_dbi", "noise_figure_db")
 _TARGET_KEYS = {"name", "rcs_dbsm", "range_m", "azimuth_deg", "velocity_mps", "elevation_deg"}
-_INTERFERER_KEYS = {"id", "array", "range_m", "azimuth_deg", "erp_dbm", "waveform", "emulates",
-                    "boresight_deg", "polarization", "name", "elevation_deg"}
+_INTERFERER_KEYS = {
+    "id",
+    "array",
+    "range_m",
+    "azimuth_deg",
+    "erp_dbm",
+    "waveform",
+    "emulates",
+    "boresight_deg",
+    "polarization",
+    "name",
+    "elevation_deg",
+}
 _ACTIVATION_KEYS = {"start_frame", "start_time_s", "active"}
 
 
@@ -183,8 +206,9 @@ class Session:
                 return itf
         raise KeyError(interferer_id)
 
-    def active_sets(self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None
-                    ) -> list[tuple[int, ...]]:
+    def active_sets(
+        self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None
+    ) -> list[tuple[int, ...]]:
         """The set of active interferer ids for each frame (empty before the first step).
 
         Steps are applied in order of their start; a step given by time is matched against
@@ -198,8 +222,11 @@ class Session:
                 on = frames >= step.start_frame
             else:
                 if times is None:
-                    raise InputError("the activation plan is given in time but the data has no frame times",
-                                     path=self.manifest, fix="use start_frame in [[activation]]")
+                    raise InputError(
+                        "the activation plan is given in time but the data has no frame times",
+                        path=self.manifest,
+                        fix="use start_frame in [[activation]]",
+                    )
                 on = times >= float(step.start_time_s)  # type: ignore[arg-type]
             for i in np.flatnonzero(on):
                 out[i] = step.active
@@ -222,8 +249,11 @@ def find_manifest(path: str | Path) -> Path:
     if p.is_dir():
         m = p / MANIFEST_NAME
         if not m.is_file():
-            raise InputError(f"no {MANIFEST_NAME} in this folder", path=p,
-                             fix="point at a session folder or its session.toml")
+            raise InputError(
+                f"no {MANIFEST_NAME} in this folder",
+                path=p,
+                fix="point at a session folder or its session.toml",
+            )
         return m.resolve()
     if not p.is_file():
         raise InputError("no such file or folder", path=p)
@@ -252,9 +282,17 @@ class _Problems:
     def add(self, key: str, message: str) -> None:
         self.items.append(f"{key}: {message}")
 
-    def number(self, table: Mapping[str, Any], key: str, path: str, *, required: bool = True,
-               default: float | None = None, positive: bool = False, minimum: float | None = None
-               ) -> float | None:
+    def number(
+        self,
+        table: Mapping[str, Any],
+        key: str,
+        path: str,
+        *,
+        required: bool = True,
+        default: float | None = None,
+        positive: bool = False,
+        minimum: float | None = None,
+    ) -> float | None:
         if key not in table:
             if required:
                 self.add(f"{path}.{key}", "missing")
@@ -310,7 +348,7 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
         else:
             fmt = rec.get("format")
             if not isinstance(fmt, str):
-                p.add("recording.format", "missing (e.g. format = \"dca1000\")")
+                p.add("recording.format", 'missing (e.g. format = "dca1000")')
             else:
                 from ingest.formats import FORMATS
 
@@ -356,8 +394,10 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
     if not isinstance(rx_table, dict):
         p.add("receiver", "must be a table")
     else:
-        values = {k: p.number(rx_table, k, "receiver", required=False, default=getattr(receiver, k))
-                  for k in _RECEIVER_KEYS}
+        values = {
+            k: p.number(rx_table, k, "receiver", required=False, default=getattr(receiver, k))
+            for k in _RECEIVER_KEYS
+        }
         extra = {k: v for k, v in rx_table.items() if k not in _RECEIVER_KEYS}
         receiver = Receiver(**values, extra=extra)  # type: ignore[arg-type]
 
@@ -396,8 +436,11 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
         wf = it.get("waveform", "LRR")
         if isinstance(wf, str):
             if wf.upper() not in RADAR_TYPES:
-                p.add(f"{key}.waveform", f"unknown preset {wf!r} (known: {', '.join(RADAR_TYPES)}, "
-                      "or an inline table of waveform keys)")
+                p.add(
+                    f"{key}.waveform",
+                    f"unknown preset {wf!r} (known: {', '.join(RADAR_TYPES)}, "
+                    "or an inline table of waveform keys)",
+                )
         elif isinstance(wf, dict):
             _waveform_from_table(wf, f"{key}.waveform", p)
         else:
@@ -423,8 +466,21 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
         bore = p.number(it, "boresight_deg", key, required=False, default=0.0)
         el = p.number(it, "elevation_deg", key, required=False, default=0.0)
         if rng_m is not None and erp is not None:
-            interferers.append(Interferer(iid, rng_m, az, erp, wf, array, emulates, bore,  # type: ignore[arg-type]
-                                          str(pol), str(it.get("name", "")), el))  # type: ignore[arg-type]
+            interferers.append(
+                Interferer(
+                    iid,
+                    rng_m,
+                    az,
+                    erp,
+                    wf,
+                    array,
+                    emulates,
+                    bore,  # type: ignore[arg-type]
+                    str(pol),
+                    str(it.get("name", "")),
+                    el,
+                )
+            )  # type: ignore[arg-type]
     ids = [it.id for it in interferers]
     dup = sorted({x for x in ids if ids.count(x) > 1})
     if dup:
@@ -439,8 +495,9 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
             continue
         p.unknown(st, _ACTIVATION_KEYS, key)
         active = st.get("active", [])
-        if not isinstance(active, list) or not all(isinstance(a, int) and not isinstance(a, bool)
-                                                   for a in active):
+        if not isinstance(active, list) or not all(
+            isinstance(a, int) and not isinstance(a, bool) for a in active
+        ):
             p.add(f"{key}.active", "must be a list of interferer ids")
             active = []
         unknown = [a for a in active if a not in known]
@@ -474,10 +531,19 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
     if p.items:
         raise ManifestError(manifest, p.items)
     return Session(
-        root=root, manifest=manifest, name=name, environment=str(environment), radar=radar,
-        recording=recording, waveform=waveform, receiver=receiver, targets=tuple(targets),
-        interferers=tuple(interferers), activation=tuple(activation),
-        simulation=dict(data.get("simulation", {})), analysis=dict(data.get("analysis", {})),
+        root=root,
+        manifest=manifest,
+        name=name,
+        environment=str(environment),
+        radar=radar,
+        recording=recording,
+        waveform=waveform,
+        receiver=receiver,
+        targets=tuple(targets),
+        interferers=tuple(interferers),
+        activation=tuple(activation),
+        simulation=dict(data.get("simulation", {})),
+        analysis=dict(data.get("analysis", {})),
         description=str(data.get("description", "")),
     )
 
@@ -491,12 +557,21 @@ def apply_activation(ds: xr.Dataset, session: Session) -> xr.Dataset:
         frame = ds["frame"].values
         t = ds["frame_time_s"].values if "frame_time_s" in ds.variables else None
         counts = session.active_count(frame, t)
-        attrs_act = {"units": "1", "long_name": "active interferers",
-                     "comment": "from the session's activation plan"}
+        attrs_act = {
+            "units": "1",
+            "long_name": "active interferers",
+            "comment": "from the session's activation plan",
+        }
         out = out.assign_coords(active_interferers=("frame", counts, attrs_act))
     attrs = dict(out.attrs)
-    attrs.update({"session": session.name, "environment": session.environment, "radar": session.radar,
-                  "session_manifest": str(session.manifest)})
+    attrs.update(
+        {
+            "session": session.name,
+            "environment": session.environment,
+            "radar": session.radar,
+            "session_manifest": str(session.manifest),
+        }
+    )
     return out.assign_attrs(attrs)
 
 
@@ -527,8 +602,12 @@ def write_session(data: Mapping[str, Any], path: str | Path) -> Path:
     from radarlab.io import atomic_path
 
     lines: list[str] = []
-    scalars = {k: v for k, v in data.items() if not isinstance(v, Mapping | list)
-               or (isinstance(v, list) and not (v and isinstance(v[0], Mapping)))}
+    scalars = {
+        k: v
+        for k, v in data.items()
+        if not isinstance(v, Mapping | list)
+        or (isinstance(v, list) and not (v and isinstance(v[0], Mapping)))
+    }
     for k, v in scalars.items():
         lines.append(f"{k} = {_toml_value(v)}")
 

@@ -25,8 +25,15 @@ class ByteStream:
     ``file_index``/``file_offsets`` where each segment's bytes live; segments are sorted by
     stream offset and do not overlap."""
 
-    def __init__(self, paths: Sequence[str | Path | ByteStream], starts: np.ndarray, lengths: np.ndarray,
-                 file_index: np.ndarray, file_offsets: np.ndarray, size: int | None = None):
+    def __init__(
+        self,
+        paths: Sequence[str | Path | ByteStream],
+        starts: np.ndarray,
+        lengths: np.ndarray,
+        file_index: np.ndarray,
+        file_offsets: np.ndarray,
+        size: int | None = None,
+    ):
         # a source is a file, or another stream (packets laid over concatenated rollover files)
         self.paths = [p if isinstance(p, ByteStream) else Path(p) for p in paths]
         order = np.argsort(starts, kind="stable")
@@ -51,8 +58,14 @@ class ByteStream:
         sizes = np.array([Path(p).stat().st_size for p in paths], np.int64)
         starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         keep = sizes > 0
-        return cls(paths, starts[keep], sizes[keep], np.arange(len(paths))[keep],
-                   np.zeros(int(keep.sum()), np.int64), size=int(sizes.sum()))
+        return cls(
+            paths,
+            starts[keep],
+            sizes[keep],
+            np.arange(len(paths))[keep],
+            np.zeros(int(keep.sum()), np.int64),
+            size=int(sizes.sum()),
+        )
 
     def _source(self, i: int, offset: int, n: int) -> np.ndarray:
         """``n`` bytes of source ``i`` from ``offset``, read with ``pread`` so that only the
@@ -106,7 +119,7 @@ class ByteStream:
             if b <= a:
                 continue
             off = int(self.file_offsets[i] + a - self.starts[i])
-            out[a - start: b - start] = self._source(int(self.file_index[i]), off, b - a)
+            out[a - start : b - start] = self._source(int(self.file_index[i]), off, b - a)
         return out
 
     def gather(self, positions: np.ndarray, width: int, block: int = 1 << 20) -> np.ndarray:
@@ -122,7 +135,7 @@ class ByteStream:
             inside = np.nonzero((positions >= self.starts[i]) & (positions + width <= self.ends[i]))[0]
             mm = self._map(int(self.file_index[i]))
             for b0 in range(0, len(inside), block):
-                rows = inside[b0: b0 + block]
+                rows = inside[b0 : b0 + block]
                 offs = positions[rows] - self.starts[i] + self.file_offsets[i]
                 for j in range(width):
                     out[rows, j] = mm[offs + j]
@@ -151,9 +164,14 @@ class ByteStream:
         return out
 
 
-def stream_from_packets(paths: Sequence[str | Path], seq: np.ndarray, byte_count: np.ndarray,
-                        length: np.ndarray, file_index: np.ndarray, file_offset: np.ndarray
-                        ) -> tuple[ByteStream, dict[str, int]]:
+def stream_from_packets(
+    paths: Sequence[str | Path],
+    seq: np.ndarray,
+    byte_count: np.ndarray,
+    length: np.ndarray,
+    file_index: np.ndarray,
+    file_offset: np.ndarray,
+) -> tuple[ByteStream, dict[str, int]]:
     """Reassemble DCA1000 packets by their byte count (the 48-bit count of payload bytes sent
     before each packet), not by their order or by assuming frames align to packets.
 
@@ -187,6 +205,11 @@ def stream_from_packets(paths: Sequence[str | Path], seq: np.ndarray, byte_count
     useq = np.unique(seq)
     lost_packets = int(useq[-1] - useq[0] + 1 - len(useq)) if len(useq) else 0
     lost_bytes = sum(b - a for a, b in stream.holes())
-    report = {"packets": int(n), "lost_packets": lost_packets, "lost_bytes": int(lost_bytes),
-              "out_of_order_packets": out_of_order, "duplicate_packets": int(duplicates)}
+    report = {
+        "packets": int(n),
+        "lost_packets": lost_packets,
+        "lost_bytes": int(lost_bytes),
+        "out_of_order_packets": out_of_order,
+        "duplicate_packets": int(duplicates),
+    }
     return stream, report

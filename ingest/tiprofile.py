@@ -53,19 +53,40 @@ def _scheme_for_device(name: str) -> str | None:
     return "four_lane" if m.group(1) in _FOUR_LANE_DEVICES else "two_lane"
 
 
-def waveform_from_params(*, start_ghz: float, idle_us: float, adc_start_us: float, ramp_end_us: float,
-                         slope_mhz_per_us: float, n_samples: int, sample_rate_ksps: float,
-                         chirps_per_loop: int, n_loops: int, periodicity_ms: float, n_rx: int,
-                         complex_if: bool, path: str | Path, name: str = "") -> Waveform:
+def waveform_from_params(
+    *,
+    start_ghz: float,
+    idle_us: float,
+    adc_start_us: float,
+    ramp_end_us: float,
+    slope_mhz_per_us: float,
+    n_samples: int,
+    sample_rate_ksps: float,
+    chirps_per_loop: int,
+    n_loops: int,
+    periodicity_ms: float,
+    n_rx: int,
+    complex_if: bool,
+    path: str | Path,
+    name: str = "",
+) -> Waveform:
     """A waveform from TI's units (GHz, us, MHz/us, ksps, ms)."""
     try:
         return Waveform(
-            carrier_hz=start_ghz * 1e9, slope_hz_per_s=slope_mhz_per_us * 1e12,
-            sample_rate_hz=sample_rate_ksps * 1e3, n_samples=int(n_samples),
-            chirp_duration_s=ramp_end_us * 1e-6, pri_s=(idle_us + ramp_end_us) * 1e-6,
-            n_chirps=int(chirps_per_loop * n_loops), frame_rate_hz=1e3 / periodicity_ms,
-            n_rx=max(1, int(n_rx)), n_tx=int(chirps_per_loop), adc_start_s=adc_start_us * 1e-6,
-            complex_if=complex_if, name=name)
+            carrier_hz=start_ghz * 1e9,
+            slope_hz_per_s=slope_mhz_per_us * 1e12,
+            sample_rate_hz=sample_rate_ksps * 1e3,
+            n_samples=int(n_samples),
+            chirp_duration_s=ramp_end_us * 1e-6,
+            pri_s=(idle_us + ramp_end_us) * 1e-6,
+            n_chirps=int(chirps_per_loop * n_loops),
+            frame_rate_hz=1e3 / periodicity_ms,
+            n_rx=max(1, int(n_rx)),
+            n_tx=int(chirps_per_loop),
+            adc_start_s=adc_start_us * 1e-6,
+            complex_if=complex_if,
+            name=name,
+        )
     except ValueError as err:
         raise InputError(f"the configuration does not state a valid waveform: {err}", path=path) from None
 
@@ -97,8 +118,11 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
 
     def one(name: str) -> list[str]:
         if name not in cmds:
-            raise InputError(f"the SDK profile has no {name} command", path=path,
-                             fix=f"add the {name} line the device was configured with")
+            raise InputError(
+                f"the SDK profile has no {name} command",
+                path=path,
+                fix=f"add the {name} line the device was configured with",
+            )
         return cmds[name][-1]
 
     def nums(args: list[str], n: int, name: str) -> list[float]:
@@ -110,8 +134,11 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
             raise InputError(f"{name} has a non-numeric argument: {' '.join(args)}", path=path) from None
 
     if "advFrameCfg" in cmds or "subFrameCfg" in cmds:
-        raise InputError("advanced frame configurations (advFrameCfg/subFrameCfg) are not supported",
-                         path=path, fix="use a profile with frameCfg")
+        raise InputError(
+            "advanced frame configurations (advFrameCfg/subFrameCfg) are not supported",
+            path=path,
+            fix="use a profile with frameCfg",
+        )
     prof = nums(one("profileCfg"), 14, "profileCfg")
     frame = nums(one("frameCfg"), 5, "frameCfg")
     chan = nums(one("channelCfg"), 2, "channelCfg")
@@ -125,16 +152,20 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
     slots = list(range(chirp_start, chirp_end + 1))
     missing = [i for i in slots if i not in chirps]
     if missing:
-        raise InputError(f"frameCfg uses chirps {chirp_start}..{chirp_end} but chirpCfg defines none for "
-                         f"{missing}", path=path)
+        raise InputError(
+            f"frameCfg uses chirps {chirp_start}..{chirp_end} but chirpCfg defines none for {missing}",
+            path=path,
+        )
     rx_mask = _bits(int(chan[0]))
     fmt = int(adc[1])
     mode = {0: "real", 1: "complex1x", 2: "complex2x"}.get(fmt)
     if mode is None:
-        raise InputError(f"adcCfg output format {fmt} is unknown (0 real, 1 complex 1x, 2 complex 2x)",
-                         path=path)
+        raise InputError(
+            f"adcCfg output format {fmt} is unknown (0 real, 1 complex 1x, 2 complex 2x)", path=path
+        )
     options: dict[str, Any] = {
-        "complex_mode": mode, "rx_mask": rx_mask,
+        "complex_mode": mode,
+        "rx_mask": rx_mask,
         "tx_order": [_tx_of(chirps[i], k) for k, i in enumerate(slots)],
         "adc_bits": {0: 12, 1: 14, 2: 16}.get(int(adc[0]), 16),
     }
@@ -145,24 +176,41 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
         if mode != "real":
             options["iq_order"] = "QI" if int(buf[2]) == 1 else "IQ"
         if (int(buf[1]) == 1) != (mode == "real"):
-            raise InputError(f"contradictory profile: adcCfg says {mode} but adcbufCfg says "
-                             f"{'real' if int(buf[1]) == 1 else 'complex'}", path=path)
+            raise InputError(
+                f"contradictory profile: adcCfg says {mode} but adcbufCfg says "
+                f"{'real' if int(buf[1]) == 1 else 'complex'}",
+                path=path,
+            )
     if "lvdsStreamCfg" in cmds:
         lvds = nums(one("lvdsStreamCfg"), 4, "lvdsStreamCfg")
         if int(lvds[1]) == 1:
-            raise InputError("lvdsStreamCfg enables the HSI header in the LVDS stream; radarlab reads "
-                             "header-less ADC streams only", path=path,
-                             fix="record with lvdsStreamCfg -1 0 1 0")
+            raise InputError(
+                "lvdsStreamCfg enables the HSI header in the LVDS stream; radarlab reads "
+                "header-less ADC streams only",
+                path=path,
+                fix="record with lvdsStreamCfg -1 0 1 0",
+            )
         if int(lvds[2]) != 1:
             raise InputError(f"lvdsStreamCfg data format {int(lvds[2])} is not raw ADC data (1)", path=path)
     scheme = _scheme_for_device(platform) if platform else None
     if scheme:
         options["scheme"] = scheme
     wf = waveform_from_params(
-        start_ghz=prof[1], idle_us=prof[2], adc_start_us=prof[3], ramp_end_us=prof[4],
-        slope_mhz_per_us=prof[7], n_samples=int(prof[9]), sample_rate_ksps=prof[10],
-        chirps_per_loop=len(slots), n_loops=n_loops, periodicity_ms=periodicity, n_rx=len(rx_mask),
-        complex_if=mode != "real", path=path, name=path.stem)
+        start_ghz=prof[1],
+        idle_us=prof[2],
+        adc_start_us=prof[3],
+        ramp_end_us=prof[4],
+        slope_mhz_per_us=prof[7],
+        n_samples=int(prof[9]),
+        sample_rate_ksps=prof[10],
+        chirps_per_loop=len(slots),
+        n_loops=n_loops,
+        periodicity_ms=periodicity,
+        n_rx=len(rx_mask),
+        complex_if=mode != "real",
+        path=path,
+        name=path.stem,
+    )
     return wf, options
 
 
@@ -258,17 +306,21 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
     slots = list(range(int(frame[0]), int(frame[1]) + 1))
     missing = [i for i in slots if i not in chirps]
     if missing:
-        raise InputError(f"ar1.FrameConfig uses chirps {slots[0]}..{slots[-1]} but ar1.ChirpConfig defines "
-                         f"none for {missing}", path=path)
+        raise InputError(
+            f"ar1.FrameConfig uses chirps {slots[0]}..{slots[-1]} but ar1.ChirpConfig defines "
+            f"none for {missing}",
+            path=path,
+        )
     rx_mask = [r for r in range(4) if int(chan[3 + r])]
     fmt = int(chan[8])
     mode = {0: "real", 1: "complex1x", 2: "complex2x"}.get(fmt)
     if mode is None:
-        raise InputError(f"ar1.ChanNAdcConfig ADC format {fmt} is unknown "
-                         "(0 real, 1 complex 1x, 2 complex 2x)",
-                         path=path)
+        raise InputError(
+            f"ar1.ChanNAdcConfig ADC format {fmt} is unknown (0 real, 1 complex 1x, 2 complex 2x)", path=path
+        )
     options: dict[str, Any] = {
-        "complex_mode": mode, "rx_mask": rx_mask,
+        "complex_mode": mode,
+        "rx_mask": rx_mask,
         "tx_order": [_tx_of(chirps[i], k) for k, i in enumerate(slots)],
         "adc_bits": {0: 12, 1: 14, 2: 16}.get(int(chan[7]), 16),
     }
@@ -283,10 +335,21 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
         if scheme:
             options["scheme"] = scheme
     wf = waveform_from_params(
-        start_ghz=prof[1], idle_us=prof[2], adc_start_us=prof[3], ramp_end_us=prof[4],
-        slope_mhz_per_us=prof[11], n_samples=int(prof[13]), sample_rate_ksps=prof[14],
-        chirps_per_loop=len(slots), n_loops=int(frame[3]), periodicity_ms=float(frame[4]),
-        n_rx=len(rx_mask), complex_if=mode != "real", path=path, name=path.stem)
+        start_ghz=prof[1],
+        idle_us=prof[2],
+        adc_start_us=prof[3],
+        ramp_end_us=prof[4],
+        slope_mhz_per_us=prof[11],
+        n_samples=int(prof[13]),
+        sample_rate_ksps=prof[14],
+        chirps_per_loop=len(slots),
+        n_loops=int(frame[3]),
+        periodicity_ms=float(frame[4]),
+        n_rx=len(rx_mask),
+        complex_if=mode != "real",
+        path=path,
+        name=path.stem,
+    )
     return wf, options
 
 
@@ -344,8 +407,11 @@ def _read_json(path: Path) -> tuple[Waveform, dict[str, Any]]:
             candidate = path.parent / Path(used.replace("\\", "/")).name
             if candidate.exists() and candidate != path:
                 return _read_json(candidate)
-            raise InputError(f"the setup file points at {used!r}, which is not beside it", path=path,
-                             fix=f"copy {Path(used.replace(chr(92), '/')).name} next to {path.name}")
+            raise InputError(
+                f"the setup file points at {used!r}, which is not beside it",
+                path=path,
+                fix=f"copy {Path(used.replace(chr(92), '/')).name} next to {path.name}",
+            )
         raise InputError("no rlProfileCfg_t in the JSON: not an mmWave Studio configuration", path=path)
     prof = _find(data, "rlProfileCfg_t")
     frame = _find(data, "rlFrameCfg_t")
@@ -358,24 +424,39 @@ def _read_json(path: Path) -> tuple[Waveform, dict[str, Any]]:
         return _num(_find(prof, key), key, path)
 
     fmt_table = _find(adc, "fmt") or adc
-    fmt = int(_num(_find(fmt_table, "b2AdcOutFmt") if _find(fmt_table, "b2AdcOutFmt") is not None else 1,
-                   "b2AdcOutFmt", path))
+    fmt = int(
+        _num(
+            _find(fmt_table, "b2AdcOutFmt") if _find(fmt_table, "b2AdcOutFmt") is not None else 1,
+            "b2AdcOutFmt",
+            path,
+        )
+    )
     mode = {0: "real", 1: "complex1x", 2: "complex2x"}.get(fmt, "complex1x")
-    bits = int(_num(_find(fmt_table, "b2AdcBits") if _find(fmt_table, "b2AdcBits") is not None else 2,
-                    "b2AdcBits", path))
+    bits = int(
+        _num(
+            _find(fmt_table, "b2AdcBits") if _find(fmt_table, "b2AdcBits") is not None else 2,
+            "b2AdcBits",
+            path,
+        )
+    )
     rx_en = int(_num(_find(chan, "rxChannelEn") or 15, "rxChannelEn", path))
     chirps: dict[int, int] = {}
     for c in _find_all(data, "rlChirpCfg_t"):
         if isinstance(c, dict):
             mask = int(_num(_find(c, "txEnable"), "txEnable", path))
-            for idx in range(int(_num(_find(c, "chirpStartIdx"), "chirpStartIdx", path)),
-                             int(_num(_find(c, "chirpEndIdx"), "chirpEndIdx", path)) + 1):
+            for idx in range(
+                int(_num(_find(c, "chirpStartIdx"), "chirpStartIdx", path)),
+                int(_num(_find(c, "chirpEndIdx"), "chirpEndIdx", path)) + 1,
+            ):
                 chirps[idx] = mask
     start = int(_num(_find(frame, "chirpStartIdx"), "chirpStartIdx", path))
     end = int(_num(_find(frame, "chirpEndIdx"), "chirpEndIdx", path))
     slots = list(range(start, end + 1))
-    options: dict[str, Any] = {"complex_mode": mode, "rx_mask": _bits(rx_en),
-                               "adc_bits": {0: 12, 1: 14, 2: 16}.get(bits, 16)}
+    options: dict[str, Any] = {
+        "complex_mode": mode,
+        "rx_mask": _bits(rx_en),
+        "adc_bits": {0: 12, 1: 14, 2: 16}.get(bits, 16),
+    }
     if all(i in chirps for i in slots):
         options["tx_order"] = [_tx_of(chirps[i], k) for k, i in enumerate(slots)]
     swap = _find(data, "iqSwapSel")
@@ -385,13 +466,21 @@ def _read_json(path: Path) -> tuple[Waveform, dict[str, Any]]:
     if lanes is not None:
         options["scheme"] = "four_lane" if len(_bits(int(_num(lanes, "laneEn", path)))) == 4 else "two_lane"
     wf = waveform_from_params(
-        start_ghz=p("startFreqConst_GHz"), idle_us=p("idleTimeConst_usec"),
-        adc_start_us=p("adcStartTimeConst_usec"), ramp_end_us=p("rampEndTime_usec"),
-        slope_mhz_per_us=p("freqSlopeConst_MHz_usec"), n_samples=int(p("numAdcSamples")),
-        sample_rate_ksps=p("digOutSampleRate"), chirps_per_loop=len(slots),
+        start_ghz=p("startFreqConst_GHz"),
+        idle_us=p("idleTimeConst_usec"),
+        adc_start_us=p("adcStartTimeConst_usec"),
+        ramp_end_us=p("rampEndTime_usec"),
+        slope_mhz_per_us=p("freqSlopeConst_MHz_usec"),
+        n_samples=int(p("numAdcSamples")),
+        sample_rate_ksps=p("digOutSampleRate"),
+        chirps_per_loop=len(slots),
         n_loops=int(_num(_find(frame, "numLoops"), "numLoops", path)),
         periodicity_ms=_num(_find(frame, "framePeriodicity_msec"), "framePeriodicity_msec", path),
-        n_rx=len(options["rx_mask"]), complex_if=mode != "real", path=path, name=path.stem)
+        n_rx=len(options["rx_mask"]),
+        complex_if=mode != "real",
+        path=path,
+        name=path.stem,
+    )
     return wf, options
 
 

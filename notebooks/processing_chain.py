@@ -29,13 +29,13 @@
 # `radarlab process` computes.
 
 # %% tags=["parameters"]
-session = "auto"   # a session folder or session.toml; "auto": the first bundled ADC fixture, else simulate
-n_frames = 6       # frames to simulate (simulation only)
-n_chirps = 512     # chirps per frame (simulation only; Radar A has 512)
-seed = 3           # simulation seed (3: all three interfered frames are hit)
-channel = 0        # channel shown in the single-channel maps
-max_frames = 8     # frames with maps in the rerun view
-figure_dpi = 100   # resolution of the inline figures
+session = "auto"  # a session folder or session.toml; "auto": the first bundled ADC fixture, else simulate
+n_frames = 6  # frames to simulate (simulation only)
+n_chirps = 512  # chirps per frame (simulation only; Radar A has 512)
+seed = 3  # simulation seed (3: all three interfered frames are hit)
+channel = 0  # channel shown in the single-channel maps
+max_frames = 8  # frames with maps in the rerun view
+figure_dpi = 100  # resolution of the inline figures
 
 # %%
 # %matplotlib inline
@@ -68,8 +68,11 @@ def bundled_adc_session():
         return None
     for manifest in sorted(roots[0].glob("*/session.toml")):
         s = load_session(manifest)
-        if s.recording is not None and FORMATS.get(s.recording.format) and \
-                FORMATS[s.recording.format].kind in ("adc", "any"):
+        if (
+            s.recording is not None
+            and FORMATS.get(s.recording.format)
+            and FORMATS[s.recording.format].kind in ("adc", "any")
+        ):
             return manifest
     return None
 
@@ -102,8 +105,9 @@ if ds is None:
     layout = preset_layout("anechoic")
     ids = frozenset(p.id for p in layout.interferers)
     half = max(1, n_frames // 2)
-    layout = dataclasses.replace(layout, activation=((0, frozenset()), (half, ids)),
-                                 n_frames=n_frames).with_chirps(n_chirps)
+    layout = dataclasses.replace(
+        layout, activation=((0, frozenset()), (half, ids)), n_frames=n_frames
+    ).with_chirps(n_chirps)
     rng = np.random.default_rng(seed)
     ds = simulate_adc(layout.host, build_scene(layout, rng), n_frames=n_frames, rng=rng)
     setup = layout
@@ -121,16 +125,21 @@ print("active interferers per frame:", ds["active_interferers"].values)
 
 # %%
 result = process(ds, config, target_ranges_m=target_ranges_m)
-i_clean, i_hit = pick_compare_frames(ds["active_interferers"].values, result["noise_floor_db"].values,
-                                     complete_frames(ds))  # frames with lost chirps only as a last resort
+i_clean, i_hit = pick_compare_frames(
+    ds["active_interferers"].values, result["noise_floor_db"].values, complete_frames(ds)
+)  # frames with lost chirps only as a last resort
 i_clean = 0 if i_clean is None else i_clean
 i_hit = ds.sizes["frame"] - 1 if i_hit is None else i_hit
-clean, hit = (frame_maps(ds.isel(frame=[i]), config, channel=channel, target_ranges_m=target_ranges_m)[0]
-              for i in (i_clean, i_hit))
+clean, hit = (
+    frame_maps(ds.isel(frame=[i]), config, channel=channel, target_ranges_m=target_ranges_m)[0]
+    for i in (i_clean, i_hit)
+)
 scales = map_scales(clean)  # fixed colour limits from the clean frame: noise floor + 60 dB
-print(f"clean frame {clean.frame}: noise floor {clean.noise_floor_db:.1f} dB; "
-      f"interfered frame {hit.frame} ({hit.active_interferers} on): {hit.noise_floor_db:.1f} dB; "
-      f"rise {hit.noise_floor_db - clean.noise_floor_db:.1f} dB")
+print(
+    f"clean frame {clean.frame}: noise floor {clean.noise_floor_db:.1f} dB; "
+    f"interfered frame {hit.frame} ({hit.active_interferers} on): {hit.noise_floor_db:.1f} dB; "
+    f"rise {hit.noise_floor_db - clean.noise_floor_db:.1f} dB"
+)
 
 # %% [markdown]
 # ## Step 1 — raw samples: the time–chirp map
@@ -159,8 +168,10 @@ frame_ds = ds.isel(frame=[i_hit]).load()
 profile = range_fft(frame_ds, window=config.range_window)
 by_hand_db = 20 * np.log10(np.abs(profile.isel(frame=0, channel=channel).values) + 1e-30)
 # float32 arithmetic: equal to a few thousandths of a dB (the largest gaps sit in the deepest nulls)
-print(f"range FFT by hand vs chain's range profile: max difference "
-      f"{np.abs(by_hand_db - hit.range_chirp_db.values).max():.4f} dB")
+print(
+    f"range FFT by hand vs chain's range profile: max difference "
+    f"{np.abs(by_hand_db - hit.range_chirp_db.values).max():.4f} dB"
+)
 # the median over range of each chirp is its noise level (the few target bins do not move it)
 per_chirp_db = hit.range_chirp_db.median("range").values
 rise = per_chirp_db - np.median(clean.range_chirp_db.median("range").values)
@@ -181,8 +192,10 @@ fig
 
 # %%
 rd_db = to_db(noncoherent_integration(doppler_fft(profile, window=config.doppler_window), dim="channel"))
-print(f"Doppler FFT by hand vs chain's range–Doppler map: max difference "
-      f"{np.abs(rd_db.isel(frame=0).values - hit.range_doppler_db.values).max():.4f} dB")
+print(
+    f"Doppler FFT by hand vs chain's range–Doppler map: max difference "
+    f"{np.abs(rd_db.isel(frame=0).values - hit.range_doppler_db.values).max():.4f} dB"
+)
 
 fig = Figure(figsize=(12, 4), layout="constrained")
 for ax, maps, title in zip(fig.subplots(1, 2), (clean, hit), ("interference-free", "interfered")):
@@ -211,12 +224,16 @@ noise_floor_figure(result)
 # %%
 snr = result["reference_snr_db"].values if "reference_snr_db" in result else None
 detections = detections_of(result)
-counts = np.bincount(np.searchsorted(result["frame"].values, detections["detection_frame"].values),
-                     minlength=result.sizes["frame"])
+counts = np.bincount(
+    np.searchsorted(result["frame"].values, detections["detection_frame"].values),
+    minlength=result.sizes["frame"],
+)
 for k, f in enumerate(result["frame"].values):
     ref = "" if snr is None else ", reference SNR " + ", ".join(f"{v:.1f} dB" for v in snr[k])
-    print(f"frame {f}: {int(result['active_interferers'].values[k])} on, noise floor "
-          f"{result['noise_floor_db'].values[k]:.1f} dB, {counts[k]} detections{ref}")
+    print(
+        f"frame {f}: {int(result['active_interferers'].values[k])} on, noise floor "
+        f"{result['noise_floor_db'].values[k]:.1f} dB, {counts[k]} detections{ref}"
+    )
 
 # %% [markdown]
 # The set-up seen from above, with the detections of the interfered frame coloured by SNR.
@@ -239,8 +256,10 @@ import rerun as rr
 from radarlab.viz.rerun import ViewOptions, default_blueprint, log_dataset
 
 if importlib.util.find_spec("rerun_notebook") is None:
-    print("rerun_notebook is not installed: skipping the inline viewer "
-          "(run `radarlab view PATH` for the native or web viewer)")
+    print(
+        "rerun_notebook is not installed: skipping the inline viewer "
+        "(run `radarlab view PATH` for the native or web viewer)"
+    )
 else:
     rec = rr.RecordingStream("radarlab", recording_id="processing-chain-notebook")
     rec.notebook_show(width=1100, height=700)  # the widget shows what is logged from here on

@@ -152,23 +152,36 @@ def adc_dataset(
         "frame": ("frame", frame_arr, {"units": "1", "long_name": "frame number"}),
         "frame_time_s": ("frame", t, {"units": "s", "long_name": "frame start time"}),
         "chirp": ("chirp", np.arange(n_chirp), {"units": "1"}),
-        "chirp_time_s": ("chirp", np.arange(n_chirp) * chirp_period_s,
-                         {"units": "s", "long_name": "chirp (TDM loop) start within the frame"}),
+        "chirp_time_s": (
+            "chirp",
+            np.arange(n_chirp) * chirp_period_s,
+            {"units": "s", "long_name": "chirp (TDM loop) start within the frame"},
+        ),
         "channel": ("channel", np.arange(n_channel), {"units": "1", "long_name": "virtual channel"}),
         "tx": ("channel", tx_arr.astype(np.int32), {"units": "1", "long_name": "transmitter"}),
         "rx": ("channel", rx_arr.astype(np.int32), {"units": "1", "long_name": "receiver"}),
         "sample": ("sample", np.arange(n_sample), {"units": "1"}),
-        "fast_time_s": ("sample", waveform.adc_start_s + np.arange(n_sample) / waveform.sample_rate_hz,
-                        {"units": "s", "long_name": "time after ramp start"}),
-        "active_interferers": ("frame", act, {"units": "1", "long_name": "active interferers",
-                                              "comment": "-1 where unknown"}),
+        "fast_time_s": (
+            "sample",
+            waveform.adc_start_s + np.arange(n_sample) / waveform.sample_rate_hz,
+            {"units": "s", "long_name": "time after ramp start"},
+        ),
+        "active_interferers": (
+            "frame",
+            act,
+            {"units": "1", "long_name": "active interferers", "comment": "-1 where unknown"},
+        ),
     }
     if valid is not None:
         if tuple(np.shape(valid)) != (n_frame, n_chirp):
-            raise SchemaError(f"valid must have shape (frame, chirp) = {(n_frame, n_chirp)}, "
-                              f"got {np.shape(valid)}")
-        coords["valid"] = (("frame", "chirp"), np.asarray(valid, dtype=bool),
-                           {"units": "1", "long_name": "chirp holds received data"})
+            raise SchemaError(
+                f"valid must have shape (frame, chirp) = {(n_frame, n_chirp)}, got {np.shape(valid)}"
+            )
+        coords["valid"] = (
+            ("frame", "chirp"),
+            np.asarray(valid, dtype=bool),
+            {"units": "1", "long_name": "chirp holds received data"},
+        )
     all_attrs: dict[str, Any] = {
         **waveform.to_attrs(),
         "radar": str(radar),
@@ -245,11 +258,16 @@ def validate_adc(ds: xr.Dataset) -> xr.Dataset:
     if ds.attrs["source"] not in SOURCES:
         raise SchemaError(f"attribute 'source' must be one of {SOURCES}, got {ds.attrs['source']!r}")
     for key, value in ds.attrs.items():
-        if isinstance(value, float | np.floating) and not key.endswith(_UNIT_SUFFIXES) and key not in (
-            "complex_if",
-        ) and not key.endswith(("_ratio", "_fraction", "_bits", "_count")):
-            raise SchemaError(f"attribute {key!r} is a physical number without a unit suffix "
-                              f"(name it e.g. {key}_hz, {key}_s, {key}_db)")
+        if (
+            isinstance(value, float | np.floating)
+            and not key.endswith(_UNIT_SUFFIXES)
+            and key not in ("complex_if",)
+            and not key.endswith(("_ratio", "_fraction", "_bits", "_count"))
+        ):
+            raise SchemaError(
+                f"attribute {key!r} is a physical number without a unit suffix "
+                f"(name it e.g. {key}_hz, {key}_s, {key}_db)"
+            )
     waveform_of(ds)
     _check_unit_attrs(ds)
     return ds
@@ -301,8 +319,9 @@ def detection_dataset(
     }
     for key, value in optional.items():
         if key not in DETECTION_OPTIONAL:
-            raise SchemaError(f"unknown detection column {key!r}; known optional columns: "
-                              f"{', '.join(DETECTION_OPTIONAL)}")
+            raise SchemaError(
+                f"unknown detection column {key!r}; known optional columns: {', '.join(DETECTION_OPTIONAL)}"
+            )
         cols[key] = _as_array(key, value, n, np.float64)
     frames = np.unique(det_frame) if frame is None else _as_array("frame", frame, None, np.int64)
     if np.any(np.diff(frames) <= 0):

@@ -113,8 +113,12 @@ def thermal_noise_power_w(
 ) -> np.ndarray | float:
     """k T0 F B, W."""
     f = 10.0 ** (_finite("noise_figure_db", noise_figure_db) / 10.0)
-    return _out(BOLTZMANN_J_PER_K * _positive("temperature_k", temperature_k) * f
-                * _positive("bandwidth_hz", bandwidth_hz))
+    return _out(
+        BOLTZMANN_J_PER_K
+        * _positive("temperature_k", temperature_k)
+        * f
+        * _positive("bandwidth_hz", bandwidth_hz)
+    )
 
 
 def max_range_m(

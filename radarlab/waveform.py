@@ -241,8 +241,16 @@ class Waveform:
 
         Raises ``ValueError`` naming the missing or unknown key.
         """
-        required = ("carrier_hz", "slope_hz_per_s", "sample_rate_hz", "n_samples", "chirp_duration_s",
-                    "pri_s", "n_chirps", "frame_rate_hz")
+        required = (
+            "carrier_hz",
+            "slope_hz_per_s",
+            "sample_rate_hz",
+            "n_samples",
+            "chirp_duration_s",
+            "pri_s",
+            "n_chirps",
+            "frame_rate_hz",
+        )
         missing = [k for k in required if k not in attrs]
         if missing:
             raise ValueError(f"waveform is missing {', '.join(missing)}")
@@ -318,12 +326,42 @@ class RadarTypeSpec:
 _US = 1e-6
 _MHZ_PER_US = 1e12
 RADAR_TYPES: dict[str, RadarTypeSpec] = {
-    "LRR": RadarTypeSpec("LRR", (18 * _US, 20 * _US), (9 * _MHZ_PER_US, 11 * _MHZ_PER_US),
-                         (14 * _US, 16 * _US), (77e9, 81e9), (256, 512), (25.0, 30.0), 12, 10.0, 14.0),
-    "SRR": RadarTypeSpec("SRR", (22 * _US, 27 * _US), (27 * _MHZ_PER_US, 33 * _MHZ_PER_US),
-                         (15 * _US, 20 * _US), (77e9, 81e9), (128, 256), (25.0, 30.0), 8, 10.0, 12.8),
-    "SBZA": RadarTypeSpec("SBZA", (30 * _US, 35 * _US), (35 * _MHZ_PER_US, 39 * _MHZ_PER_US),
-                          (20 * _US, 25 * _US), (77e9, 81e9), (128, 256), (25.0, 30.0), 4, 10.0, 12.8),
+    "LRR": RadarTypeSpec(
+        "LRR",
+        (18 * _US, 20 * _US),
+        (9 * _MHZ_PER_US, 11 * _MHZ_PER_US),
+        (14 * _US, 16 * _US),
+        (77e9, 81e9),
+        (256, 512),
+        (25.0, 30.0),
+        12,
+        10.0,
+        14.0,
+    ),
+    "SRR": RadarTypeSpec(
+        "SRR",
+        (22 * _US, 27 * _US),
+        (27 * _MHZ_PER_US, 33 * _MHZ_PER_US),
+        (15 * _US, 20 * _US),
+        (77e9, 81e9),
+        (128, 256),
+        (25.0, 30.0),
+        8,
+        10.0,
+        12.8,
+    ),
+    "SBZA": RadarTypeSpec(
+        "SBZA",
+        (30 * _US, 35 * _US),
+        (35 * _MHZ_PER_US, 39 * _MHZ_PER_US),
+        (20 * _US, 25 * _US),
+        (77e9, 81e9),
+        (128, 256),
+        (25.0, 30.0),
+        4,
+        10.0,
+        12.8,
+    ),
 }
 #: The paper's anechoic interferers are ultra-short-range radars running "waveforms consistent
 #: with the simulation settings": SRR ramps, transmitted on one 10 dBm element at a time through
@@ -364,8 +402,15 @@ def draw_waveform(
     fc = rng.uniform(f_lo, f_top) if carrier_hz is None else float(carrier_hz)
     n_samples = max(1, int(math.floor(t_c * sample_rate_hz * (1 - 1e-9))))
     return Waveform(
-        carrier_hz=fc, slope_hz_per_s=slope, sample_rate_hz=sample_rate_hz, n_samples=n_samples,
-        chirp_duration_s=t_c, pri_s=pri, n_chirps=n_chirps, frame_rate_hz=fps, n_rx=n_rx,
+        carrier_hz=fc,
+        slope_hz_per_s=slope,
+        sample_rate_hz=sample_rate_hz,
+        n_samples=n_samples,
+        chirp_duration_s=t_c,
+        pri_s=pri,
+        n_chirps=n_chirps,
+        frame_rate_hz=fps,
+        n_rx=n_rx,
         name=spec.name,
     )
 

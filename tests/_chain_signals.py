@@ -9,9 +9,18 @@ from radarlab.physics import SPEED_OF_LIGHT_M_PER_S
 from radarlab.waveform import Waveform
 
 
-def point_target(wf: Waveform, *, range_m: float, velocity_mps: float = 0.0, azimuth_deg: float = 0.0,
-                 n_channels: int = 1, amplitude: float = 1.0, n_frames: int = 1,
-                 chirp_period_s: float | None = None, spacing_wavelengths: float = 0.5) -> np.ndarray:
+def point_target(
+    wf: Waveform,
+    *,
+    range_m: float,
+    velocity_mps: float = 0.0,
+    azimuth_deg: float = 0.0,
+    n_channels: int = 1,
+    amplitude: float = 1.0,
+    n_frames: int = 1,
+    chirp_period_s: float | None = None,
+    spacing_wavelengths: float = 0.5,
+) -> np.ndarray:
     """(frame, chirp, channel, sample) complex64 echo of one point target."""
     t = wf.adc_start_s + np.arange(wf.n_samples) / wf.sample_rate_hz
     period = wf.pri_s if chirp_period_s is None else chirp_period_s
@@ -27,5 +36,7 @@ def point_target(wf: Waveform, *, range_m: float, velocity_mps: float = 0.0, azi
 def complex_noise(rng: np.random.Generator, shape: tuple[int, ...], power: float = 1.0) -> np.ndarray:
     """Circular complex Gaussian noise of mean power ``power`` per sample, complex64."""
     scale = np.sqrt(power / 2.0)
-    return (scale * (rng.standard_normal(shape, dtype=np.float32)
-                     + 1j * rng.standard_normal(shape, dtype=np.float32))).astype(np.complex64)
+    return (
+        scale
+        * (rng.standard_normal(shape, dtype=np.float32) + 1j * rng.standard_normal(shape, dtype=np.float32))
+    ).astype(np.complex64)

@@ -36,7 +36,9 @@ def images(tbl: pa.Table) -> list[np.ndarray]:
 
 def points(tbl: pa.Table) -> list[np.ndarray]:
     """Points2D positions, one (N, 2) array per row."""
-    return [np.asarray(p, dtype=np.float32).reshape(-1, 2) for p in tbl.column("Points2D:positions").to_pylist()]
+    return [
+        np.asarray(p, dtype=np.float32).reshape(-1, 2) for p in tbl.column("Points2D:positions").to_pylist()
+    ]
 
 
 def scalars(tbl: pa.Table) -> np.ndarray:
@@ -57,6 +59,8 @@ def blueprint_views(reader) -> dict[str, tuple[str, str]]:
         if path.startswith("/view/") and path.count("/") == 2:
             tbl = table(store, path)
             origin = tbl.column("ViewBlueprint:space_origin").to_pylist()[0][0]
-            views[origin] = (tbl.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
-                             tbl.column("ViewBlueprint:display_name").to_pylist()[0][0])
+            views[origin] = (
+                tbl.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                tbl.column("ViewBlueprint:display_name").to_pylist()[0][0],
+            )
     return views

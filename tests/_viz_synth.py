@@ -10,14 +10,32 @@ from radarlab.datasets import adc_dataset
 from radarlab.physics import SPEED_OF_LIGHT_M_PER_S
 from radarlab.waveform import Waveform
 
-SMALL = Waveform(carrier_hz=77e9, slope_hz_per_s=26e12, sample_rate_hz=25e6, n_samples=64,
-                 chirp_duration_s=3.0e-6, pri_s=4.0e-6, n_chirps=32, frame_rate_hz=15.0, n_rx=2,
-                 name="small")
+SMALL = Waveform(
+    carrier_hz=77e9,
+    slope_hz_per_s=26e12,
+    sample_rate_hz=25e6,
+    n_samples=64,
+    chirp_duration_s=3.0e-6,
+    pri_s=4.0e-6,
+    n_chirps=32,
+    frame_rate_hz=15.0,
+    n_rx=2,
+    name="small",
+)
 
 
-def synth_adc(rng: np.random.Generator, *, n_frames: int = 4, waveform: Waveform = SMALL,
-              target_ranges_m=(10.0, 25.0), target_amplitude: float = 0.5, noise_sigma: float = 0.05,
-              interfered_frames=(2, 3), hit_chirps=(5, 6, 19), burst_amplitude: float = 2.0):
+def synth_adc(
+    rng: np.random.Generator,
+    *,
+    n_frames: int = 4,
+    waveform: Waveform = SMALL,
+    target_ranges_m=(10.0, 25.0),
+    target_amplitude: float = 0.5,
+    noise_sigma: float = 0.05,
+    interfered_frames=(2, 3),
+    hit_chirps=(5, 6, 19),
+    burst_amplitude: float = 2.0,
+):
     """An ADC dataset (source "simulation"); ``active_interferers`` is 1 on the interfered
     frames, 0 elsewhere. Returns ``(ds, hit_chirps)``."""
     w = waveform
@@ -38,7 +56,7 @@ def synth_adc(rng: np.random.Generator, *, n_frames: int = 4, waveform: Waveform
         for k, c in enumerate(hit_chirps):
             f0 = w.sample_rate_hz * (0.9 + 0.4 * k)  # start frequency: the burst centre moves with k
             beat = f0 + alpha_m * t
-            burst = burst_amplitude * np.exp(1j * 2 * np.pi * (f0 * t + 0.5 * alpha_m * t ** 2))
+            burst = burst_amplitude * np.exp(1j * 2 * np.pi * (f0 * t + 0.5 * alpha_m * t**2))
             burst = np.where((beat >= 0) & (beat < w.sample_rate_hz), burst, 0)
             cube[f, c] += burst[None, :].astype(np.complex64)
     act = np.zeros(n_frames, dtype=np.int32)

@@ -11,8 +11,11 @@ from analyses.compare import agreement
 
 
 def _curve(values, n_active):
-    return xr.DataArray(np.asarray(values, dtype=float), dims="step",
-                        coords={"step": np.arange(len(values)), "n_active": ("step", n_active)})
+    return xr.DataArray(
+        np.asarray(values, dtype=float),
+        dims="step",
+        coords={"step": np.arange(len(values)), "n_active": ("step", n_active)},
+    )
 
 
 def test_difference_max_mean_and_verdict():

@@ -15,8 +15,17 @@ from radarlab.errors import InputError
 from radarlab.physics import SPEED_OF_LIGHT_M_PER_S
 from radarlab.waveform import Waveform
 
-WF = Waveform(carrier_hz=76.889e9, slope_hz_per_s=26e12, sample_rate_hz=25e6, n_samples=128,
-              chirp_duration_s=18.88e-6, pri_s=27.4e-6, n_chirps=64, frame_rate_hz=15.0, n_rx=2)
+WF = Waveform(
+    carrier_hz=76.889e9,
+    slope_hz_per_s=26e12,
+    sample_rate_hz=25e6,
+    n_samples=128,
+    chirp_duration_s=18.88e-6,
+    pri_s=27.4e-6,
+    n_chirps=64,
+    frame_rate_hz=15.0,
+    n_rx=2,
+)
 
 
 def _session(rise_db: float, rng, active=None, target_m=20.0, amplitude=0.4):

@@ -17,8 +17,12 @@ from radarlab.waveform import RADAR_A
 
 def _per_frame(values, active, name="noise_floor_db"):
     values = np.asarray(values, dtype=float)
-    return xr.DataArray(values, dims="frame", name=name,
-                        coords={"frame": np.arange(values.size), "active_interferers": ("frame", active)})
+    return xr.DataArray(
+        values,
+        dims="frame",
+        name=name,
+        coords={"frame": np.arange(values.size), "active_interferers": ("frame", active)},
+    )
 
 
 def test_three_db_in_half_the_frames_is_a_three_db_step():
@@ -65,9 +69,16 @@ def test_no_interference_free_step_is_a_clear_error():
 
 def test_snr_loss_and_seen_fraction():
     snr = np.array([[20.0, 10.0], [20.0, 10.0], [17.0, np.nan], [15.0, 8.0]])
-    da = xr.DataArray(snr, dims=("frame", "target"),
-                      coords={"frame": np.arange(4), "active_interferers": ("frame", [0, 0, 5, 5]),
-                              "target": ["cr60", "cr180"], "target_range_m": ("target", [60.0, 180.0])})
+    da = xr.DataArray(
+        snr,
+        dims=("frame", "target"),
+        coords={
+            "frame": np.arange(4),
+            "active_interferers": ("frame", [0, 0, 5, 5]),
+            "target": ["cr60", "cr180"],
+            "target_range_m": ("target", [60.0, 180.0]),
+        },
+    )
     out = snr_steps(da)
     assert out["snr_db"].sel(target="cr60").values == pytest.approx([20.0, 16.0])
     assert out["snr_loss_db"].sel(target="cr60").values == pytest.approx([0.0, 4.0])
@@ -84,7 +95,7 @@ def test_predicted_range_follows_the_fourth_root():
     assert loss == pytest.approx(0.312, abs=5e-4)  # the paper's 31 %
     assert np.isnan(r.values[2])
     # a target of 20 dB at 60 m with a 10 dB detection threshold: 60 * 10^(10/40)
-    assert clean_max_range_m(60.0, 20.0, 10.0) == pytest.approx(60.0 * 10 ** 0.25)
+    assert clean_max_range_m(60.0, 20.0, 10.0) == pytest.approx(60.0 * 10**0.25)
     with pytest.raises(ValueError):
         predicted_max_range(loss, -1.0)
 
@@ -100,9 +111,16 @@ def _radar_b_rates():
     rate[n >= 12, 4] = 0.1
     rate[n == 13, 4] = 0.6  # one lucky step does not bring the target back for good
     rate[n >= 20, 2:4] = 0.2
-    return xr.DataArray(rate, dims=("step", "target"),
-                        coords={"step": n, "n_active": ("step", n), "target_range_m": ("target", ranges),
-                                "target": [f"cr{int(r)}" for r in ranges]})
+    return xr.DataArray(
+        rate,
+        dims=("step", "target"),
+        coords={
+            "step": n,
+            "n_active": ("step", n),
+            "target_range_m": ("target", ranges),
+            "target": [f"cr{int(r)}" for r in ranges],
+        },
+    )
 
 
 def test_measured_range_and_degradation_of_the_180_m_target():
@@ -121,13 +139,16 @@ def test_measured_range_and_degradation_of_the_180_m_target():
 
 
 def test_detection_rate_and_false_detections_per_step():
-    detected = xr.DataArray([[True, True], [True, False], [False, False], [True, False]],
-                            dims=("frame", "target"),
-                            coords={"frame": np.arange(4), "active_interferers": ("frame", [0, 0, 4, 4])})
+    detected = xr.DataArray(
+        [[True, True], [True, False], [False, False], [True, False]],
+        dims=("frame", "target"),
+        coords={"frame": np.arange(4), "active_interferers": ("frame", [0, 0, 4, 4])},
+    )
     rate = detection_rate_steps(detected)
     assert rate.values.tolist() == [[1.0, 0.5], [0.5, 0.0]]
-    fa = false_detections_steps(xr.DataArray([0, 2, 5, 0], dims="frame",
-                                             coords={"active_interferers": ("frame", [0, 0, 4, 4])}))
+    fa = false_detections_steps(
+        xr.DataArray([0, 2, 5, 0], dims="frame", coords={"active_interferers": ("frame", [0, 0, 4, 4])})
+    )
     assert fa["false_per_frame"].values.tolist() == [1.0, 2.5]
     assert fa["frames_with_false"].values.tolist() == [0.5, 0.5]
 
@@ -146,14 +167,14 @@ def test_similarity_of_slopes_to_radar_a():
     # radar A sweeps 76.889-77.38 GHz; a 27 MHz/us x 17.5 us SRR ramp starting in 77-80.53 GHz
     # overlaps it when it starts below 77.38 GHz: (77.38 - 77) / (81 - 0.4725 - 77)
     p_srr = (RADAR_A.carrier_hz + 26e12 * 18.88e-6 - 77e9) / (81e9 - 27e12 * 17.5e-6 - 77e9)
-    assert sims[3] == pytest.approx(1.0 * p_srr)                  # SRR spans 27-33: 26 is 1 MHz/us away
-    assert sims[1] < 0.05                                        # LRR: 10 MHz/us, rarely in band
+    assert sims[3] == pytest.approx(1.0 * p_srr)  # SRR spans 27-33: 26 is 1 MHz/us away
+    assert sims[1] < 0.05  # LRR: 10 MHz/us, rarely in band
     assert sims[2] == 1.0
 
 
 def test_extra_loss_of_similar_waveforms():
     n = np.arange(31)
-    m = np.clip(n - 20, 0, None)                 # interferers 21-30 are similar
+    m = np.clip(n - 20, 0, None)  # interferers 21-30 are similar
     c = 0.12
     loss = 10 * np.log10(1 + c * (n - m)) + np.where(m > 0, 3.0, 0.0)
     loss_da = xr.DataArray(loss, dims="step", coords={"step": n, "n_active": ("step", n)})

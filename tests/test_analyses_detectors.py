@@ -14,12 +14,18 @@ def _maps(rng, rise_db=10.0, target_db=25.0):
     act = np.r_[[0] * 10, [5] * 10]
     mean = np.where(act > 0, 10 ** (rise_db / 10), 1.0)[:, None, None]
     p = rng.exponential(1.0, (n_frame, n_dop, n_rng)) * mean
-    p[:, 16, 40] += 10 ** (target_db / 10)            # static target at 20 m
+    p[:, 16, 40] += 10 ** (target_db / 10)  # static target at 20 m
     coords = {"frame": np.arange(n_frame), "active_interferers": ("frame", act)}
-    rd = xr.DataArray(10 * np.log10(p), dims=("frame", "doppler", "range"),
-                      coords={**coords, "range_m": ("range", np.arange(n_rng) * 0.5),
-                              "velocity_mps": ("doppler", (np.arange(n_dop) - 16) * 0.1)},
-                      attrs={"units": "dB", "n_looks": 1})
+    rd = xr.DataArray(
+        10 * np.log10(p),
+        dims=("frame", "doppler", "range"),
+        coords={
+            **coords,
+            "range_m": ("range", np.arange(n_rng) * 0.5),
+            "velocity_mps": ("doppler", (np.arange(n_dop) - 16) * 0.1),
+        },
+        attrs={"units": "dB", "n_looks": 1},
+    )
     floor = xr.DataArray(10 * np.log10(mean[:, 0, 0]), dims="frame", coords=coords)
     return rd, floor, n_dop * n_rng
 
@@ -38,7 +44,7 @@ def test_cfar_holds_false_alarms_while_the_fixed_threshold_floods(rng):
     assert out.attrs["fixed_level_db"] == pytest.approx(fixed_margin_db(1e-4))
     steps = detector_steps(out)
     fa = steps["det_false_per_frame"]
-    expected = 1e-4 * n_cells                        # 0.41 false cells per frame at the design P_fa
+    expected = 1e-4 * n_cells  # 0.41 false cells per frame at the design P_fa
     assert fa.sel(detector="ca_cfar").values.max() < 5 * expected + 1
     assert fa.sel(detector="fixed").values[0] < 5 * expected + 1
     # 10 dB up, the fixed level is 9.64 dB over the clean mean: exp(-0.92 * 10 / 10) ~ 40 % of cells
@@ -54,4 +60,4 @@ def test_a_weak_target_is_lost_by_cfar_when_the_floor_rises(rng):
     # clean: 18 dB over a ~9.7 dB CFAR level; 15 dB up: 3 dB over the local noise
     assert rate.isel(target=0).values[0] == 1.0
     assert rate.isel(target=0).values[1] < 0.3
-    assert rate.isel(target=1).values.max() <= 0.2   # nothing at 50 m
+    assert rate.isel(target=1).values.max() <= 0.2  # nothing at 50 m

@@ -17,10 +17,17 @@ TARGETS = [Target("cr20", 10.0, 20.0, 0.0), Target("cr40", 10.0, 40.0, 10.0)]
 
 def _dets(frame, r, az, snr, *, frames=None, vel=None, active=None):
     n = len(frame)
-    return detection_dataset(frame, time_s=np.asarray(frame) * 0.1, range_m=r, azimuth_deg=az,
-                             velocity_mps=np.zeros(n) if vel is None else vel, snr_db=snr, frame=frames,
-                             frame_time_s=None if frames is None else np.asarray(frames) * 0.1,
-                             active_interferers=active)
+    return detection_dataset(
+        frame,
+        time_s=np.asarray(frame) * 0.1,
+        range_m=r,
+        azimuth_deg=az,
+        velocity_mps=np.zeros(n) if vel is None else vel,
+        snr_db=snr,
+        frame=frames,
+        frame_time_s=None if frames is None else np.asarray(frames) * 0.1,
+        active_interferers=active,
+    )
 
 
 def test_gates_strongest_detection_and_other_detections():
@@ -34,7 +41,9 @@ def test_gates_strongest_detection_and_other_detections():
     a = associate_targets(ds, TARGETS, range_tol_m=1.0, azimuth_tol_deg=5.0)
     assert a["detected"].dims == ("frame", "target")
     np.testing.assert_array_equal(a["target"], ["cr20", "cr40"])
-    np.testing.assert_array_equal(a["detected"], [[True, True], [False, False], [False, False], [False, True]])
+    np.testing.assert_array_equal(
+        a["detected"], [[True, True], [False, False], [False, False], [False, True]]
+    )
     # frame 0: two detections in cr20's gate, the stronger (33 dB at 19.6 m) is the target's
     np.testing.assert_allclose(a["snr_db"], [[33, 15], [np.nan, np.nan], [np.nan, np.nan], [np.nan, 14]])
     np.testing.assert_allclose(a["range_m"].sel(target="cr20")[0], 19.6)
@@ -46,7 +55,10 @@ def test_gates_strongest_detection_and_other_detections():
 
 
 def test_overlapping_gates_go_to_the_nearest_target():
-    targets = [{"name": "a", "range_m": 10.0, "azimuth_deg": 0.0}, {"name": "b", "range_m": 11.0, "azimuth_deg": 0.0}]
+    targets = [
+        {"name": "a", "range_m": 10.0, "azimuth_deg": 0.0},
+        {"name": "b", "range_m": 11.0, "azimuth_deg": 0.0},
+    ]
     ds = _dets([0, 0], [10.4, 10.6], [0.0, 0.0], [20.0, 21.0])
     a = associate_targets(ds, targets, range_tol_m=1.0, azimuth_tol_deg=3.0)
     np.testing.assert_allclose(a["range_m"].values, [[10.4, 10.6]])
@@ -64,8 +76,14 @@ def test_azimuth_difference_wraps_and_velocity_gate():
 
 
 def test_feeds_the_per_step_curves():
-    ds = _dets([0, 1, 2, 2, 3], [20.0, 20.1, 33.0, 20.0, 50.0], [0, 0, 0, 0, 0], [30, 29, 10, 18, 9],
-               frames=[0, 1, 2, 3], active=[0, 0, 2, 2])
+    ds = _dets(
+        [0, 1, 2, 2, 3],
+        [20.0, 20.1, 33.0, 20.0, 50.0],
+        [0, 0, 0, 0, 0],
+        [30, 29, 10, 18, 9],
+        frames=[0, 1, 2, 3],
+        active=[0, 0, 2, 2],
+    )
     a = associate_targets(ds, TARGETS[:1])
     rate = detection_rate_steps(a["detected"])
     np.testing.assert_allclose(rate.values[:, 0], [1.0, 0.5])

@@ -32,8 +32,11 @@ def test_plane_wave_lands_at_its_azimuth(theta_deg):
 def test_channels_are_put_in_virtual_array_order():
     x = point_target(WF, range_m=30.0, azimuth_deg=25.0, n_channels=8)[0, 0, :, :]  # (channel, sample)
     perm = np.array([3, 0, 7, 1, 6, 2, 5, 4])
-    da = xr.DataArray(x[perm], dims=("channel", "sample"),
-                      coords={"tx": ("channel", np.zeros(8, int)), "rx": ("channel", perm)})
+    da = xr.DataArray(
+        x[perm],
+        dims=("channel", "sample"),
+        coords={"tx": ("channel", np.zeros(8, int)), "rx": ("channel", perm)},
+    )
     spec = angle_fft(da, n_fft=128)
     az = int(np.abs(spec.values).sum(axis=-1).argmax())
     assert float(spec.azimuth_deg[az]) == pytest.approx(25.0, abs=1.0)

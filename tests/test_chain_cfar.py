@@ -38,6 +38,7 @@ def test_ca_threshold_factor_known_values():
         a16 = cfar_threshold_factor(n, p, n_looks=16)
         beta = a16 / n
         from scipy import special
+
         assert special.betaincc(16, 16 * n, beta / (1 + beta)) == pytest.approx(p, rel=1e-8)
     assert os_pfa(os_threshold_factor(24, 18, 1e-4), 24, 18) == pytest.approx(1e-4, rel=1e-9)
 
@@ -140,7 +141,7 @@ def test_noise_rise_cfar_stays_at_design_fixed_threshold_explodes(rng):
     assert fa_fixed_clean == pytest.approx(pfa, rel=0.2)
     assert fa_cfar_raised == pytest.approx(pfa, rel=0.2)
     # exp(-ln(1/pfa) / 10^0.6) = pfa^(1/3.98) ~ 0.099: about three orders of magnitude more
-    assert fa_fixed_raised == pytest.approx(pfa ** (10 ** -0.6), rel=0.05)
+    assert fa_fixed_raised == pytest.approx(pfa ** (10**-0.6), rel=0.05)
     assert fa_fixed_raised / fa_cfar_raised > 300
 
 

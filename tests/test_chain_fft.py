@@ -103,7 +103,7 @@ def test_lazy_input_stays_lazy_and_equals_eager(rng):
 
 
 def test_noise_scaling_keeps_white_noise_power(rng):
-    x = (rng.standard_normal((64, 4, WF.n_samples)) + 1j * rng.standard_normal((64, 4, WF.n_samples)))
+    x = rng.standard_normal((64, 4, WF.n_samples)) + 1j * rng.standard_normal((64, 4, WF.n_samples))
     rd = doppler_fft(range_fft(x.astype(np.complex64), WF), WF)
     assert float(np.mean(np.abs(rd.values) ** 2)) == pytest.approx(2.0, rel=0.01)
 

@@ -43,8 +43,9 @@ def test_noise_floor_reads_ktfb_and_estimators_agree(noise_cube):
 
 
 def test_noise_floor_ignores_a_strong_target(noise_cube):
-    target = point_target(WF, range_m=40.0, velocity_mps=6.0, n_channels=4, n_frames=2,
-                          amplitude=0.3 * np.sqrt(KTFB_W))
+    target = point_target(
+        WF, range_m=40.0, velocity_mps=6.0, n_channels=4, n_frames=2, amplitude=0.3 * np.sqrt(KTFB_W)
+    )
     power = rd_power(noise_cube + target)
     peak_snr = 10 * np.log10(float(power.max()) / KTFB_W)
     assert peak_snr > 30
@@ -59,10 +60,14 @@ def test_noise_floor_ignores_a_strong_target(noise_cube):
 
 
 def test_noise_cells_avoid_zero_doppler_edges_and_targets():
-    rd = xr.DataArray(np.ones((8, 100)), dims=("doppler", "range"),
-                      coords={"doppler": np.arange(8) - 4, "range_m": ("range", np.arange(100) * 0.5)})
-    mask = noise_cell_mask(rd, exclude_range_m=[20.0], guard_m=1.0, exclude_zero_doppler_bins=1,
-                           edge_fraction=0.05).values
+    rd = xr.DataArray(
+        np.ones((8, 100)),
+        dims=("doppler", "range"),
+        coords={"doppler": np.arange(8) - 4, "range_m": ("range", np.arange(100) * 0.5)},
+    )
+    mask = noise_cell_mask(
+        rd, exclude_range_m=[20.0], guard_m=1.0, exclude_zero_doppler_bins=1, edge_fraction=0.05
+    ).values
     assert not mask[3:6].any() and mask[2].any() and mask[6].any()  # bins -1, 0, 1 excluded
     assert not mask[:, :5].any() and not mask[:, 95:].any()
     assert not mask[:, 38:43].any() and mask[0, 37] and mask[0, 43]
@@ -79,8 +84,9 @@ def test_reference_snr_known_answer(rng):
     bin_m = SPEED_OF_LIGHT_M_PER_S * WF.sample_rate_hz / (2 * WF.slope_hz_per_s * WF.n_samples)
     r = 100 * bin_m  # on a bin centre, static: zero Doppler
     a = 0.05
-    x = point_target(WF, range_m=r, n_channels=4, amplitude=a) + complex_noise(rng, (1, WF.n_chirps, 4,
-                                                                                     WF.n_samples))
+    x = point_target(WF, range_m=r, n_channels=4, amplitude=a) + complex_noise(
+        rng, (1, WF.n_chirps, 4, WF.n_samples)
+    )
     power = rd_power(x)
     snr = reference_snr_db(power, [r])
     # periodic Hann both ways: SNR = a^2 / sigma^2 * N_r * N_d * (cg^2 / ng)^2 with cg^2/ng = 2/3

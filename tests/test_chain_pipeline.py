@@ -27,8 +27,9 @@ N_FRAMES = 6
 
 def scene(rng: np.random.Generator) -> np.ndarray:
     """Noise (unit power) plus a target at 35 m, receding at 4 m/s, from +20 deg, 4 RX."""
-    tgt = point_target(WF, range_m=35.0, velocity_mps=4.0, azimuth_deg=20.0, n_channels=4, n_frames=N_FRAMES,
-                       amplitude=0.5)
+    tgt = point_target(
+        WF, range_m=35.0, velocity_mps=4.0, azimuth_deg=20.0, n_channels=4, n_frames=N_FRAMES, amplitude=0.5
+    )
     return tgt + complex_noise(rng, (N_FRAMES, WF.n_chirps, 4, WF.n_samples))
 
 
@@ -73,7 +74,7 @@ def _lazy_recorded(x: np.ndarray, calls: list[int]) -> dsa.Array:
         f0 = block_info[None]["array-location"][0][0]
         with lock:
             calls.append(f0)
-        return x[f0:f0 + 1]
+        return x[f0 : f0 + 1]
 
     base = dsa.zeros((N_FRAMES, *x.shape[1:]), chunks=(1, *x.shape[1:]), dtype=np.complex64)
     return base.map_blocks(load, dtype=np.complex64)
@@ -82,8 +83,9 @@ def _lazy_recorded(x: np.ndarray, calls: list[int]) -> dsa.Array:
 def test_lazy_equals_eager_and_reads_each_frame_once(eager_ds):
     x = np.asarray(eager_ds["adc"].values)
     calls: list[int] = []
-    lazy_ds = adc_dataset(_lazy_recorded(x, calls), WF, active_interferers=[0, 0, 0, 3, 3, 3],
-                          source="simulation")
+    lazy_ds = adc_dataset(
+        _lazy_recorded(x, calls), WF, active_interferers=[0, 0, 0, 3, 3, 3], source="simulation"
+    )
     cfg = ChainConfig(block_frames=2)
     eager = process(eager_ds, cfg, target_ranges_m=[35.0])
     with dask.config.set(scheduler="synchronous"):

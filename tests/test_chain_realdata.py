@@ -16,8 +16,11 @@ def test_iwr1843_capture_range_peak_and_image_rejection(realdata):
     from ingest.recording import open_recording
 
     root = realdata / "mmwave-capture-std" / "tests"
-    ds = open_recording(root / "pcaps" / "test_one_frame.pcap",
-                        config=root / "configs" / "xwr18xx_profile_2023_01_01T00_00_00_000.cfg", partial=True)
+    ds = open_recording(
+        root / "pcaps" / "test_one_frame.pcap",
+        config=root / "configs" / "xwr18xx_profile_2023_01_01T00_00_00_000.cfg",
+        partial=True,
+    )
     valid = ds["valid"].values[0]
     assert valid.any()
     one = range_fft(ds)

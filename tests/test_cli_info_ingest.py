@@ -54,9 +54,11 @@ active = []
 start_frame = 3
 active = [1]
 """
-PROFILE = ("channelCfg 15 5 0\nadcCfg 2 1\nadcbufCfg -1 0 0 1 1\n"
-           "profileCfg 0 77 10 0 10 0 0 30 0 64 10000 0 0 30\n"
-           "chirpCfg 0 0 0 0 0 0 0 1\nchirpCfg 1 1 0 0 0 0 0 4\nframeCfg 0 1 4 0 100 1 0\n")
+PROFILE = (
+    "channelCfg 15 5 0\nadcCfg 2 1\nadcbufCfg -1 0 0 1 1\n"
+    "profileCfg 0 77 10 0 10 0 0 30 0 64 10000 0 0 30\n"
+    "chirpCfg 0 0 0 0 0 0 0 1\nchirpCfg 1 1 0 0 0 0 0 4\nframeCfg 0 1 4 0 100 1 0\n"
+)
 
 
 @pytest.fixture()
@@ -89,8 +91,10 @@ def test_info_on_a_session_shows_waveform_shape_and_activation(session, capsys):
     d = json.loads(out)
     assert d["kind"] == "adc" and d["frames"] == 5 and d["shape"] == [5, 4, 8, 64]
     assert d["duration_s"] == pytest.approx(0.5) and d["lost_packets"] == 0
-    assert d["activation"] == [{"start_frame": 0, "start_time_s": None, "active": []},
-                               {"start_frame": 3, "start_time_s": None, "active": [1]}]
+    assert d["activation"] == [
+        {"start_frame": 0, "start_time_s": None, "active": []},
+        {"start_frame": 3, "start_time_s": None, "active": [1]},
+    ]
     assert d["active_interferers"] == {"0": 3, "1": 2}
     assert d["waveform"]["slope_hz_per_s"] == 30e12 and d["virtual_channels"]["tx"] == [0] * 4 + [1] * 4
 
@@ -109,8 +113,10 @@ def test_info_reports_lost_packets_of_a_capture(tmp_path, cube, capsys):
 
 def test_info_on_a_detection_log(tmp_path, capsys):
     log = tmp_path / "log.csv"
-    log.write_text("frame,time_s,range_m,azimuth_deg,velocity_mps,snr_db\n0,0.0,1,0,0,10\n0,0.0,2,0,0,11\n"
-                   "1,0.05,3,1,0,12\n2,0.1,4,1,0,13\n")
+    log.write_text(
+        "frame,time_s,range_m,azimuth_deg,velocity_mps,snr_db\n0,0.0,1,0,0,10\n0,0.0,2,0,0,11\n"
+        "1,0.05,3,1,0,12\n2,0.1,4,1,0,13\n"
+    )
     rc, out, err = _run(capsys, "info", log, "--json")
     assert rc == 0, err
     d = json.loads(out)
@@ -144,7 +150,10 @@ def test_ingest_failure_leaves_nothing_and_says_why_in_one_line(tmp_path, rng, c
     assert rc == 1 and out == ""
     assert err.startswith("Error: ") and err.count("\n") == 1
     assert "4096 bytes but one frame of this configuration needs 8192 bytes" in err
-    assert not out_nc.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["adc_data.bin", "profile.cfg"]
+    assert not out_nc.exists() and sorted(p.name for p in tmp_path.iterdir()) == [
+        "adc_data.bin",
+        "profile.cfg",
+    ]
     rc, out, err = _run(capsys, "ingest", raw, "--config", cfg, "-o", out_nc, "--partial", "--json")
     assert rc == 0 and json.loads(out)["invalid_chirps"] == 2
 

@@ -133,7 +133,9 @@ def test_report_html_has_figures_and_the_numbers_of_metrics_json(reports, name):
     assert metrics["verdict"] == metrics["agreement"][0]["verdict"]
     # the twin ran many more frames per step than the recording has
     assert metrics["twin_frames_per_step"] >= 8 * max(metrics["measured"]["n_frames"])
-    assert metrics["simulated"]["n_frames"] == [metrics["twin_frames_per_step"]] * len(metrics["simulated"]["n_frames"])
+    assert metrics["simulated"]["n_frames"] == [metrics["twin_frames_per_step"]] * len(
+        metrics["simulated"]["n_frames"]
+    )
     assert metrics["primary_curve"] == metrics["agreement"][0]["name"]
     # the summary table is printed at the end
     assert f"agreement on {metrics['primary_curve']}" in res.stdout
@@ -142,8 +144,11 @@ def test_report_html_has_figures_and_the_numbers_of_metrics_json(reports, name):
 def test_second_run_reuses_the_cache_and_gives_the_same_numbers(reports, tmp_path):
     base, cache, out = reports
     name = "field-radar-a"
-    res = CliRunner().invoke(cli, ["compare", str(FIXTURES / name), "-o", str(tmp_path / "again"),
-                                   "--cache-dir", str(cache), "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        ["compare", str(FIXTURES / name), "-o", str(tmp_path / "again"), "--cache-dir", str(cache), "--json"],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     head = json.loads(res.stdout.strip().splitlines()[-1])
     assert head["cache"] == {"hits": 3, "misses": 0}  # measured, twin, mitigation evaluation
@@ -166,7 +171,9 @@ def test_check_fails_on_fail_only(reports, tmp_path):
     name = "field-radar-a"
     metrics = json.loads((out[name][0] / "metrics.json").read_text())
     loose = metrics["max_abs_difference_db"] + 0.01
-    ok = _compare([str(FIXTURES / name), "-o", str(tmp_path / "ok"), "--check", "--tolerance", f"{loose:.4f}"], cache)
+    ok = _compare(
+        [str(FIXTURES / name), "-o", str(tmp_path / "ok"), "--check", "--tolerance", f"{loose:.4f}"], cache
+    )
     assert ok.exit_code == 0
     assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["verdict"] == "pass"
 
@@ -176,7 +183,9 @@ def test_mitigation_section_and_bad_mitigation_name(reports, tmp_path, capsys):
     metrics = json.loads((out["field-radar-a"][0] / "metrics.json").read_text())
     ev = metrics["mitigation_eval"]
     assert set(ev["methods"]) == {"none", "zero", "taper", "ar"}
-    assert ev["methods"]["none"]["noise_rise_db"] == pytest.approx(metrics["measured"]["noise_rise_db"], abs=1e-6)
+    assert ev["methods"]["none"]["noise_rise_db"] == pytest.approx(
+        metrics["measured"]["noise_rise_db"], abs=1e-6
+    )
     html = (out["field-radar-a"][0] / "report.html").read_text()
     assert 'id="fig-mitigation"' in html and 'id="mitigation"' in html
     # a bad name is refused before any work (no report folder appears)
@@ -203,10 +212,15 @@ def _copy(name: str, tmp_path: Path) -> Path:
 def test_manifest_that_disagrees_with_its_files_is_a_clear_error(tmp_path, capsys):
     s = _copy("anechoic-radar-a", tmp_path)
     toml = s / "session.toml"
-    toml.write_text(toml.read_text().replace("[receiver]", "[waveform]\ncarrier_hz = 76.889e9\n"
-                    "slope_hz_per_s = 26e12\nsample_rate_hz = 25e6\nn_samples = 400\n"
-                    "chirp_duration_s = 18.88e-6\npri_s = 27.4e-6\nn_chirps = 16\nframe_rate_hz = 15.0\n"
-                    "n_rx = 2\n\n[receiver]"))
+    toml.write_text(
+        toml.read_text().replace(
+            "[receiver]",
+            "[waveform]\ncarrier_hz = 76.889e9\n"
+            "slope_hz_per_s = 26e12\nsample_rate_hz = 25e6\nn_samples = 400\n"
+            "chirp_duration_s = 18.88e-6\npri_s = 27.4e-6\nn_chirps = 16\nframe_rate_hz = 15.0\n"
+            "n_rx = 2\n\n[receiver]",
+        )
+    )
     rc = main(["compare", str(s), "-o", str(tmp_path / "r"), "--no-sim", "--no-cache"])
     err = capsys.readouterr().err
     assert rc == 1
@@ -228,11 +242,17 @@ def test_no_clean_step_and_missing_target_are_warnings_in_the_report(tmp_path):
     text = toml.read_text()
     # every frame has interferers on, and a reference target stands where nothing is
     text = text.replace("start_frame = 0\nactive = []", "start_frame = 0\nactive = [1, 2]")
-    text = text.replace("[[interferers]]", "[[targets]]\nname = \"ghost\"\nrcs_dbsm = 10.0\nrange_m = 12.0\n"
-                        "azimuth_deg = 0.0\n\n[[interferers]]", 1)
+    text = text.replace(
+        "[[interferers]]",
+        '[[targets]]\nname = "ghost"\nrcs_dbsm = 10.0\nrange_m = 12.0\nazimuth_deg = 0.0\n\n[[interferers]]',
+        1,
+    )
     toml.write_text(text)
-    res = CliRunner().invoke(cli, ["compare", str(s), "-o", str(tmp_path / "r"), "--no-sim", "--no-cache",
-                                   "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        ["compare", str(s), "-o", str(tmp_path / "r"), "--no-sim", "--no-cache", "--json"],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
     warns = " ".join(metrics["warnings"])
@@ -246,8 +266,11 @@ def test_no_clean_step_and_missing_target_are_warnings_in_the_report(tmp_path):
 def test_reproduce_writes_the_claims_table(reports, tmp_path):
     base, cache, out = reports
     md = tmp_path / "reproduction.md"
-    res = CliRunner().invoke(cli, ["reproduce", "--json", "-o", str(md), "--cache-dir", str(cache),
-                                   "--mc-frames", "60"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        ["reproduce", "--json", "-o", str(md), "--cache-dir", str(cache), "--mc-frames", "60"],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout.strip().splitlines()[-1])["claims"]
     assert len(rows) >= 10
@@ -257,8 +280,12 @@ def test_reproduce_writes_the_claims_table(reports, tmp_path):
     field = json.loads((out["field-radar-a"][0] / "metrics.json").read_text())
     agree = next(r for r in rows if "largest measured-vs-simulated" in r["claim"])
     assert agree["paper"] == 1.5 and agree["radarlab"] == pytest.approx(field["max_abs_difference_db"])
-    rise = next(r for r in rows if r["claim"].startswith("Radar A field: noise-floor rise")
-                and r["source"].startswith("field-radar-a, measured"))
+    rise = next(
+        r
+        for r in rows
+        if r["claim"].startswith("Radar A field: noise-floor rise")
+        and r["source"].startswith("field-radar-a, measured")
+    )
     assert rise["radarlab"] == pytest.approx(field["measured"]["noise_rise_db"][-1])
     assert rise["error"] == pytest.approx(field["measured"]["noise_rise_se_db"][-1])
     sim = [r for r in rows if r["source"].startswith("simulator preset")]
@@ -274,7 +301,9 @@ def test_rerun_writes_an_rrd(reports, tmp_path):
     from rerun.chunk import RrdReader
 
     _, cache, _ = reports
-    res = _compare([str(FIXTURES / "anechoic-radar-a"), "-o", str(tmp_path / "r"), "--no-sim", "--rerun"], cache)
+    res = _compare(
+        [str(FIXTURES / "anechoic-radar-a"), "-o", str(tmp_path / "r"), "--no-sim", "--rerun"], cache
+    )
     assert res.exit_code == 0, res.output
     rrd = tmp_path / "r" / "anechoic-radar-a.rrd"
     assert rrd.is_file()

@@ -11,8 +11,18 @@ from ingest.backends import Dca1000Backend, MmwcasBackend, PcapBackend, SessionB
 from ingest.dca1000_writer import write_dca1000, write_mmwcas, write_pcap
 from radarlab.waveform import Waveform
 
-WF = Waveform(carrier_hz=77e9, slope_hz_per_s=30e12, sample_rate_hz=10e6, n_samples=64, chirp_duration_s=10e-6,
-              pri_s=20e-6, n_chirps=8, frame_rate_hz=10.0, n_rx=4, n_tx=2)
+WF = Waveform(
+    carrier_hz=77e9,
+    slope_hz_per_s=30e12,
+    sample_rate_hz=10e6,
+    n_samples=64,
+    chirp_duration_s=10e-6,
+    pri_s=20e-6,
+    n_chirps=8,
+    frame_rate_hz=10.0,
+    n_rx=4,
+    n_tx=2,
+)
 
 
 @pytest.fixture()
@@ -23,8 +33,18 @@ def cube(rng):
 
 def test_entry_points_are_installed():
     engines = xr.backends.list_engines()
-    for name in ("radarlab_dca1000", "radarlab_pcap", "radarlab_mmwcas", "radarlab_npy", "radarlab_csv",
-                 "radarlab_mdf4", "radarlab_rosbag", "radarlab_mat", "radarlab_h5table", "radarlab_session"):
+    for name in (
+        "radarlab_dca1000",
+        "radarlab_pcap",
+        "radarlab_mmwcas",
+        "radarlab_npy",
+        "radarlab_csv",
+        "radarlab_mdf4",
+        "radarlab_rosbag",
+        "radarlab_mat",
+        "radarlab_h5table",
+        "radarlab_session",
+    ):
         assert name in engines, f"{name} missing: run pip install -e ."
 
 
@@ -56,8 +76,10 @@ def test_pcap_mmwcas_and_session_engines(tmp_path, cube):
     folder.mkdir()
     write_dca1000(folder / "adc_data.bin", cube, n_tx=2)
     wf_lines = "\n".join(f"{k} = {v!r}" for k, v in WF.to_attrs().items() if k != "complex_if")
-    (folder / "session.toml").write_text(f'name = "b"\nenvironment = "field"\n[recording]\nformat = "dca1000"\n'
-                                         f'files = ["adc_data.bin"]\n[waveform]\n{wf_lines}\n')
+    (folder / "session.toml").write_text(
+        f'name = "b"\nenvironment = "field"\n[recording]\nformat = "dca1000"\n'
+        f'files = ["adc_data.bin"]\n[waveform]\n{wf_lines}\n'
+    )
     ds = xr.open_dataset(folder, engine="radarlab_session")
     np.testing.assert_array_equal(ds["adc"].values, cube)
 

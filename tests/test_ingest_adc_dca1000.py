@@ -17,8 +17,18 @@ from radarlab.datasets import validate_adc
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
 
-WF = Waveform(carrier_hz=77e9, slope_hz_per_s=30e12, sample_rate_hz=10e6, n_samples=64, chirp_duration_s=10e-6,
-              pri_s=20e-6, n_chirps=8, frame_rate_hz=10.0, n_rx=4, n_tx=2)
+WF = Waveform(
+    carrier_hz=77e9,
+    slope_hz_per_s=30e12,
+    sample_rate_hz=10e6,
+    n_samples=64,
+    chirp_duration_s=10e-6,
+    pri_s=20e-6,
+    n_chirps=8,
+    frame_rate_hz=10.0,
+    n_rx=4,
+    n_tx=2,
+)
 FRAME_BYTES = 8 * 4 * 64 * 4  # chirps x RX x samples x (I, Q int16)
 
 
@@ -28,8 +38,10 @@ def _cube(rng, frames=3, loops=4, channels=8, samples=64, real=False):
     return c if real else c + 1j * rng.integers(-4000, 4000, shape)
 
 
-@pytest.mark.parametrize("scheme, iq_order, offset_binary",
-                         list(itertools.product(["two_lane", "four_lane", "iq_pairs"], ["IQ", "QI"], [False, True])))
+@pytest.mark.parametrize(
+    "scheme, iq_order, offset_binary",
+    list(itertools.product(["two_lane", "four_lane", "iq_pairs"], ["IQ", "QI"], [False, True])),
+)
 def test_every_layout_round_trips_exactly(tmp_path, rng, scheme, iq_order, offset_binary):
     cube = _cube(rng)
     layout = {"scheme": scheme, "iq_order": iq_order, "offset_binary": offset_binary}
@@ -80,13 +92,20 @@ def test_rollover_files_read_as_one_stream(tmp_path, rng):
 def test_packet_headers_in_file_are_detected_and_lost_packets_flagged(tmp_path, rng):
     cube = _cube(rng, frames=4)
     payload = 1456
-    files = write_dca1000(tmp_path / "adc_data_Raw_0.bin", cube, n_tx=2, packet_headers=True,
-                          payload_bytes=payload, drop_packets=[7], rollover_bytes=10_000)
+    files = write_dca1000(
+        tmp_path / "adc_data_Raw_0.bin",
+        cube,
+        n_tx=2,
+        packet_headers=True,
+        payload_bytes=payload,
+        drop_packets=[7],
+        rollover_bytes=10_000,
+    )
     ds = open_dca1000([files[0]], waveform=WF)
     assert ds.attrs["packet_headers"] == 1 and ds.attrs["lost_packets"] == 1
     assert ds.attrs["lost_bytes"] == payload
     lost = np.zeros(4 * FRAME_BYTES // 2, bool)
-    lost[7 * payload // 2: 8 * payload // 2] = True
+    lost[7 * payload // 2 : 8 * payload // 2] = True
     expected = cube.astype(np.complex64)
     got = ds["adc"].values
     # chirps that overlap the lost packet are invalid; all others decode exactly
@@ -146,9 +165,11 @@ def test_disabled_rx_kept_as_constant_slots_are_not_data(tmp_path, rng):
 
 def test_contradictory_config_and_layout_names_the_option(tmp_path, rng):
     cfg = tmp_path / "profile.cfg"
-    cfg.write_text("channelCfg 15 5 0\nadcCfg 2 1\nadcbufCfg -1 0 1 1 1\n"
-                   "profileCfg 0 77 100 6 60 0 0 30 1 64 10000 0 0 30\n"
-                   "chirpCfg 0 0 0 0 0 0 0 1\nchirpCfg 1 1 0 0 0 0 0 4\nframeCfg 0 1 4 0 100 1 0\n")
+    cfg.write_text(
+        "channelCfg 15 5 0\nadcCfg 2 1\nadcbufCfg -1 0 1 1 1\n"
+        "profileCfg 0 77 100 6 60 0 0 30 1 64 10000 0 0 30\n"
+        "chirpCfg 0 0 0 0 0 0 0 1\nchirpCfg 1 1 0 0 0 0 0 4\nframeCfg 0 1 4 0 100 1 0\n"
+    )
     (path,) = write_dca1000(tmp_path / "adc_data.bin", _cube(rng, frames=1), n_tx=2, iq_order="QI")
     ds = open_dca1000([path], config=cfg)  # sample swap from adcbufCfg
     assert ds.attrs["iq_order"] == "QI" and ds["tx"].values.tolist()[-1] == 2
@@ -181,8 +202,17 @@ def test_source_file_is_not_modified(tmp_path, rng):
 
 
 def test_multi_gigabyte_capture_opens_lazily_and_reduces_in_bounded_memory(tmp_path, rng):
-    wf = Waveform(carrier_hz=77e9, slope_hz_per_s=30e12, sample_rate_hz=10e6, n_samples=256,
-                  chirp_duration_s=30e-6, pri_s=40e-6, n_chirps=256, frame_rate_hz=10.0, n_rx=4)
+    wf = Waveform(
+        carrier_hz=77e9,
+        slope_hz_per_s=30e12,
+        sample_rate_hz=10e6,
+        n_samples=256,
+        chirp_duration_s=30e-6,
+        pri_s=40e-6,
+        n_chirps=256,
+        frame_rate_hz=10.0,
+        n_rx=4,
+    )
     frame_bytes = 256 * 4 * 256 * 4  # 1 MiB per frame
     path = tmp_path / "adc_data.bin"
     head = _cube(rng, frames=4, loops=256, channels=4, samples=256)

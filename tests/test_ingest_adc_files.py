@@ -21,12 +21,32 @@ from radarlab.errors import InputError
 from radarlab.io import write_netcdf
 from radarlab.waveform import Waveform
 
-WF = Waveform(carrier_hz=77e9, slope_hz_per_s=30e12, sample_rate_hz=10e6, n_samples=64, chirp_duration_s=10e-6,
-              pri_s=20e-6, n_chirps=8, frame_rate_hz=10.0, n_rx=4, n_tx=2)
+WF = Waveform(
+    carrier_hz=77e9,
+    slope_hz_per_s=30e12,
+    sample_rate_hz=10e6,
+    n_samples=64,
+    chirp_duration_s=10e-6,
+    pri_s=20e-6,
+    n_chirps=8,
+    frame_rate_hz=10.0,
+    n_rx=4,
+    n_tx=2,
+)
 #: OpenRadar's stated parameters: 2500 ksps, 60 MHz/us, 128 samples, start 77.4201 GHz, idle 30 us,
 #: ramp end 62 us, 128 chirps (loops), 2 TX, 4 RX
-OPENRADAR = Waveform(carrier_hz=77.4201e9, slope_hz_per_s=60e12, sample_rate_hz=2.5e6, n_samples=128,
-                     chirp_duration_s=62e-6, pri_s=92e-6, n_chirps=256, frame_rate_hz=20.0, n_rx=4, n_tx=2)
+OPENRADAR = Waveform(
+    carrier_hz=77.4201e9,
+    slope_hz_per_s=60e12,
+    sample_rate_hz=2.5e6,
+    n_samples=128,
+    chirp_duration_s=62e-6,
+    pri_s=92e-6,
+    n_chirps=256,
+    frame_rate_hz=20.0,
+    n_rx=4,
+    n_tx=2,
+)
 
 
 @pytest.fixture()
@@ -60,8 +80,16 @@ def test_netcdf_round_trip_is_exact(recording, tmp_path):
 
 
 def test_foreign_hdf5_is_read_as_a_detection_table(tmp_path):
-    dt = np.dtype([("frame", "i4"), ("time_s", "f8"), ("range_m", "f8"), ("azimuth_deg", "f8"),
-                   ("velocity_mps", "f8"), ("snr_db", "f8")])
+    dt = np.dtype(
+        [
+            ("frame", "i4"),
+            ("time_s", "f8"),
+            ("range_m", "f8"),
+            ("azimuth_deg", "f8"),
+            ("velocity_mps", "f8"),
+            ("snr_db", "f8"),
+        ]
+    )
     table = np.zeros(4, dt)
     table["frame"] = [0, 0, 1, 2]
     table["range_m"] = [1.0, 2.0, 3.0, 4.0]

@@ -81,8 +81,14 @@ def _case(draw):
     mode = draw(st.sampled_from(COMPLEX_MODES))
     slots = draw(st.integers(1, 4))
     rx = draw(st.lists(st.integers(0, slots - 1), min_size=1, max_size=slots, unique=True))
-    opts = {"scheme": scheme, "complex_mode": mode, "offset_binary": draw(st.booleans()),
-            "rx_mask": rx, "rx_slots": slots, "fill_word": draw(st.integers(-100, 100))}
+    opts = {
+        "scheme": scheme,
+        "complex_mode": mode,
+        "offset_binary": draw(st.booleans()),
+        "rx_mask": rx,
+        "rx_slots": slots,
+        "fill_word": draw(st.integers(-100, 100)),
+    }
     if mode != "real":
         opts["iq_order"] = draw(st.sampled_from(["IQ", "QI"]))
     n_samples = 2 * draw(st.integers(1, 6))
@@ -108,15 +114,18 @@ def test_encode_then_decode_is_identity_for_every_layout(case):
     assert np.array_equal(back, cube.astype(np.complex64))
 
 
-@pytest.mark.parametrize("opts, words", [
-    ({"scheme": "three_lane"}, "scheme"),
-    ({"iq_order": "IQQ"}, "iq_order"),
-    ({"complex": True, "complex_mode": "real"}, "complex_mode"),
-    ({"complex": False, "iq_order": "QI"}, "iq_order"),
-    ({"rx_mask": [0, 0]}, "rx_mask"),
-    ({"rx_mask": [0, 1, 2], "rx_slots": 2}, "rx_slots"),
-    ({"lanes": 2}, "lanes"),
-])
+@pytest.mark.parametrize(
+    "opts, words",
+    [
+        ({"scheme": "three_lane"}, "scheme"),
+        ({"iq_order": "IQQ"}, "iq_order"),
+        ({"complex": True, "complex_mode": "real"}, "complex_mode"),
+        ({"complex": False, "iq_order": "QI"}, "iq_order"),
+        ({"rx_mask": [0, 0]}, "rx_mask"),
+        ({"rx_mask": [0, 1, 2], "rx_slots": 2}, "rx_slots"),
+        ({"lanes": 2}, "lanes"),
+    ],
+)
 def test_bad_layout_names_the_option(opts, words):
     with pytest.raises(InputError, match=words) as err:
         Layout.from_options(opts, path="x.bin")
@@ -126,8 +135,9 @@ def test_bad_layout_names_the_option(opts, words):
 def test_contradiction_between_config_and_options_names_the_option():
     with pytest.raises(InputError, match="iq_order"):
         merge_layout_options({"iq_order": "QI"}, {"iq_order": "IQ"}, source="profile.cfg")
-    assert merge_layout_options({"iq_order": "QI"}, {"iq_order": "qi", "scheme": "two_lane"},
-                                source="p.cfg") == {"iq_order": "qi", "scheme": "two_lane"}
+    assert merge_layout_options(
+        {"iq_order": "QI"}, {"iq_order": "qi", "scheme": "two_lane"}, source="p.cfg"
+    ) == {"iq_order": "qi", "scheme": "two_lane"}
 
 
 def test_two_lane_needs_an_even_sample_count():

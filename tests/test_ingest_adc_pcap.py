@@ -14,8 +14,18 @@ from ingest.pcap import open_pcap, read_dca_packets
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
 
-WF = Waveform(carrier_hz=77e9, slope_hz_per_s=30e12, sample_rate_hz=10e6, n_samples=64, chirp_duration_s=10e-6,
-              pri_s=20e-6, n_chirps=8, frame_rate_hz=10.0, n_rx=4, n_tx=2)
+WF = Waveform(
+    carrier_hz=77e9,
+    slope_hz_per_s=30e12,
+    sample_rate_hz=10e6,
+    n_samples=64,
+    chirp_duration_s=10e-6,
+    pri_s=20e-6,
+    n_chirps=8,
+    frame_rate_hz=10.0,
+    n_rx=4,
+    n_tx=2,
+)
 CHIRP_BYTES = 4 * 64 * 4
 
 
@@ -76,7 +86,9 @@ def test_configuration_only_capture_is_a_clear_error(capture, realdata):
 @pytest.mark.parametrize("pcapng, linktype", [(False, 1), (True, 1), (False, 113), (True, 101)])
 def test_frames_need_not_align_to_packets(tmp_path, rng, pcapng, linktype):
     cube = _cube(rng)
-    path = write_pcap(tmp_path / "cap.pcap", cube, n_tx=2, payload_bytes=1000, pcapng=pcapng, linktype=linktype)
+    path = write_pcap(
+        tmp_path / "cap.pcap", cube, n_tx=2, payload_bytes=1000, pcapng=pcapng, linktype=linktype
+    )
     ds = open_pcap([path], waveform=WF)
     np.testing.assert_array_equal(ds["adc"].values, cube.astype(np.complex64))
     assert ds["valid"].values.all() and ds.attrs["other_packets"] == 2
@@ -89,7 +101,7 @@ def test_lost_packets_are_zero_filled_flagged_and_reported(tmp_path, rng):
     assert ds.attrs["lost_packets"] == 3 and ds.attrs["lost_bytes"] == 3000
     lost_bytes = np.zeros(3 * 8 * CHIRP_BYTES, bool)
     for k in (5, 6, 20):
-        lost_bytes[k * 1000: (k + 1) * 1000] = True
+        lost_bytes[k * 1000 : (k + 1) * 1000] = True
     raw_bad = lost_bytes.reshape(-1, CHIRP_BYTES).any(axis=1).reshape(3, 4, 2).any(axis=2)
     np.testing.assert_array_equal(ds["valid"].values, ~raw_bad)
     expected = cube.astype(np.complex64)

@@ -33,36 +33,45 @@ def _csv(tmp_path: Path, lines: list[str], header: str = HEADER, name: str = "lo
 
 # ---------------------------------------------------------------------------------------- units
 
-@pytest.mark.parametrize("name,unit,value,expected", [
-    ("range_m", "km", 0.02, 20.0),
-    ("range_m", "mm", 1500.0, 1.5),
-    ("azimuth_deg", "rad", math.pi / 6, 30.0),
-    ("azimuth_deg", "Degrees", 12.0, 12.0),
-    ("velocity_mps", "km/h", 36.0, 10.0),
-    ("snr_db", "linear", 1000.0, 30.0),
-    ("snr_db", "amplitude", 100.0, 40.0),
-    ("snr_db", "dB", 7.0, 7.0),
-    ("rcs_dbsm", "m2", 10.0, 10.0),
-    ("time_s", "ms", 250.0, 0.25),
-])
+
+@pytest.mark.parametrize(
+    "name,unit,value,expected",
+    [
+        ("range_m", "km", 0.02, 20.0),
+        ("range_m", "mm", 1500.0, 1.5),
+        ("azimuth_deg", "rad", math.pi / 6, 30.0),
+        ("azimuth_deg", "Degrees", 12.0, 12.0),
+        ("velocity_mps", "km/h", 36.0, 10.0),
+        ("snr_db", "linear", 1000.0, 30.0),
+        ("snr_db", "amplitude", 100.0, 40.0),
+        ("snr_db", "dB", 7.0, 7.0),
+        ("rcs_dbsm", "m2", 10.0, 10.0),
+        ("time_s", "ms", 250.0, 0.25),
+    ],
+)
 def test_unit_conversions_known_answers(name, unit, value, expected):
     u = parse_unit(name, unit)
     assert u.apply(np.array([value]), what=name, path=None)[0] == pytest.approx(expected, rel=1e-12)
 
 
 def test_unknown_unit_is_named_with_the_accepted_ones():
-    with pytest.raises(InputError, match=r"unit 'furlong' of range_m .* not understood; for a length use one of: 'm'"):
+    with pytest.raises(
+        InputError, match=r"unit 'furlong' of range_m .* not understood; for a length use one of: 'm'"
+    ):
         parse_options({"units": {"range_m": "furlong"}})
     with pytest.raises(InputError, match=r"unit 'm/s' of snr_db"):
         parse_options({"units": {"snr_db": "m/s"}})
 
 
 def test_unit_declared_by_the_file_must_be_understood(tmp_path):
-    table = ColumnTable({"range": np.ones(2), "az": np.zeros(2), "vel": np.zeros(2), "snr": np.ones(2),
-                         "frame": np.zeros(2)}, units={"az": "grad"})
+    table = ColumnTable(
+        {"range": np.ones(2), "az": np.zeros(2), "vel": np.zeros(2), "snr": np.ones(2), "frame": np.zeros(2)},
+        units={"az": "grad"},
+    )
     with pytest.raises(InputError, match="unit 'grad' of azimuth_deg \\(declared by the file for 'az'\\)"):
-        detections_from_table(table, parse_options({"columns": COLS | {"time_s": "frame"}}), paths=[tmp_path],
-                              format="test")
+        detections_from_table(
+            table, parse_options({"columns": COLS | {"time_s": "frame"}}), paths=[tmp_path], format="test"
+        )
 
 
 def test_negative_linear_snr_is_an_error(tmp_path):
@@ -73,8 +82,11 @@ def test_negative_linear_snr_is_an_error(tmp_path):
 
 # ------------------------------------------------------------------------------------- geometry
 
+
 def test_range_azimuth_elevation_from_xyz(tmp_path):
-    path = _csv(tmp_path, ["0,0,3,4,12,1,10", "1,0.1,1,-1,0,2,11"], header="frame,t,x,y,z,velocity_mps,snr_db")
+    path = _csv(
+        tmp_path, ["0,0,3,4,12,1,10", "1,0.1,1,-1,0,2,11"], header="frame,t,x,y,z,velocity_mps,snr_db"
+    )
     ds = open_csv([path], options={"columns": {"x_m": "x", "y_m": "y", "z_m": "z", "time_s": "t"}})
     np.testing.assert_allclose(ds["range_m"], [13.0, math.sqrt(2)])
     np.testing.assert_allclose(ds["azimuth_deg"], [math.degrees(math.atan2(4, 3)), -45.0])
@@ -83,21 +95,32 @@ def test_range_azimuth_elevation_from_xyz(tmp_path):
 
 
 def test_xyz_from_range_azimuth_elevation(tmp_path):
-    path = _csv(tmp_path, ["0,0,10,30,60,0,5"], header="frame,t,range_m,azimuth_deg,elevation_deg,velocity_mps,snr_db")
+    path = _csv(
+        tmp_path, ["0,0,10,30,60,0,5"], header="frame,t,range_m,azimuth_deg,elevation_deg,velocity_mps,snr_db"
+    )
     ds = open_csv([path], options={"time_column": "t"})
     ground = 10 * math.cos(math.radians(60))
-    np.testing.assert_allclose([ds["x_m"][0], ds["y_m"][0], ds["z_m"][0]],
-                               [ground * math.cos(math.radians(30)), ground * math.sin(math.radians(30)),
-                                10 * math.sin(math.radians(60))])
+    np.testing.assert_allclose(
+        [ds["x_m"][0], ds["y_m"][0], ds["z_m"][0]],
+        [
+            ground * math.cos(math.radians(30)),
+            ground * math.sin(math.radians(30)),
+            10 * math.sin(math.radians(60)),
+        ],
+    )
     assert ds.attrs["derived_columns"] == ["x_m", "y_m", "z_m"]
 
 
 # ------------------------------------------------------------------------------ rows and columns
 
+
 def test_nan_and_empty_rows_dropped_with_a_count(tmp_path):
     path = _csv(tmp_path, ["0,0,10,0,0,20", ",,,,,", "", "1,0.1,11,0,,21", "1,0.1,12,0,0,22"])
-    with pytest.warns(IngestWarning, match=r"dropped 3 of 5 rows .*\(2 entirely empty; NaN per column: "
-                                           r"detection_frame 2, time_s 2, range_m 2, azimuth_deg 2, velocity_mps 3"):
+    with pytest.warns(
+        IngestWarning,
+        match=r"dropped 3 of 5 rows .*\(2 entirely empty; NaN per column: "
+        r"detection_frame 2, time_s 2, range_m 2, azimuth_deg 2, velocity_mps 3",
+    ):
         ds = open_csv([path], options={"columns": COLS})
     np.testing.assert_array_equal(ds["range_m"], [10, 12])
     np.testing.assert_array_equal(ds["n_detections"], [1, 1])  # frame 1 kept its surviving detection
@@ -128,7 +151,10 @@ def test_non_numeric_cell_is_named(tmp_path):
 
 def test_unknown_options_and_names_listed(tmp_path):
     path = _csv(tmp_path, ["0,0,10,0,0,20"])
-    with pytest.raises(InputError, match=r"unknown option\(s\) colums, framegap for this detection log; known options: .*columns.*delimiter"):
+    with pytest.raises(
+        InputError,
+        match=r"unknown option\(s\) colums, framegap for this detection log; known options: .*columns.*delimiter",
+    ):
         open_csv([path], options={"colums": {}, "framegap": 1})
     with pytest.raises(InputError, match="columns names unknown dataset name\\(s\\) rng"):
         open_csv([path], options={"columns": {"rng": "range"}})
@@ -139,6 +165,7 @@ def test_unknown_options_and_names_listed(tmp_path):
 
 
 # ---------------------------------------------------------------------------------- time order
+
 
 def test_time_going_backwards_is_an_error_unless_sorted(tmp_path):
     path = _csv(tmp_path, ["0,0.0,10,0,0,20", "1,0.2,11,0,0,21", "1,0.1,12,0,0,22", "2,0.3,13,0,0,23"])
@@ -156,6 +183,7 @@ def test_frame_numbers_going_backwards_is_an_error(tmp_path):
 
 
 # ------------------------------------------------------------------------------ frame recovery
+
 
 def test_frames_from_timestamp_gaps(tmp_path):
     lines = ["0,0.000,1,0,0,1", "0,0.002,2,0,0,1", "0,0.100,3,0,0,1", "0,0.101,4,0,0,1", "0,0.300,5,0,0,1"]
@@ -189,7 +217,9 @@ def test_frames_unknown_when_stated_has_no_warning(tmp_path, recwarn):
 def test_frame_gap_needs_time(tmp_path):
     path = _csv(tmp_path, ["1,10,0,0,20"], header="frame,range,az,vel,snr")
     with pytest.raises(InputError, match="frame_gap_s needs a time column"):
-        open_csv([path], options={"columns": {k: v for k, v in COLS.items() if k != "time_s"}, "frame_gap_s": 0.1})
+        open_csv(
+            [path], options={"columns": {k: v for k, v in COLS.items() if k != "time_s"}, "frame_gap_s": 0.1}
+        )
 
 
 def test_no_time_stamps_frame_rate_or_unknown(tmp_path):
@@ -235,10 +265,20 @@ def test_missing_file(tmp_path):
 def test_container_frames_time_backwards_and_sort(tmp_path):
     """Frames delimited by the container (ROS messages, MDF samples): their times must not go
     backwards; sort = true reorders the frames by time and numbers them again from 0."""
-    table = ColumnTable({"range_m": np.array([1.0, 2.0, 3.0]), "azimuth_deg": np.zeros(3),
-                         "velocity_mps": np.zeros(3), "snr_db": np.array([10.0, 20.0, 30.0])},
-                        row_frame=np.array([0, 1, 1]), frame_time_s=np.array([0.2, 0.1, 0.3]), n_frames=3)
-    with pytest.raises(InputError, match=r"frame time goes backwards at frame \(message / sample / element\) 1"):
+    table = ColumnTable(
+        {
+            "range_m": np.array([1.0, 2.0, 3.0]),
+            "azimuth_deg": np.zeros(3),
+            "velocity_mps": np.zeros(3),
+            "snr_db": np.array([10.0, 20.0, 30.0]),
+        },
+        row_frame=np.array([0, 1, 1]),
+        frame_time_s=np.array([0.2, 0.1, 0.3]),
+        n_frames=3,
+    )
+    with pytest.raises(
+        InputError, match=r"frame time goes backwards at frame \(message / sample / element\) 1"
+    ):
         detections_from_table(table, parse_options({}), paths=[tmp_path], format="test")
     ds = detections_from_table(table, parse_options({"sort": True}), paths=[tmp_path], format="test")
     np.testing.assert_allclose(ds["frame_time_s"], [0.1, 0.2, 0.3])

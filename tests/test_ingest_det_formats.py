@@ -33,14 +33,16 @@ def truth() -> pd.DataFrame:
     rng = np.random.default_rng(7)
     n = sum(COUNTS)
     frame = np.repeat(np.arange(len(COUNTS)), COUNTS)
-    return pd.DataFrame({
-        "frame": frame,
-        "time_s": FRAME_TIME_S[frame],
-        "range_m": rng.uniform(1.0, 60.0, n),
-        "azimuth_deg": rng.uniform(-60.0, 60.0, n),
-        "velocity_mps": rng.uniform(-20.0, 20.0, n),
-        "snr_db": rng.uniform(8.0, 40.0, n),
-    })
+    return pd.DataFrame(
+        {
+            "frame": frame,
+            "time_s": FRAME_TIME_S[frame],
+            "range_m": rng.uniform(1.0, 60.0, n),
+            "azimuth_deg": rng.uniform(-60.0, 60.0, n),
+            "velocity_mps": rng.uniform(-20.0, 20.0, n),
+            "snr_db": rng.uniform(8.0, 40.0, n),
+        }
+    )
 
 
 COLS = {"range_m": "rng", "azimuth_deg": "az", "velocity_mps": "vel", "snr_db": "snr", "time_s": "t"}
@@ -48,16 +50,22 @@ COLS = {"range_m": "rng", "azimuth_deg": "az", "velocity_mps": "vel", "snr_db": 
 
 def _in_file_units(df: pd.DataFrame) -> dict[str, np.ndarray]:
     """The columns as a test bench would log them: rad, km/h, linear SNR."""
-    return {"frame": df["frame"].to_numpy(), "t": df["time_s"].to_numpy(), "rng": df["range_m"].to_numpy(),
-            "az": np.radians(df["azimuth_deg"].to_numpy()), "vel": df["velocity_mps"].to_numpy() * 3.6,
-            "snr": 10 ** (df["snr_db"].to_numpy() / 10)}
+    return {
+        "frame": df["frame"].to_numpy(),
+        "t": df["time_s"].to_numpy(),
+        "rng": df["range_m"].to_numpy(),
+        "az": np.radians(df["azimuth_deg"].to_numpy()),
+        "vel": df["velocity_mps"].to_numpy() * 3.6,
+        "snr": 10 ** (df["snr_db"].to_numpy() / 10),
+    }
 
 
 FILE_UNITS = {"azimuth_deg": "rad", "velocity_mps": "km/h", "snr_db": "linear"}
 
 
-def _check(ds, df: pd.DataFrame, *, all_frames: bool, rtol: float = 1e-9, fmt: str,
-           empty_time_known: bool = True) -> None:
+def _check(
+    ds, df: pd.DataFrame, *, all_frames: bool, rtol: float = 1e-9, fmt: str, empty_time_known: bool = True
+) -> None:
     """``ds`` holds ``df``; ``all_frames``: also the empty frame 3, whose time is NaN unless the
     container states it."""
     validate_detections(ds)
@@ -77,12 +85,14 @@ def _check(ds, df: pd.DataFrame, *, all_frames: bool, rtol: float = 1e-9, fmt: s
 
 # ----------------------------------------------------------------------------------------- CSV
 
+
 @pytest.mark.parametrize("suffix,sep", [(".csv", ","), (".tsv", "\t")])
 def test_csv_round_trip(tmp_path, truth, suffix, sep):
     path = tmp_path / f"log{suffix}"
     pd.DataFrame(_in_file_units(truth)).to_csv(path, sep=sep, index=False)
-    ds = open_csv([path], options={"columns": COLS, "units": FILE_UNITS, "frame_column": "frame",
-                                   "all_frames": True})
+    ds = open_csv(
+        [path], options={"columns": COLS, "units": FILE_UNITS, "frame_column": "frame", "all_frames": True}
+    )
     _check(ds, truth, all_frames=True, fmt="csv", empty_time_known=False)
     assert ds.attrs["frame_recovery"] == "column"
 
@@ -126,6 +136,7 @@ def test_csv_empty_file_header_only_and_bad_engine(tmp_path):
 
 # ---------------------------------------------------------------------------------------- HDF5
 
+
 def test_h5_compound_round_trip(tmp_path, truth):
     cols = _in_file_units(truth)
     table = np.zeros(len(truth), dtype=[(k, "<f8") for k in cols])
@@ -149,7 +160,9 @@ def test_h5_column_datasets_with_unit_attributes(tmp_path, truth):
             g[k] = v
         g["az"].attrs["units"] = "rad"  # declared by the file: no units option needed
         g["vel"].attrs["units"] = b"km/h"
-    ds = open_h5table([path], options={"columns": COLS, "units": {"snr_db": "linear"}, "frame_column": "frame"})
+    ds = open_h5table(
+        [path], options={"columns": COLS, "units": {"snr_db": "linear"}, "frame_column": "frame"}
+    )
     _check(ds, truth, all_frames=False, fmt="h5table")
 
 
@@ -174,6 +187,7 @@ def test_h5_registry_name():
 
 # ---------------------------------------------------------------------------------------- MDF4
 
+
 def _frames_matrix(truth: pd.DataFrame, name: str, scale=lambda v: v) -> np.ndarray:
     """(frame, slot) values, unused slots NaN."""
     out = np.full((len(COUNTS), N_SLOTS), np.nan)
@@ -182,9 +196,12 @@ def _frames_matrix(truth: pd.DataFrame, name: str, scale=lambda v: v) -> np.ndar
     return out
 
 
-MDF_QUANTITIES = {"range": ("range_m", "m", lambda v: v), "azimuth": ("azimuth_deg", "rad", np.radians),
-                  "velocity": ("velocity_mps", "km/h", lambda v: v * 3.6),
-                  "snr": ("snr_db", "dB", lambda v: v)}
+MDF_QUANTITIES = {
+    "range": ("range_m", "m", lambda v: v),
+    "azimuth": ("azimuth_deg", "rad", np.radians),
+    "velocity": ("velocity_mps", "km/h", lambda v: v * 3.6),
+    "snr": ("snr_db", "dB", lambda v: v),
+}
 MDF_COLS = {v[0]: k for k, v in MDF_QUANTITIES.items()}
 
 
@@ -227,8 +244,10 @@ def test_mdf4_flat_layout_and_bad_count(tmp_path, truth):
 
     t = truth["time_s"].to_numpy()
     sigs = [Signal(truth["frame"].to_numpy().astype(np.uint32), t, name="frame_counter")]
-    sigs += [Signal(scale(truth[col].to_numpy()), t, name=name, unit=unit)
-             for name, (col, unit, scale) in MDF_QUANTITIES.items()]
+    sigs += [
+        Signal(scale(truth[col].to_numpy()), t, name=name, unit=unit)
+        for name, (col, unit, scale) in MDF_QUANTITIES.items()
+    ]
     mdf = MDF(version="4.10")
     mdf.append(sigs)
     path = tmp_path / "flat.mf4"
@@ -247,10 +266,14 @@ def test_mdf4_missing_signal_names_the_signals(tmp_path, truth):
     from asammdf import MDF, Signal
 
     mdf = MDF(version="4.10")
-    mdf.append([Signal(np.ones(3), np.arange(3.0), name="range_0"), Signal(np.ones(3), np.arange(3.0), name="snr_0")])
+    mdf.append(
+        [Signal(np.ones(3), np.arange(3.0), name="range_0"), Signal(np.ones(3), np.arange(3.0), name="snr_0")]
+    )
     path = tmp_path / "few.mf4"
     mdf.save(path, overwrite=True)
-    with pytest.raises(InputError, match=r"missing column\(s\): .*velocity_mps.*The file has: 'range', 'snr'"):
+    with pytest.raises(
+        InputError, match=r"missing column\(s\): .*velocity_mps.*The file has: 'range', 'snr'"
+    ):
         open_mdf4([path], options={"columns": {"snr_db": "snr", "range_m": "range"}})
 
 
@@ -264,8 +287,12 @@ def test_mdf4_signal_in_two_groups_is_one_clear_error(tmp_path):
     path = tmp_path / "dup.mf4"
     mdf.save(path, overwrite=True)
     with pytest.raises(InputError, match='cannot read signals .*Multiple occurrences for channel "range"'):
-        open_mdf4([path], options={"columns": {"range_m": "range", "azimuth_deg": "az", "velocity_mps": "v",
-                                               "snr_db": "snr"}})
+        open_mdf4(
+            [path],
+            options={
+                "columns": {"range_m": "range", "azimuth_deg": "az", "velocity_mps": "v", "snr_db": "snr"}
+            },
+        )
 
 
 # ------------------------------------------------------------------------------------ ROS bags
@@ -275,21 +302,29 @@ FIELDS = ("x", "y", "z", "intensity", "velocity")
 
 def _clouds(truth: pd.DataFrame) -> list[np.ndarray]:
     """One structured point array (TI driver layout, point_step 32) per frame."""
-    dtype = np.dtype({"names": list(FIELDS), "formats": ["<f4"] * 5, "offsets": [0, 4, 8, 16, 20], "itemsize": 32})
+    dtype = np.dtype(
+        {"names": list(FIELDS), "formats": ["<f4"] * 5, "offsets": [0, 4, 8, 16, 20], "itemsize": 32}
+    )
     out = []
     for f in range(len(COUNTS)):
         grp = truth[truth["frame"] == f]
         r, az = grp["range_m"].to_numpy(), np.radians(grp["azimuth_deg"].to_numpy())
         el = np.radians(5.0)
         pts = np.zeros(len(grp), dtype)
-        pts["x"], pts["y"], pts["z"] = r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)
+        pts["x"], pts["y"], pts["z"] = (
+            r * np.cos(el) * np.cos(az),
+            r * np.cos(el) * np.sin(az),
+            r * np.sin(el),
+        )
         pts["intensity"], pts["velocity"] = grp["snr_db"].to_numpy(), grp["velocity_mps"].to_numpy()
         out.append(pts)
     return out
 
 
 def _clouds_one_point() -> np.ndarray:
-    dtype = np.dtype({"names": list(FIELDS), "formats": ["<f4"] * 5, "offsets": [0, 4, 8, 16, 20], "itemsize": 32})
+    dtype = np.dtype(
+        {"names": list(FIELDS), "formats": ["<f4"] * 5, "offsets": [0, 4, 8, 16, 20], "itemsize": 32}
+    )
     return np.ones(1, dtype)
 
 
@@ -298,12 +333,23 @@ def _pointcloud2(typestore, pts: np.ndarray, stamp_ns: int, ros1: bool):
     field_cls = t["sensor_msgs/msg/PointField"]
     fields = [field_cls(name=n, offset=o, datatype=7, count=1) for n, o in zip(FIELDS, (0, 4, 8, 16, 20))]
     stamp = t["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-    header = (t["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id="radar") if ros1
-              else t["std_msgs/msg/Header"](stamp=stamp, frame_id="radar"))
+    header = (
+        t["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id="radar")
+        if ros1
+        else t["std_msgs/msg/Header"](stamp=stamp, frame_id="radar")
+    )
     data = np.frombuffer(pts.tobytes(), dtype=np.uint8)
-    return t["sensor_msgs/msg/PointCloud2"](header=header, height=1, width=len(pts), fields=fields,
-                                           is_bigendian=False, point_step=32, row_step=32 * len(pts),
-                                           data=data, is_dense=True)
+    return t["sensor_msgs/msg/PointCloud2"](
+        header=header,
+        height=1,
+        width=len(pts),
+        fields=fields,
+        is_bigendian=False,
+        point_step=32,
+        row_step=32 * len(pts),
+        data=data,
+        is_dense=True,
+    )
 
 
 RECORD_NS = (1_700_000_000.0 + FRAME_TIME_S) * 1e9
@@ -319,13 +365,27 @@ def test_ros1_bag_round_trip_record_time(tmp_path, truth):
         imu = w.add_connection("/imu", "std_msgs/msg/Header", typestore=ts)
         conn = w.add_connection("/radar/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
         other = w.add_connection("/radar2/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
-        w.write(other, int(RECORD_NS[0]), ts.serialize_ros1(_pointcloud2(ts, _clouds_one_point(), 0, True),
-                                                            "sensor_msgs/msg/PointCloud2"))
+        w.write(
+            other,
+            int(RECORD_NS[0]),
+            ts.serialize_ros1(_pointcloud2(ts, _clouds_one_point(), 0, True), "sensor_msgs/msg/PointCloud2"),
+        )
         for pts, rec in zip(_clouds(truth), RECORD_NS):
-            w.write(imu, int(rec) - 1000, ts.serialize_ros1(
-                ts.types["std_msgs/msg/Header"](seq=0, stamp=ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
-                                                frame_id=""), "std_msgs/msg/Header"))
-            w.write(conn, int(rec), ts.serialize_ros1(_pointcloud2(ts, pts, 0, True), "sensor_msgs/msg/PointCloud2"))
+            w.write(
+                imu,
+                int(rec) - 1000,
+                ts.serialize_ros1(
+                    ts.types["std_msgs/msg/Header"](
+                        seq=0, stamp=ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+                    ),
+                    "std_msgs/msg/Header",
+                ),
+            )
+            w.write(
+                conn,
+                int(rec),
+                ts.serialize_ros1(_pointcloud2(ts, pts, 0, True), "sensor_msgs/msg/PointCloud2"),
+            )
     with pytest.warns(UserWarning, match="several PointCloud2 topics .*reading /radar/points"):
         ds = open_rosbag([path])
     assert open_rosbag([path], options={"topic": "/radar2/points"}).sizes["frame"] == 1
@@ -367,8 +427,11 @@ def test_ros2_bag_round_trip_header_time(tmp_path, truth, storage):
     with Writer(path, version=9, storage_plugin=plugin) as w:
         conn = w.add_connection("/ti_mmwave/radar_scan_pcl", "sensor_msgs/msg/PointCloud2", typestore=ts)
         for pts, rec, hdr in zip(_clouds(truth), RECORD_NS, header_ns):
-            w.write(conn, int(rec), ts.serialize_cdr(_pointcloud2(ts, pts, int(hdr), False),
-                                                     "sensor_msgs/msg/PointCloud2"))
+            w.write(
+                conn,
+                int(rec),
+                ts.serialize_cdr(_pointcloud2(ts, pts, int(hdr), False), "sensor_msgs/msg/PointCloud2"),
+            )
     ds = open_rosbag([path])
     _check_ros(ds, truth, rtol=2e-6)
     assert ds.attrs["time_source"] == "header.stamp"
@@ -388,8 +451,16 @@ def test_rosbag_without_pointcloud(tmp_path):
     path = tmp_path / "imu.bag"
     with Writer(path) as w:
         conn = w.add_connection("/imu", "std_msgs/msg/Header", typestore=ts)
-        w.write(conn, 1, ts.serialize_ros1(ts.types["std_msgs/msg/Header"](
-            seq=0, stamp=ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""), "std_msgs/msg/Header"))
+        w.write(
+            conn,
+            1,
+            ts.serialize_ros1(
+                ts.types["std_msgs/msg/Header"](
+                    seq=0, stamp=ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+                ),
+                "std_msgs/msg/Header",
+            ),
+        )
     with pytest.raises(InputError, match=r"no sensor_msgs/msg/PointCloud2 topic; the bag has: /imu"):
         open_rosbag([path])
     short = tmp_path / "short.bag"
@@ -408,6 +479,7 @@ def test_rosbag_without_pointcloud(tmp_path):
 
 
 # ------------------------------------------------------------------------------------- MATLAB
+
 
 def test_mat_v5_column_arrays_and_struct(tmp_path, truth):
     from scipy.io import savemat
@@ -468,7 +540,9 @@ def _write_v73(path: Path, variables: dict) -> None:
                 for k in value[0]:
                     refs = []
                     for i, element in enumerate(value):
-                        d = refs_group.create_dataset(f"{name}_{k}_{i}", data=np.asarray(element[k], float).reshape(1, -1))
+                        d = refs_group.create_dataset(
+                            f"{name}_{k}_{i}", data=np.asarray(element[k], float).reshape(1, -1)
+                        )
                         d.attrs["MATLAB_class"] = np.bytes_("double")
                         refs.append(d.ref)
                     g.create_dataset(k, data=np.array(refs, dtype=h5py.ref_dtype).reshape(-1, 1))
@@ -476,7 +550,9 @@ def _write_v73(path: Path, variables: dict) -> None:
                 f[name] = np.asarray(value, dtype=np.float64).reshape(1, -1)
                 f[name].attrs["MATLAB_class"] = np.bytes_("double")
     with open(path, "r+b") as fh:
-        fh.write(b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Sun Dec 13 00:00:00 2026 HDF5 schema 1.00 .")
+        fh.write(
+            b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Sun Dec 13 00:00:00 2026 HDF5 schema 1.00 ."
+        )
 
 
 def test_mat_v73_columns_struct_and_struct_array(tmp_path, truth):
@@ -492,8 +568,10 @@ def test_mat_v73_columns_struct_and_struct_array(tmp_path, truth):
     assert ds2.attrs["mat_version"] == "7.3"
     p3 = tmp_path / "v73frames.mat"
     frame = cols["frame"]
-    scans = [{**{k: cols[k][frame == f] for k in ("rng", "az", "vel", "snr")}, "t": FRAME_TIME_S[f]}
-             for f in range(len(COUNTS))]
+    scans = [
+        {**{k: cols[k][frame == f] for k in ("rng", "az", "vel", "snr")}, "t": FRAME_TIME_S[f]}
+        for f in range(len(COUNTS))
+    ]
     _write_v73(p3, {"scans": scans})
     ds3 = open_mat([p3], options={"columns": COLS, "units": FILE_UNITS})
     _check(ds3, truth, all_frames=True, fmt="mat")

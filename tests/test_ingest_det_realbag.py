@@ -38,7 +38,9 @@ def test_real_bag_frames_rate_and_fields(bag_ds):
 def test_real_bag_geometry_and_timing(bag_ds):
     ds = bag_ds
     assert float(ds["range_m"].max()) == pytest.approx(19.0, abs=0.5)
-    np.testing.assert_allclose(ds["range_m"], np.sqrt(ds["x_m"] ** 2 + ds["y_m"] ** 2 + ds["z_m"] ** 2), rtol=1e-6)
+    np.testing.assert_allclose(
+        ds["range_m"], np.sqrt(ds["x_m"] ** 2 + ds["y_m"] ** 2 + ds["z_m"] ** 2), rtol=1e-6
+    )
     assert float(ds["x_m"].min()) > 0  # x is the boresight: everything is in front
     assert np.abs(ds["azimuth_deg"]).max() < 90
     # header stamps are zero in this bag: the time is the bag's record time (2021, s since 1970)

@@ -57,9 +57,16 @@ active = [1]
 
 
 def test_session_with_a_csv_log(tmp_path):
-    pd.DataFrame({"fr": [0, 0, 1, 2, 3, 3], "t": [0, 0, 0.1, 0.2, 0.3, 0.3],
-                  "rng": [20.0, 5.0, 20.1, 30.0, 19.9, 50.0], "az": [0, 0, 0.01, 0, 0, 0], "vel": [0.0] * 6,
-                  "snr": [1000.0, 10.0, 900.0, 800.0, 100.0, 10.0]}).to_csv(tmp_path / "log.csv", index=False)
+    pd.DataFrame(
+        {
+            "fr": [0, 0, 1, 2, 3, 3],
+            "t": [0, 0, 0.1, 0.2, 0.3, 0.3],
+            "rng": [20.0, 5.0, 20.1, 30.0, 19.9, 50.0],
+            "az": [0, 0, 0.01, 0, 0, 0],
+            "vel": [0.0] * 6,
+            "snr": [1000.0, 10.0, 900.0, 800.0, 100.0, 10.0],
+        }
+    ).to_csv(tmp_path / "log.csv", index=False)
     (tmp_path / "session.toml").write_text(MANIFEST)
     ds = open_recording(tmp_path)
     assert ds.attrs["format"] == "csv"

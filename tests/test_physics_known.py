@@ -15,10 +15,12 @@ def test_noise_rise_shortens_rmax_by_the_fourth_root():
     assert ph.max_range_scale(6.5) == pytest.approx(10 ** (-6.5 / 40))
     assert ph.noise_rise_from_range_loss_db(ph.max_range_scale(6.5)) == pytest.approx(6.5)
     # the radar equation itself: the same set-up with N raised by 6.5 dB
-    args = dict(tx_power_w=0.01, tx_gain=25.0, rx_gain=25.0, wavelength_m=3.9e-3, rcs_m2=10.0, snr_min_db=13.0)
+    args = dict(
+        tx_power_w=0.01, tx_gain=25.0, rx_gain=25.0, wavelength_m=3.9e-3, rcs_m2=10.0, snr_min_db=13.0
+    )
     n = ph.thermal_noise_power_w(14.0, 25e6)
     r0 = ph.max_range_m(noise_power_w=n, **args)
-    r1 = ph.max_range_m(noise_power_w=n * 10 ** 0.65, **args)
+    r1 = ph.max_range_m(noise_power_w=n * 10**0.65, **args)
     loss = 1 - r1 / r0
     assert loss == pytest.approx(0.3121, abs=1e-4)
 

@@ -97,10 +97,12 @@ def test_session_toml_path_is_accepted_too(tmp_path):
 
 
 def test_every_problem_is_reported_with_its_key_path(tmp_path):
-    bad = (MANIFEST.replace('range_m = 20.0', 'range_m = -3.0')
-           .replace('active = [1, 2]', 'active = [1, 7]')
-           .replace('environment = "field"', 'environment = "moon"')
-           .replace('n_samples = 472', 'n_samples = 900'))
+    bad = (
+        MANIFEST.replace("range_m = 20.0", "range_m = -3.0")
+        .replace("active = [1, 2]", "active = [1, 7]")
+        .replace('environment = "field"', 'environment = "moon"')
+        .replace("n_samples = 472", "n_samples = 900")
+    )
     with pytest.raises(ManifestError) as err:
         load_session(_session(tmp_path, bad))
     text = str(err.value)
@@ -114,7 +116,8 @@ def test_every_problem_is_reported_with_its_key_path(tmp_path):
 
 def test_missing_files_and_unknown_keys_are_named(tmp_path):
     text = MANIFEST.replace('files = ["adc_data_Raw_0.bin"]', 'files = ["nope.bin"]').replace(
-        'rcs_dbsm = 10.0', 'rcs_dbsm = 10.0\nrcs = 3')
+        "rcs_dbsm = 10.0", "rcs_dbsm = 10.0\nrcs = 3"
+    )
     (tmp_path / "session.toml").write_text(text)
     with pytest.raises(ManifestError) as err:
         load_session(tmp_path)
@@ -129,11 +132,13 @@ def test_bad_toml_is_one_line_naming_the_file(tmp_path):
 
 
 def test_activation_by_time_and_apply(tmp_path):
-    text = MANIFEST.replace("start_frame = 0", "start_time_s = 0.0").replace("start_frame = 40",
-                                                                               "start_time_s = 1.0")
+    text = MANIFEST.replace("start_frame = 0", "start_time_s = 0.0").replace(
+        "start_frame = 40", "start_time_s = 1.0"
+    )
     s = load_session(_session(tmp_path, text))
-    ds = xr.Dataset(coords={"frame": ("frame", np.arange(30)),
-                            "frame_time_s": ("frame", np.arange(30) / 15.0)})
+    ds = xr.Dataset(
+        coords={"frame": ("frame", np.arange(30)), "frame_time_s": ("frame", np.arange(30) / 15.0)}
+    )
     out = apply_activation(ds, s)
     assert out.active_interferers.values.tolist() == [0] * 15 + [2] * 15
     assert out.attrs["session"] == "field-radar-a"
@@ -142,12 +147,21 @@ def test_activation_by_time_and_apply(tmp_path):
 def test_write_session_round_trips(tmp_path):
     s = load_session(_session(tmp_path))
     data = {
-        "name": s.name, "environment": s.environment, "radar": s.radar,
+        "name": s.name,
+        "environment": s.environment,
+        "radar": s.radar,
         "recording": {"format": "dca1000", "files": ["adc_data_Raw_0.bin"], "layout": {"scheme": "two_lane"}},
         "waveform": {k: v for k, v in s.waveform.to_attrs().items() if k != "waveform_name"},
         "targets": [{"name": "cr20", "rcs_dbsm": 10.0, "range_m": 20.0}],
-        "interferers": [{"id": 1, "range_m": 5.0, "erp_dbm": 14.17, "waveform": "LRR",
-                         "emulates": {"range_m": 55.0, "erp_dbm": 35.0}}],
+        "interferers": [
+            {
+                "id": 1,
+                "range_m": 5.0,
+                "erp_dbm": 14.17,
+                "waveform": "LRR",
+                "emulates": {"range_m": 55.0, "erp_dbm": 35.0},
+            }
+        ],
         "activation": [{"start_frame": 0, "active": []}, {"start_frame": 5, "active": [1]}],
     }
     data["waveform"]["complex_if"] = True

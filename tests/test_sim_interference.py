@@ -156,8 +156,14 @@ def test_down_chirp_interferer_closed_form_and_sparse():
     """A down-chirping interferer: the closed form integrates its sweep below its ramp start, and
     the sparse synthesis still equals the dense one."""
     host = Host(HOST_WF)
-    up = HOST_WF.replace(slope_hz_per_s=10e12, chirp_duration_s=15e-6, pri_s=19e-6, n_chirps=64, n_samples=375,
-                         carrier_hz=77.0e9)
+    up = HOST_WF.replace(
+        slope_hz_per_s=10e12,
+        chirp_duration_s=15e-6,
+        pri_s=19e-6,
+        n_chirps=64,
+        n_samples=375,
+        carrier_hz=77.0e9,
+    )
     down = up.replace(slope_hz_per_s=-10e12, carrier_hz=77.0e9 + up.sweep_bandwidth_hz)  # same RF span
     inr_up = expected_inr(host, Interferer(up, 1e-9))
     inr_down = expected_inr(host, Interferer(down, 1e-9))

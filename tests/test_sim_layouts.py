@@ -72,19 +72,27 @@ def test_field_b_preset():
 
 
 def _small_layout(**changes) -> Layout:
-    base = dict(name="t", host=Host(RADAR_A.replace(n_chirps=8)), targets=(PointTarget(10.0),),
-                interferers=(PlacedInterferer(1, 7.0, 16.5, "USRR"), PlacedInterferer(2, 9.0, 16.5, "SRR")),
-                activation=((0, frozenset()), (2, frozenset({1, 2}))), n_frames=4)
+    base = dict(
+        name="t",
+        host=Host(RADAR_A.replace(n_chirps=8)),
+        targets=(PointTarget(10.0),),
+        interferers=(PlacedInterferer(1, 7.0, 16.5, "USRR"), PlacedInterferer(2, 9.0, 16.5, "SRR")),
+        activation=((0, frozenset()), (2, frozenset({1, 2}))),
+        n_frames=4,
+    )
     base.update(changes)
     return Layout(**base)
 
 
-@pytest.mark.parametrize("changes, field", [
-    (dict(interferers=(PlacedInterferer(1, 0.1, 16.5, "USRR"),)), "interferers[0].range_m"),
-    (dict(interferers=(PlacedInterferer(1, -3.0, 16.5, "USRR"),)), "interferers[0].range_m"),
-    (dict(activation=((0, frozenset({1, 9})),)), "activation[0].active"),
-    (dict(interferers=(PlacedInterferer(1, 5.0, 16.5, "XRR"),)), "interferers[0].waveform"),
-])
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        (dict(interferers=(PlacedInterferer(1, 0.1, 16.5, "USRR"),)), "interferers[0].range_m"),
+        (dict(interferers=(PlacedInterferer(1, -3.0, 16.5, "USRR"),)), "interferers[0].range_m"),
+        (dict(activation=((0, frozenset({1, 9})),)), "activation[0].active"),
+        (dict(interferers=(PlacedInterferer(1, 5.0, 16.5, "XRR"),)), "interferers[0].waveform"),
+    ],
+)
 def test_bad_layouts_name_the_field(changes, field):
     with pytest.raises(InputError, match=field.replace("[", r"\[").replace("]", r"\]")):
         validate_layout(_small_layout(**changes))
@@ -92,17 +100,40 @@ def test_bad_layouts_name_the_field(changes, field):
 
 def _session(tmp_path: Path, **over) -> Path:
     data = {
-        "name": "twin", "environment": "field", "radar": "A",
+        "name": "twin",
+        "environment": "field",
+        "radar": "A",
         "waveform": dict(RADAR_A.to_attrs() | {"n_chirps": 16, "complex_if": True}),
         "receiver": {"tx_power_dbm": 10.0, "tx_gain_dbi": 14.0, "rx_gain_dbi": 14.0, "noise_figure_db": 12.0},
         "simulation": {"n_frames": 5},
         "targets": [{"name": "cr20", "rcs_dbsm": 10.0, "range_m": 20.0, "azimuth_deg": 0.0}],
         "interferers": [
-            {"id": 1, "array": 1, "range_m": 5.0, "azimuth_deg": -10.0, "erp_dbm": 14.17, "waveform": "LRR",
-             "emulates": {"range_m": 55.0, "erp_dbm": 35.0}},
-            {"id": 2, "array": 1, "range_m": 10.0, "azimuth_deg": 5.0, "erp_dbm": 14.17,
-             "waveform": {"carrier_hz": 77.0e9, "slope_hz_per_s": 10e12, "sample_rate_hz": 25e6, "n_samples": 300,
-                          "chirp_duration_s": 15e-6, "pri_s": 19e-6, "n_chirps": 256, "frame_rate_hz": 25.0}},
+            {
+                "id": 1,
+                "array": 1,
+                "range_m": 5.0,
+                "azimuth_deg": -10.0,
+                "erp_dbm": 14.17,
+                "waveform": "LRR",
+                "emulates": {"range_m": 55.0, "erp_dbm": 35.0},
+            },
+            {
+                "id": 2,
+                "array": 1,
+                "range_m": 10.0,
+                "azimuth_deg": 5.0,
+                "erp_dbm": 14.17,
+                "waveform": {
+                    "carrier_hz": 77.0e9,
+                    "slope_hz_per_s": 10e12,
+                    "sample_rate_hz": 25e6,
+                    "n_samples": 300,
+                    "chirp_duration_s": 15e-6,
+                    "pri_s": 19e-6,
+                    "n_chirps": 256,
+                    "frame_rate_hz": 25.0,
+                },
+            },
         ],
         "activation": [{"start_frame": 0, "active": []}, {"start_frame": 2, "active": [1, 2]}],
     }
@@ -121,10 +152,14 @@ def test_session_twin(tmp_path):
     assert lay.n_frames == 5 and lay.host.waveform.n_chirps == 16 and lay.host.noise_figure_db == 12.0
     assert lay.activation == ((0, frozenset()), (2, frozenset({1, 2})))
     emu, field = lay.interferers
-    assert (emu.range_m, emu.eirp_dbm) == (55.0, 35.0)          # placed where it emulates
+    assert (emu.range_m, emu.eirp_dbm) == (55.0, 35.0)  # placed where it emulates
     assert field.range_m == 10.0 and field.waveform.slope_hz_per_s == 10e12
-    ds = simulate_adc(lay.host, build_scene(lay, np.random.default_rng(1)), n_frames=lay.n_frames,
-                      rng=np.random.default_rng(2))
+    ds = simulate_adc(
+        lay.host,
+        build_scene(lay, np.random.default_rng(1)),
+        n_frames=lay.n_frames,
+        rng=np.random.default_rng(2),
+    )
     assert ds["active_interferers"].values.tolist() == [0, 0, 2, 2, 2]
     assert ds.attrs["source"] == "simulation"
     # the field placement gives the same received power
@@ -133,21 +168,60 @@ def test_session_twin(tmp_path):
 
     lay_f = layout_from_session(load_session(tmp_path), placement="field")
     assert lay_f.interferers[0].range_m == 5.0
-    assert received_power_w(lay_f, lay_f.interferers[0]) == pytest.approx(received_power_w(lay, emu), rel=1e-3)
+    assert received_power_w(lay_f, lay_f.interferers[0]) == pytest.approx(
+        received_power_w(lay, emu), rel=1e-3
+    )
 
 
-@pytest.mark.parametrize("over, field", [
-    ({"interferers": [{"id": 1, "range_m": -2.0, "azimuth_deg": 0.0, "erp_dbm": 14.0}]}, "interferers[0].range_m"),
-    ({"interferers": [{"id": 1, "range_m": 0.0, "azimuth_deg": 0.0, "erp_dbm": 14.0}]}, "interferers[0].range_m"),
-    ({"interferers": [{"id": 1, "range_m": 0.05, "azimuth_deg": 0.0, "erp_dbm": 14.0}]}, "interferers[0].range_m"),
-    ({"waveform": dict(RADAR_A.to_attrs() | {"chirp_duration_s": 30e-6, "pri_s": 27.4e-6, "complex_if": True})},
-     "waveform"),
-    ({"interferers": [{"id": 1, "range_m": 5.0, "azimuth_deg": 0.0, "erp_dbm": 14.0,
-                       "waveform": {"carrier_hz": 77e9, "slope_hz_per_s": 10e12, "sample_rate_hz": 25e6,
-                                    "n_samples": 300, "chirp_duration_s": 25e-6, "pri_s": 19e-6, "n_chirps": 256,
-                                    "frame_rate_hz": 25.0}}]}, "interferers[0].waveform"),
-    ({"activation": [{"start_frame": 0, "active": [1, 42]}]}, "activation[0].active"),
-])
+@pytest.mark.parametrize(
+    "over, field",
+    [
+        (
+            {"interferers": [{"id": 1, "range_m": -2.0, "azimuth_deg": 0.0, "erp_dbm": 14.0}]},
+            "interferers[0].range_m",
+        ),
+        (
+            {"interferers": [{"id": 1, "range_m": 0.0, "azimuth_deg": 0.0, "erp_dbm": 14.0}]},
+            "interferers[0].range_m",
+        ),
+        (
+            {"interferers": [{"id": 1, "range_m": 0.05, "azimuth_deg": 0.0, "erp_dbm": 14.0}]},
+            "interferers[0].range_m",
+        ),
+        (
+            {
+                "waveform": dict(
+                    RADAR_A.to_attrs() | {"chirp_duration_s": 30e-6, "pri_s": 27.4e-6, "complex_if": True}
+                )
+            },
+            "waveform",
+        ),
+        (
+            {
+                "interferers": [
+                    {
+                        "id": 1,
+                        "range_m": 5.0,
+                        "azimuth_deg": 0.0,
+                        "erp_dbm": 14.0,
+                        "waveform": {
+                            "carrier_hz": 77e9,
+                            "slope_hz_per_s": 10e12,
+                            "sample_rate_hz": 25e6,
+                            "n_samples": 300,
+                            "chirp_duration_s": 25e-6,
+                            "pri_s": 19e-6,
+                            "n_chirps": 256,
+                            "frame_rate_hz": 25.0,
+                        },
+                    }
+                ]
+            },
+            "interferers[0].waveform",
+        ),
+        ({"activation": [{"start_frame": 0, "active": [1, 42]}]}, "activation[0].active"),
+    ],
+)
 def test_bad_sessions_name_the_field(tmp_path, over, field):
     path = _session(tmp_path, **over)
     with pytest.raises(InputError) as err:
@@ -171,24 +245,40 @@ def test_seeded_reproducibility():
 def test_output_schema_matches_ingest(tmp_path, realdata):
     from ingest.recording import open_recording
 
-    rec = open_recording(realdata / "mmwave-capture-std/tests/pcaps/test_one_frame.pcap",
-                         config=realdata / "mmwave-capture-std/tests/configs/xwr18xx_profile_2023_01_01T00_00_00_000.cfg",
-                         partial=True)
+    rec = open_recording(
+        realdata / "mmwave-capture-std/tests/pcaps/test_one_frame.pcap",
+        config=realdata / "mmwave-capture-std/tests/configs/xwr18xx_profile_2023_01_01T00_00_00_000.cfg",
+        partial=True,
+    )
     wf = RADAR_A.replace(n_chirps=16, n_tx=2)
     host = Host(wf)
-    sim = simulate_adc(host, Scene(targets=(PointTarget(5.0, 10.0, 20.0),)), n_frames=2,
-                       rng=np.random.default_rng(0))
+    sim = simulate_adc(
+        host, Scene(targets=(PointTarget(5.0, 10.0, 20.0),)), n_frames=2, rng=np.random.default_rng(0)
+    )
     validate_adc(sim)
     assert sim["adc"].dims == rec["adc"].dims and sim["adc"].dtype == rec["adc"].dtype
     # the schema's coordinates (a format may add its own, e.g. packet times of a capture)
-    core = {"frame", "frame_time_s", "chirp", "chirp_time_s", "sample", "fast_time_s", "channel", "tx", "rx",
-            "active_interferers", "valid"}
+    core = {
+        "frame",
+        "frame_time_s",
+        "chirp",
+        "chirp_time_s",
+        "sample",
+        "fast_time_s",
+        "channel",
+        "tx",
+        "rx",
+        "active_interferers",
+        "valid",
+    }
     assert core <= set(rec.coords) and set(sim.coords) == core
     for name in core:
-        assert sim[name].dims == rec[name].dims and sim[name].attrs.get("units") == rec[name].attrs.get("units")
+        assert sim[name].dims == rec[name].dims and sim[name].attrs.get("units") == rec[name].attrs.get(
+            "units"
+        )
     for key in ("radar", "source", "format", "source_files", "iq_order", *RADAR_A.to_attrs()):
         assert key in sim.attrs
-    assert sim.sizes["chirp"] == 8 and sim.sizes["channel"] == 8             # TDM: loops x virtual channels
+    assert sim.sizes["chirp"] == 8 and sim.sizes["channel"] == 8  # TDM: loops x virtual channels
     assert sim["chirp_time_s"].values[1] == pytest.approx(2 * wf.pri_s)
     path = write_netcdf(sim, tmp_path / "sim.nc")
     back = read_netcdf(path)
@@ -198,9 +288,14 @@ def test_output_schema_matches_ingest(tmp_path, realdata):
 def test_tdm_target_phase_across_virtual_channels():
     wf = RADAR_A.replace(n_chirps=8, n_tx=2)
     host = Host(wf)
-    ds = simulate_adc(host, Scene(targets=(PointTarget(10.0, 10.0, 30.0),)), n_frames=1,
-                      rng=np.random.default_rng(0), noise=False)
-    x = ds["adc"].values[0, 0]                                   # (channel, sample)
+    ds = simulate_adc(
+        host,
+        Scene(targets=(PointTarget(10.0, 10.0, 30.0),)),
+        n_frames=1,
+        rng=np.random.default_rng(0),
+        noise=False,
+    )
+    x = ds["adc"].values[0, 0]  # (channel, sample)
     phase = np.angle(x[:, 0] / x[0, 0])
     expected = -np.pi * np.arange(8) * math.sin(math.radians(30.0))  # half-wavelength virtual ULA
     assert np.allclose(np.angle(np.exp(1j * (phase - expected))), 0.0, atol=0.02)
@@ -220,8 +315,10 @@ def test_simulate_command(tmp_path):
     from radarlab.cli import cli
 
     out = tmp_path / "a.nc"
-    res = CliRunner().invoke(cli, ["simulate", "field-a", "-o", str(out), "--frames", "8", "--chirps", "8",
-                                   "--seed", "3", "--json"])
+    res = CliRunner().invoke(
+        cli,
+        ["simulate", "field-a", "-o", str(out), "--frames", "8", "--chirps", "8", "--seed", "3", "--json"],
+    )
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout.strip().splitlines()[-1])
     assert [s["n_active"] for s in report["steps"]] == [0, 1]
@@ -234,9 +331,17 @@ def test_simulate_command(tmp_path):
 
 
 def test_receiver_extras_filter_adc_and_patterns(tmp_path):
-    receiver = {"tx_power_dbm": 10.0, "tx_gain_dbi": 14.0, "rx_gain_dbi": 14.0, "noise_figure_db": 12.0,
-                "lpf_shape": "butterworth", "lpf_order": 6, "adc_bits": 12, "adc_full_scale": 2e-6,
-                "rx_beamwidth_deg": 40.0}
+    receiver = {
+        "tx_power_dbm": 10.0,
+        "tx_gain_dbi": 14.0,
+        "rx_gain_dbi": 14.0,
+        "noise_figure_db": 12.0,
+        "lpf_shape": "butterworth",
+        "lpf_order": 6,
+        "adc_bits": 12,
+        "adc_full_scale": 2e-6,
+        "rx_beamwidth_deg": 40.0,
+    }
     lay = load_layout(_session(tmp_path, receiver=receiver))
     host = lay.host
     assert host.if_filter.shape == "butterworth" and host.if_filter.order == 6 and host.adc_bits == 12
@@ -260,8 +365,9 @@ def test_simulate_command_on_a_session(tmp_path):
 
     session = _session(tmp_path)
     out = tmp_path / "twin.nc"
-    res = CliRunner().invoke(cli, ["simulate", str(session.parent), "-o", str(out), "--carriers", "fixed",
-                                   "--json"])
+    res = CliRunner().invoke(
+        cli, ["simulate", str(session.parent), "-o", str(out), "--carriers", "fixed", "--json"]
+    )
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout.strip().splitlines()[-1])
     assert report["n_frames"] == 5 and [s["n_active"] for s in report["steps"]] == [0, 2]
@@ -276,10 +382,14 @@ def test_simulate_command_on_a_session(tmp_path):
 def test_session_twin_takes_the_recordings_frame_count_and_timed_plan(tmp_path):
     rec = simulate_adc(Host(RADAR_A.replace(n_chirps=16)), Scene(), n_frames=7, rng=np.random.default_rng(0))
     write_netcdf(rec, tmp_path / "rec.nc")
-    path = _session(tmp_path, simulation={}, recording={"format": "netcdf", "files": ["rec.nc"]},
-                    activation=[{"start_time_s": 0.0, "active": []}, {"start_time_s": 0.2, "active": [1]}])
+    path = _session(
+        tmp_path,
+        simulation={},
+        recording={"format": "netcdf", "files": ["rec.nc"]},
+        activation=[{"start_time_s": 0.0, "active": []}, {"start_time_s": 0.2, "active": [1]}],
+    )
     lay = load_layout(path)
-    assert lay.n_frames == 7                                   # the recording's frames
+    assert lay.n_frames == 7  # the recording's frames
     assert lay.activation == ((0, frozenset()), (3, frozenset({1})))  # 0.2 s at 15 FPS = frame 3
 
 

@@ -38,8 +38,9 @@ def _rises(name: str, counts: tuple[int, ...]) -> dict[int, tuple[float, float, 
     plan = tuple((j * FRAMES_PER_STEP, frozenset(order[:c])) for j, c in enumerate(counts))
     scene = replace(scene, activation=plan)  # the rise is measured against the same-seed noise-only twin
     n_frames = FRAMES_PER_STEP * len(counts)
-    floor, base, _ = noise_floors_db(host, scene, n_frames=n_frames, rng=np.random.default_rng(7),
-                                     block_frames=250)
+    floor, base, _ = noise_floors_db(
+        host, scene, n_frames=n_frames, rng=np.random.default_rng(7), block_frames=250
+    )
     out = {}
     for step in rise_by_step(host, scene, floor, base):
         sl = slice(step["start_frame"], step["stop_frame"])
@@ -55,7 +56,9 @@ def test_paper_noise_floor_rises_side_by_side():
     lines = ["layout     active  paper dB  simulated dB (+-MC)  closed form dB"]
     for key, paper in PAPER.items():
         sim, se, closed = results[key]
-        lines.append(f"{key[0]:<10} {key[1]:>6}  {paper:>8.1f}  {sim:>8.2f} (+-{se:.2f})       {closed:>8.2f}")
+        lines.append(
+            f"{key[0]:<10} {key[1]:>6}  {paper:>8.1f}  {sim:>8.2f} (+-{se:.2f})       {closed:>8.2f}"
+        )
     print("\n" + "\n".join(lines))
     for key, paper in PAPER.items():
         sim, se, closed = results[key]

@@ -57,14 +57,21 @@ def test_interfered_range_chirp_has_more_energy_in_hit_chirps(adc, tmp_path):
 
 
 def test_noise_floor_figure_power_average():
-    nf = xr.DataArray([-10.0, -10.0, -7.0, -13.0], dims="frame",
-                      coords={"frame": np.arange(4), "frame_time_s": ("frame", np.arange(4) / 15.0),
-                              "active_interferers": ("frame", [0, 0, 1, 1])}, name="noise_floor_db")
+    nf = xr.DataArray(
+        [-10.0, -10.0, -7.0, -13.0],
+        dims="frame",
+        coords={
+            "frame": np.arange(4),
+            "frame_time_s": ("frame", np.arange(4) / 15.0),
+            "active_interferers": ("frame", [0, 0, 1, 1]),
+        },
+        name="noise_floor_db",
+    )
     fig = noise_floor_figure({"measured": nf, "simulated": nf + 1.0}, x="time")
     ax_t, ax_n = fig.axes[:2]
     assert len(ax_t.lines) == 2 and len(ax_n.lines) == 2
     x, y = ax_n.lines[0].get_data()
-    expected_1 = 10 * np.log10((10 ** -0.7 + 10 ** -1.3) / 2)  # power mean, not the dB mean (-10)
+    expected_1 = 10 * np.log10((10**-0.7 + 10**-1.3) / 2)  # power mean, not the dB mean (-10)
     np.testing.assert_allclose(x, [0, 1])
     np.testing.assert_allclose(y, [-10.0, expected_1])
     np.testing.assert_allclose(ax_t.lines[0].get_data()[0], np.arange(4) / 15.0)
@@ -76,14 +83,34 @@ def test_noise_floor_figure_power_average():
 
 def test_top_view_figure(adc, tmp_path):
     ds, _ = adc
-    session = parse_session({
-        "name": "tv", "environment": "field", "radar": "A",
-        "targets": [{"name": "cr20", "rcs_dbsm": 10.0, "range_m": 20.0, "azimuth_deg": 30.0}],
-        "interferers": [{"id": 1, "array": 1, "range_m": 5.0, "azimuth_deg": -10.0, "erp_dbm": 14.17,
-                         "waveform": "LRR", "emulates": {"range_m": 55.0, "erp_dbm": 35.0}},
-                        {"id": 2, "array": 2, "range_m": 10.0, "azimuth_deg": 0.0, "erp_dbm": 14.17,
-                         "waveform": "LRR"}],
-    }, tmp_path / "session.toml")
+    session = parse_session(
+        {
+            "name": "tv",
+            "environment": "field",
+            "radar": "A",
+            "targets": [{"name": "cr20", "rcs_dbsm": 10.0, "range_m": 20.0, "azimuth_deg": 30.0}],
+            "interferers": [
+                {
+                    "id": 1,
+                    "array": 1,
+                    "range_m": 5.0,
+                    "azimuth_deg": -10.0,
+                    "erp_dbm": 14.17,
+                    "waveform": "LRR",
+                    "emulates": {"range_m": 55.0, "erp_dbm": 35.0},
+                },
+                {
+                    "id": 2,
+                    "array": 2,
+                    "range_m": 10.0,
+                    "azimuth_deg": 0.0,
+                    "erp_dbm": 14.17,
+                    "waveform": "LRR",
+                },
+            ],
+        },
+        tmp_path / "session.toml",
+    )
     det = detections_of(process(ds, ChainConfig()))
     fig = top_view_figure(session, det, frames=[0], show_emulated=True)
     ax = fig.axes[0]
@@ -98,8 +125,10 @@ def test_top_view_figure(adc, tmp_path):
     offsets = ax.collections[0].get_offsets()
     n0 = int((det["detection_frame"].values == 0).sum())
     assert offsets.shape == (n0, 2) and n0 >= 2
-    np.testing.assert_allclose(np.sort(np.hypot(offsets[:, 0], offsets[:, 1])),
-                               np.sort(det["range_m"].values[det["detection_frame"].values == 0]))
+    np.testing.assert_allclose(
+        np.sort(np.hypot(offsets[:, 0], offsets[:, 1])),
+        np.sort(det["range_m"].values[det["detection_frame"].values == 0]),
+    )
     fig.savefig(tmp_path / "top.png", dpi=50)
     plain = top_view_figure(session).axes[0]
     assert "emulated positions, array 1" not in {line.get_label() for line in plain.lines}
@@ -109,13 +138,17 @@ def test_top_view_figure(adc, tmp_path):
 def test_pick_compare_frames():
     assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 0])) == (0, 3)
     # among the frames with the most active, the one interference actually hit hardest
-    assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 0]), np.array([-20, -20, -15, -19, -12, -20.0])) == (0, 4)
+    assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 0]), np.array([-20, -20, -15, -19, -12, -20.0])) == (
+        0,
+        4,
+    )
     assert pick_compare_frames(np.array([2, 2])) == (None, 0)
     assert pick_compare_frames(np.array([0, 0])) == (0, None)
     assert pick_compare_frames(np.array([-1, -1, -1]), np.array([-20.0, -10.0, -25.0])) == (2, 1)
     assert pick_compare_frames(np.array([-1, -1])) == (None, None)
     # frames with lost chirps are passed over while a complete one exists
     complete = np.array([False, True, True, False, True, True])
-    assert pick_compare_frames(np.array([0, 0, 3, 5, 5, 5]), np.array([-20, -20, -15, -5, -12, -13.0]),
-                               complete) == (1, 4)
+    assert pick_compare_frames(
+        np.array([0, 0, 3, 5, 5, 5]), np.array([-20, -20, -15, -5, -12, -13.0]), complete
+    ) == (1, 4)
     assert pick_compare_frames(np.array([0, 5]), None, np.array([False, False])) == (0, 1)

@@ -16,11 +16,17 @@ from radarlab.viz.maps import colorize, display_array, frame_maps
 from radarlab.viz.rerun import ViewOptions, default_blueprint, log_dataset, select_frames, write_rrd
 
 SESSION = {
-    "name": "viz-test", "environment": "anechoic", "radar": "A",
-    "targets": [{"name": "cr10", "rcs_dbsm": 10.0, "range_m": 10.0, "azimuth_deg": 0.0},
-                {"name": "cr25", "rcs_dbsm": 10.0, "range_m": 25.0, "azimuth_deg": 20.0}],
-    "interferers": [{"id": 1, "array": 1, "range_m": 7.0, "azimuth_deg": -10.0, "erp_dbm": 10.0, "waveform": "USRR"},
-                    {"id": 2, "array": 1, "range_m": 7.0, "azimuth_deg": 10.0, "erp_dbm": 10.0, "waveform": "USRR"}],
+    "name": "viz-test",
+    "environment": "anechoic",
+    "radar": "A",
+    "targets": [
+        {"name": "cr10", "rcs_dbsm": 10.0, "range_m": 10.0, "azimuth_deg": 0.0},
+        {"name": "cr25", "rcs_dbsm": 10.0, "range_m": 25.0, "azimuth_deg": 20.0},
+    ],
+    "interferers": [
+        {"id": 1, "array": 1, "range_m": 7.0, "azimuth_deg": -10.0, "erp_dbm": 10.0, "waveform": "USRR"},
+        {"id": 2, "array": 1, "range_m": 7.0, "azimuth_deg": 10.0, "erp_dbm": 10.0, "waveform": "USRR"},
+    ],
     "activation": [{"start_frame": 0, "active": []}, {"start_frame": 3, "active": [1]}],
 }
 
@@ -44,13 +50,27 @@ def written(adc6, tmp_path_factory):
 def test_entity_paths_and_timelines(written):
     _, _, summary, reader, store = written
     paths = set(store.schema().entity_paths())
-    expected = {f"/{p}/{s}" for p in ("frame", "compare/clean", "compare/interfered")
-                for s in ("time_chirp", "range_chirp", "range_doppler")}
-    expected |= {"/frame/range_doppler/detections", "/compare/clean/range_doppler/detections",
-                 "/data/range_doppler_db", "/data/compare/clean/range_doppler_db",
-                 "/data/compare/interfered/range_doppler_db", "/series/db/noise_floor",
-                 "/series/db/snr/cr10", "/series/db/snr/cr25", "/series/count/detections",
-                 "/top_view/host", "/top_view/targets", "/top_view/interferers", "/top_view/detections", "/info"}
+    expected = {
+        f"/{p}/{s}"
+        for p in ("frame", "compare/clean", "compare/interfered")
+        for s in ("time_chirp", "range_chirp", "range_doppler")
+    }
+    expected |= {
+        "/frame/range_doppler/detections",
+        "/compare/clean/range_doppler/detections",
+        "/data/range_doppler_db",
+        "/data/compare/clean/range_doppler_db",
+        "/data/compare/interfered/range_doppler_db",
+        "/series/db/noise_floor",
+        "/series/db/snr/cr10",
+        "/series/db/snr/cr25",
+        "/series/count/detections",
+        "/top_view/host",
+        "/top_view/targets",
+        "/top_view/interferers",
+        "/top_view/detections",
+        "/info",
+    }
     assert expected <= paths, sorted(expected - paths)
     timelines = {c.name for c in store.schema().index_columns()}
     assert {"frame", "time", "active_interferers"} <= timelines
@@ -105,20 +125,24 @@ def test_images_and_detection_pixels(written):
     ds, _, summary, _, store = written
     maps = frame_maps(ds.isel(frame=[2]), ChainConfig(), target_ranges_m=[10.0, 25.0])[0]
     img = images(table(store, "/frame/range_chirp"))[1]  # second map frame = frame 2
-    np.testing.assert_array_equal(img, colorize(display_array(maps.range_chirp_db),
-                                                summary.scales.range_chirp_db))
+    np.testing.assert_array_equal(
+        img, colorize(display_array(maps.range_chirp_db), summary.scales.range_chirp_db)
+    )
     assert img.shape == (64, 32, 3)  # range up the image, chirps across
     # CFAR detections of frame 2, in range-Doppler pixel coordinates, land on the target rows
     det_px = points(table(store, "/frame/range_doppler/detections"))[1]
     rng = maps.range_doppler_db["range_m"].values
     row = 64 - det_px[:, 1] - 0.5  # back from image row (near range at the bottom) to range bin
-    np.testing.assert_allclose(np.sort(np.interp(row, np.arange(64), rng)),
-                               np.sort(maps.detections["range_m"].values), atol=1e-3)
+    np.testing.assert_allclose(
+        np.sort(np.interp(row, np.arange(64), rng)), np.sort(maps.detections["range_m"].values), atol=1e-3
+    )
     assert sorted(np.round(maps.detections["range_m"].values / 5) * 5) == [10.0, 25.0]
     # the top view puts each detection at its range from the host: |(-y, -x)| = range
     det = detections_of(process(ds.isel(frame=[2]), ChainConfig()))
     top = points(table(store, "/top_view/detections"))[2]
-    np.testing.assert_allclose(np.sort(np.hypot(top[:, 0], top[:, 1])), np.sort(det["range_m"].values), rtol=1e-5)
+    np.testing.assert_allclose(
+        np.sort(np.hypot(top[:, 0], top[:, 1])), np.sort(det["range_m"].values), rtol=1e-5
+    )
 
 
 def test_interferer_activation_colours(written):
@@ -137,9 +161,17 @@ def test_interferer_activation_colours(written):
 def test_detection_only_session(tmp_path):
     session = parse_session(SESSION, tmp_path / "session.toml")
     # frame 0: the 10 m target at 20 dB and a clutter detection; frame 1: nothing; frame 2: the 25 m target
-    ds = detection_dataset([0, 0, 2], time_s=[0.0, 0.0, 0.2], range_m=[10.3, 40.0, 24.6],
-                           azimuth_deg=[0.0, 5.0, 20.0], velocity_mps=[0.0, 1.0, 0.0], snr_db=[20.0, 8.0, 15.0],
-                           frame=[0, 1, 2], frame_time_s=[0.0, 0.1, 0.2], active_interferers=[0, 0, 1])
+    ds = detection_dataset(
+        [0, 0, 2],
+        time_s=[0.0, 0.0, 0.2],
+        range_m=[10.3, 40.0, 24.6],
+        azimuth_deg=[0.0, 5.0, 20.0],
+        velocity_mps=[0.0, 1.0, 0.0],
+        snr_db=[20.0, 8.0, 15.0],
+        frame=[0, 1, 2],
+        frame_time_s=[0.0, 0.1, 0.2],
+        active_interferers=[0, 0, 1],
+    )
     path = tmp_path / "det.rrd"
     summary = write_rrd(ds, path, session=session, strict=True)
     assert summary.kind == "detections" and summary.n_detections == 3
@@ -147,7 +179,12 @@ def test_detection_only_session(tmp_path):
     assert set(blueprint_views(reader)) == {"/series/db", "/series/count", "/top_view", "/info"}
     paths = set(store.schema().entity_paths())
     assert not any(p.startswith(("/frame", "/compare", "/data")) for p in paths)
-    assert {"/top_view/detections", "/top_view/targets", "/series/db/snr/cr10", "/series/count/detections"} <= paths
+    assert {
+        "/top_view/detections",
+        "/top_view/targets",
+        "/series/db/snr/cr10",
+        "/series/count/detections",
+    } <= paths
     counts = scalars(table(store, "/series/count/detections"))
     np.testing.assert_array_equal(counts, [2, 0, 1])
     snr10 = scalars(table(store, "/series/db/snr/cr10"))
@@ -189,9 +226,17 @@ def test_simulator_layout_as_setup(tmp_path):
     from radarlab.sim.layouts import preset_layout
 
     layout = preset_layout("field-a")  # 15 interferers at 5/10/15 m; interferer 1 on from frame 4
-    ds = detection_dataset([0, 5], time_s=[0.0, 5 / 15], range_m=[20.1, 40.0], azimuth_deg=[0.0, 0.0],
-                           velocity_mps=[0.0, 0.0], snr_db=[30.0, 25.0], frame=np.arange(6),
-                           frame_time_s=np.arange(6) / 15, active_interferers=[0, 0, 0, 0, 1, 1])
+    ds = detection_dataset(
+        [0, 5],
+        time_s=[0.0, 5 / 15],
+        range_m=[20.1, 40.0],
+        azimuth_deg=[0.0, 0.0],
+        velocity_mps=[0.0, 0.0],
+        snr_db=[30.0, 25.0],
+        frame=np.arange(6),
+        frame_time_s=np.arange(6) / 15,
+        active_interferers=[0, 0, 0, 0, 1, 1],
+    )
     write_rrd(ds, tmp_path / "layout.rrd", session=layout, strict=True)
     _, store = open_store(tmp_path / "layout.rrd")
     targets = points(table(store, "/top_view/targets", static=True))[0]
@@ -200,8 +245,10 @@ def test_simulator_layout_as_setup(tmp_path):
     assert itf.column("frame").to_pylist() == [0, 4]
     on = [sum(c == 0xE62828FF for c in row) for row in itf.column("Points2D:colors").to_pylist()]
     assert on == [0, 1]
-    np.testing.assert_array_equal(scalars(table(store, "/series/db/snr/" + layout.targets[0].name)),
-                                  [30.0, np.nan, np.nan, np.nan, np.nan, np.nan])
+    np.testing.assert_array_equal(
+        scalars(table(store, "/series/db/snr/" + layout.targets[0].name)),
+        [30.0, np.nan, np.nan, np.nan, np.nan, np.nan],
+    )
 
 
 class _CountingReader:
@@ -227,8 +274,9 @@ def test_long_lazy_session_reads_bounded_blocks(tmp_path):
     cube = np.tile(small["adc"].values, (20, 1, 1, 1))  # 40 frames: clean, hit, clean, hit ...
     reader = _CountingReader(cube)
     ds = adc_dataset(lazy_variable(reader), SMALL, active_interferers=np.tile([0, 1], 20))
-    summary = write_rrd(ds, tmp_path / "long.rrd", options=ViewOptions(max_frames=5, block_frames=4),
-                        strict=True)
+    summary = write_rrd(
+        ds, tmp_path / "long.rrd", options=ViewOptions(max_frames=5, block_frames=4), strict=True
+    )
     assert summary.map_frames == [0, 8, 16, 24, 32] and summary.map_step == 8
     sizes = [b - a for a, b in reader.reads]
     assert max(sizes) <= 4  # never more than one block of frames in memory

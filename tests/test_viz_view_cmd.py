@@ -29,16 +29,25 @@ def session_dir(tmp_path_factory):
     ds, _ = synth_adc(np.random.default_rng(3), n_frames=4, interfered_frames=(2, 3))
     write_dca1000(root / "adc_data.bin", np.round(ds["adc"].values * 2000), rx_mask=(0, 1))
     waveform = {k: v for k, v in SMALL.to_attrs().items() if k != "waveform_name"}
-    write_session({
-        "name": "tiny", "environment": "anechoic", "radar": "A",
-        "recording": {"format": "dca1000", "files": ["adc_data.bin"],
-                      "layout": {"scheme": "two_lane", "rx_mask": [0, 1]}},
-        "waveform": waveform,
-        "targets": [{"name": "cr10", "rcs_dbsm": 10.0, "range_m": 10.0}],
-        "interferers": [{"id": 1, "array": 1, "range_m": 7.0, "azimuth_deg": 0.0, "erp_dbm": 10.0,
-                         "waveform": "USRR"}],
-        "activation": [{"start_frame": 0, "active": []}, {"start_frame": 2, "active": [1]}],
-    }, root / "session.toml")
+    write_session(
+        {
+            "name": "tiny",
+            "environment": "anechoic",
+            "radar": "A",
+            "recording": {
+                "format": "dca1000",
+                "files": ["adc_data.bin"],
+                "layout": {"scheme": "two_lane", "rx_mask": [0, 1]},
+            },
+            "waveform": waveform,
+            "targets": [{"name": "cr10", "rcs_dbsm": 10.0, "range_m": 10.0}],
+            "interferers": [
+                {"id": 1, "array": 1, "range_m": 7.0, "azimuth_deg": 0.0, "erp_dbm": 10.0, "waveform": "USRR"}
+            ],
+            "activation": [{"start_frame": 0, "active": []}, {"start_frame": 2, "active": [1]}],
+        },
+        root / "session.toml",
+    )
     return root
 
 
@@ -56,7 +65,9 @@ def test_view_rrd_json_on_session(session_dir, tmp_path):
     assert (info["clean_frame"], info["interfered_frame"]) == (0, 2 + int(np.argmax(nf[2:])))
     logged = tensors(table(store, "/data/range_doppler_db"))
     np.testing.assert_array_equal(logged[2], chain["range_doppler"].values[2])
-    np.testing.assert_array_equal(scalars(table(store, "/series/db/snr/cr10")), chain["reference_snr_db"].values[:, 0])
+    np.testing.assert_array_equal(
+        scalars(table(store, "/series/db/snr/cr10")), chain["reference_snr_db"].values[:, 0]
+    )
     assert table(store, "/series/db/noise_floor").column("active_interferers").to_pylist() == [0, 0, 1, 1]
     assert "/top_view/targets" in store.schema().entity_paths()
 
@@ -65,8 +76,9 @@ def test_view_without_display_writes_rrd_in_cwd(session_dir, tmp_path, monkeypat
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.chdir(tmp_path)
-    res = CliRunner().invoke(cli, ["view", str(session_dir / "session.toml"), "--max-frames", "2",
-                                   "--frames", "1:"])
+    res = CliRunner().invoke(
+        cli, ["view", str(session_dir / "session.toml"), "--max-frames", "2", "--frames", "1:"]
+    )
     assert res.exit_code == 0, res.output
     assert "no display" in res.stderr
     assert "one frame in every 2" in res.stderr  # 3 frames selected, maps for 2: decimated, and said so
@@ -138,7 +150,7 @@ def _listen_addresses(port: int) -> set[str]:
         local, _, state = line.split()[1:4]
         addr_hex, port_hex = local.split(":")
         if int(port_hex, 16) == port and state == "0A":  # LISTEN
-            out.add(".".join(str(int(addr_hex[i:i + 2], 16)) for i in (6, 4, 2, 0)))
+            out.add(".".join(str(int(addr_hex[i : i + 2], 16)) for i in (6, 4, 2, 0)))
     return out
 
 
@@ -195,7 +207,9 @@ def test_view_bundled_sessions(name, tmp_path):
     paths = set(store.schema().entity_paths())
     assert {"/top_view/targets", "/top_view/interferers", "/series/count/detections"} <= paths
     if info["kind"] == "adc":
-        complete = ds["valid"].all("chirp").values if "valid" in ds.variables else np.ones(ds.sizes["frame"], bool)
+        complete = (
+            ds["valid"].all("chirp").values if "valid" in ds.variables else np.ones(ds.sizes["frame"], bool)
+        )
         # the pinned frames have every chirp (frames with lost packets would show zero-filled stripes)
         assert complete[info["clean_frame"]] and complete[info["interfered_frame"]]
         assert ds["active_interferers"].values[info["clean_frame"]] == 0

@@ -27,9 +27,15 @@ def adc():
 
 @pytest.fixture()
 def det():
-    return detection_dataset([0, 0, 2], range_m=[1.0, 2.0, 3.0], azimuth_deg=[0.0, 1.0, 2.0],
-                             velocity_mps=[0.0, 0.5, -1.0], snr_db=[10.0, 12.0, 20.0], frame=[0, 1, 2],
-                             frame_time_s=[0.0, 0.1, 0.2])
+    return detection_dataset(
+        [0, 0, 2],
+        range_m=[1.0, 2.0, 3.0],
+        azimuth_deg=[0.0, 1.0, 2.0],
+        velocity_mps=[0.0, 0.5, -1.0],
+        snr_db=[10.0, 12.0, 20.0],
+        frame=[0, 1, 2],
+        frame_time_s=[0.0, 0.1, 0.2],
+    )
 
 
 def test_valid_datasets_pass(adc, det):
@@ -75,15 +81,25 @@ def test_detection_validator_names_the_first_problem(det):
     with pytest.raises(SchemaError, match="n_detections"):
         validate_detections(det.drop_vars("n_detections"))
     with pytest.raises(SchemaError, match="detection_frame 5 is not one of the dataset's frames"):
-        detection_dataset([5], range_m=[1.0], azimuth_deg=[0.0], velocity_mps=[0.0], snr_db=[1.0],
-                          frame=[0, 1], frame_time_s=[0.0, 0.1])
+        detection_dataset(
+            [5],
+            range_m=[1.0],
+            azimuth_deg=[0.0],
+            velocity_mps=[0.0],
+            snr_db=[1.0],
+            frame=[0, 1],
+            frame_time_s=[0.0, 0.1],
+        )
 
 
 def test_map_validator_names_the_first_problem():
-    rd = xr.Dataset({"range_doppler": (("frame", "doppler", "range"), np.zeros((1, 4, 5), np.float32),
-                                       {"units": "dB"})},
-                    coords={"range_m": ("range", np.arange(5.0), {"units": "m"}),
-                            "velocity_mps": ("doppler", np.arange(4.0), {"units": "m/s"})})
+    rd = xr.Dataset(
+        {"range_doppler": (("frame", "doppler", "range"), np.zeros((1, 4, 5), np.float32), {"units": "dB"})},
+        coords={
+            "range_m": ("range", np.arange(5.0), {"units": "m"}),
+            "velocity_mps": ("doppler", np.arange(4.0), {"units": "m/s"}),
+        },
+    )
     assert validate_maps(rd) is rd
     with pytest.raises(SchemaError, match="missing coordinate 'range_m'"):
         validate_maps(rd.drop_vars("range_m"))

@@ -14,8 +14,9 @@ from radarlab.io import json_default
 
 T = TypeVar("T")
 
-json_option = click.option("--json", "as_json", is_flag=True,
-                           help="Print the headline numbers as one JSON object on stdout.")
+json_option = click.option(
+    "--json", "as_json", is_flag=True, help="Print the headline numbers as one JSON object on stdout."
+)
 
 
 def emit_json(obj: Any) -> None:
@@ -35,8 +36,9 @@ def emit_json(obj: Any) -> None:
     click.echo(json.dumps(clean(obj), default=json_default))
 
 
-def progress(items: Iterable[T], label: str, *, length: int | None = None,
-             quiet: bool = False) -> Iterator[T]:
+def progress(
+    items: Iterable[T], label: str, *, length: int | None = None, quiet: bool = False
+) -> Iterator[T]:
     """A click progress bar over ``items`` drawn on stderr (stdout stays clean for --json)."""
     if quiet:
         yield from items

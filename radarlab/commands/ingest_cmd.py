@@ -33,12 +33,24 @@ def _format_choice() -> click.Choice:
 
 
 def _common(fn: Any) -> Any:
-    fn = click.option("--partial", is_flag=True,
-                      help="Keep a trailing partial frame (whole chirps kept, the rest marked invalid).")(fn)
-    fn = click.option("--format", "fmt", type=_format_choice(), default=None,
-                      help="Recording format (default: from the file name or the session).")(fn)
-    fn = click.option("--config", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
-                      help="Waveform configuration: mmWave SDK .cfg, Studio .lua or .json.")(fn)
+    fn = click.option(
+        "--partial",
+        is_flag=True,
+        help="Keep a trailing partial frame (whole chirps kept, the rest marked invalid).",
+    )(fn)
+    fn = click.option(
+        "--format",
+        "fmt",
+        type=_format_choice(),
+        default=None,
+        help="Recording format (default: from the file name or the session).",
+    )(fn)
+    fn = click.option(
+        "--config",
+        type=click.Path(exists=True, dir_okay=False, path_type=Path),
+        default=None,
+        help="Waveform configuration: mmWave SDK .cfg, Studio .lua or .json.",
+    )(fn)
     return fn
 
 
@@ -68,17 +80,23 @@ def _activation(path: Path) -> list[dict[str, Any]] | None:
     if not is_session(path):
         return None
     session = load_session(path)
-    return [{"start_frame": s.start_frame, "start_time_s": s.start_time_s, "active": list(s.active)}
-            for s in session.activation]
+    return [
+        {"start_frame": s.start_frame, "start_time_s": s.start_time_s, "active": list(s.active)}
+        for s in session.activation
+    ]
 
 
 def describe(ds: xr.Dataset, path: Path) -> dict[str, Any]:
     """The headline facts of an opened recording as a JSON-ready dict."""
     from radarlab.datasets import is_adc, waveform_of
 
-    out: dict[str, Any] = {"path": str(path), "format": ds.attrs.get("format", "unknown"),
-                           "source": ds.attrs.get("source", ""), "radar": ds.attrs.get("radar", ""),
-                           "source_files": list(np.atleast_1d(ds.attrs.get("source_files", [])))}
+    out: dict[str, Any] = {
+        "path": str(path),
+        "format": ds.attrs.get("format", "unknown"),
+        "source": ds.attrs.get("source", ""),
+        "radar": ds.attrs.get("radar", ""),
+        "source_files": list(np.atleast_1d(ds.attrs.get("source_files", []))),
+    }
     out["dims"] = {str(k): int(v) for k, v in ds.sizes.items()}
     if "frame_time_s" in ds.coords and ds.sizes.get("frame", 0):
         t = np.asarray(ds["frame_time_s"].values, float)
@@ -119,8 +137,10 @@ def describe(ds: xr.Dataset, path: Path) -> dict[str, Any]:
         out["frame_rate_hz"] = float(1.0 / np.median(np.diff(finite))) if len(finite) > 2 else None
         if "n_detections" in ds:
             n = np.asarray(ds["n_detections"].values)
-            out["detections_per_frame"] = {"median": float(np.median(n)) if n.size else 0.0,
-                                           "max": int(n.max()) if n.size else 0}
+            out["detections_per_frame"] = {
+                "median": float(np.median(n)) if n.size else 0.0,
+                "max": int(n.max()) if n.size else 0,
+            }
     else:
         out["kind"] = "maps" if any(v in ds for v in ("range_profile", "range_doppler")) else "dataset"
         out["variables"] = sorted(str(k) for k in ds.data_vars)
@@ -138,34 +158,49 @@ def _print_text(d: dict[str, Any]) -> None:
     if d.get("kind") == "adc":
         click.echo(f"  waveform    {d['waveform']['summary']}")
         if d.get("layout_scheme"):
-            click.echo(f"  layout      {d['layout_scheme']}, {d.get('complex_mode')}, {d.get('iq_order')}, "
-                       f"RX {d.get('rx_mask')}" + (", packet headers" if d.get("packet_headers") else ""))
+            click.echo(
+                f"  layout      {d['layout_scheme']}, {d.get('complex_mode')}, {d.get('iq_order')}, "
+                f"RX {d.get('rx_mask')}" + (", packet headers" if d.get("packet_headers") else "")
+            )
         adc_dims = ("frame", "chirp", "channel", "sample")
         dims = " x ".join(f"{n} {k}" for k, n in d["dims"].items() if k in adc_dims)
-        click.echo(f"  shape       {dims}"
-                   f"  (TX {sorted(set(d['virtual_channels']['tx']))})")
-        click.echo(f"  duration    {d['duration_s']:.3f} s ({d['frames']} frames from frame "
-                   f"{d.get('first_frame', 0)})")
+        click.echo(f"  shape       {dims}  (TX {sorted(set(d['virtual_channels']['tx']))})")
+        click.echo(
+            f"  duration    {d['duration_s']:.3f} s ({d['frames']} frames from frame "
+            f"{d.get('first_frame', 0)})"
+        )
         pk = d.get("packets")
         if pk:
-            click.echo(f"  packets     {pk['packets']} received, {pk['lost_packets']} lost "
-                       f"({pk['lost_bytes']} bytes zero-filled), {pk['out_of_order_packets']} out of order")
+            click.echo(
+                f"  packets     {pk['packets']} received, {pk['lost_packets']} lost "
+                f"({pk['lost_bytes']} bytes zero-filled), {pk['out_of_order_packets']} out of order"
+            )
         click.echo(f"  valid       {d['invalid_chirps']} invalid chirps in {d['incomplete_frames']} frames")
     elif d.get("kind") == "detections":
         rate = d.get("frame_rate_hz")
-        click.echo(f"  frames      {d['frames']} over {d['duration_s']:.3f} s"
-                   + (f" ({rate:.2f} Hz)" if rate else ""))
+        click.echo(
+            f"  frames      {d['frames']} over {d['duration_s']:.3f} s"
+            + (f" ({rate:.2f} Hz)" if rate else "")
+        )
         per = d.get("detections_per_frame")
-        click.echo(f"  detections  {d['detections']}"
-                   + (f" (median {per['median']:g} per frame, max {per['max']})" if per else ""))
+        click.echo(
+            f"  detections  {d['detections']}"
+            + (f" (median {per['median']:g} per frame, max {per['max']})" if per else "")
+        )
         click.echo(f"  fields      {', '.join(d['fields'])}")
     else:
         click.echo(f"  variables   {', '.join(d.get('variables', []))}")
     if "active_interferers" in d:
-        click.echo("  active      " + ", ".join(f"{'unknown' if k == '-1' else k + ' on'}: {n} frames"
-                                               for k, n in d["active_interferers"].items()))
+        click.echo(
+            "  active      "
+            + ", ".join(
+                f"{'unknown' if k == '-1' else k + ' on'}: {n} frames"
+                for k, n in d["active_interferers"].items()
+            )
+        )
     if d.get("activation") is not None:
         steps = d["activation"]
+
         def when(s: dict[str, Any]) -> str:
             return f"frame {s['start_frame']}" if s["start_frame"] is not None else f"{s['start_time_s']} s"
 
@@ -221,8 +256,9 @@ class _DaskProgress:
             def _start_state(self, dsk: Any, state: Any) -> None:
                 total = len(state["ready"]) + len(state["waiting"]) + len(state.get("running", ()))
                 if not outer.quiet and outer.bar is None:
-                    outer.bar = click.progressbar(length=max(total, 1), label=outer.label, file=sys.stderr,
-                                                  show_pos=True)
+                    outer.bar = click.progressbar(
+                        length=max(total, 1), label=outer.label, file=sys.stderr, show_pos=True
+                    )
                     outer.bar.__enter__()
 
             def _posttask(self, key: Any, result: Any, dsk: Any, state: Any, worker_id: Any) -> None:
@@ -241,13 +277,26 @@ class _DaskProgress:
 
 @click.command("ingest")
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="The netCDF file to write (written to a temporary name, then renamed).")
+@click.option(
+    "-o",
+    "--output",
+    "output",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The netCDF file to write (written to a temporary name, then renamed).",
+)
 @_common
 @click.option("--compress", is_flag=True, help="gzip-compress the data variables.")
 @json_option
-def ingest(path: Path, output: Path, config: Path | None, fmt: str | None, partial: bool, compress: bool,
-           as_json: bool) -> None:
+def ingest(
+    path: Path,
+    output: Path,
+    config: Path | None,
+    fmt: str | None,
+    partial: bool,
+    compress: bool,
+    as_json: bool,
+) -> None:
     """Convert PATH (any raw file, log or session) to radarlab's netCDF OUT.nc."""
     from radarlab.io import write_netcdf
 
@@ -265,12 +314,22 @@ def ingest(path: Path, output: Path, config: Path | None, fmt: str | None, parti
     with _DaskProgress(f"ingest {path.name} ({n_blocks} frame blocks)", quiet=n_blocks < 2):
         write_netcdf(ds, output, compress=compress)
     d = describe(ds, path)
-    summary = {"output": str(output), "bytes": output.stat().st_size, "format": d["format"],
-               "kind": d.get("kind"),
-               "dims": d["dims"], "frames": d["frames"], "lost_packets": d.get("lost_packets", 0),
-               "invalid_chirps": d.get("invalid_chirps", 0), "frame_blocks": n_blocks, "warnings": notes}
+    summary = {
+        "output": str(output),
+        "bytes": output.stat().st_size,
+        "format": d["format"],
+        "kind": d.get("kind"),
+        "dims": d["dims"],
+        "frames": d["frames"],
+        "lost_packets": d.get("lost_packets", 0),
+        "invalid_chirps": d.get("invalid_chirps", 0),
+        "frame_blocks": n_blocks,
+        "warnings": notes,
+    }
     if as_json:
         emit_json(summary)
     else:
-        click.echo(f"wrote {output} ({summary['bytes']} bytes): {d['format']} {d.get('kind')}, "
-                   + ", ".join(f"{n} {k}" for k, n in d["dims"].items()))
+        click.echo(
+            f"wrote {output} ({summary['bytes']} bytes): {d['format']} {d.get('kind')}, "
+            + ", ".join(f"{n} {k}" for k, n in d["dims"].items())
+        )

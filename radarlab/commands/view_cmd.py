@@ -32,8 +32,10 @@ def parse_frames(text: str | None) -> tuple[int | None, int | None]:
         a = int(left) if left.strip() else None
         b = int(right) if right.strip() else None
     except ValueError:
-        raise InputError(f"--frames {text!r} is not A:B with integer frame numbers",
-                         fix="e.g. --frames 10:50, --frames :20 or --frames 7") from None
+        raise InputError(
+            f"--frames {text!r} is not A:B with integer frame numbers",
+            fix="e.g. --frames 10:50, --frames :20 or --frames 7",
+        ) from None
     if a is not None and b is not None and b <= a:
         raise InputError(f"--frames {text!r} selects nothing (B must be greater than A)")
     return a, b
@@ -48,26 +50,69 @@ def _default_rrd_name(path: Path, session: object | None) -> Path:
 
 @click.command("view")
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
-@click.option("--rrd", "rrd_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the recording to this .rrd file (no viewer is started unless --serve).")
+@click.option(
+    "--rrd",
+    "rrd_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the recording to this .rrd file (no viewer is started unless --serve).",
+)
 @click.option("--serve", is_flag=True, help="Serve the web viewer on 127.0.0.1 and wait for Ctrl-C.")
-@click.option("--frames", "frames_text", default=None, metavar="A:B",
-              help="Frame numbers A <= frame < B (either side may be empty).")
-@click.option("--max-frames", type=click.IntRange(min=1), default=32, show_default=True,
-              help="At most this many frames get signal maps (decimated evenly); series cover all.")
-@click.option("--mitigate", default=None, metavar="NAME",
-              help="Interference mitigation before the range FFT (zero, taper, ar).")
-@click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=None, help="Waveform configuration file (SDK .cfg, Studio .lua or .json).")
+@click.option(
+    "--frames",
+    "frames_text",
+    default=None,
+    metavar="A:B",
+    help="Frame numbers A <= frame < B (either side may be empty).",
+)
+@click.option(
+    "--max-frames",
+    type=click.IntRange(min=1),
+    default=32,
+    show_default=True,
+    help="At most this many frames get signal maps (decimated evenly); series cover all.",
+)
+@click.option(
+    "--mitigate",
+    default=None,
+    metavar="NAME",
+    help="Interference mitigation before the range FFT (zero, taper, ar).",
+)
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="Waveform configuration file (SDK .cfg, Studio .lua or .json).",
+)
 @click.option("--format", "fmt", default=None, help="Recording format (default: from the name / manifest).")
-@click.option("--channel", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Channel (position) shown in the single-channel maps.")
-@click.option("--web-port", type=click.IntRange(min=0, max=65535), default=0,
-              help="Web viewer port for --serve (0: a free one).")
+@click.option(
+    "--channel",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Channel (position) shown in the single-channel maps.",
+)
+@click.option(
+    "--web-port",
+    type=click.IntRange(min=0, max=65535),
+    default=0,
+    help="Web viewer port for --serve (0: a free one).",
+)
 @json_option
-def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None, max_frames: int,
-         mitigate: str | None, config_path: Path | None, fmt: str | None, channel: int, web_port: int,
-         as_json: bool) -> None:
+def view(
+    path: Path,
+    rrd_path: Path | None,
+    serve: bool,
+    frames_text: str | None,
+    max_frames: int,
+    mitigate: str | None,
+    config_path: Path | None,
+    fmt: str | None,
+    channel: int,
+    web_port: int,
+    as_json: bool,
+) -> None:
     """Signal maps (time–chirp, range–chirp, range–Doppler), CFAR detections, a top view and
     the per-frame noise floor and reference SNR of PATH in the rerun viewer."""
     from ingest.recording import open_recording
@@ -82,15 +127,19 @@ def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None
         from radarlab.chain.mitigation import MITIGATIONS
 
         if mitigate not in MITIGATIONS:
-            raise InputError(f"--mitigate {mitigate!r} is not a known mitigation",
-                             fix=f"use one of {', '.join(MITIGATIONS)}")
+            raise InputError(
+                f"--mitigate {mitigate!r} is not a known mitigation",
+                fix=f"use one of {', '.join(MITIGATIONS)}",
+            )
     ds = open_recording(path, format=fmt, config=config_path)
     # the set-up for the top view: the session, or the layout a simulated file was made from
     session = load_session(path) if is_session(path) else setup_from_attrs(ds.attrs)
     config = ChainConfig(mitigation=mitigate) if mitigate else None
     if "channel" in ds.dims and channel >= ds.sizes["channel"]:
-        raise InputError(f"--channel {channel} is out of range: the recording has {ds.sizes['channel']} "
-                         f"channels", path=path)
+        raise InputError(
+            f"--channel {channel} is out of range: the recording has {ds.sizes['channel']} channels",
+            path=path,
+        )
     options = ViewOptions(frames=frames, max_frames=max_frames, channel=channel, config=config)
 
     spawn = not rrd_path and not serve
@@ -112,8 +161,10 @@ def view(path: Path, rrd_path: Path | None, serve: bool, frames_text: str | None
         out = {"rrd": None if tmpdir else str(rrd_path), **summary.to_dict()}
         click.echo(f"view: {summary.describe()}", err=True)
         if no_display_note:
-            click.echo(f"view: {no_display_note}; wrote {rrd_path} (open it with `rerun {rrd_path}` "
-                       f"or use --serve)", err=True)
+            click.echo(
+                f"view: {no_display_note}; wrote {rrd_path} (open it with `rerun {rrd_path}` or use --serve)",
+                err=True,
+            )
         elif not tmpdir:
             click.echo(f"view: wrote {rrd_path}", err=True)
         if spawn:

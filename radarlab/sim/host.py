@@ -389,4 +389,3 @@ def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A", m
         )
     except (TypeError, ValueError) as err:
         raise InputError(f"receiver: {err}", path=manifest) from None
-

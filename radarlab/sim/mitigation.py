@@ -137,8 +137,10 @@ class MitigationPlan:
             raise ValueError(f"dither_fraction must lie in [0, 1], got {self.dither_fraction}")
         if self.tf_time_slots < 1 or self.tf_subbands < 1:
             raise ValueError("tf_time_slots and tf_subbands must be >= 1")
-        if not 0.0 <= self.subband_guard_hz < (BAND_HZ[1] - BAND_HZ[0]) / max(
-            self.frequency_subbands, len(MOUNTS), self.tf_subbands
+        if (
+            not 0.0
+            <= self.subband_guard_hz
+            < (BAND_HZ[1] - BAND_HZ[0]) / max(self.frequency_subbands, len(MOUNTS), self.tf_subbands)
         ):
             raise ValueError(f"subband_guard_hz must lie in [0, one sub-band), got {self.subband_guard_hz}")
 

@@ -27,8 +27,16 @@ __all__ = [
     "top_view_figure",
 ]
 
-_ARRAY_COLOURS = ("tab:red", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
-                  "tab:cyan", "tab:gray")
+_ARRAY_COLOURS = (
+    "tab:red",
+    "tab:orange",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+    "tab:gray",
+)
 
 
 def _extent(map2d: xr.DataArray, stage: str) -> tuple[list[float], str, str]:
@@ -50,28 +58,60 @@ def _extent(map2d: xr.DataArray, stage: str) -> tuple[list[float], str, str]:
     return [x[0] - dx / 2, x[-1] + dx / 2, y[0] - dy / 2, y[-1] + dy / 2], xlabel, ylabel
 
 
-def plot_map(ax: Any, maps: FrameMaps, stage: str, scales: MapScales, *, cmap: str = "turbo",
-             colorbar: bool = True, detections: bool = True) -> Any:
+def plot_map(
+    ax: Any,
+    maps: FrameMaps,
+    stage: str,
+    scales: MapScales,
+    *,
+    cmap: str = "turbo",
+    colorbar: bool = True,
+    detections: bool = True,
+) -> Any:
     """Draw one stage of ``maps`` on ``ax`` with the fixed limits of ``scales``; the chain's
     detections are marked on the range–Doppler map. Returns the AxesImage."""
     map2d = maps.stage(stage)
     extent, xlabel, ylabel = _extent(map2d, stage)
     lo, hi = scales.of(stage)
-    im = ax.imshow(np.asarray(map2d.values).T, origin="lower", aspect="auto", extent=extent,
-                   cmap=cmap, vmin=lo, vmax=hi, interpolation="nearest")
+    im = ax.imshow(
+        np.asarray(map2d.values).T,
+        origin="lower",
+        aspect="auto",
+        extent=extent,
+        cmap=cmap,
+        vmin=lo,
+        vmax=hi,
+        interpolation="nearest",
+    )
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    if detections and stage == "range_doppler" and maps.detections is not None \
-            and maps.detections.sizes.get("detection", 0):
-        ax.scatter(maps.detections["velocity_mps"].values, maps.detections["range_m"].values,
-                   s=14, facecolors="none", edgecolors="white", linewidths=0.7, label="CFAR detections")
+    if (
+        detections
+        and stage == "range_doppler"
+        and maps.detections is not None
+        and maps.detections.sizes.get("detection", 0)
+    ):
+        ax.scatter(
+            maps.detections["velocity_mps"].values,
+            maps.detections["range_m"].values,
+            s=14,
+            facecolors="none",
+            edgecolors="white",
+            linewidths=0.7,
+            label="CFAR detections",
+        )
     if colorbar:
         ax.figure.colorbar(im, ax=ax, label="|ADC|" if stage == "time_chirp" else "dB", shrink=0.9)
     return im
 
 
-def _as_maps(obj: FrameMaps | xr.Dataset, frame: int, config: ChainConfig | None, channel: int,
-             target_ranges_m: Sequence[float] | None) -> FrameMaps:
+def _as_maps(
+    obj: FrameMaps | xr.Dataset,
+    frame: int,
+    config: ChainConfig | None,
+    channel: int,
+    target_ranges_m: Sequence[float] | None,
+) -> FrameMaps:
     if isinstance(obj, FrameMaps):
         return obj
     if not isinstance(obj, xr.Dataset):
@@ -118,8 +158,10 @@ def signal_maps_figure(
             plot_map(ax, maps, stage, scales, cmap=cmap)
             active = "" if maps.active_interferers < 0 else f", {maps.active_interferers} active"
             ax.set_title(f"{STAGE_TITLES[stage]} — {title}\nframe {maps.frame}{active}", fontsize=10)
-    fig.suptitle(f"signal maps, channel {clean.channel}: clean frame vs interfered frame "
-                 f"(colour limits fixed from frame {scales.reference_frame})")
+    fig.suptitle(
+        f"signal maps, channel {clean.channel}: clean frame vs interfered frame "
+        f"(colour limits fixed from frame {scales.reference_frame})"
+    )
     return fig
 
 
@@ -191,10 +233,15 @@ def _xy(range_m: Any, azimuth_deg: Any) -> tuple[np.ndarray, np.ndarray]:
     return r * np.cos(az), r * np.sin(az)
 
 
-def top_view_figure(session: Any, detections: xr.Dataset | None = None, *,
-                    frames: Sequence[int] | None = None, snr_limits_db: tuple[float, float] | None = None,
-                    show_emulated: bool = False,
-                    ax: Any = None) -> Figure:
+def top_view_figure(
+    session: Any,
+    detections: xr.Dataset | None = None,
+    *,
+    frames: Sequence[int] | None = None,
+    snr_limits_db: tuple[float, float] | None = None,
+    show_emulated: bool = False,
+    ax: Any = None,
+) -> Figure:
     """The set-up seen from above: the host radar at the origin looking up the page, the
     reference targets, the interferers (coloured by array; with ``show_emulated`` also the far
     position each field interferer emulates, drawn hollow) and, optionally, detections
@@ -233,8 +280,16 @@ def top_view_figure(session: Any, detections: xr.Dataset | None = None, *,
             emu = [i for i in members if i.emulated_range_m is not None] if show_emulated else []
             if emu:
                 ex, ey = _xy([i.emulated_range_m for i in emu], [i.azimuth_deg for i in emu])
-                ax.plot(ey, ex, marker="s", ms=7, mfc="none", color=colour, ls="none",
-                        label=f"emulated positions, array {array}")
+                ax.plot(
+                    ey,
+                    ex,
+                    marker="s",
+                    ms=7,
+                    mfc="none",
+                    color=colour,
+                    ls="none",
+                    label=f"emulated positions, array {array}",
+                )
                 extent.append(float(np.max(np.hypot(ex, ey))))
     if detections is not None and detections.sizes.get("detection", 0):
         det = detections
@@ -249,7 +304,7 @@ def top_view_figure(session: Any, detections: xr.Dataset | None = None, *,
             fig.colorbar(sc, ax=ax, label="SNR (dB)", shrink=0.6)
             extent.append(float(np.nanmax(np.hypot(dx, dy))))
     reach = 1.1 * max(extent)
-    ax.set_xlim(reach, -reach)   # y to the left is drawn leftwards
+    ax.set_xlim(reach, -reach)  # y to the left is drawn leftwards
     ax.set_ylim(-0.1 * reach, reach)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("y, to the left (m)")

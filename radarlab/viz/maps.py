@@ -69,13 +69,20 @@ class MapScales:
 
     def of(self, stage: str) -> tuple[float, float]:
         """The limits of ``stage`` (one of :data:`STAGES`)."""
-        return {"time_chirp": self.time_chirp, "range_chirp": self.range_chirp_db,
-                "range_doppler": self.range_doppler_db}[stage]
+        return {
+            "time_chirp": self.time_chirp,
+            "range_chirp": self.range_chirp_db,
+            "range_doppler": self.range_doppler_db,
+        }[stage]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (lists of two floats)."""
-        return {"time_chirp": list(self.time_chirp), "range_chirp_db": list(self.range_chirp_db),
-                "range_doppler_db": list(self.range_doppler_db), "reference_frame": self.reference_frame}
+        return {
+            "time_chirp": list(self.time_chirp),
+            "range_chirp_db": list(self.range_chirp_db),
+            "range_doppler_db": list(self.range_doppler_db),
+            "reference_frame": self.reference_frame,
+        }
 
 
 @dataclass(frozen=True)
@@ -86,16 +93,19 @@ class FrameMaps:
     frame_time_s: float
     active_interferers: int
     channel: int
-    time_chirp: xr.DataArray        # (chirp, sample), |adc|, ADC units
-    range_chirp_db: xr.DataArray    # (chirp, range), dB
+    time_chirp: xr.DataArray  # (chirp, sample), |adc|, ADC units
+    range_chirp_db: xr.DataArray  # (chirp, range), dB
     range_doppler_db: xr.DataArray  # (doppler, range), dB, the chain's output
     noise_floor_db: float
     detections: xr.Dataset | None = None  # the chain's detections of this frame (dim "detection")
 
     def stage(self, name: str) -> xr.DataArray:
         """The map of stage ``name`` (one of :data:`STAGES`)."""
-        return {"time_chirp": self.time_chirp, "range_chirp": self.range_chirp_db,
-                "range_doppler": self.range_doppler_db}[name]
+        return {
+            "time_chirp": self.time_chirp,
+            "range_chirp": self.range_chirp_db,
+            "range_doppler": self.range_doppler_db,
+        }[name]
 
 
 def frame_blocks(n: int, block: int) -> Iterator[slice]:
@@ -115,9 +125,19 @@ def load_frames(ds: xr.Dataset, positions: Sequence[int] | np.ndarray) -> xr.Dat
         raise ValueError("no frame positions given")
     runs = np.split(pos, np.flatnonzero(np.diff(pos) != 1) + 1)
     parts = [ds.isel(frame=slice(int(r[0]), int(r[-1]) + 1)).load() for r in runs]
-    return parts[0] if len(parts) == 1 else xr.concat(parts, dim="frame", data_vars="minimal",
-                                                      coords="minimal", compat="override",
-                                                      join="override", combine_attrs="override")
+    return (
+        parts[0]
+        if len(parts) == 1
+        else xr.concat(
+            parts,
+            dim="frame",
+            data_vars="minimal",
+            coords="minimal",
+            compat="override",
+            join="override",
+            combine_attrs="override",
+        )
+    )
 
 
 def _frame_detections(proc: xr.Dataset, frame: int) -> xr.Dataset:
@@ -127,8 +147,13 @@ def _frame_detections(proc: xr.Dataset, frame: int) -> xr.Dataset:
     return det[det_vars].isel(detection=keep)
 
 
-def frame_maps(ds: xr.Dataset, config: ChainConfig | None = None, *, channel: int = 0,
-               target_ranges_m: Sequence[float] | None = None) -> list[FrameMaps]:
+def frame_maps(
+    ds: xr.Dataset,
+    config: ChainConfig | None = None,
+    *,
+    channel: int = 0,
+    target_ranges_m: Sequence[float] | None = None,
+) -> list[FrameMaps]:
     """The maps of every frame of ``ds`` (an ADC dataset; load only the frames you want:
     ``ds.isel(frame=...)``), computed by the project's chain with ``config``.
 
@@ -141,21 +166,27 @@ def frame_maps(ds: xr.Dataset, config: ChainConfig | None = None, *, channel: in
     if not 0 <= channel < n_channel:
         raise ValueError(f"channel must be in 0..{n_channel - 1}, got {channel!r}")
     ds = ds.load()
-    proc = process(ds, config or ChainConfig(), keep_range_profile=True,
-                   target_ranges_m=list(target_ranges_m) if target_ranges_m else None)
+    proc = process(
+        ds,
+        config or ChainConfig(),
+        keep_range_profile=True,
+        target_ranges_m=list(target_ranges_m) if target_ranges_m else None,
+    )
     return maps_of_result(ds, proc, channel=channel)
 
 
-def maps_of_result(ds: xr.Dataset, proc: xr.Dataset, *, channel: int = 0,
-                   positions: Sequence[int] | None = None) -> list[FrameMaps]:
+def maps_of_result(
+    ds: xr.Dataset, proc: xr.Dataset, *, channel: int = 0, positions: Sequence[int] | None = None
+) -> list[FrameMaps]:
     """The maps of the frames at ``positions`` (default all) of a loaded ADC dataset ``ds``
     from its chain result ``proc`` (:func:`~radarlab.chain.pipeline.process` with
     ``keep_range_profile=True``, same frames)."""
     if "range_profile" not in proc:
         raise ValueError("the chain result has no range_profile (run process with keep_range_profile=True)")
     if proc.sizes["frame"] != ds.sizes["frame"]:
-        raise ValueError(f"the chain result has {proc.sizes['frame']} frames, "
-                         f"the dataset {ds.sizes['frame']}")
+        raise ValueError(
+            f"the chain result has {proc.sizes['frame']} frames, the dataset {ds.sizes['frame']}"
+        )
     idx = list(range(ds.sizes["frame"])) if positions is None else [int(i) for i in positions]
     rp = proc["range_profile"].isel(channel=channel, frame=idx)
     rc_db = (10.0 * np.log10(np.maximum(abs2(rp.values), np.float32(1e-30)))).astype(np.float32)
@@ -163,34 +194,52 @@ def maps_of_result(ds: xr.Dataset, proc: xr.Dataset, *, channel: int = 0,
     out = []
     for k, i in enumerate(idx):
         frame = int(ds["frame"].values[i])
-        tc = xr.DataArray(mag[k], dims=("chirp", "sample"),
-                          coords={"chirp": ds["chirp"].values,
-                                  "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
-                                  "sample": ds["sample"].values,
-                                  "fast_time_s": ("sample", ds["fast_time_s"].values)},
-                          name="time_chirp", attrs={"units": "1", "long_name": "|ADC|"})
-        rc = xr.DataArray(rc_db[k], dims=("chirp", "range"),
-                          coords={"chirp": ds["chirp"].values, "range_m": ("range", rp["range_m"].values)},
-                          name="range_chirp_db", attrs={"units": "dB", "long_name": "range profile power"})
+        tc = xr.DataArray(
+            mag[k],
+            dims=("chirp", "sample"),
+            coords={
+                "chirp": ds["chirp"].values,
+                "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
+                "sample": ds["sample"].values,
+                "fast_time_s": ("sample", ds["fast_time_s"].values),
+            },
+            name="time_chirp",
+            attrs={"units": "1", "long_name": "|ADC|"},
+        )
+        rc = xr.DataArray(
+            rc_db[k],
+            dims=("chirp", "range"),
+            coords={"chirp": ds["chirp"].values, "range_m": ("range", rp["range_m"].values)},
+            name="range_chirp_db",
+            attrs={"units": "dB", "long_name": "range profile power"},
+        )
         rd = proc["range_doppler"].isel(frame=i)
-        rd = rd.astype(np.float32).drop_vars([c for c in rd.coords if c not in ("doppler", "range",
-                                                                               "velocity_mps", "range_m")])
-        out.append(FrameMaps(
-            frame=frame,
-            frame_time_s=float(ds["frame_time_s"].values[i]),
-            active_interferers=int(ds["active_interferers"].values[i]),
-            channel=int(ds["channel"].values[channel]),
-            time_chirp=tc,
-            range_chirp_db=rc,
-            range_doppler_db=rd,
-            noise_floor_db=float(proc["noise_floor_db"].values[i]),
-            detections=_frame_detections(proc, frame),
-        ))
+        rd = rd.astype(np.float32).drop_vars(
+            [c for c in rd.coords if c not in ("doppler", "range", "velocity_mps", "range_m")]
+        )
+        out.append(
+            FrameMaps(
+                frame=frame,
+                frame_time_s=float(ds["frame_time_s"].values[i]),
+                active_interferers=int(ds["active_interferers"].values[i]),
+                channel=int(ds["channel"].values[channel]),
+                time_chirp=tc,
+                range_chirp_db=rc,
+                range_doppler_db=rd,
+                noise_floor_db=float(proc["noise_floor_db"].values[i]),
+                detections=_frame_detections(proc, frame),
+            )
+        )
     return out
 
 
-def map_scales(reference: FrameMaps, *, dynamic_range_db: float = 60.0, below_floor_db: float = 10.0,
-               magnitude_factor: float = 4.0) -> MapScales:
+def map_scales(
+    reference: FrameMaps,
+    *,
+    dynamic_range_db: float = 60.0,
+    below_floor_db: float = 10.0,
+    magnitude_factor: float = 4.0,
+) -> MapScales:
     """Fixed colour limits from an interference-free reference frame.
 
     range–Doppler: [noise floor - ``below_floor_db``, noise floor + ``dynamic_range_db``];
@@ -222,8 +271,11 @@ def complete_frames(ds: xr.Dataset) -> np.ndarray:
     return np.asarray(ds["valid"].all("chirp").values, dtype=bool)
 
 
-def pick_compare_frames(active_interferers: np.ndarray, noise_floor_db: np.ndarray | None = None,
-                        complete: np.ndarray | None = None) -> tuple[int | None, int | None]:
+def pick_compare_frames(
+    active_interferers: np.ndarray,
+    noise_floor_db: np.ndarray | None = None,
+    complete: np.ndarray | None = None,
+) -> tuple[int | None, int | None]:
     """Positions of the interference-free and the interfered frame to compare.
 
     Known activation: the first frame with none active, and among the frames with the most

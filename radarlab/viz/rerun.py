@@ -117,8 +117,9 @@ class ViewOptions:
             raise ValueError(f"block_frames must be >= 1, got {self.block_frames!r}")
         for key in ("cmap", "snr_cmap"):
             if getattr(self, key) not in matplotlib.colormaps:
-                raise ValueError(f"{key} {getattr(self, key)!r} is not a matplotlib colour map "
-                                 f"(e.g. turbo, viridis, jet)")
+                raise ValueError(
+                    f"{key} {getattr(self, key)!r} is not a matplotlib colour map (e.g. turbo, viridis, jet)"
+                )
         if not np.isfinite(self.dynamic_range_db) or self.dynamic_range_db <= 0:
             raise ValueError(f"dynamic_range_db must be positive, got {self.dynamic_range_db!r}")
 
@@ -127,10 +128,10 @@ class ViewOptions:
 class ViewSummary:
     """What :func:`log_dataset` logged."""
 
-    kind: str                          # "adc" or "detections"
-    n_frames: int                      # selected frames (series, detections)
-    map_frames: list[int] = field(default_factory=list)   # frame numbers with maps
-    map_step: int = 1                  # decimation: maps every map_step-th selected frame
+    kind: str  # "adc" or "detections"
+    n_frames: int  # selected frames (series, detections)
+    map_frames: list[int] = field(default_factory=list)  # frame numbers with maps
+    map_step: int = 1  # decimation: maps every map_step-th selected frame
     clean_frame: int | None = None
     interfered_frame: int | None = None
     scales: MapScales | None = None
@@ -146,11 +147,14 @@ class ViewSummary:
             if self.map_step == 1:
                 parts.append(f"maps for all {len(self.map_frames)} of them")
             else:
-                parts.append(f"maps for {len(self.map_frames)} frames (decimated: one frame in every "
-                             f"{self.map_step}; raise --max-frames for more), series and detections for all")
+                parts.append(
+                    f"maps for {len(self.map_frames)} frames (decimated: one frame in every "
+                    f"{self.map_step}; raise --max-frames for more), series and detections for all"
+                )
             if self.clean_frame is not None or self.interfered_frame is not None:
-                parts.append(f"compare: clean frame {self.clean_frame}, "
-                             f"interfered frame {self.interfered_frame}")
+                parts.append(
+                    f"compare: clean frame {self.clean_frame}, interfered frame {self.interfered_frame}"
+                )
         else:
             parts.append("detection log: top view and series only (no signal maps)")
         parts.append(f"{self.n_detections} detections")
@@ -158,15 +162,23 @@ class ViewSummary:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
-        return {"kind": self.kind, "n_frames": self.n_frames, "map_frames": self.map_frames,
-                "map_step": self.map_step, "clean_frame": self.clean_frame,
-                "interfered_frame": self.interfered_frame,
-                "scales": self.scales.to_dict() if self.scales else None,
-                "n_detections": self.n_detections, "targets": self.targets, "timelines": self.timelines}
+        return {
+            "kind": self.kind,
+            "n_frames": self.n_frames,
+            "map_frames": self.map_frames,
+            "map_step": self.map_step,
+            "clean_frame": self.clean_frame,
+            "interfered_frame": self.interfered_frame,
+            "scales": self.scales.to_dict() if self.scales else None,
+            "n_detections": self.n_detections,
+            "targets": self.targets,
+            "timelines": self.timelines,
+        }
 
 
-def select_frames(frame_numbers: np.ndarray, frames: tuple[int | None, int | None], max_frames: int
-                  ) -> tuple[np.ndarray, np.ndarray, int]:
+def select_frames(
+    frame_numbers: np.ndarray, frames: tuple[int | None, int | None], max_frames: int
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Positions of the selected frames (``start <= frame < stop``), the positions that get
     maps (at most ``max_frames``, every ``step``-th selected frame) and ``step``."""
     nums = np.asarray(frame_numbers)
@@ -178,8 +190,10 @@ def select_frames(frame_numbers: np.ndarray, frames: tuple[int | None, int | Non
         keep &= nums < stop
     sel = np.flatnonzero(keep)
     if sel.size == 0:
-        raise ValueError(f"no frames in the selection {start}:{stop} (the data has frames "
-                         f"{int(nums.min()) if nums.size else '-'}..{int(nums.max()) if nums.size else '-'})")
+        raise ValueError(
+            f"no frames in the selection {start}:{stop} (the data has frames "
+            f"{int(nums.min()) if nums.size else '-'}..{int(nums.max()) if nums.size else '-'})"
+        )
     step = max(1, math.ceil(sel.size / max_frames))
     return sel, sel[::step], step
 
@@ -237,14 +251,20 @@ def _snr_colors(snr_db: np.ndarray, limits: tuple[float, float], cmap: str) -> n
 
 
 def _log_setup(log: _Logger, session: Setup | None) -> None:
-    log.log("top_view/host", rr.Points2D([[0.0, 0.0]], radii=0.4, colors=[[0, 0, 0]], labels=["host"]),
-            static=True)
+    log.log(
+        "top_view/host",
+        rr.Points2D([[0.0, 0.0]], radii=0.4, colors=[[0, 0, 0]], labels=["host"]),
+        static=True,
+    )
     if session is None:
         return
     if session.targets:
         pos = _top_xy([t.range_m for t in session.targets], [t.azimuth_deg for t in session.targets])
-        log.log("top_view/targets", rr.Points2D(pos, radii=0.5, colors=[[40, 170, 60]],
-                                                labels=[t.name for t in session.targets]), static=True)
+        log.log(
+            "top_view/targets",
+            rr.Points2D(pos, radii=0.5, colors=[[40, 170, 60]], labels=[t.name for t in session.targets]),
+            static=True,
+        )
 
 
 def _interferer_points(session: Setup) -> tuple[np.ndarray, list[int], list[str]]:
@@ -253,15 +273,19 @@ def _interferer_points(session: Setup) -> tuple[np.ndarray, list[int], list[str]
     return pos, [i.id for i in itfs], [f"I{i.id} (array {i.array})" for i in itfs]
 
 
-def _log_interferers(log: _Logger, session: Setup | None, frames: np.ndarray, times: np.ndarray,
-                     active: np.ndarray | None) -> None:
+def _log_interferers(
+    log: _Logger, session: Setup | None, frames: np.ndarray, times: np.ndarray, active: np.ndarray | None
+) -> None:
     if session is None or not session.interferers:
         return
     pos, ids, labels = _interferer_points(session)
     sets = session.active_sets(frames, times)
     if sets is None:
-        log.log("top_view/interferers", rr.Points2D(pos, radii=0.35, colors=[_IDLE_RGB], labels=labels),
-                static=True)
+        log.log(
+            "top_view/interferers",
+            rr.Points2D(pos, radii=0.35, colors=[_IDLE_RGB], labels=labels),
+            static=True,
+        )
         return
     previous: frozenset[int] | None = None
     for k, on in enumerate(sets):
@@ -282,22 +306,44 @@ def _rd_pixels(det: xr.Dataset, rd: xr.DataArray) -> np.ndarray:
     return np.stack([col + 0.5, (rng.size - 1 - row) + 0.5], axis=-1).astype(np.float32)
 
 
-def _log_maps(log: _Logger, prefix: str, data_path: str, maps: FrameMaps, scales: MapScales,
-              options: ViewOptions, static: bool) -> None:
+def _log_maps(
+    log: _Logger,
+    prefix: str,
+    data_path: str,
+    maps: FrameMaps,
+    scales: MapScales,
+    options: ViewOptions,
+    static: bool,
+) -> None:
     for stage in STAGES:
         img = colorize(display_array(maps.stage(stage)), scales.of(stage), options.cmap)
         log.log(f"{prefix}/{stage}", rr.Image(img), static=static)
     rd = maps.range_doppler_db
-    log.log(data_path, rr.Tensor(np.asarray(rd.values, dtype=np.float32), dim_names=["doppler", "range"],
-                                 value_range=list(scales.range_doppler_db)), static=static)
+    log.log(
+        data_path,
+        rr.Tensor(
+            np.asarray(rd.values, dtype=np.float32),
+            dim_names=["doppler", "range"],
+            value_range=list(scales.range_doppler_db),
+        ),
+        static=static,
+    )
     det = maps.detections
     if det is not None and det.sizes.get("detection", 0):
         snr = det["snr_db"].values
-        log.log(f"{prefix}/range_doppler/detections",
-                rr.Points2D(_rd_pixels(det, rd), radii=1.5, colors=[_DETECTION_RGB],
-                            labels=[f"{r:.1f} m, {v:+.2f} m/s, {s:.1f} dB" for r, v, s in
-                                    zip(det["range_m"].values, det["velocity_mps"].values, snr)]),
-                static=static)
+        log.log(
+            f"{prefix}/range_doppler/detections",
+            rr.Points2D(
+                _rd_pixels(det, rd),
+                radii=1.5,
+                colors=[_DETECTION_RGB],
+                labels=[
+                    f"{r:.1f} m, {v:+.2f} m/s, {s:.1f} dB"
+                    for r, v, s in zip(det["range_m"].values, det["velocity_mps"].values, snr)
+                ],
+            ),
+            static=static,
+        )
     elif not static:
         log.log(f"{prefix}/range_doppler/detections", rr.Points2D(np.zeros((0, 2), np.float32)))
 
@@ -323,7 +369,7 @@ class _PerFrame:
     times: np.ndarray
     active: np.ndarray | None
     noise_floor_db: np.ndarray | None
-    snr_db: np.ndarray | None       # (frame, target)
+    snr_db: np.ndarray | None  # (frame, target)
     targets: list[str]
     detections: dict[str, np.ndarray]  # per-detection columns
 
@@ -340,14 +386,26 @@ def _det_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
     if "range_doppler" in ds:
         ds = detections_of(ds)
     out = {k: np.asarray(ds[k].values) for k in ("detection_frame", "range_m", "velocity_mps", "snr_db")}
-    out["azimuth_deg"] = np.asarray(ds["azimuth_deg"].values) if "azimuth_deg" in ds \
+    out["azimuth_deg"] = (
+        np.asarray(ds["azimuth_deg"].values)
+        if "azimuth_deg" in ds
         else np.zeros_like(out["range_m"], dtype=float)
+    )
     return out
 
 
-def _scan_adc(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray, config: ChainConfig,
-              target_ranges_m: list[float] | None, session: Setup | None, options: ViewOptions,
-              summary: ViewSummary, progress: Progress | None) -> _PerFrame:
+def _scan_adc(
+    log: _Logger,
+    ds: xr.Dataset,
+    sel: np.ndarray,
+    map_pos: np.ndarray,
+    config: ChainConfig,
+    target_ranges_m: list[float] | None,
+    session: Setup | None,
+    options: ViewOptions,
+    summary: ViewSummary,
+    progress: Progress | None,
+) -> _PerFrame:
     """One pass of the chain over every selected frame, block by block: keep the per-frame
     numbers and log the maps of the map frames as their block goes by; then pin the compare
     frames. Every frame is read once (plus the reference and the interfered frame)."""
@@ -358,8 +416,9 @@ def _scan_adc(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray
         i_ref = int(np.flatnonzero(complete)[0]) if complete.any() else 0
 
     def maps_at(position: int) -> FrameMaps:
-        return frame_maps(load_frames(ds, [position]), config, channel=options.channel,
-                          target_ranges_m=target_ranges_m)[0]
+        return frame_maps(
+            load_frames(ds, [position]), config, channel=options.channel, target_ranges_m=target_ranges_m
+        )[0]
 
     # the colour limits come first: from the interference-free frame (else the first frame)
     reference = maps_at(int(sel[i_ref]))
@@ -404,8 +463,15 @@ def _scan_adc(log: _Logger, ds: xr.Dataset, sel: np.ndarray, map_pos: np.ndarray
         if i is None:
             continue
         maps = reference if i == i_ref else maps_at(int(sel[i]))
-        _log_maps(log, f"compare/{kind}", f"data/compare/{kind}/range_doppler_db", maps, scales, options,
-                  static=True)
+        _log_maps(
+            log,
+            f"compare/{kind}",
+            f"data/compare/{kind}/range_doppler_db",
+            maps,
+            scales,
+            options,
+            static=True,
+        )
         setattr(summary, f"{kind}_frame", maps.frame)
     return per
 
@@ -429,16 +495,25 @@ def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Setup | None) -> 
             np.fmax.at(snr_arr[:, j], pos[near], det["snr_db"][near])
         names = _target_names(session, len(session.targets))
     act = np.asarray(ds["active_interferers"].values[sel])
-    return _PerFrame(frames=frames, times=_filled_times(ds["frame_time_s"].values[sel]),
-                     active=act if (act >= 0).all() else None, noise_floor_db=None, snr_db=snr_arr,
-                     targets=names, detections=det)
+    return _PerFrame(
+        frames=frames,
+        times=_filled_times(ds["frame_time_s"].values[sel]),
+        active=act if (act >= 0).all() else None,
+        noise_floor_db=None,
+        snr_db=snr_arr,
+        targets=names,
+        detections=det,
+    )
 
 
 def _log_series(log: _Logger, per: _PerFrame) -> None:
     idx = _indexes(per.frames, per.times, per.active)
     if per.noise_floor_db is not None:
-        log.log("series/db/noise_floor", rr.SeriesLines(colors=[[255, 120, 0]], names="noise floor (dB)",
-                                                        widths=2), static=True)
+        log.log(
+            "series/db/noise_floor",
+            rr.SeriesLines(colors=[[255, 120, 0]], names="noise floor (dB)", widths=2),
+            static=True,
+        )
         log.columns("series/db/noise_floor", idx, rr.Scalars.columns(scalars=per.noise_floor_db))
     if per.snr_db is not None:
         for j, name in enumerate(per.targets):
@@ -449,8 +524,9 @@ def _log_series(log: _Logger, per: _PerFrame) -> None:
     if per.detections["detection_frame"].size:
         pos = np.searchsorted(per.frames, per.detections["detection_frame"])
         counts = np.bincount(pos, minlength=per.frames.size).astype(np.float64)
-    log.log("series/count/detections", rr.SeriesLines(colors=[[60, 120, 220]], names="detections"),
-            static=True)
+    log.log(
+        "series/count/detections", rr.SeriesLines(colors=[[60, 120, 220]], names="detections"), static=True
+    )
     log.columns("series/count/detections", idx, rr.Scalars.columns(scalars=counts))
 
 
@@ -458,14 +534,18 @@ def _log_top_detections(log: _Logger, per: _PerFrame, limits: tuple[float, float
     det = per.detections
     order = np.argsort(det["detection_frame"], kind="stable")
     frames_of = det["detection_frame"][order]
-    bounds = np.searchsorted(frames_of, per.frames, side="left"), np.searchsorted(frames_of, per.frames,
-                                                                                    side="right")
+    bounds = (
+        np.searchsorted(frames_of, per.frames, side="left"),
+        np.searchsorted(frames_of, per.frames, side="right"),
+    )
     for k, frame in enumerate(per.frames):
-        rows = order[bounds[0][k]:bounds[1][k]]
+        rows = order[bounds[0][k] : bounds[1][k]]
         log.at(int(frame), float(per.times[k]), None if per.active is None else int(per.active[k]))
         pos = _top_xy(det["range_m"][rows], det["azimuth_deg"][rows])
-        log.log("top_view/detections", rr.Points2D(pos, radii=0.15,
-                                                   colors=_snr_colors(det["snr_db"][rows], limits, cmap)))
+        log.log(
+            "top_view/detections",
+            rr.Points2D(pos, radii=0.15, colors=_snr_colors(det["snr_db"][rows], limits, cmap)),
+        )
 
 
 def _snr_limits(snr_db: np.ndarray) -> tuple[float, float]:
@@ -479,17 +559,27 @@ def _snr_limits(snr_db: np.ndarray) -> tuple[float, float]:
 
 def _info_text(ds: xr.Dataset, summary: ViewSummary) -> str:
     a = ds.attrs
-    lines = [f"# radar {a.get('radar', '?')} — {a.get('source', '?')} ({a.get('format', '?')})",
-             "", summary.describe() + ".", ""]
+    lines = [
+        f"# radar {a.get('radar', '?')} — {a.get('source', '?')} ({a.get('format', '?')})",
+        "",
+        summary.describe() + ".",
+        "",
+    ]
     if summary.scales is not None:
         s = summary.scales
-        lines += [f"Colour limits, fixed for the whole recording (from frame {s.reference_frame}):",
-                  f"- time–chirp |ADC|: {s.time_chirp[0]:.3g} … {s.time_chirp[1]:.3g}",
-                  f"- range–chirp: {s.range_chirp_db[0]:.1f} … {s.range_chirp_db[1]:.1f} dB",
-                  f"- range–Doppler: {s.range_doppler_db[0]:.1f} … {s.range_doppler_db[1]:.1f} dB", ""]
+        lines += [
+            f"Colour limits, fixed for the whole recording (from frame {s.reference_frame}):",
+            f"- time–chirp |ADC|: {s.time_chirp[0]:.3g} … {s.time_chirp[1]:.3g}",
+            f"- range–chirp: {s.range_chirp_db[0]:.1f} … {s.range_chirp_db[1]:.1f} dB",
+            f"- range–Doppler: {s.range_doppler_db[0]:.1f} … {s.range_doppler_db[1]:.1f} dB",
+            "",
+        ]
         if summary.map_frames:
-            lines.append("Frames with maps: " + ", ".join(str(f) for f in summary.map_frames[:64])
-                         + (" …" if len(summary.map_frames) > 64 else ""))
+            lines.append(
+                "Frames with maps: "
+                + ", ".join(str(f) for f in summary.map_frames[:64])
+                + (" …" if len(summary.map_frames) > 64 else "")
+            )
     lines += ["", "Top view: x along the boresight (up), y to the left (left), m."]
     return "\n".join(lines)
 
@@ -510,8 +600,9 @@ def log_dataset(
     True so bad data raises instead of being dropped). Returns a :class:`ViewSummary`."""
     options = options or ViewOptions()
     if not (is_adc(ds) or is_detections(ds)):
-        raise ValueError("view needs an ADC dataset (variable 'adc') or a detection dataset "
-                         "(dim 'detection')")
+        raise ValueError(
+            "view needs an ADC dataset (variable 'adc') or a detection dataset (dim 'detection')"
+        )
     log = _Logger(rec, strict)
     session = setup_of(session)
     sel, map_pos, step = select_frames(ds["frame"].values, options.frames, options.max_frames)
@@ -519,16 +610,29 @@ def log_dataset(
     target_ranges = [t.range_m for t in session.targets] if session is not None and session.targets else None
     if is_adc(ds):
         summary = ViewSummary(kind="adc", n_frames=int(sel.size), map_step=step)
-        per = _scan_adc(log, ds, sel, map_pos, options.config or ChainConfig(), target_ranges, session,
-                        options, summary, progress)
+        per = _scan_adc(
+            log,
+            ds,
+            sel,
+            map_pos,
+            options.config or ChainConfig(),
+            target_ranges,
+            session,
+            options,
+            summary,
+            progress,
+        )
     else:
         per = _scan_detections(ds, sel, session)
         summary = ViewSummary(kind="detections", n_frames=int(sel.size))
     summary.n_detections = int(per.detections["detection_frame"].size)
     summary.targets = list(per.targets)
     summary.has_activation = per.active is not None
-    summary.timelines = ["frame"] + (["time"] if np.isfinite(per.times).all() else []) + \
-        (["active_interferers"] if per.active is not None else [])
+    summary.timelines = (
+        ["frame"]
+        + (["time"] if np.isfinite(per.times).all() else [])
+        + (["active_interferers"] if per.active is not None else [])
+    )
     snr_limits = _snr_limits(per.detections["snr_db"])
     _log_series(log, per)
     _log_top_detections(log, per, snr_limits, options.snr_cmap)
@@ -562,12 +666,21 @@ def default_blueprint(summary: ViewSummary) -> rrb.Blueprint:
     for kind, frame in (("clean", summary.clean_frame), ("interfered", summary.interfered_frame)):
         if frame is None:
             continue
-        rows.append(rrb.Horizontal(*[_stage_view(f"/compare/{kind}/{s}", f"{STAGE_TITLES[s]}, {kind} "
-                                                 f"(frame {frame})") for s in STAGES]))
+        rows.append(
+            rrb.Horizontal(
+                *[
+                    _stage_view(f"/compare/{kind}/{s}", f"{STAGE_TITLES[s]}, {kind} (frame {frame})")
+                    for s in STAGES
+                ]
+            )
+        )
     scrub = rrb.Vertical(
         rrb.Horizontal(*[_stage_view(f"/frame/{s}", f"{STAGE_TITLES[s]}, current frame") for s in STAGES]),
-        rrb.TensorView(name="range–Doppler values (dB)", origin="/data/range_doppler_db",
-                       scalar_mapping=rrb.TensorScalarMapping(colormap="Turbo")),
+        rrb.TensorView(
+            name="range–Doppler values (dB)",
+            origin="/data/range_doppler_db",
+            scalar_mapping=rrb.TensorScalarMapping(colormap="Turbo"),
+        ),
         name="scrub frames",
     )
     tabs = [rrb.Vertical(*rows, name="clean vs interfered")] if rows else []

@@ -49,8 +49,9 @@ class Setup:
     steps: tuple[tuple[int, frozenset[int]], ...] | None = None
     session: Any = None
 
-    def active_sets(self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None
-                    ) -> list[frozenset[int]] | None:
+    def active_sets(
+        self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None
+    ) -> list[frozenset[int]] | None:
         """The active interferer ids of each frame, or None where the plan is unknown."""
         if self.session is not None and self.session.activation:
             return [frozenset(s) for s in self.session.active_sets(frame, frame_time_s)]
@@ -76,20 +77,38 @@ def setup_of(obj: Any) -> Setup | None:
     """The :class:`Setup` of a Session, a Layout, a Setup (returned as is) or None."""
     if obj is None or isinstance(obj, Setup):
         return obj
-    targets = tuple(SetupTarget(str(getattr(t, "name", "") or f"target{k}"), float(t.range_m),
-                                float(getattr(t, "azimuth_deg", 0.0))) for k, t in enumerate(obj.targets))
-    interferers = tuple(SetupInterferer(int(i.id), int(getattr(i, "array", 0)), float(i.range_m),
-                                        float(getattr(i, "azimuth_deg", 0.0)),
-                                        _emulated(getattr(i, "emulates", None)))
-                        for i in obj.interferers)
+    targets = tuple(
+        SetupTarget(
+            str(getattr(t, "name", "") or f"target{k}"),
+            float(t.range_m),
+            float(getattr(t, "azimuth_deg", 0.0)),
+        )
+        for k, t in enumerate(obj.targets)
+    )
+    interferers = tuple(
+        SetupInterferer(
+            int(i.id),
+            int(getattr(i, "array", 0)),
+            float(i.range_m),
+            float(getattr(i, "azimuth_deg", 0.0)),
+            _emulated(getattr(i, "emulates", None)),
+        )
+        for i in obj.interferers
+    )
     is_session = hasattr(obj, "active_sets")
     steps = None
     if not is_session and getattr(obj, "activation", None) is not None:
         steps = tuple((int(s), frozenset(int(i) for i in ids)) for s, ids in obj.activation)
     elif not is_session and interferers:
         steps = ((0, frozenset(i.id for i in interferers)),)  # a layout without a plan: all on
-    return Setup(name=str(obj.name), environment=str(getattr(obj, "environment", "")), targets=targets,
-                 interferers=interferers, steps=steps, session=obj if is_session else None)
+    return Setup(
+        name=str(obj.name),
+        environment=str(getattr(obj, "environment", "")),
+        targets=targets,
+        interferers=interferers,
+        steps=steps,
+        session=obj if is_session else None,
+    )
 
 
 def setup_from_attrs(attrs: Mapping[str, Any]) -> Any:

@@ -26,8 +26,15 @@ from typing import Any
 
 from radarlab.errors import InputError
 
-__all__ = ["ServedViewer", "free_port", "has_display", "rerun_binary", "serve_rrd", "spawn_viewer",
-           "wait_until_interrupted"]
+__all__ = [
+    "ServedViewer",
+    "free_port",
+    "has_display",
+    "rerun_binary",
+    "serve_rrd",
+    "spawn_viewer",
+    "wait_until_interrupted",
+]
 
 LOOPBACK = "127.0.0.1"
 
@@ -119,8 +126,14 @@ def _wait_listening(port: int, proc: subprocess.Popen, timeout_s: float) -> None
     raise RuntimeError(f"the rerun web viewer did not answer on {url} within {timeout_s:.0f} s")
 
 
-def serve_rrd(rrd_path: str | Path, *, web_port: int | None = None, grpc_port: int | None = None,
-              server_memory_limit: str = "25%", startup_timeout_s: float = 30.0) -> ServedViewer:
+def serve_rrd(
+    rrd_path: str | Path,
+    *,
+    web_port: int | None = None,
+    grpc_port: int | None = None,
+    server_memory_limit: str = "25%",
+    startup_timeout_s: float = 30.0,
+) -> ServedViewer:
     """Serve ``rrd_path`` in the web viewer on 127.0.0.1 only; returns once it listens.
     Stop it with :meth:`ServedViewer.stop`."""
     path = Path(rrd_path)
@@ -128,8 +141,19 @@ def serve_rrd(rrd_path: str | Path, *, web_port: int | None = None, grpc_port: i
         raise InputError("no such .rrd file", path=path)
     web = web_port or free_port()
     grpc = grpc_port or free_port()
-    cmd = [str(rerun_binary()), "--serve-web", "--bind", LOOPBACK, "--port", str(grpc),
-           "--web-viewer-port", str(web), "--server-memory-limit", server_memory_limit, str(path)]
+    cmd = [
+        str(rerun_binary()),
+        "--serve-web",
+        "--bind",
+        LOOPBACK,
+        "--port",
+        str(grpc),
+        "--web-viewer-port",
+        str(web),
+        "--server-memory-limit",
+        server_memory_limit,
+        str(path),
+    ]
     # the server's log goes to a file, not a pipe nobody reads (a full pipe would stall it)
     log = tempfile.TemporaryFile(prefix="radarlab-rerun-serve-")
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
@@ -146,8 +170,9 @@ def serve_rrd(rrd_path: str | Path, *, web_port: int | None = None, grpc_port: i
     return served
 
 
-def wait_until_interrupted(served: ServedViewer, *, duration_s: float | None = None,
-                           sleep: Callable[[float], None] = time.sleep) -> None:
+def wait_until_interrupted(
+    served: ServedViewer, *, duration_s: float | None = None, sleep: Callable[[float], None] = time.sleep
+) -> None:
     """Block until Ctrl-C (or ``duration_s`` seconds, or the server exits), then stop it."""
     start = time.monotonic()
     try:
@@ -166,5 +191,10 @@ def spawn_viewer(rrd_path: str | Path) -> subprocess.Popen:
     path = Path(rrd_path)
     if not path.is_file():
         raise InputError("no such .rrd file", path=path)
-    return subprocess.Popen([str(rerun_binary()), str(path)], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    return subprocess.Popen(
+        [str(rerun_binary()), str(path)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
