@@ -2,7 +2,7 @@
 targets, and how many are something else.
 
 Each target (anything with ``name``, ``range_m`` and ``azimuth_deg`` attributes or keys, e.g.
-:class:`ingest.session.Target`) has a gate: ``|range - range_m| <= range_tol_m`` and
+:class:`radarlab.session.Target`) has a gate: ``|range - range_m| <= range_tol_m`` and
 ``|azimuth - azimuth_deg| <= azimuth_tol_deg`` (azimuth difference wrapped to ±180°; with
 ``velocity_tol_mps`` also ``|velocity - velocity_mps| <= velocity_tol_mps`` for targets that
 state a velocity). A detection inside several gates belongs to the one whose centre is nearest
@@ -25,7 +25,7 @@ from ingest.columns import UNKNOWN_FRAME
 from radarlab.datasets import validate_detections
 from radarlab.errors import InputError
 
-__all__ = ["associate_targets"]
+__all__ = ["associate_targets", "frame_association"]
 
 
 def _field(target: Any, key: str, default: Any = None) -> Any:
@@ -154,3 +154,20 @@ def associate_targets(
         },
     )
     return out
+
+
+def frame_association(
+    det: xr.Dataset, targets: Iterable[Any], *, range_tol_m: float
+) -> tuple[xr.DataArray, xr.DataArray, xr.DataArray, xr.DataArray | None]:
+    """Per frame of a detection log: ``(detected, snr_db, other_detections, noise_db)``, the
+    first three from :func:`associate_targets`, ``noise_db`` the log's mean reported noise level
+    per frame (dB as logged; None where the log has none)."""
+    assoc = associate_targets(det, targets, range_tol_m=range_tol_m)
+    noise = None
+    if "noise_db" in det and det["noise_db"].dims == ("detection",) and det.sizes["detection"]:
+        frame_idx = xr.DataArray(det["detection_frame"].values, dims="detection")
+        per_frame = det["noise_db"].groupby(frame_idx.rename("frame")).mean()
+        noise = per_frame.reindex(frame=det["frame"].values).assign_coords(
+            active_interferers=("frame", det["active_interferers"].values)
+        )
+    return assoc["detected"], assoc["snr_db"], assoc["other_detections"], noise

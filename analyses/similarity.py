@@ -2,7 +2,7 @@
 
 Two LFM-CW radars whose slopes are close produce a dechirped beat that sweeps slowly
 (alpha_m = alpha_host - alpha_interferer) and so stays inside the host's IF band for a long
-part of the chirp (``../shared/notes/physics.md``). The *similarity* of an interferer is that
+part of the chirp (``docs/physics.md``). The *similarity* of an interferer is that
 in-band fraction of the host chirp, min(1, B_IF / (|alpha_m| T_c)), set to 0 when the two
 sweeps share no RF band. An interferer whose similarity reaches ``threshold`` (default 0.5)
 counts as *similar*. For a preset radar type (drawn at random within the paper's ranges) the
@@ -94,7 +94,7 @@ def interferer_similarity(
     """Similarity (see :func:`waveform_similarity`) of every interferer, keyed by its ``id``.
 
     ``interferers``: objects with ``id`` and ``waveform`` (a preset name or a mapping of
-    waveform keys), e.g. :class:`ingest.session.Interferer`. ``carrier_band_hz``: where the
+    waveform keys), e.g. :class:`radarlab.session.Interferer`. ``carrier_band_hz``: where the
     ramps of preset-type interferers start (a session's ``[simulation] carrier_band_hz``;
     default the type's own range, 77-81 GHz).
     """
@@ -114,7 +114,7 @@ def similarity_steps(
     """Per step: how many of the active interferers are similar to the host.
 
     ``n_active``: the steps' interferer counts; ``active_sets``: for each count the ids that are
-    on (e.g. from :meth:`ingest.session.Session.active_sets`); ``similarity``: per id.
+    on (e.g. from :meth:`radarlab.session.Session.active_sets`); ``similarity``: per id.
     Returns ``n_similar_active`` and ``similar_on`` (bool: a similar interferer is on) with dim
     ``step``, and the attribute ``first_similar_n_active`` (-1 if never).
     """

@@ -13,7 +13,6 @@ chain alone.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -24,7 +23,8 @@ from radarlab.chain.bursts import detect_bursts_block
 from radarlab.chain.mitigation import MITIGATIONS, mitigate_block
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.sim.ifsim import simulate_adc
-from radarlab.sim.layouts import build_scene, preset_layout
+from radarlab.sim.presets import preset_session
+from radarlab.sim.scenes import build_scene, host_of, with_activation
 
 
 def median_s(func: Callable[[], object], repeats: int) -> float:
@@ -43,11 +43,11 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=6, help="frames simulated to pick the most interfered one")
     args = ap.parse_args()
 
-    layout = preset_layout("anechoic")
+    layout = preset_session("anechoic")
     ids = frozenset(p.id for p in layout.interferers)
-    layout = dataclasses.replace(layout, activation=((0, ids),), n_frames=args.frames)
+    layout = with_activation(layout, ((0, ids),))
     scene = build_scene(layout, np.random.default_rng(4))
-    ds = simulate_adc(layout.host, scene, n_frames=args.frames, rng=np.random.default_rng(9))
+    ds = simulate_adc(host_of(layout), scene, n_frames=args.frames, rng=np.random.default_rng(9))
     hits = [float(detect_bursts_block(ds["adc"].values[f : f + 1]).mean()) for f in range(args.frames)]
     best = int(np.argmax(hits))
     frame = ds.isel(frame=[best]).load()

@@ -23,7 +23,8 @@ from radarlab.sim.interference import (
     interference_bursts,
     synthesize_interference,
 )
-from radarlab.sim.layouts import PRESETS, build_scene, preset_layout
+from radarlab.sim.presets import PRESETS, preset_session
+from radarlab.sim.scenes import build_scene, host_of
 from radarlab.waveform import RADAR_A, draw_waveform
 
 
@@ -118,18 +119,19 @@ def radar_a_frame_all_hit(repeats: int) -> None:
 def presets(repeats: int, n_frames: int) -> None:
     print(f"Simulated frames per second (full waveforms, {n_frames} frames with all interferers on)")
     for name in PRESETS:
-        lay = preset_layout(name)
+        lay = preset_session(name)
         scene = build_scene(lay, np.random.default_rng(0))
+        host = host_of(lay)
         scene = type(scene)(targets=scene.targets, interferers=scene.interferers, activation=None, name=name)
 
-        def run(lay=lay, scene=scene):
+        def run(host=host, scene=scene):
             for _ in iter_frames(
-                lay.host, scene, n_frames=n_frames, streams=FrameStreams(np.random.default_rng(2))
+                host, scene, n_frames=n_frames, streams=FrameStreams(np.random.default_rng(2))
             ):
                 pass
 
         t = best_of(run, repeats)
-        w = lay.host.waveform
+        w = host.waveform
         print(
             f"  {name:<9} {w.n_chirps} chirps x {w.n_rx} RX x {w.n_samples} samples, "
             f"{len(scene.interferers)} interferers: {n_frames / t:6.2f} frames/s "

@@ -28,7 +28,8 @@ import numpy as np
 
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.sim.ifsim import simulate_adc
-from radarlab.sim.layouts import build_scene, preset_layout
+from radarlab.sim.presets import preset_session
+from radarlab.sim.scenes import build_scene, host_of, with_frames
 from radarlab.viz.rerun import ViewOptions, write_rrd
 
 
@@ -46,9 +47,9 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=16)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    layout = preset_layout("anechoic").with_frames(args.frames)
+    layout = with_frames(preset_session("anechoic"), args.frames)
     rng = np.random.default_rng(0)
-    ds = simulate_adc(layout.host, build_scene(layout, rng), n_frames=args.frames, rng=rng)
+    ds = simulate_adc(host_of(layout), build_scene(layout, rng), n_frames=args.frames, rng=rng)
     print(f"data: {dict(ds.sizes)}, {ds['adc'].nbytes / 2**20:.0f} MiB")
     targets = [t.range_m for t in layout.targets]
     block = ChainConfig(block_frames=4)

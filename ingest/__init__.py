@@ -5,7 +5,8 @@ own module (``dca1000``, ``pcap``, ``mmwcas``, ``csvlog`` ...) registered in
 :mod:`ingest.formats`, and an ``xr.open_dataset(path, engine="radarlab_<format>")`` backend.
 """
 
+from ingest.manifest import load_session
 from ingest.recording import open_recording, open_session
-from ingest.session import Session, load_session
+from radarlab.session import Session
 
 __all__ = ["Session", "load_session", "open_recording", "open_session"]

@@ -12,12 +12,13 @@ import numpy as np
 import xarray as xr
 
 from ingest.formats import FORMATS, get_opener, guess_format
-from ingest.session import Session, apply_activation, is_session, load_session
+from ingest.manifest import apply_activation, is_session, load_session
 from radarlab.datasets import is_adc, validate_adc, validate_detections
 from radarlab.errors import InputError
+from radarlab.session import Session
 from radarlab.waveform import Waveform
 
-__all__ = ["check_manifest", "open_recording", "open_session"]
+__all__ = ["check_manifest", "open_recording", "open_session", "recording_frames"]
 
 
 def check_manifest(session: Session, ds: xr.Dataset) -> None:
@@ -156,3 +157,11 @@ def open_recording(
     if chunks is not None:
         ds = ds.chunk(dict(chunks))
     return ds
+
+
+def recording_frames(session: Session) -> int | None:
+    """Frames of the session's recording (None where the session has no recording); the
+    count a simulated twin of the same length takes."""
+    if session.recording is None or not session.recording.files:
+        return None
+    return int(open_session(session, chunks={}).sizes["frame"])

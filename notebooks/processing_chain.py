@@ -24,7 +24,7 @@
 #    threshold, produces false detections.
 #
 # The notebook loads a bundled session (``fixtures/<name>/session.toml``) or, where none is
-# bundled, simulates a small anechoic-chamber layout (`radarlab.sim.layouts`), and runs every
+# bundled, simulates a small anechoic-chamber layout (`radarlab.sim.presets`), and runs every
 # step with the project's own chain (`radarlab.chain`), so the figures are what
 # `radarlab process` computes.
 
@@ -40,7 +40,6 @@ figure_dpi = 100  # resolution of the inline figures
 # %%
 # %matplotlib inline
 # ruff: noqa: E402, B018  (notebook: cells import what they use; a cell ends with the figure it shows)
-import dataclasses
 from pathlib import Path
 
 import matplotlib
@@ -60,7 +59,7 @@ matplotlib.rcParams["figure.dpi"] = figure_dpi
 def bundled_adc_session():
     """The first fixture session whose recording holds raw ADC samples, or None."""
     from ingest.formats import FORMATS
-    from ingest.session import load_session
+    from ingest.manifest import load_session
 
     here = Path.cwd()
     roots = [d / "fixtures" for d in (here, *here.parents[:2]) if (d / "fixtures").is_dir()]
@@ -90,8 +89,8 @@ source = bundled_adc_session() if session == "auto" else session
 # %%
 ds = None
 if source is not None:
+    from ingest.manifest import load_session
     from ingest.recording import open_recording
-    from ingest.session import load_session
 
     setup = load_session(source)
     ds = open_recording(source)
@@ -99,18 +98,17 @@ if source is not None:
         print(f"{source}: a detection log, no raw ADC samples; simulating instead")
         ds = None
 if ds is None:
+    from radarlab.sim import scenes
     from radarlab.sim.ifsim import simulate_adc
-    from radarlab.sim.layouts import build_scene, preset_layout
+    from radarlab.sim.presets import preset_session
 
-    layout = preset_layout("anechoic")
-    ids = frozenset(p.id for p in layout.interferers)
+    setup = preset_session("anechoic")
+    ids = frozenset(p.id for p in setup.interferers)
     half = max(1, n_frames // 2)
-    layout = dataclasses.replace(
-        layout, activation=((0, frozenset()), (half, ids)), n_frames=n_frames
-    ).with_chirps(n_chirps)
+    setup = scenes.with_activation(setup, ((0, frozenset()), (half, ids)))
+    setup = scenes.with_chirps(scenes.with_frames(setup, n_frames), n_chirps)
     rng = np.random.default_rng(seed)
-    ds = simulate_adc(layout.host, build_scene(layout, rng), n_frames=n_frames, rng=rng)
-    setup = layout
+    ds = simulate_adc(scenes.host_of(setup), scenes.build_scene(setup, rng), n_frames=n_frames, rng=rng)
 target_ranges_m = [t.range_m for t in setup.targets]
 print(f"{ds.attrs['source']} of radar {ds.attrs['radar']}: {dict(ds.sizes)}")
 print("active interferers per frame:", ds["active_interferers"].values)

@@ -35,6 +35,7 @@ __all__ = [
     "range_loss_fraction",
     "sim_range_m",
     "thermal_noise_power_w",
+    "power_mean_db",
     "undb",
     "w_to_dbm",
     "wavelength_m",
@@ -67,6 +68,17 @@ def db(power_ratio: ArrayLike) -> np.ndarray | float:
 def undb(value_db: ArrayLike) -> np.ndarray | float:
     """Power ratio from dB."""
     return _out(10.0 ** (np.asarray(value_db, dtype=float) / 10.0))
+
+
+def power_mean_db(
+    values_db: ArrayLike, axis: int | None = None, *, skipna: bool = False
+) -> np.ndarray | float:
+    """The dB power average: 10 log10 of the mean of 10^(x/10) over ``axis`` (all values when
+    None), in the dB of the input; ``skipna`` leaves NaN out."""
+    x = np.asarray(values_db, dtype=float)
+    mean = np.nanmean if skipna else np.mean
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _out(10.0 * np.log10(mean(10.0 ** (x / 10.0), axis=axis)))
 
 
 def dbm_to_w(power_dbm: ArrayLike) -> np.ndarray | float:

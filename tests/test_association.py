@@ -8,9 +8,9 @@ import pytest
 from analyses.association import associate_targets
 from analyses.pd import detection_rate_steps, false_detections_steps
 from ingest.columns import UNKNOWN_FRAME
-from ingest.session import Target
 from radarlab.datasets import detection_dataset
 from radarlab.errors import InputError
+from radarlab.session import Target
 
 TARGETS = [Target("cr20", 10.0, 20.0, 0.0), Target("cr40", 10.0, 40.0, 10.0)]
 

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 
 from analyses.association import associate_targets
+from ingest.manifest import load_session
 from ingest.recording import open_recording
-from ingest.session import load_session
 
 MANIFEST = """
 name = "bench-b"

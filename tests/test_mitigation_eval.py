@@ -4,8 +4,6 @@ target's range and velocity bins unchanged."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -13,7 +11,15 @@ from analyses.mitigation_eval import EVAL_METHODS, detection_scores, evaluate_mi
 from radarlab.chain.bursts import detect_bursts, find_interferers
 from radarlab.errors import InputError
 from radarlab.sim.ifsim import simulate_adc
-from radarlab.sim.layouts import build_scene, preset_layout
+from radarlab.sim.presets import preset_session
+from radarlab.sim.scenes import (
+    build_scene,
+    host_of,
+    simulation_frames,
+    with_activation,
+    with_chirps,
+    with_frames,
+)
 
 
 def test_detection_scores_known_answer():
@@ -37,11 +43,13 @@ def anechoic():
     """The anechoic preset (30 USRRs at 7 m, corner reflector at 3.5 m) with 128 chirps per
     frame: 1 frame with every interferer off, then 6 with all 30 on (carriers redrawn every
     frame; with these seeds the unmitigated rise, 6.4 dB, is near the preset's full-run 5.4 dB)."""
-    layout = preset_layout("anechoic").with_chirps(128)
+    layout = with_chirps(preset_session("anechoic"), 128)
     ids = frozenset(p.id for p in layout.interferers)
-    layout = dataclasses.replace(layout, activation=((0, frozenset()), (1, ids)), n_frames=7)
+    layout = with_frames(with_activation(layout, ((0, frozenset()), (1, ids))), 7)
     scene = build_scene(layout, np.random.default_rng(4))
-    ds = simulate_adc(layout.host, scene, n_frames=layout.n_frames, rng=np.random.default_rng(9))
+    ds = simulate_adc(
+        host_of(layout), scene, n_frames=simulation_frames(layout), rng=np.random.default_rng(9)
+    )
     return layout, scene, ds
 
 
@@ -74,7 +82,9 @@ def test_mitigation_lowers_the_rise_at_30_interferers(anechoic):
 
 def test_anechoic_detection_and_slopes_against_the_simulator(anechoic):
     layout, scene, ds = anechoic
-    truth = simulated_truth_mask(layout.host, scene, n_frames=layout.n_frames, rng=np.random.default_rng(9))
+    truth = simulated_truth_mask(
+        host_of(layout), scene, n_frames=simulation_frames(layout), rng=np.random.default_rng(9)
+    )
     hit = detect_bursts(ds)
     s = detection_scores(hit, truth)
     print("anechoic burst detection:", {k: round(float(s[k]), 4) for k in s.data_vars})

@@ -20,7 +20,7 @@ FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "anechoic-radar-a"
 
 @pytest.fixture(scope="module")
 def fixture_eval():
-    from ingest.session import load_session
+    from ingest.manifest import load_session
 
     session = load_session(FIXTURE)
     ds = ingest.open_recording(FIXTURE).load()
@@ -175,7 +175,7 @@ def test_burst_in_every_chirp_is_found_through_the_fast_time_rescue(rng):
 
 
 def test_field_session_in_step_interferers_are_mitigated():
-    from ingest.session import load_session
+    from ingest.manifest import load_session
 
     path = FIXTURE.parent / "field-radar-a"
     session = load_session(path)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from ingest.session import apply_activation, load_session, write_session
+from ingest.manifest import apply_activation, load_session, write_session
 from radarlab.errors import InputError, ManifestError
 
 MANIFEST = """

@@ -10,92 +10,103 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from ingest.session import write_session
+from ingest.manifest import load_session, open_experiment, write_session
 from radarlab.datasets import validate_adc, validate_detections
 from radarlab.errors import InputError
 from radarlab.io import read_netcdf, write_netcdf
 from radarlab.physics import dbm_to_w, friis_received_power_w
+from radarlab.session import ActivationStep, Interferer, Receiver, Session, Target
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import Scene, simulate_adc, simulate_detections
-from radarlab.sim.layouts import (
-    USRR_EIRP_DBM,
-    Layout,
-    PlacedInterferer,
+from radarlab.sim.presets import USRR_EIRP_DBM, preset_session
+from radarlab.sim.scenes import (
     build_scene,
-    load_layout,
-    preset_layout,
+    host_of,
+    placed_range_power,
     received_power_w,
-    validate_layout,
+    scene_activation,
+    simulation_frames,
+    validate_for_simulation,
+    with_activation,
+    with_chirps,
 )
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import RADAR_A
 
 
 def test_anechoic_preset_matches_the_paper():
-    lay = preset_layout("anechoic")
+    lay = preset_session("anechoic")
     assert len(lay.interferers) == 30
     arrays = {p.array for p in lay.interferers}
     assert len(arrays) == 6 and all(sum(p.array == a for p in lay.interferers) == 5 for a in arrays)
     assert {p.range_m for p in lay.interferers} == {7.0}
-    assert {p.eirp_dbm for p in lay.interferers} == {USRR_EIRP_DBM}
+    assert {p.erp_dbm for p in lay.interferers} == {USRR_EIRP_DBM}
     assert [t.rcs_dbsm for t in lay.targets] == [10.0]
-    assert [len(ids) for _, ids in lay.activation] == [0, 5, 15, 30]
-    assert lay.host.waveform == RADAR_A and lay.host.noise_figure_db == 14.0
+    assert [len(s.active) for s in lay.activation] == [0, 5, 15, 30]
+    assert host_of(lay).waveform == RADAR_A and host_of(lay).noise_figure_db == 14.0
 
 
 def test_field_a_emulates_35_dbm_lrrs():
-    lay = preset_layout("field-a")
+    lay = preset_session("field-a")
     assert sorted({p.range_m for p in lay.interferers}) == [5.0, 10.0, 15.0]
     assert len(lay.interferers) == 15 and len(lay.targets) == 3
     assert all(t.rcs_dbsm == 10.0 for t in lay.targets)
-    lam = lay.host.waveform.wavelength_m
+    host = host_of(lay)
+    lam = host.waveform.wavelength_m
     for p in lay.interferers:
-        r_sim, p_sim = p.emulates
+        r_sim, p_sim = p.emulates.range_m, p.emulates.erp_dbm
         assert r_sim == pytest.approx(11 * p.range_m) and p_sim == 35.0
-        assert p.eirp_dbm == pytest.approx(35.0 + 20 * math.log10(5 / 55), abs=1e-9)  # 14.17 dBm
+        assert p.erp_dbm == pytest.approx(35.0 + 20 * math.log10(5 / 55), abs=1e-9)  # 14.17 dBm
         # same power at the host as the 35 dBm radar at 55/110/165 m
         far = friis_received_power_w(dbm_to_w(35.0), 10**1.4, lam, r_sim)
-        assert received_power_w(lay, p) == pytest.approx(far, rel=1e-9)
-    assert [len(ids) for _, ids in lay.activation] == list(range(16))
+        assert received_power_w(host, p) == pytest.approx(far, rel=1e-9)
+    assert [len(s.active) for s in lay.activation] == list(range(16))
 
 
 def test_field_b_preset():
-    lay = preset_layout("field-b")
+    lay = preset_session("field-b")
     assert len(lay.interferers) == 30
     ranges = [t.range_m for t in lay.targets]
     assert 60.0 in ranges and 180.0 in ranges and max(ranges) == 200.0
-    assert lay.host.waveform.max_range_m > 200.0
-    host_wf = lay.host.waveform
+    assert lay.waveform.max_range_m > 200.0
+    host_wf = lay.waveform
     last = [p.waveform for p in lay.interferers[20:]]
     assert all(abs(w.slope_hz_per_s / host_wf.slope_hz_per_s - 1) < 0.05 for w in last)
     assert all(isinstance(p.waveform, str) for p in lay.interferers[:20])
 
 
-def _small_layout(**changes) -> Layout:
+def _itf(iid: int, range_m: float, erp_dbm: float, waveform: str) -> Interferer:
+    return Interferer(iid, range_m, 0.0, erp_dbm, waveform)
+
+
+def _small_layout(**changes) -> Session:
     base = dict(
         name="t",
-        host=Host(RADAR_A.replace(n_chirps=8)),
-        targets=(PointTarget(10.0),),
-        interferers=(PlacedInterferer(1, 7.0, 16.5, "USRR"), PlacedInterferer(2, 9.0, 16.5, "SRR")),
-        activation=((0, frozenset()), (2, frozenset({1, 2}))),
-        n_frames=4,
+        environment="field",
+        radar="A",
+        waveform=RADAR_A.replace(n_chirps=8),
+        receiver=Receiver(),
+        targets=(Target("t", 10.0, 10.0),),
+        interferers=(_itf(1, 7.0, 16.5, "USRR"), _itf(2, 9.0, 16.5, "SRR")),
+        activation=(ActivationStep((), start_frame=0), ActivationStep((1, 2), start_frame=2)),
+        simulation={"n_frames": 4},
     )
     base.update(changes)
-    return Layout(**base)
+    return Session(**base)
 
 
 @pytest.mark.parametrize(
     "changes, field",
     [
-        (dict(interferers=(PlacedInterferer(1, 0.1, 16.5, "USRR"),)), "interferers[0].range_m"),
-        (dict(interferers=(PlacedInterferer(1, -3.0, 16.5, "USRR"),)), "interferers[0].range_m"),
-        (dict(activation=((0, frozenset({1, 9})),)), "activation[0].active"),
-        (dict(interferers=(PlacedInterferer(1, 5.0, 16.5, "XRR"),)), "interferers[0].waveform"),
+        (dict(interferers=(_itf(1, 0.1, 16.5, "USRR"),)), "interferers[0].range_m"),
+        (dict(interferers=(_itf(1, -3.0, 16.5, "USRR"),)), "interferers[0].range_m"),
+        (dict(activation=(ActivationStep((1, 9), start_frame=0),)), "activation[0].active"),
+        (dict(interferers=(_itf(1, 5.0, 16.5, "XRR"),)), "interferers[0].waveform"),
     ],
 )
 def test_bad_layouts_name_the_field(changes, field):
     with pytest.raises(InputError, match=field.replace("[", r"\[").replace("]", r"\]")):
-        validate_layout(_small_layout(**changes))
+        validate_for_simulation(_small_layout(**changes))
 
 
 def _session(tmp_path: Path, **over) -> Path:
@@ -148,28 +159,21 @@ def _session(tmp_path: Path, **over) -> Path:
 
 
 def test_session_twin(tmp_path):
-    lay = load_layout(_session(tmp_path))
-    assert lay.n_frames == 5 and lay.host.waveform.n_chirps == 16 and lay.host.noise_figure_db == 12.0
-    assert lay.activation == ((0, frozenset()), (2, frozenset({1, 2})))
+    lay = open_experiment(_session(tmp_path))
+    host = host_of(lay)
+    assert simulation_frames(lay) == 5 and host.waveform.n_chirps == 16 and host.noise_figure_db == 12.0
+    assert scene_activation(lay) == ((0, frozenset()), (2, frozenset({1, 2})))
     emu, field = lay.interferers
-    assert (emu.range_m, emu.eirp_dbm) == (55.0, 35.0)  # placed where it emulates
-    assert field.range_m == 10.0 and field.waveform.slope_hz_per_s == 10e12
-    ds = simulate_adc(
-        lay.host,
-        build_scene(lay, np.random.default_rng(1)),
-        n_frames=lay.n_frames,
-        rng=np.random.default_rng(2),
-    )
+    assert placed_range_power(emu, "emulated") == (55.0, 35.0)  # simulated where it emulates
+    scene = build_scene(lay, np.random.default_rng(1))
+    assert scene.interferers[1].waveform.slope_hz_per_s == 10e12
+    ds = simulate_adc(host, scene, n_frames=simulation_frames(lay), rng=np.random.default_rng(2))
     assert ds["active_interferers"].values.tolist() == [0, 0, 2, 2, 2]
     assert ds.attrs["source"] == "simulation"
     # the field placement gives the same received power
-    from ingest.session import load_session
-    from radarlab.sim.layouts import layout_from_session
-
-    lay_f = layout_from_session(load_session(tmp_path), placement="field")
-    assert lay_f.interferers[0].range_m == 5.0
-    assert received_power_w(lay_f, lay_f.interferers[0]) == pytest.approx(
-        received_power_w(lay, emu), rel=1e-3
+    assert placed_range_power(emu, "field") == (5.0, 14.17)
+    assert received_power_w(host, emu, placement="field") == pytest.approx(
+        received_power_w(host, emu, placement="emulated"), rel=1e-3
     )
 
 
@@ -225,17 +229,18 @@ def test_session_twin(tmp_path):
 def test_bad_sessions_name_the_field(tmp_path, over, field):
     path = _session(tmp_path, **over)
     with pytest.raises(InputError) as err:
-        load_layout(path)
+        validate_for_simulation(open_experiment(path))
     assert field in str(err.value) and len(str(err.value).splitlines()) == 1
 
 
 def test_seeded_reproducibility():
-    lay = preset_layout("anechoic").with_chirps(8)
-    lay = Layout(**{**lay.__dict__, "activation": ((0, frozenset(range(1, 31))),), "n_frames": 2})
+    lay = with_activation(with_chirps(preset_session("anechoic"), 8), ((0, frozenset(range(1, 31))),))
 
     def run(seed):
         scene = build_scene(lay, np.random.default_rng(seed))
-        return simulate_adc(lay.host, scene, n_frames=2, rng=np.random.default_rng(seed + 1))["adc"].values
+        return simulate_adc(host_of(lay), scene, n_frames=2, rng=np.random.default_rng(seed + 1))[
+            "adc"
+        ].values
 
     a, b, c = run(4), run(4), run(5)
     assert np.array_equal(a, b)
@@ -342,8 +347,7 @@ def test_receiver_extras_filter_adc_and_patterns(tmp_path):
         "adc_full_scale": 2e-6,
         "rx_beamwidth_deg": 40.0,
     }
-    lay = load_layout(_session(tmp_path, receiver=receiver))
-    host = lay.host
+    host = host_of(open_experiment(_session(tmp_path, receiver=receiver)))
     assert host.if_filter.shape == "butterworth" and host.if_filter.order == 6 and host.adc_bits == 12
     # Butterworth: -3 dB at the band edges, the centre passes
     assert host.if_filter.response(np.array([12.5e6]))[0] == pytest.approx(1.0)
@@ -357,7 +361,9 @@ def test_receiver_extras_filter_adc_and_patterns(tmp_path):
     assert y.real.max() <= 2e-6 and y.real.min() >= -2e-6
     assert np.allclose(np.round(y.real / step) * step, y.real, atol=1e-12)
     with pytest.raises(InputError, match="receiver.lpf_shap"):
-        load_layout(_session(tmp_path, receiver={"tx_power_dbm": 10.0, "lpf_shap": "butterworth"}))
+        host_of(
+            open_experiment(_session(tmp_path, receiver={"tx_power_dbm": 10.0, "lpf_shap": "butterworth"}))
+        )
 
 
 def test_simulate_command_on_a_session(tmp_path):
@@ -388,9 +394,11 @@ def test_session_twin_takes_the_recordings_frame_count_and_timed_plan(tmp_path):
         recording={"format": "netcdf", "files": ["rec.nc"]},
         activation=[{"start_time_s": 0.0, "active": []}, {"start_time_s": 0.2, "active": [1]}],
     )
-    lay = load_layout(path)
-    assert lay.n_frames == 7  # the recording's frames
-    assert lay.activation == ((0, frozenset()), (3, frozenset({1})))  # 0.2 s at 15 FPS = frame 3
+    from ingest.recording import recording_frames
+
+    lay = load_session(path)
+    assert simulation_frames(lay, recording_frames(lay)) == 7  # the recording's frames
+    assert scene_activation(lay) == ((0, frozenset()), (3, frozenset({1})))  # 0.2 s at 15 FPS = frame 3
 
 
 def test_simulate_command_lazy_run_equals_eager(tmp_path, monkeypatch):

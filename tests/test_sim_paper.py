@@ -1,5 +1,5 @@
 """The paper's noise-floor rises next to radarlab's, with one physically argued parameter set
-(radarlab.sim.layouts: NF 14 dB, 14 dBi receive gain toward the interferers, USRR EIRP 16.5 dBm,
+(radarlab.sim.presets and radarlab.sim.scenes: NF 14 dB, 14 dBi receive gain toward the interferers, USRR EIRP 16.5 dBm,
 carriers redrawn per frame, 20 ppm drift) and no per-case fitting.
 
 Paper (Radar A): anechoic 5 / 15 / 30 active -> 2.5 / 5 / 8 dB; field-a 15 active -> 6.5 dB.
@@ -21,8 +21,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from radarlab.sim.layouts import build_scene, preset_layout
+from radarlab.sim.presets import preset_session
 from radarlab.sim.rise import noise_floors_db, rise_by_step
+from radarlab.sim.scenes import build_scene, host_of
 
 PAPER = {("anechoic", 5): 2.5, ("anechoic", 15): 5.0, ("anechoic", 30): 8.0, ("field-a", 15): 6.5}
 TOLERANCE_DB = 1.5
@@ -30,10 +31,11 @@ FRAMES_PER_STEP = 2400
 
 
 def _rises(name: str, counts: tuple[int, ...]) -> dict[int, tuple[float, float, float]]:
-    layout = preset_layout(name)
+    layout = preset_session(name)
     scene = build_scene(layout, np.random.default_rng(2026))  # the preset's drawn waveforms and timing
-    wf = layout.host.waveform.replace(n_chirps=8, n_rx=1)
-    host = replace(layout.host, waveform=wf, rx_positions_m=None, tx_positions_m=None)
+    full = host_of(layout)
+    wf = full.waveform.replace(n_chirps=8, n_rx=1)
+    host = replace(full, waveform=wf, rx_positions_m=None, tx_positions_m=None)
     order = [p.id for p in layout.interferers]  # the preset's activation order
     plan = tuple((j * FRAMES_PER_STEP, frozenset(order[:c])) for j, c in enumerate(counts))
     scene = replace(scene, activation=plan)  # the rise is measured against the same-seed noise-only twin

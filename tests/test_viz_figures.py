@@ -9,7 +9,7 @@ import xarray as xr
 from _viz_synth import synth_adc
 from matplotlib.figure import Figure
 
-from ingest.session import parse_session
+from ingest.manifest import parse_session
 from radarlab.chain.pipeline import ChainConfig, detections_of, process
 from radarlab.viz.figures import noise_floor_figure, signal_maps_figure, top_view_figure
 from radarlab.viz.maps import frame_maps, map_scales, pick_compare_frames

@@ -9,7 +9,7 @@ import rerun as rr
 from _viz_rrd import blueprint_views, images, open_store, points, scalars, table, tensors
 from _viz_synth import synth_adc
 
-from ingest.session import parse_session
+from ingest.manifest import parse_session
 from radarlab.chain.pipeline import ChainConfig, detections_of, process
 from radarlab.datasets import detection_dataset
 from radarlab.viz.maps import colorize, display_array, frame_maps
@@ -223,9 +223,9 @@ def test_select_frames_bounds_and_decimation():
 
 
 def test_simulator_layout_as_setup(tmp_path):
-    from radarlab.sim.layouts import preset_layout
+    from radarlab.sim.presets import preset_session
 
-    layout = preset_layout("field-a")  # 15 interferers at 5/10/15 m; interferer 1 on from frame 4
+    layout = preset_session("field-a")  # 15 interferers at 5/10/15 m; interferer 1 on from frame 4
     ds = detection_dataset(
         [0, 5],
         time_s=[0.0, 5 / 15],

@@ -13,8 +13,8 @@ from _viz_synth import SMALL, synth_adc
 from click.testing import CliRunner
 
 from ingest.dca1000_writer import write_dca1000
+from ingest.manifest import write_session
 from ingest.recording import open_recording
-from ingest.session import write_session
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.cli import cli, main
 from radarlab.commands.view_cmd import parse_frames

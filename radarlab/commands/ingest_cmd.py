@@ -10,7 +10,6 @@ and ``--json`` (one JSON object on stdout). ``ingest`` writes frame block after 
 
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 from typing import Any
@@ -20,8 +19,10 @@ import numpy as np
 import xarray as xr
 
 from radarlab.commands.common import emit_json, json_option
+from radarlab.commands.progress import dask_progress
+from radarlab.summary import activation_table, describe
 
-__all__ = ["describe", "info", "ingest"]
+__all__ = ["info", "ingest"]
 
 _BLOCK_BYTES = 64 << 20  # complex64 bytes per frame block written at once
 
@@ -64,91 +65,6 @@ def _open(path: Path, config: Path | None, fmt: str | None, partial: bool) -> tu
     for note in notes:
         click.echo(f"Warning: {note}", err=True)
     return ds, notes
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return v
-
-
-def _activation(path: Path) -> list[dict[str, Any]] | None:
-    from ingest.session import is_session, load_session
-
-    if not is_session(path):
-        return None
-    session = load_session(path)
-    return [
-        {"start_frame": s.start_frame, "start_time_s": s.start_time_s, "active": list(s.active)}
-        for s in session.activation
-    ]
-
-
-def describe(ds: xr.Dataset, path: Path) -> dict[str, Any]:
-    """The headline facts of an opened recording as a JSON-ready dict."""
-    from radarlab.datasets import is_adc, waveform_of
-
-    out: dict[str, Any] = {
-        "path": str(path),
-        "format": ds.attrs.get("format", "unknown"),
-        "source": ds.attrs.get("source", ""),
-        "radar": ds.attrs.get("radar", ""),
-        "source_files": list(np.atleast_1d(ds.attrs.get("source_files", []))),
-    }
-    out["dims"] = {str(k): int(v) for k, v in ds.sizes.items()}
-    if "frame_time_s" in ds.coords and ds.sizes.get("frame", 0):
-        t = np.asarray(ds["frame_time_s"].values, float)
-        finite = t[np.isfinite(t)]
-        out["frames"] = int(ds.sizes["frame"])
-        out["first_frame"] = int(ds["frame"].values[0])
-    else:
-        finite = np.zeros(0)
-        out["frames"] = int(ds.sizes.get("frame", 0))
-    if is_adc(ds):
-        wf = waveform_of(ds)
-        out["kind"] = "adc"
-        out["shape"] = [int(s) for s in ds["adc"].shape]
-        out["waveform"] = {**{k: _plain(v) for k, v in wf.to_attrs().items()}, "summary": wf.summary()}
-        period = 1.0 / wf.frame_rate_hz
-        out["duration_s"] = float(finite[-1] - finite[0] + period) if len(finite) else 0.0
-        out["virtual_channels"] = {"tx": ds["tx"].values.tolist(), "rx": ds["rx"].values.tolist()}
-        for key in ("layout_scheme", "complex_mode", "iq_order", "rx_mask", "packet_headers", "config_file"):
-            if key in ds.attrs:
-                out[key] = _plain(ds.attrs[key])
-        keys = ("packets", "lost_packets", "lost_bytes", "out_of_order_packets", "duplicate_packets")
-        packets = {k: int(ds.attrs[k]) for k in keys if k in ds.attrs}
-        if packets:
-            out["packets"] = packets
-        out["lost_packets"] = int(ds.attrs.get("lost_packets", 0))
-        if "valid" in ds.coords:
-            valid = np.asarray(ds["valid"].values, bool)
-            out["invalid_chirps"] = int(valid.size - valid.sum())
-            out["incomplete_frames"] = int(np.count_nonzero(~valid.all(axis=1)))
-        else:
-            out["invalid_chirps"] = 0
-            out["incomplete_frames"] = 0
-    elif "detection" in ds.dims:
-        out["kind"] = "detections"
-        out["detections"] = int(ds.sizes["detection"])
-        out["fields"] = sorted(str(k) for k, v in ds.data_vars.items() if v.dims == ("detection",))
-        out["duration_s"] = float(finite[-1] - finite[0]) if len(finite) > 1 else 0.0
-        out["frame_rate_hz"] = float(1.0 / np.median(np.diff(finite))) if len(finite) > 2 else None
-        if "n_detections" in ds:
-            n = np.asarray(ds["n_detections"].values)
-            out["detections_per_frame"] = {
-                "median": float(np.median(n)) if n.size else 0.0,
-                "max": int(n.max()) if n.size else 0,
-            }
-    else:
-        out["kind"] = "maps" if any(v in ds for v in ("range_profile", "range_doppler")) else "dataset"
-        out["variables"] = sorted(str(k) for k in ds.data_vars)
-    if "active_interferers" in ds.coords:
-        act = np.asarray(ds["active_interferers"].values)
-        values, counts = np.unique(act, return_counts=True)
-        out["active_interferers"] = {str(int(v)): int(c) for v, c in zip(values, counts)}
-    return out
 
 
 def _print_text(d: dict[str, Any]) -> None:
@@ -230,49 +146,16 @@ def _id_ranges(ids: list[int]) -> str:
 def info(path: Path, config: Path | None, fmt: str | None, partial: bool, as_json: bool) -> None:
     """Format, waveform, shape, duration, lost packets and activation plan of PATH (a raw file,
     a detection log, a radarlab file, or a session folder / session.toml)."""
+    from ingest.manifest import is_session, load_session
+
     ds, notes = _open(path, config, fmt, partial)
     d = describe(ds, path)
-    d["activation"] = _activation(path)
+    d["activation"] = activation_table(load_session(path)) if is_session(path) else None
     d["warnings"] = notes
     if as_json:
         emit_json(d)
     else:
         _print_text(d)
-
-
-class _DaskProgress:
-    """A dask callback that advances a click progress bar (stderr) as frame blocks finish."""
-
-    def __init__(self, label: str, quiet: bool):
-        self.label, self.quiet = label, quiet
-        self.bar: Any = None
-
-    def __enter__(self) -> _DaskProgress:
-        from dask.callbacks import Callback
-
-        outer = self
-
-        class _CB(Callback):
-            def _start_state(self, dsk: Any, state: Any) -> None:
-                total = len(state["ready"]) + len(state["waiting"]) + len(state.get("running", ()))
-                if not outer.quiet and outer.bar is None:
-                    outer.bar = click.progressbar(
-                        length=max(total, 1), label=outer.label, file=sys.stderr, show_pos=True
-                    )
-                    outer.bar.__enter__()
-
-            def _posttask(self, key: Any, result: Any, dsk: Any, state: Any, worker_id: Any) -> None:
-                if outer.bar is not None:
-                    outer.bar.update(1)
-
-        self.cb = _CB()
-        self.cb.__enter__()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.cb.__exit__(*exc)
-        if self.bar is not None:
-            self.bar.__exit__(*exc)
 
 
 @click.command("ingest")
@@ -311,7 +194,7 @@ def ingest(
         from radarlab.errors import InputError
 
         raise InputError("the output would overwrite the recording", path=output, fix="choose another -o")
-    with _DaskProgress(f"ingest {path.name} ({n_blocks} frame blocks)", quiet=n_blocks < 2):
+    with dask_progress(f"ingest {path.name} ({n_blocks} frame blocks)", quiet=n_blocks < 2):
         write_netcdf(ds, output, compress=compress)
     d = describe(ds, path)
     summary = {

@@ -184,7 +184,7 @@ def process(
 ) -> None:
     """Run the processing chain on PATH (a recording or a session) and write maps, noise floor
     per frame, reference-target SNR and detections to OUT.nc."""
-    from ingest.session import is_session, load_session
+    from ingest.manifest import is_session, load_session
     from radarlab.chain.pipeline import ChainConfig
     from radarlab.chain.pipeline import process as run_chain
     from radarlab.datasets import is_adc

@@ -6,34 +6,16 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import sys
 from pathlib import Path
 
 import click
 import numpy as np
 
 from radarlab.commands.common import emit_json, json_option, progress
+from radarlab.commands.progress import dask_progress
 
-#: radar -> detector of its detection-level twin (Radar B: CA-CFAR, Radar C: fixed threshold)
-DETECTION_RADARS = {"B": "ca_cfar", "C": "fixed"}
 #: above this many bytes of ADC samples the run is simulated lazily, frame by frame, while writing
 LAZY_BYTES = 512 * 2**20
-
-
-@contextlib.contextmanager
-def _frame_progress(n_frames: int, label: str):
-    """A click bar on stderr advanced by every simulated frame of a lazy (dask) run."""
-    from dask.callbacks import Callback
-
-    with click.progressbar(length=n_frames, label=label, file=sys.stderr, show_pos=True) as bar:
-
-        class _Frames(Callback):
-            def _posttask(self, key, result, dsk, state, worker_id):  # noqa: ANN001 - dask's hook
-                if str(key).startswith("simulate-frame-"):
-                    bar.update(1)
-
-        with _Frames():
-            yield
 
 
 @click.command("simulate")
@@ -78,70 +60,71 @@ def simulate(
     as_json: bool,
 ) -> None:
     """Simulate LAYOUT_OR_SESSION (a preset name or a session folder / session.toml)."""
+    from ingest.manifest import open_experiment
+    from ingest.recording import recording_frames
     from radarlab.io import write_netcdf
+    from radarlab.sim import scenes
     from radarlab.sim.ifsim import simulate_adc, simulate_detections
-    from radarlab.sim.layouts import build_scene, load_layout
     from radarlab.sim.rise import noise_floors_db, rise_by_step
+    from radarlab.sim.twin import is_detection_radar, twin_chain_config
 
-    layout = load_layout(layout_or_session)
-    if frames is not None:
-        layout = layout.with_frames(frames)
+    session = open_experiment(layout_or_session)
+    n_frames = frames or scenes.simulation_frames(session, recording_frames(session))
+    session = scenes.with_frames(session, n_frames)
     if carriers is not None:
-        layout = dataclasses.replace(layout, carrier_policy=carriers)
+        session = dataclasses.replace(
+            session, simulation={**dict(session.simulation), "carrier_policy": carriers}
+        )
     if chirps is not None:
-        if chirps % layout.host.waveform.n_tx:
-            raise click.BadParameter(
-                f"must be a multiple of n_tx ({layout.host.waveform.n_tx})", param_hint="--chirps"
-            )
-        layout = layout.with_chirps(chirps)
+        n_tx = session.waveform.n_tx if session.waveform is not None else 1
+        if chirps % n_tx:
+            raise click.BadParameter(f"must be a multiple of n_tx ({n_tx})", param_hint="--chirps")
+        session = scenes.with_chirps(session, chirps)
     scene_rng, run_rng = np.random.default_rng(seed).spawn(2)
-    scene = build_scene(layout, scene_rng)
-    host = layout.host
+    scene = scenes.build_scene(session, scene_rng)
+    host = scenes.host_of(session)
     run_state = run_rng.bit_generator.state
     w = host.waveform
-    lazy = layout.n_frames * w.n_chirps * w.n_rx * w.n_samples * 8 > LAZY_BYTES
+    lazy = n_frames * w.n_chirps * w.n_rx * w.n_samples * 8 > LAZY_BYTES
     ds = simulate_adc(
         host,
         scene,
-        n_frames=layout.n_frames,
+        n_frames=n_frames,
         rng=run_rng,
-        progress=lambda it: progress(it, "simulating frames", length=layout.n_frames),
+        progress=lambda it: progress(it, "simulating frames", length=n_frames),
         attrs={"seed": int(seed)},
         lazy=lazy,
     )
     kind = output_kind
     if kind == "auto":
-        kind = "detections" if host.radar.upper() in DETECTION_RADARS else "adc"
-    bar = _frame_progress(layout.n_frames, "simulating frames") if lazy else contextlib.nullcontext()
+        kind = "detections" if is_detection_radar(session) else "adc"
+    bar = (
+        dask_progress("simulating frames", key_prefix="simulate-frame-") if lazy else contextlib.nullcontext()
+    )
     with bar:
         if kind == "detections":
             out_ds = simulate_detections(
-                host,
-                scene,
-                n_frames=layout.n_frames,
-                rng=run_rng,
-                adc=ds,
-                detector=DETECTION_RADARS.get(host.radar.upper(), "ca_cfar"),
+                host, scene, n_frames=n_frames, rng=run_rng, adc=ds, config=twin_chain_config(session)
             )
             out_ds.attrs["seed"] = int(seed)
         else:
             out_ds = ds
         path = write_netcdf(out_ds, output)
     if not as_json:
-        click.echo(f"wrote {path} ({kind}, {layout.n_frames} frames, layout {layout.name})", err=True)
+        click.echo(f"wrote {path} ({kind}, {n_frames} frames, layout {session.name})", err=True)
         return
     run_rng.bit_generator.state = run_state  # the same per-frame streams as the run written
     floor, base, _ = noise_floors_db(
-        host, scene, n_frames=layout.n_frames, rng=run_rng, progress=lambda it: progress(it, "noise floors")
+        host, scene, n_frames=n_frames, rng=run_rng, progress=lambda it: progress(it, "noise floors")
     )
     steps = rise_by_step(host, scene, floor, base)
     emit_json(
         {
             "output": str(path),
-            "layout": layout.name,
+            "layout": session.name,
             "kind": kind,
             "seed": int(seed),
-            "n_frames": layout.n_frames,
+            "n_frames": n_frames,
             "n_chirps": host.waveform.n_chirps,
             "n_interferers": len(scene.interferers),
             "noise_power_dbm": float(10 * np.log10(host.noise_power_w / 1e-3)),

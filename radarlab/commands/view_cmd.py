@@ -115,12 +115,11 @@ def view(
 ) -> None:
     """Signal maps (time–chirp, range–chirp, range–Doppler), CFAR detections, a top view and
     the per-frame noise floor and reference SNR of PATH in the rerun viewer."""
+    from ingest.manifest import experiment_of_attrs, is_session, load_session
     from ingest.recording import open_recording
-    from ingest.session import is_session, load_session
     from radarlab.chain.pipeline import ChainConfig
     from radarlab.viz import viewer
     from radarlab.viz.rerun import ViewOptions, write_rrd
-    from radarlab.viz.setup import setup_from_attrs
 
     frames = parse_frames(frames_text)
     if mitigate is not None:
@@ -133,7 +132,7 @@ def view(
             )
     ds = open_recording(path, format=fmt, config=config_path)
     # the set-up for the top view: the session, or the layout a simulated file was made from
-    session = load_session(path) if is_session(path) else setup_from_attrs(ds.attrs)
+    session = load_session(path) if is_session(path) else experiment_of_attrs(ds.attrs)
     config = ChainConfig(mitigation=mitigate) if mitigate else None
     if "channel" in ds.dims and channel >= ds.sizes["channel"]:
         raise InputError(

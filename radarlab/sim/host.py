@@ -1,6 +1,6 @@
 """The simulated host radar: waveform, link budget, receive chain and virtual array.
 
-Units and conventions (``../shared/notes/physics.md``):
+Units and conventions (``docs/physics.md``):
 
 * IF samples are complex amplitudes in sqrt(W) referred to the receiver input and multiplied
   by ``sqrt(receive_gain)``: a signal of power ``P`` W at the antenna port gives samples of
@@ -335,7 +335,7 @@ _RECEIVER_EXTRA_KEYS = set(_RECEIVER_FILTER_KEYS) | {
 
 def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A", manifest: Any = None) -> Host:
     """Build a :class:`Host` from a session's ``[receiver]`` table (an
-    ``ingest.session.Receiver``) and waveform. Extra keys (``receiver.extra``):
+    ``radarlab.session.Receiver``) and waveform. Extra keys (``receiver.extra``):
     ``if_band_low_hz``, ``if_band_high_hz``, ``lpf_shape`` ("ideal" | "butterworth"),
     ``lpf_order``, ``lpf_floor_db``, ``receive_gain_db``, ``adc_bits``, ``adc_full_scale``,
     ``drift_ppm``, ``rx_beamwidth_deg``, ``tx_beamwidth_deg``, ``rx_positions_m``, ``tx_positions_m``.

@@ -1,5 +1,5 @@
 """Noise-floor rise of a simulated run, per activation step, against its same-seed twin with
-every interferer off (``../shared/notes/physics.md``, "Noise floor convention").
+every interferer off (``docs/physics.md``, "Noise floor").
 
 Frames are simulated block by block and run through the processing chain
 (:func:`radarlab.chain.pipeline.process`, detector off) so that the floor is the chain's one
@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from radarlab.datasets import adc_dataset
+from radarlab.physics import power_mean_db
+from radarlab.session import plan_steps
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import FrameStreams, Scene, frame_pair
 from radarlab.sim.interference import expected_noise_rise_db
@@ -72,23 +74,13 @@ def noise_floors_db(
     return floor, base, active
 
 
-def _power_mean_db(x_db: np.ndarray) -> float:
-    return float(10.0 * np.log10(np.mean(10.0 ** (np.asarray(x_db) / 10.0))))
-
-
 def activation_steps(scene: Scene, n_frames: int) -> list[tuple[int, int, frozenset[int]]]:
     """``(first_frame, stop_frame, ids)`` of every activation step of ``scene`` inside
     ``n_frames`` frames (one step with every interferer when the scene has no plan)."""
     plan = scene.activation
     if plan is None:
         plan = ((0, frozenset(itf.id for itf in scene.interferers)),)
-    out = []
-    for j, (start, ids) in enumerate(plan):
-        stop = plan[j + 1][0] if j + 1 < len(plan) else n_frames
-        start, stop = max(0, int(start)), min(int(stop), n_frames)
-        if stop > start:
-            out.append((start, stop, frozenset(ids)))
-    return out
+    return [(s.start, s.stop, s.ids) for s in plan_steps(plan, n_frames)]
 
 
 def rise_by_step(
@@ -114,8 +106,8 @@ def rise_by_step(
     for start, stop, ids in activation_steps(scene, floor_db.shape[0]):
         sl = slice(start, stop)
         active = [by_id[i] for i in sorted(ids) if i in by_id]
-        floor = _power_mean_db(floor_db[sl])
-        base = _power_mean_db(baseline_db[sl])
+        floor = float(power_mean_db(floor_db[sl]))
+        base = float(power_mean_db(baseline_db[sl]))
         out.append(
             {
                 "start_frame": int(start),

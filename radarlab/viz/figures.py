@@ -17,8 +17,8 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from radarlab.chain.pipeline import ChainConfig
+from radarlab.session import Session
 from radarlab.viz.maps import STAGE_TITLES, STAGES, FrameMaps, MapScales, frame_maps, map_scales
-from radarlab.viz.setup import setup_of
 
 __all__ = [
     "noise_floor_figure",
@@ -234,7 +234,7 @@ def _xy(range_m: Any, azimuth_deg: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def top_view_figure(
-    session: Any,
+    session: Session | None,
     detections: xr.Dataset | None = None,
     *,
     frames: Sequence[int] | None = None,
@@ -247,14 +247,12 @@ def top_view_figure(
     position each field interferer emulates, drawn hollow) and, optionally, detections
     coloured by SNR.
 
-    ``session`` is an :class:`ingest.session.Session`, a simulator
-    :class:`~radarlab.sim.layouts.Layout` (or ``None`` for detections only);
+    ``session`` is a :class:`radarlab.session.Session` (or ``None`` for detections only);
     ``detections`` a detection dataset (or the chain's output) with ``range_m``,
     ``azimuth_deg``, ``snr_db`` on dim ``detection``; ``frames`` restricts it to those
     ``detection_frame`` values. Horizontal axis: y (to the left, drawn leftwards), vertical
     axis: x along the boresight, both m.
     """
-    session = setup_of(session)
     if ax is None:
         fig = Figure(figsize=(7, 7), layout="constrained")
         ax = fig.subplots()
@@ -277,9 +275,9 @@ def top_view_figure(
             colour = _ARRAY_COLOURS[k % len(_ARRAY_COLOURS)]
             ax.plot(iy, ix, marker="s", ms=7, color=colour, ls="none", label=f"interferers, array {array}")
             extent.append(float(np.max(np.hypot(ix, iy))))
-            emu = [i for i in members if i.emulated_range_m is not None] if show_emulated else []
+            emu = [i for i in members if i.emulates is not None] if show_emulated else []
             if emu:
-                ex, ey = _xy([i.emulated_range_m for i in emu], [i.azimuth_deg for i in emu])
+                ex, ey = _xy([i.emulates.range_m for i in emu], [i.azimuth_deg for i in emu])
                 ax.plot(
                     ey,
                     ex,

@@ -56,6 +56,7 @@ import xarray as xr
 from radarlab.chain.pipeline import ChainConfig, detections_of, process
 from radarlab.datasets import is_adc, is_detections
 from radarlab.io import atomic_path
+from radarlab.session import Session
 from radarlab.viz.maps import (
     STAGE_TITLES,
     STAGES,
@@ -71,7 +72,6 @@ from radarlab.viz.maps import (
     maps_of_result,
     pick_compare_frames,
 )
-from radarlab.viz.setup import Setup, setup_of
 
 __all__ = [
     "APPLICATION_ID",
@@ -250,7 +250,7 @@ def _snr_colors(snr_db: np.ndarray, limits: tuple[float, float], cmap: str) -> n
     return matplotlib.colormaps[cmap](np.nan_to_num(norm), bytes=True)
 
 
-def _log_setup(log: _Logger, session: Setup | None) -> None:
+def _log_setup(log: _Logger, session: Session | None) -> None:
     log.log(
         "top_view/host",
         rr.Points2D([[0.0, 0.0]], radii=0.4, colors=[[0, 0, 0]], labels=["host"]),
@@ -267,19 +267,19 @@ def _log_setup(log: _Logger, session: Setup | None) -> None:
         )
 
 
-def _interferer_points(session: Setup) -> tuple[np.ndarray, list[int], list[str]]:
+def _interferer_points(session: Session) -> tuple[np.ndarray, list[int], list[str]]:
     itfs = list(session.interferers)
     pos = _top_xy([i.range_m for i in itfs], [i.azimuth_deg for i in itfs])
     return pos, [i.id for i in itfs], [f"I{i.id} (array {i.array})" for i in itfs]
 
 
 def _log_interferers(
-    log: _Logger, session: Setup | None, frames: np.ndarray, times: np.ndarray, active: np.ndarray | None
+    log: _Logger, session: Session | None, frames: np.ndarray, times: np.ndarray, active: np.ndarray | None
 ) -> None:
     if session is None or not session.interferers:
         return
     pos, ids, labels = _interferer_points(session)
-    sets = session.active_sets(frames, times)
+    sets = [frozenset(a) for a in session.active_sets(frames, times)] if session.activation else None
     if sets is None:
         log.log(
             "top_view/interferers",
@@ -353,7 +353,7 @@ def _entity_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_"
 
 
-def _target_names(session: Setup | None, n: int, coord: Any = None) -> list[str]:
+def _target_names(session: Session | None, n: int, coord: Any = None) -> list[str]:
     if session is not None and len(session.targets) == n:
         names = [t.name for t in session.targets]
     elif coord is not None and len(coord) == n:
@@ -401,7 +401,7 @@ def _scan_adc(
     map_pos: np.ndarray,
     config: ChainConfig,
     target_ranges_m: list[float] | None,
-    session: Setup | None,
+    session: Session | None,
     options: ViewOptions,
     summary: ViewSummary,
     progress: Progress | None,
@@ -476,7 +476,7 @@ def _scan_adc(
     return per
 
 
-def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Setup | None) -> _PerFrame:
+def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Session | None) -> _PerFrame:
     """A detection log: per-frame counts and, with a session, the SNR of the strongest
     detection within a range gate of each reference target (NaN where none)."""
     frames = np.asarray(ds["frame"].values[sel])
@@ -488,7 +488,7 @@ def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Setup | None) -> 
     if session is not None and session.targets:
         pos = np.searchsorted(frames, det["detection_frame"])
         snr_arr = np.full((frames.size, len(session.targets)), np.nan)
-        analysis = getattr(session.session, "analysis", None) or {}
+        analysis = dict(session.analysis or {})
         gate_m = float(analysis.get("target_gate_m", 1.0))
         for j, t in enumerate(session.targets):
             near = np.abs(det["range_m"] - t.range_m) <= gate_m
@@ -588,15 +588,14 @@ def log_dataset(
     rec: rr.RecordingStream,
     ds: xr.Dataset,
     *,
-    session: Any = None,
+    session: Session | None = None,
     options: ViewOptions | None = None,
     progress: Progress | None = None,
     strict: bool | None = None,
 ) -> ViewSummary:
     """Log ``ds`` (ADC or detection dataset) to ``rec``; see the module docstring for what
-    goes where. ``session`` (an :class:`ingest.session.Session` or a simulator
-    :class:`~radarlab.sim.layouts.Layout`) adds the reference targets, the interferers and
-    their activation; ``strict`` is passed to every log call (tests use
+    goes where. ``session`` (a :class:`radarlab.session.Session`: recorded or a preset) adds the
+    reference targets, the interferers and their activation; ``strict`` is passed to every log call (tests use
     True so bad data raises instead of being dropped). Returns a :class:`ViewSummary`."""
     options = options or ViewOptions()
     if not (is_adc(ds) or is_detections(ds)):
@@ -604,7 +603,6 @@ def log_dataset(
             "view needs an ADC dataset (variable 'adc') or a detection dataset (dim 'detection')"
         )
     log = _Logger(rec, strict)
-    session = setup_of(session)
     sel, map_pos, step = select_frames(ds["frame"].values, options.frames, options.max_frames)
     _log_setup(log, session)
     target_ranges = [t.range_m for t in session.targets] if session is not None and session.targets else None
@@ -693,7 +691,7 @@ def write_rrd(
     ds: xr.Dataset,
     path: str | Path,
     *,
-    session: Any = None,
+    session: Session | None = None,
     options: ViewOptions | None = None,
     progress: Progress | None = None,
     strict: bool | None = None,

@@ -1,6 +1,6 @@
-"""Session manifests (``session.toml``): a recorded (or simulated) experiment described once.
+"""Session manifests (``session.toml``): read into and written from :class:`radarlab.session.Session`.
 
-A session is a folder with its raw files and a ``session.toml`` (see ARCHITECTURE.md):
+A session is a folder with its raw files and a ``session.toml`` (every key: ``docs/manifest.md``):
 ``name``, ``environment`` ("anechoic" | "field"), ``radar``; ``[recording]`` (format, files,
 waveform_file, ``[recording.layout]``, ``[recording.columns]``, ``[recording.units]`` and other
 format options); ``[waveform]``; ``[receiver]``; ``[[targets]]``; ``[[interferers]]`` (with
@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -27,27 +26,31 @@ import numpy as np
 import xarray as xr
 
 from radarlab.errors import InputError, ManifestError
-from radarlab.physics import field_range_m
+from radarlab.session import (
+    ENVIRONMENTS,
+    ActivationStep,
+    Emulation,
+    Interferer,
+    Receiver,
+    RecordingSpec,
+    Session,
+    Target,
+)
 from radarlab.waveform import RADAR_TYPES, WAVEFORM_KEYS, Waveform
 
 __all__ = [
-    "ActivationStep",
-    "Emulation",
-    "Interferer",
-    "Receiver",
-    "RecordingSpec",
-    "Session",
-    "Target",
+    "MANIFEST_NAME",
     "apply_activation",
     "find_manifest",
     "is_session",
     "load_session",
+    "experiment_of_attrs",
+    "open_experiment",
     "parse_session",
     "write_session",
 ]
 
 MANIFEST_NAME = "session.toml"
-ENVIRONMENTS = ("anechoic", "field")
 _TOP_KEYS = {
     "name",
     "environment",
@@ -79,162 +82,6 @@ _INTERFERER_KEYS = {
     "elevation_deg",
 }
 _ACTIVATION_KEYS = {"start_frame", "start_time_s", "active"}
-
-
-@dataclass(frozen=True)
-class RecordingSpec:
-    """The ``[recording]`` table: format, absolute file paths, waveform file and format options."""
-
-    format: str
-    files: tuple[Path, ...]
-    waveform_file: Path | None = None
-    options: Mapping[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Receiver:
-    """What the simulated twin needs of the host radar (``[receiver]``); dB values.
-
-    ``extra`` holds the simulator's further keys (LPF, ADC bits, ...), validated there.
-    """
-
-    tx_power_dbm: float = 10.0
-    tx_gain_dbi: float = 14.0
-    rx_gain_dbi: float = 14.0
-    noise_figure_db: float = 14.0
-    extra: Mapping[str, Any] = field(default_factory=dict)
-
-
-class _PolarPosition:
-    """x/y of something placed by ``range_m`` and ``azimuth_deg`` around the host."""
-
-    range_m: float
-    azimuth_deg: float
-
-    @property
-    def x_m(self) -> float:
-        """Along the host boresight, m."""
-        return self.range_m * math.cos(math.radians(self.azimuth_deg))
-
-    @property
-    def y_m(self) -> float:
-        """Across the boresight (positive to the left for positive azimuth), m."""
-        return self.range_m * math.sin(math.radians(self.azimuth_deg))
-
-
-@dataclass(frozen=True)
-class Target(_PolarPosition):
-    """A reference reflector: RCS in dBsm, position in host polar coordinates."""
-
-    name: str
-    rcs_dbsm: float
-    range_m: float
-    azimuth_deg: float = 0.0
-    velocity_mps: float = 0.0
-    elevation_deg: float = 0.0
-
-
-@dataclass(frozen=True)
-class Emulation:
-    """The far radar that a near, weaker field interferer stands in for."""
-
-    range_m: float
-    erp_dbm: float
-
-
-@dataclass(frozen=True)
-class Interferer(_PolarPosition):
-    """An interfering radar of the experiment.
-
-    ``waveform`` is a preset name ("LRR", "SRR", "SBZA", "USRR": drawn from the paper's ranges)
-    or a mapping of :class:`~radarlab.waveform.Waveform` keys. ``boresight_deg`` is its pointing
-    relative to the line towards the host (0 = facing the host).
-    """
-
-    id: int
-    range_m: float
-    azimuth_deg: float
-    erp_dbm: float
-    waveform: str | Mapping[str, Any] = "LRR"
-    array: int = 0
-    emulates: Emulation | None = None
-    boresight_deg: float = 0.0
-    polarization: str = "vertical"
-    name: str = ""
-    elevation_deg: float = 0.0
-
-    @property
-    def emulated_field_range_m(self) -> float | None:
-        """Where R_field = R_sim sqrt(P_field/P_sim) puts this radar for what it emulates, m."""
-        if self.emulates is None:
-            return None
-        return float(field_range_m(self.emulates.range_m, self.erp_dbm, self.emulates.erp_dbm))
-
-
-@dataclass(frozen=True)
-class ActivationStep:
-    """From ``start_frame`` (or ``start_time_s``) on, exactly the interferers ``active`` are on."""
-
-    active: tuple[int, ...]
-    start_frame: int | None = None
-    start_time_s: float | None = None
-
-
-@dataclass(frozen=True)
-class Session:
-    """A validated session manifest. Paths are absolute."""
-
-    root: Path
-    manifest: Path
-    name: str
-    environment: str
-    radar: str
-    recording: RecordingSpec | None
-    waveform: Waveform | None
-    receiver: Receiver
-    targets: tuple[Target, ...]
-    interferers: tuple[Interferer, ...]
-    activation: tuple[ActivationStep, ...]
-    simulation: Mapping[str, Any] = field(default_factory=dict)
-    analysis: Mapping[str, Any] = field(default_factory=dict)
-    description: str = ""
-
-    def interferer(self, interferer_id: int) -> Interferer:
-        """The interferer with this id."""
-        for itf in self.interferers:
-            if itf.id == interferer_id:
-                return itf
-        raise KeyError(interferer_id)
-
-    def active_sets(
-        self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None
-    ) -> list[tuple[int, ...]]:
-        """The set of active interferer ids for each frame (empty before the first step).
-
-        Steps are applied in order of their start; a step given by time is matched against
-        ``frame_time_s`` (required then).
-        """
-        frames = np.asarray(frame)
-        times = None if frame_time_s is None else np.asarray(frame_time_s, dtype=float)
-        out: list[tuple[int, ...]] = [() for _ in range(frames.shape[0])]
-        for step in self.activation:
-            if step.start_frame is not None:
-                on = frames >= step.start_frame
-            else:
-                if times is None:
-                    raise InputError(
-                        "the activation plan is given in time but the data has no frame times",
-                        path=self.manifest,
-                        fix="use start_frame in [[activation]]",
-                    )
-                on = times >= float(step.start_time_s)  # type: ignore[arg-type]
-            for i in np.flatnonzero(on):
-                out[i] = step.active
-        return out
-
-    def active_count(self, frame: Sequence[int], frame_time_s: Sequence[float] | None = None) -> np.ndarray:
-        """Number of active interferers per frame (int32)."""
-        return np.array([len(s) for s in self.active_sets(frame, frame_time_s)], dtype=np.int32)
 
 
 def is_session(path: str | Path) -> bool:
@@ -637,3 +484,33 @@ def write_session(data: Mapping[str, Any], path: str | Path) -> Path:
     with atomic_path(target, suffix=".toml.part") as tmp:
         tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return target
+
+
+def open_experiment(spec: str | Path) -> Session:
+    """A preset name (:data:`radarlab.sim.presets.PRESETS`) or a session (folder or
+    ``session.toml``) -> :class:`~radarlab.session.Session`."""
+    from radarlab.sim.presets import PRESETS, preset_session
+
+    text = str(spec)
+    if text.lower() in PRESETS:
+        return preset_session(text)
+    if not is_session(spec):
+        raise InputError(
+            f"{text!r} is neither a preset layout nor a session",
+            fix=f"use one of {', '.join(PRESETS)} or a session folder / session.toml",
+        )
+    return load_session(spec)
+
+
+def experiment_of_attrs(attrs: Mapping[str, Any]) -> Session | None:
+    """The experiment a simulated dataset was made from, found through its ``layout`` and
+    ``layout_source`` attributes (a preset name, or the session manifest's path); ``None``
+    where the dataset does not say or the source is gone."""
+    from radarlab.sim.presets import PRESETS, preset_session
+
+    name, source = attrs.get("layout"), attrs.get("layout_source")
+    if not name or not source:
+        return None
+    if source == "preset":
+        return preset_session(str(name)) if str(name).lower() in PRESETS else None
+    return load_session(source) if is_session(source) else None

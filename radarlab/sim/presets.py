@@ -1,0 +1,187 @@
+"""The paper's experiment set-ups as :class:`radarlab.session.Session` objects.
+
+* ``anechoic`` - Radar A; 30 USRR interferers in 6 arrays of 5 at 7 m (arrays at -25 ... +25
+  deg), one 10 dBsm corner reflector at 3.5 m; activation 0, 5, 15, 30 (one array, three, all
+  six), 10 frames per step.
+* ``field-a`` - Radar A; 15 interferers in 3 arrays at 5, 10 and 15 m emulating 35 dBm LRRs at
+  55, 110 and 165 m (R_field = R_sim sqrt(P_field / P_sim): each radiates 14.17 dBm EIRP) with
+  LRR waveforms; three 10 dBsm reflectors at 20, 40 and 60 m; activated one by one, 4 frames a
+  step; simulated where the radars stood (``placement = "field"``).
+* ``field-b`` - Radar B (an LRR-class waveform, parameters assumed: the paper gives none); 30
+  interferers at 5-30 m, the first 20 with the paper's waveforms (LRR / SRR / SBZA draws), the
+  last 10 with waveforms similar to the host's (slope and start within a few percent of it);
+  reflectors at 20, 60, 100, 140, 180 and 200 m; activated one by one, 3 frames a step.
+
+The unknowns the paper does not give are stated once, here and in
+:mod:`radarlab.sim.scenes`, and used by every preset and every twin; ``docs/physics.md`` gives
+their reasons and what they reproduce:
+
+* ``NOISE_FIGURE_DB = 14`` - a 77 GHz CMOS receiver (TI AWR-class data sheets: 12-15 dB);
+* receive gain toward the interferers: the host's peak ``rx_gain_dbi = 14``, no pattern;
+* ``USRR_EIRP_DBM = RADAR_TYPES["USRR"].eirp_dbm`` (16.5 dBm);
+* carriers, drift and polarisation isolation: :mod:`radarlab.sim.scenes`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from radarlab.errors import InputError
+from radarlab.physics import field_power_dbm
+from radarlab.session import ActivationStep, Emulation, Interferer, Receiver, Session, Target
+from radarlab.waveform import RADAR_A, RADAR_TYPES, Waveform
+
+__all__ = ["NOISE_FIGURE_DB", "PRESETS", "RADAR_B", "USRR_EIRP_DBM", "preset_session"]
+
+NOISE_FIGURE_DB = 14.0
+USRR_EIRP_DBM = RADAR_TYPES["USRR"].eirp_dbm
+
+#: Radar B of the experiments (detection-level LRR/SRR; its waveform is not published): an
+#: LRR-class ramp with a 300 m IF-limited range so that reflectors out to 200 m fit.
+RADAR_B = Waveform(
+    carrier_hz=77.0e9,
+    slope_hz_per_s=10e12,
+    sample_rate_hz=20e6,
+    n_samples=256,
+    chirp_duration_s=20e-6,
+    pri_s=25e-6,
+    n_chirps=256,
+    frame_rate_hz=20.0,
+    n_rx=4,
+    name="radar-b",
+)
+
+
+def _receiver(**kwargs: float) -> Receiver:
+    base = dict(tx_power_dbm=10.0, tx_gain_dbi=14.0, rx_gain_dbi=14.0, noise_figure_db=NOISE_FIGURE_DB)
+    base.update(kwargs)
+    return Receiver(**base)
+
+
+def _stepwise(
+    order: Sequence[int], counts: Sequence[int], frames_per_step: int
+) -> tuple[ActivationStep, ...]:
+    return tuple(
+        ActivationStep(tuple(order[:c]), start_frame=j * frames_per_step) for j, c in enumerate(counts)
+    )
+
+
+def _anechoic() -> Session:
+    arrays = (-25.0, -15.0, -5.0, 5.0, 15.0, 25.0)
+    itfs = tuple(
+        Interferer(
+            id=5 * a + k + 1,
+            range_m=7.0,
+            azimuth_deg=az + 1.0 * (k - 2),
+            erp_dbm=USRR_EIRP_DBM,
+            waveform="USRR",
+            array=a + 1,
+        )
+        for a, az in enumerate(arrays)
+        for k in range(5)
+    )
+    return Session(
+        name="anechoic",
+        environment="anechoic",
+        radar="A",
+        waveform=RADAR_A,
+        receiver=_receiver(),
+        targets=(Target("cr", 10.0, 3.5),),
+        interferers=itfs,
+        activation=_stepwise([p.id for p in itfs], (0, 5, 15, 30), 10),
+        simulation={"n_frames": 40},
+        description="Anechoic chamber: 30 USRRs in 6 arrays of 5 at 7 m, one 10 dBsm corner reflector",
+    )
+
+
+def _field_a() -> Session:
+    itfs = []
+    for a, (r_field, r_sim) in enumerate(((5.0, 55.0), (10.0, 110.0), (15.0, 165.0))):
+        p_field = float(field_power_dbm(r_sim, 35.0, r_field))
+        for k in range(5):
+            itfs.append(
+                Interferer(
+                    id=5 * a + k + 1,
+                    range_m=r_field,
+                    azimuth_deg=-6.0 + 3.0 * k,
+                    erp_dbm=p_field,
+                    waveform="LRR",
+                    array=a + 1,
+                    emulates=Emulation(r_sim, 35.0),
+                )
+            )
+    return Session(
+        name="field-a",
+        environment="field",
+        radar="A",
+        waveform=RADAR_A,
+        receiver=_receiver(),
+        targets=tuple(
+            Target(f"cr{int(r)}", 10.0, r, az) for r, az in ((20.0, -5.0), (40.0, 0.0), (60.0, 5.0))
+        ),
+        interferers=tuple(itfs),
+        activation=_stepwise([p.id for p in itfs], range(16), 4),
+        simulation={"n_frames": 64, "placement": "field"},
+        description="Field, Radar A: 15 interferers at 5/10/15 m emulating 35 dBm LRRs at 55/110/165 m",
+    )
+
+
+def _field_b() -> Session:
+    host_wf = RADAR_B
+    itfs = []
+    kinds = ("LRR", "SRR", "SBZA")
+    for j in range(30):
+        r = 5.0 + 5.0 * (j // 5)
+        band = None
+        if j < 20:
+            wf: Waveform | str = kinds[j % 3]
+        else:
+            # similar to the host: slope within +-3 %, ramp start within +-20 MHz, same sampling
+            f = 1.0 + 0.03 * ((j - 25) / 5.0)
+            wf = host_wf.replace(
+                slope_hz_per_s=host_wf.slope_hz_per_s * f,
+                carrier_hz=host_wf.carrier_hz + 4e6 * (j - 25),
+                pri_s=host_wf.pri_s * (1.0 + 0.001 * (j - 25)),
+                n_rx=1,
+                name="host-like",
+            )
+            band = (host_wf.carrier_hz - 50e6, host_wf.carrier_hz + host_wf.sweep_bandwidth_hz + 50e6)
+        itfs.append(
+            Interferer(
+                id=j + 1,
+                range_m=r,
+                azimuth_deg=-10.0 + 4.0 * (j % 6),
+                erp_dbm=float(field_power_dbm(55.0, 35.0, 5.0)),
+                waveform=wf,
+                array=j // 5 + 1,
+                carrier_band_hz=band,
+            )
+        )
+    return Session(
+        name="field-b",
+        environment="field",
+        radar="B",
+        waveform=host_wf,
+        receiver=_receiver(tx_power_dbm=12.0, tx_gain_dbi=23.0, rx_gain_dbi=23.0),
+        targets=tuple(Target(f"cr{int(r)}", 10.0, r) for r in (20.0, 60.0, 100.0, 140.0, 180.0, 200.0)),
+        interferers=tuple(itfs),
+        activation=_stepwise([p.id for p in itfs], range(31), 3),
+        simulation={"n_frames": 93},
+        description="Field, Radar B: 30 interferers, last 10 host-like waveforms; reflectors to 200 m",
+    )
+
+
+PRESETS: dict[str, Callable[[], Session]] = {"anechoic": _anechoic, "field-a": _field_a, "field-b": _field_b}
+
+
+def preset_session(name: str) -> Session:
+    """One of the paper's set-ups: ``anechoic``, ``field-a``, ``field-b``."""
+    from radarlab.sim.scenes import validate_for_simulation
+
+    try:
+        make = PRESETS[name.lower()]
+    except KeyError:
+        raise InputError(
+            f"unknown layout {name!r}", fix=f"use one of {', '.join(PRESETS)} or a session"
+        ) from None
+    return validate_for_simulation(make())

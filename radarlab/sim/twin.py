@@ -1,0 +1,205 @@
+"""The simulated twin of a session: the same waveform, receiver, targets, interferers and
+activation plan, drawn from its own seed, long enough to estimate each step's expectation.
+
+* Seed: :data:`DEFAULT_TWIN_SEED` unless the caller gives one; a ``[simulation] seed`` in the
+  manifest is never used (it may be the one the recording was made with, and replaying it would
+  make measurement and twin agree by construction).
+* Length: ``frames_per_step`` frames in every activation step
+  (:func:`default_twin_frames_per_step`), simulated in chunks of the recording's step length,
+  each chunk with its own scene (interferer timing, drift, drawn waveforms) and frames from
+  ``numpy.random.default_rng([seed, step, chunk])``: a chunk is a pseudo-recording of the step.
+* Detector of a detection-level radar: the session's ``[analysis.chain]``, else
+  :data:`DETECTION_RADARS` by radar letter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from radarlab.errors import InputError
+from radarlab.session import Session
+from radarlab.sim.ifsim import Scene, simulate_adc, simulate_detections
+from radarlab.sim.scenes import build_scene, host_of, scene_activation, simulation_frames, with_activation
+
+__all__ = [
+    "DEFAULT_TWIN_SEED",
+    "DETECTION_RADARS",
+    "TWIN_CHUNK_FRAMES",
+    "TwinChunk",
+    "default_twin_frames_per_step",
+    "expected_rise_db",
+    "is_detection_radar",
+    "simulate_twin",
+    "twin_chain_config",
+    "twin_chunks",
+    "twin_seed",
+    "twin_session",
+]
+
+#: The twin's default seed (``radarlab compare --seed``). A fixed constant, independent of any
+#: seed the recording was made with: the twin knows the set-up, not the interferers' draws.
+DEFAULT_TWIN_SEED = 20261214
+#: Default twin length: ``TWIN_FACTOR`` times the recording's frames per step, at least
+#: ``TWIN_MIN_FACTOR`` times, and otherwise capped at ``TWIN_MAX_FRAMES`` frames in all.
+TWIN_FACTOR = 32
+TWIN_MIN_FACTOR = 8
+TWIN_MAX_FRAMES = 3000
+#: Frames the twin simulates at a time (bounded memory however long the twin is).
+TWIN_CHUNK_FRAMES = 200
+#: radar letter -> detector of its detection-level twin (Radar B: CA-CFAR, Radar C: fixed threshold)
+DETECTION_RADARS = {"B": "ca_cfar", "C": "fixed"}
+
+
+def twin_seed(seed: int | None) -> int:
+    """The twin's seed: ``seed`` if given, else :data:`DEFAULT_TWIN_SEED`."""
+    return DEFAULT_TWIN_SEED if seed is None else int(seed)
+
+
+def is_detection_radar(session: Session) -> bool:
+    """True for a radar that reports only detections (its twin runs a detector)."""
+    return session.radar.upper() in DETECTION_RADARS
+
+
+def twin_chain_config(session: Session, mitigate: str | None = None) -> Any:
+    """The chain settings of the session and its twin: ``[analysis.chain]``, with the detector
+    of :data:`DETECTION_RADARS` for a detection-level radar whose table does not name one, and
+    ``mitigate`` (a signal-level mitigation) where given."""
+    from radarlab.chain.pipeline import ChainConfig
+
+    table = session.analysis.get("chain") if session.analysis else None
+    chain = dict(table) if isinstance(table, dict) else {}
+    if is_detection_radar(session):
+        chain.setdefault("detector", DETECTION_RADARS[session.radar.upper()])
+    if mitigate:
+        chain["mitigation"] = mitigate
+    return ChainConfig.from_mapping(chain)
+
+
+def default_twin_frames_per_step(recording_frames_per_step: int, n_steps: int) -> int:
+    """Frames per activation step of the twin when not given: ``TWIN_FACTOR`` x the recording's
+    (largest) step, but no more than ``TWIN_MAX_FRAMES`` in all unless that would give fewer than
+    ``TWIN_MIN_FACTOR`` x; always a whole multiple of the recording's step, so that the twin
+    splits into recording-length pseudo-recordings."""
+    per = max(1, int(recording_frames_per_step))
+    cap = TWIN_MAX_FRAMES // max(1, int(n_steps))
+    factor = max(TWIN_MIN_FACTOR, min(TWIN_FACTOR, cap // per))
+    return int(factor * per)
+
+
+def twin_session(
+    session: Session,
+    frames_per_step: int | None = None,
+    *,
+    n_frames: int | None = None,
+    recording_frames: int | None = None,
+) -> Session:
+    """The session as its twin simulates it. With ``frames_per_step`` every activation step of
+    the plan, in order, gets that many frames; else ``n_frames`` frames (default
+    :func:`radarlab.sim.scenes.simulation_frames` with the recording's ``recording_frames``)
+    with the plan as recorded. The result's ``[simulation] n_frames`` is set."""
+    from radarlab.sim.scenes import with_frames
+
+    if frames_per_step is None:
+        return with_frames(session, n_frames or simulation_frames(session, recording_frames))
+    n = int(frames_per_step)
+    if n < 1:
+        raise InputError(f"twin frames per step must be >= 1, got {frames_per_step!r}")
+    plan = scene_activation(session)
+    if not plan:
+        return with_frames(session, n)
+    return with_frames(
+        with_activation(session, tuple((j * n, ids) for j, (_, ids) in enumerate(plan))), n * len(plan)
+    )
+
+
+def simulate_twin(
+    session: Session,
+    *,
+    seed: int | Sequence[int],
+    detections: bool = False,
+    noise: bool = True,
+    n_frames: int | None = None,
+    frames_per_step: int | None = None,
+    recording_frames: int | None = None,
+    chain_config: Any = None,
+) -> xr.Dataset:
+    """The twin as one run (:func:`twin_session`), the scene and every frame drawn from
+    ``numpy.random.default_rng(seed)``. ``detections`` runs it through the chain's detector
+    (``chain_config``, default :func:`twin_chain_config`) and returns a detection dataset, as a
+    detection-level radar logs it; ``noise=False`` leaves the thermal noise out."""
+    twin = twin_session(session, frames_per_step, n_frames=n_frames, recording_frames=recording_frames)
+    n = simulation_frames(twin)
+    rng = np.random.default_rng(seed)
+    scene = build_scene(twin, rng)
+    host = host_of(twin)
+    if detections:
+        cfg = chain_config if chain_config is not None else twin_chain_config(session)
+        return simulate_detections(host, scene, n_frames=n, rng=rng, config=cfg)
+    return simulate_adc(host, scene, n_frames=n, rng=rng, noise=noise)
+
+
+@dataclass(frozen=True)
+class TwinChunk:
+    """One pseudo-recording of the twin: activation step ``step`` (position in the plan) with
+    ``ids`` on, ``n_frames`` frames at twin frame positions ``first_frame`` on, its scene and
+    the generator its frames are drawn from."""
+
+    index: int
+    step: int
+    ids: frozenset[int]
+    first_frame: int
+    n_frames: int
+    scene: Scene
+    rng: np.random.Generator
+
+
+def twin_chunks(
+    session: Session, *, seed: int, frames_per_step: int, chunk_frames: int | None = None
+) -> Iterator[TwinChunk]:
+    """The twin's chunks in order: every activation step as ``frames_per_step`` frames, in
+    chunks of ``chunk_frames`` (at most :data:`TWIN_CHUNK_FRAMES`), each with its own scene and
+    frames from ``numpy.random.default_rng([seed, step, chunk_start])``."""
+    twin = twin_session(session, frames_per_step)
+    plan = scene_activation(twin) or ((0, frozenset(p.id for p in twin.interferers)),)
+    n = int(frames_per_step)
+    size = max(1, min(TWIN_CHUNK_FRAMES, int(chunk_frames or TWIN_CHUNK_FRAMES), n))
+    offset = 0
+    k = 0
+    for j, (_, ids) in enumerate(plan):
+        for c0 in range(0, n, size):
+            m = min(size, n - c0)
+            rng = np.random.default_rng([int(seed), j, c0])
+            scene = replace(build_scene(twin, rng), activation=((0, frozenset(ids)),))
+            yield TwinChunk(k, j, frozenset(ids), offset, m, scene, rng)
+            offset += m
+            k += 1
+
+
+def expected_rise_db(session: Session, counts: Sequence[int], *, seed: int) -> list[float]:
+    """Closed-form expected noise-floor rise (dB re the interference-free floor) of a session's
+    twin (:func:`radarlab.sim.interference.expected_noise_rise_db`: the expectation over
+    interferer timing and carriers that a long recording averages to) with the interferers of
+    the activation step that has ``n`` on, for each ``n`` in ``counts`` (NaN where no step has
+    that many)."""
+    from radarlab.sim.interference import expected_noise_rise_db
+
+    scene = build_scene(session, np.random.default_rng(int(seed)))
+    host = host_of(session)
+    by_id = {itf.id: itf for itf in scene.interferers}
+    sets: dict[int, frozenset[int]] = {}
+    for step in session.activation:
+        sets.setdefault(len(step.active), frozenset(step.active))
+    out = []
+    for n in counts:
+        ids = sets.get(int(n))
+        out.append(
+            float("nan")
+            if ids is None
+            else expected_noise_rise_db(host, [by_id[i] for i in ids if i in by_id])
+        )
+    return out
