@@ -5,7 +5,7 @@ the chain's :func:`radarlab.chain.pipeline.process` writes it (``noise_floor_db`
 activation step (:mod:`analyses.steps`): the step's floor, the spread of its frames, and the
 rise over the reference step.
 
-Averaging across frames follows ``../shared/notes/physics.md``: by default the **power**
+Averaging across frames follows ``docs/physics.md``: by default the **power**
 (linear) is averaged and converted to dB (``how="power"``); ``how="db"`` averages the dB
 values instead, which gives a lower rise when most frames are hit by nothing. The method used
 is stored in the ``averaging`` attribute of the result.

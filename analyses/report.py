@@ -27,6 +27,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from radarlab.io import atomic_path
+from radarlab.jsonsafe import json_safe
 
 __all__ = [
     "ReportFigure",
@@ -626,25 +627,8 @@ def write_report(
     html_path = out / "report.html"
     with atomic_path(html_path, suffix=".html.part") as tmp:
         tmp.write_text(page, encoding="utf-8")
-    metrics_path = write_json(_json_clean(metrics), out / "metrics.json")
+    metrics_path = write_json(json_safe(metrics), out / "metrics.json")
     written: dict[str, Path] = {}
     for label, ds in (curves or {}).items():
         written[label] = write_netcdf(ds, out / f"curves_{label}.nc")
     return ReportFiles(html=html_path, metrics=metrics_path, curves=written)
-
-
-def _json_clean(value: Any) -> Any:
-    """NaN/inf -> None, numpy -> Python, recursively (metrics.json stays strict JSON)."""
-    if isinstance(value, Mapping):
-        return {str(k): _json_clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _json_clean(value.tolist())
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        return float(value) if np.isfinite(value) else None
-    return value

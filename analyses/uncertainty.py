@@ -13,7 +13,7 @@ interferer happened to hit the host in any frame gets a small interval around a 
 0 dB, and frames of one recording share the interferers' timing draw. So the simulated twin,
 which draws a new scene for every recording-length chunk of frames, gets its errors from the
 chunk means instead (:func:`chunk_errors`), and the spread of one chunk's estimate says how far
-a recording of that length scatters; the agreement (:mod:`analyses.compare`) takes the
+a recording of that length scatters; the agreement (:mod:`analyses.agreement`) takes the
 measurement's error as the larger of its bootstrap error and that spread.
 """
 
@@ -26,6 +26,7 @@ import numpy as np
 import xarray as xr
 
 from analyses.steps import frame_steps
+from radarlab.physics import power_mean_db
 
 __all__ = [
     "DEFAULT_BOOTSTRAP",
@@ -43,8 +44,7 @@ Statistic = Callable[[np.ndarray], np.ndarray]
 
 def power_mean_db_statistic(x_db: np.ndarray) -> np.ndarray:
     """10 log10 of the mean power over axis 1 of ``(resample, frame, ...)`` dB values (NaN skipped)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return 10.0 * np.log10(np.nanmean(10.0 ** (x_db / 10.0), axis=1))
+    return np.asarray(power_mean_db(x_db, axis=1, skipna=True))
 
 
 def mean_db_statistic(x_db: np.ndarray) -> np.ndarray:

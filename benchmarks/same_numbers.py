@@ -2,7 +2,8 @@
 
 ``python benchmarks/same_numbers.py snapshot OUT.json`` runs ``radarlab reproduce --json`` and
 ``radarlab compare SESSION --json`` on every bundled session (fixed seeds, an empty cache) and
-stores every number they print; ``python benchmarks/same_numbers.py check OUT.json`` runs them
+stores every number they print and every number of each written ``metrics.json`` (paths of the
+temporary output folder written as ``<out>``); ``python benchmarks/same_numbers.py check OUT.json`` runs them
 again and lists every number that moved (exit 1), relative tolerance 1e-9.
 """
 
@@ -34,7 +35,11 @@ def snapshot() -> dict:
         for name in SESSIONS:
             args = ["compare", str(ROOT / "fixtures" / name), "-o", str(Path(out) / name)]
             result[f"compare/{name}"] = _run(args, cache, out)
-    return result
+            metrics = json.loads((Path(out) / name / "metrics.json").read_text())
+            metrics.pop("radarlab_version", None)
+            result[f"metrics/{name}"] = metrics
+        text = json.dumps(result).replace(out, "<out>")
+    return json.loads(text)
 
 
 def _flatten(obj, prefix: str = "") -> dict[str, object]:

@@ -1,5 +1,5 @@
 """radarlab's data model: constructors and validators for the ADC dataset, the detection
-dataset and the maps (``../shared/ARCHITECTURE.md``, "Data model").
+dataset and the maps (``docs/design.md``, "Data model").
 
 Every module speaks these schemas; the simulator produces exactly what ingest produces. SI
 units everywhere; a unit-bearing name says its unit, and every data variable and coordinate

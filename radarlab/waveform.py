@@ -1,7 +1,7 @@
 """LFM-CW (FMCW) waveforms: parameters, derived quantities, the Radar A preset and the
 paper's LRR / SRR / SBZA parameter ranges with seeded random draws.
 
-Conventions (``../shared/notes/physics.md``):
+Conventions (``docs/physics.md``):
 
 * ``carrier_hz`` is the ramp **start** frequency; the ramp rises at ``slope_hz_per_s`` for
   ``chirp_duration_s`` (T_c), one chirp every ``pri_s``.

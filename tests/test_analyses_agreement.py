@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from analyses.agreement import agreement
 from analyses.cache import Cache
-from analyses.compare import agreement
 
 
 def _curve(values, n_active):

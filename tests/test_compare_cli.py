@@ -348,3 +348,24 @@ def test_the_generator_makes_the_committed_fixtures(tmp_path):
                 np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), atol=0.02)
             else:
                 assert f.read_text() == (ref / f.name).read_text()
+
+
+def test_metrics_json_follows_its_schema(reports, tmp_path):
+    """Every written metrics.json validates against analyses/metrics.schema.json, and the schema
+    rejects what breaks the contract (a missing key, a wrong verdict)."""
+    jsonschema = pytest.importorskip("jsonschema")
+    from analyses.metrics import Metrics, load_schema
+
+    schema = load_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    assert set(schema["required"]) == set(Metrics.__annotations__)
+    _, _, out = reports
+    for name in out:
+        metrics = json.loads((out[name][0] / "metrics.json").read_text())
+        jsonschema.validate(metrics, schema)
+    broken = dict(metrics)
+    broken.pop("verdict")
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(broken, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({**metrics, "verdict": "maybe"}, schema)

@@ -1,18 +1,17 @@
-"""Shared pieces of the sub-commands: JSON output, progress bars on stderr, errors."""
+"""Shared pieces of the sub-commands: JSON output and the progress helpers on stderr."""
 
 from __future__ import annotations
 
 import json
-import sys
-from collections.abc import Iterable, Iterator
-from typing import Any, TypeVar
+from typing import Any
 
 import click
-import numpy as np
 
+from radarlab.commands.progress import progress
 from radarlab.io import json_default
+from radarlab.jsonsafe import json_safe
 
-T = TypeVar("T")
+__all__ = ["emit_json", "json_option", "progress"]
 
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print the headline numbers as one JSON object on stdout."
@@ -20,28 +19,5 @@ json_option = click.option(
 
 
 def emit_json(obj: Any) -> None:
-    """Print ``obj`` as one line of JSON on stdout (NaN written as null)."""
-
-    def clean(v: Any) -> Any:
-        if isinstance(v, float | np.floating) and not np.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {str(k): clean(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [clean(x) for x in v]
-        if isinstance(v, np.ndarray):
-            return clean(v.tolist())
-        return v
-
-    click.echo(json.dumps(clean(obj), default=json_default))
-
-
-def progress(
-    items: Iterable[T], label: str, *, length: int | None = None, quiet: bool = False
-) -> Iterator[T]:
-    """A click progress bar over ``items`` drawn on stderr (stdout stays clean for --json)."""
-    if quiet:
-        yield from items
-        return
-    with click.progressbar(items, label=label, length=length, file=sys.stderr, show_pos=True) as bar:
-        yield from bar
+    """Print ``obj`` as one line of JSON on stdout (:func:`radarlab.jsonsafe.json_safe`)."""
+    click.echo(json.dumps(json_safe(obj), default=json_default))

@@ -19,44 +19,9 @@ from typing import Any
 import click
 
 from radarlab.commands.common import emit_json, json_option
+from radarlab.commands.progress import stages
 
 __all__ = ["compare", "reproduce"]
-
-
-class _JobBar:
-    """One progress bar over the stages of a job (drawn on stderr)."""
-
-    def __init__(self, labels: list[str], quiet: bool = False):
-        self.labels = labels
-        self.quiet = quiet
-        self._bar: Any = None
-        self._done = 0
-
-    def __enter__(self) -> _JobBar:
-        if not self.quiet:
-            self._bar = click.progressbar(
-                length=len(self.labels),
-                label="compare",
-                file=sys.stderr,
-                show_pos=True,
-                item_show_func=lambda s: s or "",
-            )
-            self._bar.__enter__()
-        return self
-
-    def step(self, label: str) -> None:
-        if self._bar is None:
-            return
-        if self._done:
-            self._bar.update(1)
-        self._done += 1
-        self._bar.label = label
-        self._bar.render_progress()
-
-    def __exit__(self, *exc: Any) -> None:
-        if self._bar is not None:
-            self._bar.update(max(0, len(self.labels) - self._bar.pos))
-            self._bar.__exit__(*exc)
 
 
 def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
@@ -188,7 +153,8 @@ def compare(
     (pass / inconclusive / fail), the mitigation evaluation, report.html + metrics.json."""
     from analyses.cache import Cache
     from analyses.comparison import STAGES, run_comparison
-    from ingest.session import load_session
+    from analyses.metrics import compare_json
+    from ingest.manifest import load_session
 
     if mitigate is not None:
         from radarlab.chain.mitigation import check_method
@@ -198,7 +164,7 @@ def compare(
     if out_dir is None:
         out_dir = Path("reports") / load_session(session).name
     cache = Cache(cache_dir, enabled=not no_cache)
-    with _JobBar(list(STAGES)) as bar:
+    with stages(list(STAGES), "compare") as bar:
         result = run_comparison(
             session,
             out_dir=out_dir,
@@ -213,24 +179,7 @@ def compare(
         )
     metrics = result.metrics
     if as_json:
-        emit_json(
-            {
-                "session": metrics["session"]["name"],
-                "passed": metrics["passed"],
-                "verdict": metrics["verdict"],
-                "twin_frames_per_step": metrics["twin_frames_per_step"],
-                "primary_curve": metrics["primary_curve"],
-                "max_abs_difference_db": metrics["max_abs_difference_db"],
-                "mean_difference_db": metrics["mean_difference_db"],
-                "tolerance_db": tolerance_db,
-                "agreement": [{k: v for k, v in a.items() if k != "steps"} for a in metrics["agreement"]],
-                "headline": metrics["headline"],
-                "warnings": metrics["warnings"],
-                "report": str(result.files.get("html", "")),
-                "metrics": str(result.files.get("metrics", "")),
-                "cache": {"hits": cache.hits, "misses": cache.misses},
-            }
-        )
+        emit_json(compare_json(metrics, result.files, cache))
     else:
         for line in _summary_lines(metrics, out_dir):
             click.echo(line)
@@ -284,40 +233,15 @@ def reproduce(
     """The paper's experimental claims: paper value, radarlab value with its standard error,
     difference (simulator presets, bundled sessions measured, their twins)."""
     from analyses.cache import Cache
-    from analyses.comparison import run_comparison
-    from analyses.reproduction import (
-        CLAIMS_SESSIONS,
-        claims,
-        default_fixtures_dir,
-        expected_rise_db,
-        markdown_table,
-        simulator_rises,
-    )
+    from analyses.reproduction import CLAIMS_SESSIONS
+    from analyses.reproduction import reproduce as reproduce_claims
 
-    root = fixtures_dir or default_fixtures_dir()
     cache = Cache(cache_dir, enabled=not no_cache)
-    counts = {"field-radar-a": [15], "anechoic-radar-a": [5, 15, 30]}
-    results: dict[str, Any] = {}
-    expected: dict[str, list[float]] = {}
-    with click.progressbar(
-        list(CLAIMS_SESSIONS),
-        label="reproduce",
-        file=sys.stderr,
-        show_pos=True,
-        item_show_func=lambda s: s or "",
-    ) as bar:
-        for name in bar:
-            results[name] = run_comparison(root / name, seed=seed, cache=cache)
-            if name in counts:
-                expected[name] = expected_rise_db(root / name, counts[name], seed=seed)
-    with click.progressbar(length=1, label="simulator presets", file=sys.stderr) as bar:
-        sim = simulator_rises(mc_frames)
-        bar.update(1)
-    rows = claims(results, expected, sim)
-    from analyses.comparison import twin_seed
-
-    table = markdown_table(rows, seed=twin_seed(None, seed))
-    table += f"\nSimulator presets: {mc_frames} frames per step (scene seed 2026, frame seed 7).\n"
+    labels = [*CLAIMS_SESSIONS, "simulator presets"]
+    with stages(labels, "reproduce") as bar:
+        rows, table = reproduce_claims(
+            fixtures_dir, seed=seed, cache=cache, mc_frames=mc_frames, each=bar.step
+        )
     if out_file is not None:
         from radarlab.io import atomic_path
 

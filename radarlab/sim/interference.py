@@ -1,6 +1,6 @@
 """Analytic dechirped interference at the host radar's IF, synthesised only where it exists.
 
-Model (paper, section "Interference phenomenology"; ``../shared/notes/physics.md``). Host chirp
+Model (paper, section "Interference phenomenology"; ``docs/physics.md``). Host chirp
 ``k`` starts at ``T_k``; an interferer chirp ``m`` reaches the host at ``s_m``; with
 ``tau = s_m - T_k`` and ``u`` the time since the host ramp start, the dechirped signal is
 
