@@ -2,9 +2,11 @@
 
 ``python benchmarks/same_numbers.py snapshot OUT.json`` runs ``radarlab reproduce --json`` and
 ``radarlab compare SESSION --json`` on every bundled session (fixed seeds, an empty cache) and
-stores every number they print and every number of each written ``metrics.json`` (paths of the
-temporary output folder written as ``<out>``); ``python benchmarks/same_numbers.py check OUT.json`` runs them
-again and lists every number that moved (exit 1), relative tolerance 1e-9.
+stores every number they print and every number of each written ``metrics.json`` (the paths of
+the temporary output folder written as ``<out>``, of the repository as ``<repo>``);
+``python benchmarks/same_numbers.py check OUT.json`` runs them again and lists every number
+that moved (exit 1), relative tolerance 1e-9. Run it before a refactoring (in a checkout of the
+old commit, with ``PYTHONPATH`` pointing there) and after.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ def snapshot() -> dict:
             metrics = json.loads((Path(out) / name / "metrics.json").read_text())
             metrics.pop("radarlab_version", None)
             result[f"metrics/{name}"] = metrics
-        text = json.dumps(result).replace(out, "<out>")
+        text = json.dumps(result).replace(out, "<out>").replace(str(ROOT), "<repo>")
     return json.loads(text)
 
 
