@@ -1,72 +1,30 @@
 """Interference bursts in raw ADC samples: detection, characterisation and grouping into
-interferers.
+interferers. Over 500 lines because detection, characterisation and clustering share the
+burst-run representation and its tests; the design notes and measured limits are in
+``docs/mitigation.md``.
 
 An interfering LFM-CW radar shows up in the host's dechirped IF as a short chirp
 ``x(t) = exp(j2pi(f_m t + 0.5 alpha_m t^2))`` with ``alpha_m = alpha_v - alpha_i`` (host minus
 interferer slope, Hz/s), present only while its beat frequency crosses the IF pass band
-(``../shared/notes/physics.md``). Target echoes are stationary tones: at a given fast-time
-sample they repeat from chirp to chirp (static targets exactly, moving ones up to a Doppler
-phase), while bursts drift from chirp to chirp with the interferer's timing.
+(``docs/physics.md``). Target echoes are stationary tones: at a given fast-time sample they
+repeat from chirp to chirp, while bursts drift from chirp to chirp with the interferer's timing.
 
-Detection (:func:`detect_bursts`) is an order-statistic CFAR on a per-sample power:
+:func:`detect_bursts` is an order-statistic CFAR on a per-sample power: ``feature`` is what is
+squared (``"notch"``, default: the sample minus the median over the frame's chirps at the same
+sample, with the frame's stationary tones notched per chirp; ``"residual"``, ``"magnitude"``,
+``"diff"``), ``reference`` where the noise level comes from (``"slow_time"``, ``"fast_time"``,
+or ``"either"``, default: the slow-time test plus the fast-time test where the slow-time level
+stands ``rescue_db`` above the chirp's own), ``share_channels`` sums the channels' powers first.
+The threshold factor is the exact order-statistic CFAR law (:func:`threshold_factor`), so
+``pfa`` is the per-sample false-alarm probability in noise, also for few chirps. Lost packets
+(runs of at least :data:`LOST_MIN_RUN` exactly-zero samples on every channel) are never marked.
+Runs of hits are cleaned per chirp (gaps up to ``max_gap`` filled, runs shorter than
+``min_length`` dropped, survivors widened by ``guard`` samples).
 
-* ``feature`` -- what is squared: ``"notch"`` (default) is the *residual* -- the sample minus
-  the coordinate-wise median over the other chirps of the frame at the same fast-time sample
-  (:func:`slow_time_residual`), which removes static echoes exactly -- with its stationary
-  tones notched per chirp (:func:`notch_tones`: the range bins whose median power over the
-  frame's chirps stands ``notch_db`` above the frame's spectral floor, widened by
-  ``notch_guard`` bins, are zeroed in every chirp). A strong echo with receiver phase noise,
-  amplitude jitter or Doppler leaves a residual that the median cannot remove (a slowly
-  varying, one-dimensional deviation, with a far heavier tail than noise: on the bundled
-  ``anechoic-radar-a`` session the bare residual marked 1.2 % of the samples of
-  interference-free frames and zeroing raised their floor by 6.5 dB); that residual is
-  narrowband around the echo, while a burst sweeps the whole IF band, so the notch removes the
-  one and keeps the other. ``"residual"`` is the same without the notch, ``"magnitude"`` the
-  sample itself and ``"diff"`` the fast-time first difference ``x[n] - x[n-1]`` (suppresses
-  near-DC tones and leakage);
-* ``reference`` -- where the noise level comes from: ``"slow_time"`` (the middle order
-  statistic ``n // 2`` of the power over the chirps of the frame at the same sample and
-  channel), ``"fast_time"`` (the same over the samples of the chirp) or ``"either"``
-  (default): the slow-time test, and where the slow-time level stands ``rescue_db`` (15 dB)
-  above the chirp's fast-time level -- most chirps of the frame hit at that sample, as by an
-  interferer in step with the host's chirps -- also the fast-time test (on the bundled
-  ``field-radar-a`` session one frame has bursts in all 16 chirps at the same samples: with
-  the slow-time test alone zeroing left 6.0 of the 11.0 dB rise of its step, with ``"either"``
-  -0.1 dB). Chirps with zero-filled samples keep the slow-time test only;
-* with ``share_channels`` the powers of all channels are summed first (an interferer hits every
-  RX channel at the same instants) and the one mask is broadcast to every channel.
-
-The threshold is ``level * T`` with ``T`` from the exact order-statistic CFAR law for that
-many reference powers (:func:`threshold_factor`; exponential, or Gamma(n_channel) when
-channels are shared), so ``pfa`` is the per-sample false alarm probability in noise also for
-few chirps (taking the level for the true median would give 27 times ``pfa`` with 16 chirps).
-Lost packets (runs of at least :data:`LOST_MIN_RUN` samples that are exactly zero on every
-channel, as the DCA1000 reader zero-fills them) carry no residual and are never marked.
-Limits: the notch decides per frame, so an echo whose residual differs strongly between the
-chirps of one frame (a target crossing range bins within a frame) may leak past it; an
-interferer with the host's slope (a tone, not a burst) is notched like an echo and not
-detected, and so may be a burst repeated with the same sweep in more than half the chirps of a
-frame (its spectrum is then as steady as an echo's; found only where its energy per range bin
-stays within ``notch_db`` of the floor); the part of a burst that sweeps through the notched
-band is lost (a few bins for moderate echoes, but an echo 45 dB above the noise with the
-fixture's phase noise, 2e-3 rad per sqrt sample, has ~45 of 472 bins notched and a burst
-crossing it then shows ~4 % fewer hit samples). On the interference-free public IWR cube with
-strong moving targets the notch feature marks none of the samples (the bare residual 0.6 %).
-Runs of hits are then cleaned per chirp: gaps of at most ``max_gap`` samples are filled, runs
-shorter than ``min_length`` dropped and the survivors widened by ``guard`` samples on each
-side.
-
-Characterisation (:func:`characterise_bursts`) estimates ``alpha_m`` of each burst from the
-second-order phase difference of its samples: with ``p[n] = sum_ch x[n+1] conj(x[n])`` (the
-instantaneous frequency, channel phases cancel), ``r[n] = p[n+1] conj(p[n])`` has the constant
-phase ``2 pi alpha_m / f_s^2``; the angle of the sum of ``r`` over the burst gives a coarse
-``alpha_m`` without phase unwrapping (unambiguous for ``|alpha_m| < f_s^2 / 2``), refined by a
-weighted straight-line fit to the unwrapped phase of ``p`` once dechirped with the coarse value;
-``|sum r| / sum |r|`` says how well one chirp explains the burst (its *coherence*, 1 for a clean
-chirp). The
-interferer slope is ``alpha_i = alpha_v - alpha_m``. :func:`cluster_interferers` groups the
-bursts' slopes (complete linkage, so clusters never chain wider than the tolerance) into
-distinct interferers.
+:func:`characterise_bursts` estimates each burst's ``alpha_m`` (Hz/s) from the second-order
+phase difference of its samples, refined by a weighted line fit to the dechirped phase, and
+its *coherence* (1 for a clean chirp); the interferer slope is ``alpha_i = alpha_v - alpha_m``.
+:func:`cluster_interferers` groups the slopes (complete linkage) into distinct interferers.
 """
 
 from __future__ import annotations
