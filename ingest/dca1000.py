@@ -393,6 +393,10 @@ def open_dca1000(
             raise InputError("no such file", path=f)
     if len(files) == 1:
         files = rollover_files(files[0])
+    from ingest.dca1000_udp import open_live_capture, sidecar_path
+
+    if sidecar_path(files[0]).is_file():  # written by `radarlab live`: its lost ranges are holes
+        return open_live_capture(files[0], waveform=waveform, config=config, options=options, partial=partial)
     wf, layout, cfg = resolve_waveform_layout(files[0], waveform, Path(config) if config else None, options)
     stream, report = open_stream(files, layout)
     layout = _auto_slots(stream, files[0], wf, layout, options)

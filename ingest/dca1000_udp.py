@@ -164,6 +164,7 @@ class RawCaptureWriter:
         self.quota_bytes = quota_bytes
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fds: list[int] = []
+        self._n_files = 0
         self.size = 0  # stream bytes on disk (the end of the highest write)
         self._open(0)
 
@@ -179,12 +180,13 @@ class RawCaptureWriter:
     @property
     def files(self) -> list[Path]:
         """The capture files written so far."""
-        return [self.file_path(k) for k in range(len(self._fds))]
+        return [self.file_path(k) for k in range(self._n_files)]
 
     def _open(self, k: int) -> int:
         while len(self._fds) <= k:
             p = self.file_path(len(self._fds))
             self._fds.append(os.open(p, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o666))
+            self._n_files = len(self._fds)
         return self._fds[k]
 
     def _pieces(self, start: int, n: int) -> list[tuple[int, int, int, int]]:

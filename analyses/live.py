@@ -1,0 +1,734 @@
+"""The live chamber monitor: DCA1000 stream -> capture on disk, the chain on every frame, the
+rerun viewer, activation marks and detected steps -> a complete session folder.
+
+:class:`LiveMonitor` binds the receiver (:class:`ingest.dca1000_udp.DcaReceiver`), then
+:meth:`LiveMonitor.run` takes each frame as soon as the stream holds all its bytes (frames are
+cut from the byte count; a frame is taken once the stream has run ``reorder_bytes`` past it,
+so a late packet still lands first), decodes it, marks the chirps that lost packets touched
+invalid, runs :func:`radarlab.chain.pipeline.process` on it and logs to rerun:
+
+``series/db/noise_floor``, ``series/db/snr/<target>``, ``series/count/detections``
+    per processed frame (timelines ``frame`` and ``time``);
+``frame/range_profile``
+    the range profile (dB, channels and chirps integrated) as a bar chart over range bins;
+``data/range_doppler_db`` and ``frame/range_doppler`` (+ ``/detections``)
+    the range–Doppler map as a tensor (dB) and as a coloured image with the CFAR detections;
+``marks``, ``status``
+    the operator's marks and the monitor's own messages (e.g. when the chain falls behind).
+
+When the chain falls behind by more than ``max_lag_frames`` frames it processes only the
+newest frame and skips the rest (every N-th frame), and says so on the console and in
+``status``; the capture on disk is complete regardless.
+
+Marks: a key press (``1``..``9``: interferer k on; ``n``: the next interferer on; ``0``: all
+off) or a line in a marks file (``[FRAME] on K [K ...]``, ``[FRAME] off K``, ``[FRAME] alloff``;
+without FRAME, the frame being received when the line is read). The change-point detector
+(:mod:`analyses.changepoints`) runs on the floor of the frames with every chirp received.
+
+At the end (stream ended, duration reached, Ctrl-C/SIGTERM, full disk) the receiver is
+stopped, the sidecar written, and the session folder completed: ``session.toml`` (recording,
+waveform file, layout, the set-up copied from ``setup`` and the activation plan: the marks,
+or the detected steps where nothing was marked), the waveform file, the capture
+``adc_data_Raw_0.bin`` with ``adc_data_Raw_0.lost.json``, and ``activation.json`` with every
+step's source (``marked`` / ``detected``), the detector's proposals and the run's numbers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import re
+import shutil
+import signal
+import sys
+import threading
+import time
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analyses.changepoints import detect_steps
+from ingest.adclayout import decode_chirps
+from ingest.dca1000 import resolve_waveform_layout
+from ingest.dca1000_udp import LOOPBACK, DcaReceiver, RawCaptureWriter, chirp_valid, sidecar_path
+from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.datasets import adc_dataset
+from radarlab.errors import InputError
+from radarlab.io import atomic_path
+
+__all__ = [
+    "LiveConfig",
+    "LiveMonitor",
+    "LiveSummary",
+    "Mark",
+    "activation_plan",
+    "frames_to_process",
+    "parse_mark",
+]
+
+CAPTURE_NAME = "adc_data_Raw_0.bin"
+
+
+# --- marks -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Mark:
+    """An operator's mark: from ``frame`` on, interferers ``on`` are switched on and ``off``
+    off (``all_off``: every one off)."""
+
+    frame: int
+    on: tuple[int, ...] = ()
+    off: tuple[int, ...] = ()
+    all_off: bool = False
+
+
+_MARK_RE = re.compile(r"^\s*(?:(\d+)\s+)?(on|off|alloff)\b\s*([\d\s,]*)$", re.IGNORECASE)
+
+
+def parse_mark(line: str, current_frame: int, *, path: Path | None = None, line_no: int = 0) -> Mark | None:
+    """One marks-file line -> :class:`Mark` (None for blank lines and ``#`` comments)."""
+    text = line.split("#", 1)[0].strip()
+    if not text:
+        return None
+    m = _MARK_RE.match(text)
+    if m is None:
+        raise InputError(
+            f"line {line_no}: {line.strip()!r} is not a mark",
+            path=path,
+            fix="write '[FRAME] on K [K ...]', '[FRAME] off K' or '[FRAME] alloff'",
+        )
+    frame = int(m.group(1)) if m.group(1) else int(current_frame)
+    ids = tuple(int(v) for v in re.split(r"[\s,]+", m.group(3).strip()) if v)
+    kind = m.group(2).lower()
+    if kind != "alloff" and not ids:
+        raise InputError(f"line {line_no}: {line.strip()!r} names no interferer", path=path)
+    if kind == "on":
+        return Mark(frame, on=ids)
+    if kind == "off":
+        return Mark(frame, off=ids)
+    return Mark(frame, all_off=True)
+
+
+def key_mark(key: str, current_frame: int, active: Sequence[int]) -> Mark | None:
+    """A key press -> :class:`Mark`: ``1``..``9`` interferer k on, ``n`` the next, ``0`` all off."""
+    if key in "123456789" and key:
+        return Mark(current_frame, on=(int(key),))
+    if key.lower() == "n":
+        return Mark(current_frame, on=(max(active, default=0) + 1,))
+    if key == "0":
+        return Mark(current_frame, all_off=True)
+    return None
+
+
+def activation_plan(marks: Sequence[Mark]) -> list[dict[str, Any]]:
+    """The steps the marks make, in frame order: ``start_frame``, ``active`` (sorted ids),
+    ``source = "marked"``; marks on the same frame are one step."""
+    active: set[int] = set()
+    steps: list[dict[str, Any]] = []
+    for mk in sorted(marks, key=lambda m: m.frame):
+        if mk.all_off:
+            active = set()
+        active |= set(mk.on)
+        active -= set(mk.off)
+        step = {"start_frame": int(mk.frame), "active": sorted(active), "source": "marked"}
+        if steps and steps[-1]["start_frame"] == mk.frame:
+            steps[-1] = step
+        else:
+            steps.append(step)
+    return steps
+
+
+def detected_plan(proposals: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Steps from the detector alone: each rise switches one more interferer on, each fall one
+    off (the operator switches them one by one); ``source = "detected"``."""
+    n = 0
+    out = []
+    for p in proposals:
+        n = n + 1 if p["delta_db"] > 0 else max(0, n - 1)
+        out.append(
+            {"start_frame": int(p["start_frame"]), "active": list(range(1, n + 1)), "source": "detected"}
+        )
+    return out
+
+
+class MarksFile:
+    """A marks file read as it grows (the lines appended since the last poll)."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._offset = 0
+        self._line_no = 0
+
+    def poll(self, current_frame: int) -> list[Mark]:
+        """Marks in the lines added since the last call (a line without its newline waits)."""
+        if not self.path.is_file():
+            return []
+        with open(self.path, "rb") as fh:
+            fh.seek(self._offset)
+            data = fh.read(1 << 20)
+        text = data.decode("utf-8", "replace")
+        if "\n" not in text:
+            return []
+        whole = text[: text.rindex("\n") + 1]
+        self._offset += len(whole.encode("utf-8"))
+        out = []
+        for line in whole.splitlines():
+            self._line_no += 1
+            mk = parse_mark(line, current_frame, path=self.path, line_no=self._line_no)
+            if mk is not None:
+                out.append(mk)
+        return out
+
+
+class KeyReader:
+    """Key presses from a terminal in a thread (cbreak mode, restored at the end); every read
+    waits at most 0.1 s so the thread ends promptly."""
+
+    def __init__(self, stream: Any = None):
+        self.stream = stream if stream is not None else sys.stdin
+        self.keys: list[str] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._saved: Any = None
+
+    def start(self) -> KeyReader:
+        """Start reading (does nothing when the stream is not a terminal)."""
+        try:
+            fd = self.stream.fileno()
+        except (AttributeError, OSError, ValueError):
+            return self
+        import os
+
+        if not os.isatty(fd):
+            return self
+        import termios
+        import tty
+
+        self._saved = termios.tcgetattr(fd)
+        tty.setcbreak(fd)
+        self._thread = threading.Thread(target=self._run, args=(fd,), name="radarlab-keys", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self, fd: int) -> None:
+        import os
+        import select
+
+        while not self._stop.is_set():
+            r, _, _ = select.select([fd], [], [], 0.1)
+            if r:
+                ch = os.read(fd, 1).decode("utf-8", "replace")
+                with self._lock:
+                    self.keys.append(ch)
+
+    def take(self) -> list[str]:
+        """The keys pressed since the last call."""
+        with self._lock:
+            out, self.keys = self.keys, []
+        return out
+
+    def stop(self) -> None:
+        """Stop the thread and restore the terminal."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(1.0)
+        if self._saved is not None:
+            import termios
+
+            with contextlib.suppress(Exception):
+                termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN, self._saved)
+            self._saved = None
+
+
+# --- scheduling ------------------------------------------------------------------------------
+def frames_to_process(next_frame: int, ready: int, max_lag_frames: int) -> tuple[list[int], int]:
+    """Which of the ready frames ``next_frame..ready-1`` to process now, and how many are
+    skipped: all of them while at most ``max_lag_frames`` wait, else only the newest."""
+    waiting = ready - next_frame
+    if waiting <= 0:
+        return [], 0
+    if waiting <= max_lag_frames:
+        return list(range(next_frame, ready)), 0
+    return [ready - 1], waiting - 1
+
+
+# --- the monitor -----------------------------------------------------------------------------
+@dataclass
+class LiveConfig:
+    """Settings of a live run. ``config``: the waveform configuration (SDK .cfg, Studio
+    .lua/.json); ``out_dir``: the session folder made; ``host``/``port``: where to receive
+    (127.0.0.1 unless the card's interface is named); ``duration_s``: stop after that long;
+    ``idle_stop_s``: stop that long after the stream goes quiet; ``rrd``: write the rerun
+    recording there; ``serve``: serve the web viewer on 127.0.0.1; ``setup``: a session.toml
+    whose set-up (targets, interferers, receiver, environment) the session takes;
+    ``marks_file``/``keys``: where marks come from; ``target_ranges_m``: reference targets
+    (default: the setup's); ``reorder_bytes``: how far the stream must run past a frame
+    before it is taken (late packets)."""
+
+    config: Path
+    out_dir: Path
+    host: str = LOOPBACK
+    port: int = 4098
+    duration_s: float | None = None
+    idle_stop_s: float | None = None
+    rrd: Path | None = None
+    serve: bool = False
+    setup: Path | None = None
+    marks_file: Path | None = None
+    keys: bool = False
+    layout: Mapping[str, Any] = field(default_factory=dict)
+    chain: ChainConfig = field(default_factory=ChainConfig)
+    target_ranges_m: tuple[float, ...] | None = None
+    max_lag_frames: int = 2
+    reorder_bytes: int = 64 * 1456
+    rollover_bytes: int | None = None
+    quota_bytes: int | None = None
+    name: str | None = None
+
+
+@dataclass
+class LiveSummary:
+    """What a run did: frames received and processed, skips, losses, why it stopped."""
+
+    out_dir: Path
+    frames_received: int = 0
+    frames_processed: int = 0
+    frames_skipped: int = 0
+    frames_with_lost_chirps: int = 0
+    packets: int = 0
+    lost_packets: int = 0
+    stopped_by: str = ""
+    partial: bool = False
+    chain_frames_per_s: float = float("nan")
+    frame_rate_hz: float = float("nan")
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    proposals: list[dict[str, Any]] = field(default_factory=list)
+    messages: list[str] = field(default_factory=list)
+
+    def describe(self) -> str:
+        """One paragraph for the console."""
+        rate = f"{self.chain_frames_per_s:.1f}" if math.isfinite(self.chain_frames_per_s) else "n/a"
+        text = (
+            f"{self.out_dir}: {self.frames_received} frames received, {self.frames_processed} processed "
+            f"(chain {rate} frames/s, radar {self.frame_rate_hz:g} frames/s), "
+            f"{self.frames_skipped} skipped by the chain, {self.packets} packets, "
+            f"{self.lost_packets} lost, {self.frames_with_lost_chirps} frames with lost chirps; "
+            f"stopped by {self.stopped_by}"
+        )
+        if self.partial:
+            text += "; the session is PARTIAL (see adc_data_Raw_0.lost.json)"
+        return text
+
+
+def _load_setup(path: Path | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    p = Path(path)
+    if p.is_dir():
+        p = p / "session.toml"
+    try:
+        with open(p, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError("no such set-up file", path=p, fix="pass --setup SESSION.toml") from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"not valid TOML ({err})", path=p) from None
+
+
+class LiveMonitor:
+    """One live run (see the module docstring): :meth:`start`, then :meth:`run` (blocks until
+    the run ends), which finalises the session folder."""
+
+    def __init__(self, cfg: LiveConfig, *, echo: Callable[[str], None] | None = None):
+        self.cfg = cfg
+        self.echo = echo or (lambda s: print(s, file=sys.stderr))
+        self.config = Path(cfg.config)
+        if not self.config.is_file():
+            raise InputError("no such waveform configuration", path=self.config)
+        self.waveform, self.layout, _ = resolve_waveform_layout(
+            self.config, None, self.config, {"layout": dict(cfg.layout)}
+        )
+        self.chirp_bytes = self.layout.chirp_bytes(self.waveform.n_samples)
+        self.frame_bytes = self.chirp_bytes * self.waveform.n_chirps
+        self.setup = _load_setup(cfg.setup)
+        targets = self.setup.get("targets", [])
+        self.target_ranges_m = (
+            tuple(cfg.target_ranges_m)
+            if cfg.target_ranges_m is not None
+            else tuple(float(t["range_m"]) for t in targets if "range_m" in t)
+        )
+        self.target_names = [str(t.get("name", f"target{i}")) for i, t in enumerate(targets)]
+        if len(self.target_names) != len(self.target_ranges_m):
+            self.target_names = [f"{r:g}m" for r in self.target_ranges_m]
+        self.out_dir = Path(cfg.out_dir)
+        self.summary = LiveSummary(self.out_dir, frame_rate_hz=float(self.waveform.frame_rate_hz))
+        self.marks: list[Mark] = []
+        self.floors: dict[int, float] = {}
+        self.receiver: DcaReceiver | None = None
+        self.rec: Any = None
+        self._rrd_tmp: Path | None = None
+        self._served: Any = None
+        self._stop = threading.Event()
+
+    # set-up ---------------------------------------------------------------------------------
+    def start(self) -> tuple[str, int]:
+        """Create the session folder, bind the receiver and open the viewer; returns the
+        (host, port) the receiver listens on."""
+        if (self.out_dir / "session.toml").exists():
+            raise InputError(
+                "the output folder already holds a session",
+                path=self.out_dir,
+                fix="choose a new -o SESSION_DIR",
+            )
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        with atomic_path(self.out_dir / self.config.name) as tmp:
+            shutil.copyfile(self.config, tmp)
+        writer = RawCaptureWriter(
+            self.out_dir / CAPTURE_NAME,
+            rollover_bytes=self.cfg.rollover_bytes,
+            quota_bytes=self.cfg.quota_bytes,
+        )
+        self.receiver = DcaReceiver(
+            writer,
+            host=self.cfg.host,
+            port=self.cfg.port,
+            idle_stop_s=self.cfg.idle_stop_s,
+            duration_s=self.cfg.duration_s,
+        )
+        try:
+            self._open_rerun()
+        except BaseException:
+            self.receiver.stop()
+            raise
+        self.receiver.start()
+        return self.receiver.address
+
+    def _open_rerun(self) -> None:
+        if self.cfg.rrd is None and not self.cfg.serve:
+            return
+        import rerun as rr
+
+        from radarlab.viz.rerun import APPLICATION_ID
+
+        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"live-{self.out_dir.name}")
+        if self.cfg.rrd is not None:
+            target = Path(self.cfg.rrd)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            self._rrd_tmp = target.with_name(f".{target.name}.part")
+            self.rec.save(str(self._rrd_tmp))
+        if self.cfg.serve:
+            self._served = _serve_live()
+            self.rec.connect_grpc(f"rerun+http://{LOOPBACK}:{self._served.grpc_port}/proxy")
+            self.echo(f"live viewer: {self._served.url}")
+        self.rec.log(
+            "info",
+            rr.TextDocument(
+                f"radarlab live: {self.config.name}, {self.waveform.frame_rate_hz:g} frames/s, "
+                f"{self.frame_bytes} bytes per frame; series per processed frame"
+            ),
+            static=True,
+        )
+
+    # the loop -------------------------------------------------------------------------------
+    def request_stop(self) -> None:
+        """Ask :meth:`run` to finish (thread-safe; what SIGTERM does)."""
+        self._stop.set()
+
+    def run(self) -> LiveSummary:
+        """Process frames until the run ends, then finalise; always leaves no thread running."""
+        assert self.receiver is not None, "call start() first"
+        rx = self.receiver
+        marks_file = MarksFile(self.cfg.marks_file) if self.cfg.marks_file else None
+        keys = KeyReader().start() if self.cfg.keys else None
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, lambda *_: self._stop.set())
+        next_frame = 0
+        t_chain = 0.0
+        try:
+            while True:
+                if self._stop.is_set():
+                    self.summary.stopped_by = "SIGTERM / stop request"
+                    break
+                end, holes = rx.snapshot()
+                live = rx.running
+                ready = max(0, end - (self.cfg.reorder_bytes if live else 0)) // self.frame_bytes
+                self._poll_marks(marks_file, keys, end // self.frame_bytes)
+                todo, skipped = frames_to_process(next_frame, ready, self.cfg.max_lag_frames)
+                if not todo:
+                    if not live:
+                        break
+                    rx.wait(0.01)
+                    continue
+                if skipped:
+                    self.summary.frames_skipped += skipped
+                    self._say(
+                        f"chain behind by {skipped + 1} frames: processing frame {todo[-1]} only "
+                        f"(every {skipped + 1}-th frame for now; the capture keeps every frame)"
+                    )
+                for f in todo:
+                    t = time.perf_counter()
+                    self._process_frame(f, holes)
+                    t_chain += time.perf_counter() - t
+                next_frame = todo[-1] + 1
+        except KeyboardInterrupt:
+            self.summary.stopped_by = "Ctrl-C"
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+            if keys is not None:
+                keys.stop()
+            status = rx.stop()
+            if marks_file is not None:
+                with contextlib.suppress(InputError):
+                    self._poll_marks(marks_file, None, rx.ledger.end // self.frame_bytes)
+            self.summary.stopped_by = self.summary.stopped_by or status.stopped_by
+            if status.error:
+                self.summary.messages.append(f"receiver error: {status.error}")
+            self.summary.frames_processed = len(self.floors)
+            if t_chain > 0:
+                self.summary.chain_frames_per_s = self.summary.frames_processed / t_chain
+            self._finalise()
+        return self.summary
+
+    def _say(self, text: str) -> None:
+        self.summary.messages.append(text)
+        self.echo(text)
+        if self.rec is not None:
+            import rerun as rr
+
+            self.rec.log("status", rr.TextLog(text))
+
+    def _poll_marks(self, marks_file: MarksFile | None, keys: KeyReader | None, frame: int) -> None:
+        new: list[Mark] = []
+        if marks_file is not None:
+            new += marks_file.poll(frame)
+        if keys is not None:
+            for k in keys.take():
+                active = activation_plan(self.marks + new)[-1]["active"] if (self.marks or new) else []
+                mk = key_mark(k, frame, active)
+                if mk is not None:
+                    new.append(mk)
+        for mk in new:
+            self.marks.append(mk)
+            text = f"mark at frame {mk.frame}: " + (
+                "all off"
+                if mk.all_off
+                else " ".join([f"on {list(mk.on)}"] * bool(mk.on) + [f"off {list(mk.off)}"] * bool(mk.off))
+            )
+            self._say(text)
+
+    def _process_frame(self, f: int, holes: list[tuple[int, int]]) -> None:
+        assert self.receiver is not None
+        raw = self.receiver.read(f * self.frame_bytes, (f + 1) * self.frame_bytes)
+        words = raw.view(np.int16).reshape(self.waveform.n_chirps, -1)
+        cube = decode_chirps(words, self.layout, self.waveform.n_samples)
+        n_tx = self.waveform.n_tx
+        cube = cube.reshape(
+            1, self.waveform.n_chirps // n_tx, n_tx * self.layout.n_rx, self.waveform.n_samples
+        )
+        valid = chirp_valid(holes, f, 1, self.frame_bytes, self.chirp_bytes, n_tx)
+        ds = adc_dataset(
+            cube,
+            self.waveform,
+            frame=[f],
+            valid=valid,
+            tx=np.repeat(np.asarray(self.layout.tx_order), self.layout.n_rx),
+            rx=np.tile(np.asarray(self.layout.rx_mask), n_tx),
+            format="dca1000",
+        )
+        res = process(
+            ds, self.cfg.chain, target_ranges_m=self.target_ranges_m or None, keep_range_profile=False
+        )
+        floor = float(res["noise_floor_db"].values[0])
+        whole = bool(valid.all())
+        if not whole:
+            self.summary.frames_with_lost_chirps += 1
+        # the detector sees only frames with every chirp (zero-filled chirps pull the floor down)
+        self.floors[f] = floor if whole else float("nan")
+        if self.rec is not None:
+            self._log_frame(f, res, cube, valid)
+
+    def _log_frame(self, f: int, res: Any, cube: np.ndarray, valid: np.ndarray) -> None:
+        import rerun as rr
+
+        from radarlab.viz.maps import colorize
+
+        rec = self.rec
+        rec.set_time("frame", sequence=int(f))
+        rec.set_time("time", duration=float(f) / float(self.waveform.frame_rate_hz))
+        floor = float(res["noise_floor_db"].values[0])
+        rec.log("series/db/noise_floor", rr.Scalars(floor))
+        if "reference_snr_db" in res:
+            for name, v in zip(self.target_names, res["reference_snr_db"].values[0]):
+                rec.log(f"series/db/snr/{re.sub(r'[^A-Za-z0-9_-]', '_', name)}", rr.Scalars(float(v)))
+        n_det = int((res["detection_frame"].values == f).sum()) if "detection_frame" in res else 0
+        rec.log("series/count/detections", rr.Scalars(n_det))
+        rec.log("series/count/invalid_chirps", rr.Scalars(int((~valid).sum())))
+        rd = np.asarray(res["range_doppler"].values[0])  # (doppler, range) dB
+        rec.log("data/range_doppler_db", rr.Tensor(rd, dim_names=("doppler", "range")))
+        img = np.ascontiguousarray(rd.T[::-1])
+        rec.log("frame/range_doppler", rr.Image(colorize(img, (floor - 5.0, floor + 55.0))))
+        if n_det:
+            rr_m = np.asarray(res["detection_range_m"].values)
+            rng_axis = np.asarray(res["range_m"].values)
+            vel = np.asarray(res["detection_velocity_mps"].values)
+            v_axis = np.asarray(res["velocity_mps"].values)
+            col = np.searchsorted(v_axis, vel).clip(0, rd.shape[0] - 1)
+            row = rd.shape[1] - 1 - np.searchsorted(rng_axis, rr_m).clip(0, rd.shape[1] - 1)
+            rec.log("frame/range_doppler/detections", rr.Points2D(np.stack([col, row], axis=1), radii=1.5))
+        else:
+            rec.log("frame/range_doppler/detections", rr.Clear(recursive=False))
+        profile = 10 * np.log10(np.maximum(10 ** (rd / 10.0).astype(np.float64).mean(axis=0), 1e-30))
+        rec.log("frame/range_profile", rr.BarChart(profile.astype(np.float32)))
+
+    # the end --------------------------------------------------------------------------------
+    def _finalise(self) -> None:
+        assert self.receiver is not None
+        s = self.summary
+        led = self.receiver.ledger
+        s.packets, s.lost_packets = led.packets, led.lost_packets
+        s.frames_received = led.end // self.frame_bytes
+        s.partial = s.stopped_by in ("disk full", "error") or bool(self.receiver.status.error)
+        frames = sorted(self.floors)
+        floor = np.array([self.floors[f] for f in frames])
+        s.proposals = []
+        if frames:
+            for st in detect_steps(floor):
+                s.proposals.append(
+                    {
+                        "start_frame": int(frames[st.start_frame]),
+                        "level_db": st.level_db,
+                        "delta_db": st.delta_db,
+                    }
+                )
+        s.steps = activation_plan(self.marks) if self.marks else detected_plan(s.proposals)
+        if s.frames_skipped:
+            s.messages.append(
+                f"the chain skipped {s.frames_skipped} frames to keep up; the capture holds every frame"
+            )
+        self._write_session()
+        self._close_rerun()
+
+    def _write_session(self) -> None:
+        from ingest.session import write_session
+
+        s = self.summary
+        files = [p.name for p in self.receiver.writer.files] if self.receiver else [CAPTURE_NAME]
+        setup = self.setup
+        name = self.cfg.name or str(setup.get("name", self.out_dir.name))
+        described = f"live capture by radarlab live from {self.config.name}"
+        if s.partial:
+            described += f"; PARTIAL: stopped by {s.stopped_by}, see {sidecar_path(CAPTURE_NAME).name}"
+        data: dict[str, Any] = {
+            "name": name,
+            "environment": str(setup.get("environment", "anechoic")),
+            "radar": str(setup.get("radar", "A")),
+            "description": described,
+            "recording": {
+                "format": "dca1000",
+                "files": files,
+                "waveform_file": self.config.name,
+                **({"layout": dict(self.cfg.layout)} if self.cfg.layout else {}),
+            },
+        }
+        for key in ("receiver", "simulation", "analysis"):
+            if isinstance(setup.get(key), dict):
+                data[key] = setup[key]
+        for key in ("targets", "interferers"):
+            if setup.get(key):
+                data[key] = list(setup[key])
+        known = {int(it["id"]) for it in setup.get("interferers", []) if "id" in it}
+        used = {i for st in s.steps for i in st["active"]}
+        if s.steps and used <= known:
+            keep_source = _activation_accepts_source()
+            plan = [{"start_frame": 0, "active": []}] if s.steps[0]["start_frame"] > 0 else []
+            for st in s.steps:
+                row = {"start_frame": st["start_frame"], "active": st["active"]}
+                if keep_source:
+                    row["source"] = st["source"]
+                plan.append(row)
+            data["activation"] = plan
+        elif s.steps:
+            s.messages.append(
+                f"the activation plan names interferers {sorted(used - known)} that the set-up does not "
+                "describe; it is in activation.json only "
+                "(pass --setup SESSION.toml with their [[interferers]])"
+            )
+        doc = {
+            "steps": s.steps,
+            "detected": s.proposals,
+            "marks": [
+                {"frame": m.frame, "on": list(m.on), "off": list(m.off), "all_off": m.all_off}
+                for m in self.marks
+            ],
+            "frames_received": s.frames_received,
+            "frames_processed": s.frames_processed,
+            "frames_skipped": s.frames_skipped,
+            "frames_with_lost_chirps": s.frames_with_lost_chirps,
+            "chain_frames_per_s": s.chain_frames_per_s if math.isfinite(s.chain_frames_per_s) else None,
+            "frame_rate_hz": s.frame_rate_hz,
+            "stopped_by": s.stopped_by,
+            "partial": s.partial,
+            "messages": s.messages,
+        }
+        with atomic_path(self.out_dir / "activation.json", suffix=".json.part") as tmp:
+            tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        write_session(data, self.out_dir / "session.toml")
+
+    def _close_rerun(self) -> None:
+        if self.rec is None:
+            return
+        with contextlib.suppress(Exception):
+            self.rec.flush(blocking=True)
+        with contextlib.suppress(Exception):
+            self.rec.disconnect()
+        if self._rrd_tmp is not None and self._rrd_tmp.exists() and self.cfg.rrd is not None:
+            self._rrd_tmp.replace(self.cfg.rrd)
+        if self._served is not None:
+            self._served.stop()
+        self.rec = None
+
+
+def _activation_accepts_source() -> bool:
+    """True once the manifest parser accepts a ``source`` key in ``[[activation]]``."""
+    from ingest import session as manifest
+
+    return "source" in getattr(manifest, "_ACTIVATION_KEYS", set())
+
+
+def _serve_live() -> Any:
+    """A rerun web viewer on 127.0.0.1 with an empty gRPC server the monitor streams into."""
+    import subprocess
+    import tempfile
+
+    from radarlab.viz.viewer import LOOPBACK as HOST
+    from radarlab.viz.viewer import ServedViewer, _wait_listening, free_port, rerun_binary
+
+    web, grpc = free_port(), free_port()
+    cmd = [
+        str(rerun_binary()),
+        "--serve-web",
+        "--bind",
+        HOST,
+        "--port",
+        str(grpc),
+        "--web-viewer-port",
+        str(web),
+        "--server-memory-limit",
+        "25%",
+    ]
+    log = tempfile.TemporaryFile(prefix="radarlab-live-serve-")
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
+    served = ServedViewer(process=proc, web_port=web, grpc_port=grpc, log=log)
+    try:
+        _wait_listening(web, proc, 30.0)
+    except BaseException:
+        served.stop()
+        raise
+    return served

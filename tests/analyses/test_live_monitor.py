@@ -1,0 +1,195 @@
+"""The live monitor end to end on loopback: a replayed bundled session becomes a complete
+session folder (capture, sidecar, waveform file, session.toml with the marked plan and the
+set-up) that opens like the source, the chain ran on every frame and rerun got the series;
+a stop request mid-stream still finalises the session and leaves no thread running."""
+
+from __future__ import annotations
+
+import json
+import threading
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analyses.live import (
+    LiveConfig,
+    LiveMonitor,
+    Mark,
+    activation_plan,
+    detected_plan,
+    frames_to_process,
+    key_mark,
+    parse_mark,
+)
+from ingest.recording import open_recording
+from ingest.replay import load_replay_source, replay
+from ingest.session import load_session
+from radarlab.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[2]
+FIELD = ROOT / "fixtures" / "field-radar-a"
+LAYOUT = {"scheme": "two_lane", "iq_order": "IQ"}
+
+
+def _feed(mon: LiveMonitor, address, *, stop_after: int | None = None):
+    source = load_replay_source(FIELD)
+    rx = mon.receiver
+
+    def send():
+        replay(
+            source,
+            address,
+            rate=None,
+            window=256,
+            acked=lambda: rx.packets_seen,
+            stop=lambda: not rx.running or (stop_after is not None and rx.packets_seen >= stop_after),
+        )
+        if stop_after is not None:
+            mon.request_stop()
+
+    t = threading.Thread(target=send, daemon=True)
+    t.start()
+    return t
+
+
+def _plan_lines(session_path: Path) -> str:
+    s = load_session(session_path)
+    return "".join(
+        f"{st.start_frame} on {' '.join(map(str, st.active))}\n" for st in s.activation if st.active
+    )
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("live")
+    marks = tmp_path / "marks.txt"
+    marks.write_text("# the fixture's plan, as the operator marked it\n" + _plan_lines(FIELD))
+    cfg = LiveConfig(
+        config=FIELD / "profile.cfg",
+        out_dir=tmp_path / "session",
+        port=0,
+        idle_stop_s=0.5,
+        rrd=tmp_path / "live.rrd",
+        setup=FIELD / "session.toml",
+        marks_file=marks,
+        layout=LAYOUT,
+        name="field-live",
+        max_lag_frames=10**6,  # never skip: the test sends faster than real time
+    )
+    mon = LiveMonitor(cfg, echo=lambda s: None)
+    address = mon.start()
+    sender = _feed(mon, address)
+    summary = mon.run()
+    sender.join(10)
+    return mon, summary, tmp_path
+
+
+def test_live_session_is_complete_and_opens_like_the_source(live_run):
+    mon, summary, tmp = live_run
+    out = tmp / "session"
+    assert {p.name for p in out.iterdir()} >= {
+        "session.toml",
+        "profile.cfg",
+        "adc_data_Raw_0.bin",
+        "adc_data_Raw_0.lost.json",
+        "activation.json",
+    }
+    assert summary.stopped_by == "idle" and not summary.partial
+    assert summary.packets == 2363 and summary.lost_packets == 3
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        src = open_recording(FIELD)
+        got = open_recording(out)
+    np.testing.assert_array_equal(got["adc"].values, src["adc"].values)
+    np.testing.assert_array_equal(got["active_interferers"].values, src["active_interferers"].values)
+    # the three packets the fixture lost are marked in the live session's valid flags too
+    np.testing.assert_array_equal(got["valid"].values, src["valid"].values)
+    assert not got["valid"].values.all()
+    doc = json.loads((out / "activation.json").read_text())
+    assert [s["source"] for s in doc["steps"]] == ["marked"] * 5
+    assert [s["start_frame"] for s in doc["steps"]] == [19, 38, 57, 76, 95]
+    s = load_session(out)
+    assert s.name == "field-live" and len(s.interferers) == 15 and len(s.targets) == 3
+
+
+def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
+    mon, summary, tmp = live_run
+    assert summary.frames_processed == summary.frames_received == 114 and summary.frames_skipped == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        src = open_recording(FIELD)
+    hit = ~src["valid"].values.all(axis=1)  # frames the fixture's three lost packets touch
+    assert summary.frames_with_lost_chirps == hit.sum() > 0
+    assert len(mon.floors) == summary.frames_processed
+    assert all(np.isnan(mon.floors[f]) for f in np.nonzero(hit)[0])
+    # a frame with every chirp has the floor the offline chain gives
+    from radarlab.chain.pipeline import process
+
+    offline = process(src, target_ranges_m=[20.0, 40.0, 60.0])["noise_floor_db"].values
+    done = [f for f in mon.floors if np.isfinite(mon.floors[f])]
+    np.testing.assert_allclose([mon.floors[f] for f in done], offline[done], rtol=0, atol=1e-9)
+    rrd = tmp / "live.rrd"
+    assert rrd.is_file() and rrd.stat().st_size > 10_000
+    from _viz_rrd import open_store, scalars, table
+
+    _, store = open_store(rrd)
+    ents = set(store.schema().entity_paths())
+    for e in (
+        "/series/db/noise_floor",
+        "/data/range_doppler_db",
+        "/frame/range_profile",
+        "/series/db/snr/cr20",
+    ):
+        assert e in ents, ents
+    logged = scalars(table(store, "/series/db/noise_floor"))
+    assert logged.size == summary.frames_processed
+
+
+def test_stop_request_midstream_finalises_and_leaves_no_thread(tmp_path):
+    cfg = LiveConfig(
+        config=FIELD / "profile.cfg",
+        out_dir=tmp_path / "s",
+        port=0,
+        layout=LAYOUT,
+        setup=FIELD / "session.toml",
+    )
+    mon = LiveMonitor(cfg, echo=lambda s: None)
+    address = mon.start()
+    before = {t.name for t in threading.enumerate()}
+    sender = _feed(mon, address, stop_after=800)
+    summary = mon.run()
+    sender.join(10)
+    assert summary.stopped_by.startswith("SIGTERM")
+    assert not [t for t in threading.enumerate() if t.name.startswith("radarlab-dca")]
+    assert "radarlab-dca-receiver" in before  # it was running, and is gone now
+    side = json.loads((tmp_path / "s" / "adc_data_Raw_0.lost.json").read_text())
+    size = (tmp_path / "s" / "adc_data_Raw_0.bin").stat().st_size
+    assert side["stream_bytes"] == size and size % 1456 == 0 and size > 0
+    load_session(tmp_path / "s")  # a valid manifest
+
+
+def test_scheduler_processes_every_frame_or_only_the_newest():
+    assert frames_to_process(5, 7, 2) == ([5, 6], 0)
+    assert frames_to_process(5, 5, 2) == ([], 0)
+    assert frames_to_process(5, 10, 2) == ([9], 4)
+
+
+def test_marks_from_lines_and_keys():
+    assert parse_mark("19 on 1 2 3", 0) == Mark(19, on=(1, 2, 3))
+    assert parse_mark("on 4", 33) == Mark(33, on=(4,))
+    assert parse_mark("40 alloff", 0) == Mark(40, all_off=True)
+    assert parse_mark("  # comment", 0) is None
+    with pytest.raises(InputError, match="line 3: 'switch 4' is not a mark"):
+        parse_mark("switch 4", 0, line_no=3)
+    assert key_mark("3", 12, []) == Mark(12, on=(3,))
+    assert key_mark("n", 12, [1, 2]) == Mark(12, on=(3,))
+    plan = activation_plan([Mark(10, on=(1,)), Mark(20, on=(2,)), Mark(20, off=(1,)), Mark(30, all_off=True)])
+    assert plan == [
+        {"start_frame": 10, "active": [1], "source": "marked"},
+        {"start_frame": 20, "active": [2], "source": "marked"},
+        {"start_frame": 30, "active": [], "source": "marked"},
+    ]
+    det = detected_plan([{"start_frame": 5, "delta_db": 1.0}, {"start_frame": 9, "delta_db": 1.0}])
+    assert det[-1] == {"start_frame": 9, "active": [1, 2], "source": "detected"}
