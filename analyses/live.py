@@ -289,6 +289,10 @@ class LiveConfig:
     rollover_bytes: int | None = None
     quota_bytes: int | None = None
     name: str | None = None
+    dca_address: tuple[str, int] | None = None
+    dca_bind: tuple[str, int] = (LOOPBACK, 0)
+    radar_port: str | None = None
+    radar_baud: int = 115200
 
 
 @dataclass
@@ -406,7 +410,50 @@ class LiveMonitor:
             self.receiver.stop()
             raise
         self.receiver.start()
+        try:
+            self._start_hardware()
+        except BaseException:
+            self.receiver.stop()
+            self._stop_hardware()
+            self._close_rerun()
+            raise
         return self.receiver.address
+
+    def _start_hardware(self) -> None:
+        """Configure the card and the radar (when asked), then start recording and chirping."""
+        self._dca = self._radar = None
+        if self.cfg.dca_address is not None:
+            from ingest.dca1000_control import DcaControl
+
+            self._dca = DcaControl(self.cfg.dca_address, bind=self.cfg.dca_bind)
+            version = self._dca.configure()
+            self.summary.messages.append(f"DCA1000 FPGA version 0x{version:04x} configured")
+        if self.cfg.radar_port is not None:
+            from ingest.radar_serial import RadarCli
+
+            self._radar = RadarCli(self.cfg.radar_port, baud_rate=self.cfg.radar_baud)
+            self._radar.configure(self.config)
+        if self._dca is not None:
+            self._dca.start_record()
+        if self._radar is not None:
+            self._radar.start()
+
+    def _stop_hardware(self) -> None:
+        """sensorStop, RECORD_STOP (errors reported, never raised: the session still ends)."""
+        for dev, action in (
+            (getattr(self, "_radar", None), "stop"),
+            (getattr(self, "_dca", None), "stop_record"),
+        ):
+            if dev is None:
+                continue
+            try:
+                getattr(dev, action)()
+            except (InputError, OSError) as err:
+                self.summary.messages.append(f"at the end: {err}")
+            finally:
+                with contextlib.suppress(Exception):
+                    dev.close()
+        self._dca = self._radar = None
 
     def _open_rerun(self) -> None:
         if self.cfg.rrd is None and not self.cfg.serve:
@@ -483,6 +530,7 @@ class LiveMonitor:
                 signal.signal(signal.SIGTERM, previous)
             if keys is not None:
                 keys.stop()
+            self._stop_hardware()
             status = rx.stop()
             if marks_file is not None:
                 with contextlib.suppress(InputError):

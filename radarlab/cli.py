@@ -22,6 +22,9 @@ COMMANDS: dict[str, str] = {
     "highway-misses": "radarlab.commands.highway_cmd:highway_misses",
     "view": "radarlab.commands.view_cmd:view",
     "reproduce": "radarlab.commands.compare_cmd:reproduce",
+    "live": "radarlab.commands.live_cmd:live",
+    "replay": "radarlab.commands.live_cmd:replay",
+    "steps": "radarlab.commands.live_cmd:steps",
 }
 
 _HELP = {
@@ -34,6 +37,9 @@ _HELP = {
     "highway-misses": "Which interferer masked the target in each missed dwell of one configuration.",
     "view": "Signal maps and detections in the rerun viewer.",
     "reproduce": "The paper's experimental claims, paper value vs radarlab value.",
+    "live": "Live chamber monitor: DCA1000 stream -> chain, rerun viewer, session folder.",
+    "replay": "Play a capture as DCA1000 packets on loopback (real rate, optional losses).",
+    "steps": "Activation steps proposed from a recording's noise floor.",
 }
 
 

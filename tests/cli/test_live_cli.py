@@ -1,0 +1,116 @@
+"""``radarlab live`` / ``replay`` / ``steps`` from the command line: a live run in its own
+process receives a replay and ends with a session; SIGTERM mid-stream ends it with the
+session finalised and the process gone; replay refuses a non-loopback destination; steps
+prints the proposals beside the session's plan."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from ingest.replay import load_replay_source
+from ingest.replay import replay as send
+from radarlab.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+FIELD = ROOT / "fixtures" / "field-radar-a"
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _start_live(out: Path, port: int, *extra: str) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    cmd = [sys.executable, "-m", "radarlab.cli", "live", "--config", str(FIELD / "profile.cfg"), "-o", str(out),
+           "--port", str(port), "--setup", str(FIELD / "session.toml"), "--no-keys", "--json", *extra]  # fmt: skip
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, env=env
+    )
+    # wait (bounded) for the line saying it listens
+    lines: list[str] = []
+
+    def read():
+        for raw in proc.stderr:
+            lines.append(raw.decode())
+
+    threading.Thread(target=read, daemon=True).start()
+    deadline = time.monotonic() + 60
+    while not any("receiving on udp" in ln for ln in lines):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError("radarlab live did not start: " + "".join(lines))
+        time.sleep(0.05)
+    proc.lines = lines  # type: ignore[attr-defined]
+    return proc
+
+
+def _finish(proc: subprocess.Popen, timeout_s: float = 60) -> dict:
+    out, _ = proc.communicate(timeout=timeout_s)
+    assert proc.returncode == 0, "".join(proc.lines)  # type: ignore[attr-defined]
+    return json.loads(out.decode().strip().splitlines()[-1])
+
+
+def test_live_command_receives_a_replay_into_a_session(tmp_path):
+    port = _free_udp_port()
+    proc = _start_live(tmp_path / "s", port, "--idle-stop", "1.0")
+    try:
+        rep = send(load_replay_source(FIELD), ("127.0.0.1", port), rate=4.0)
+        result = _finish(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert rep.sent == 2363
+    assert result["packets"] == 2363 and result["lost_packets"] == 3  # the fixture's own losses
+    assert result["frames_received"] == 114 and result["stopped_by"] == "idle"
+    assert (tmp_path / "s" / "session.toml").is_file()
+
+
+def test_sigterm_midstream_finalises_the_session_and_exits(tmp_path):
+    port = _free_udp_port()
+    proc = _start_live(tmp_path / "s", port)
+    try:
+        src = load_replay_source(FIELD)
+        part = replace(src, seq=src.seq[:800], byte_count=src.byte_count[:800], payloads=src.payloads[:800])
+        send(part, ("127.0.0.1", port), rate=4.0)
+        proc.send_signal(signal.SIGTERM)
+        result = _finish(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert result["stopped_by"].startswith("SIGTERM") and result["packets"] == 800
+    side = json.loads((tmp_path / "s" / "adc_data_Raw_0.lost.json").read_text())
+    assert side["stream_bytes"] == (tmp_path / "s" / "adc_data_Raw_0.bin").stat().st_size
+    assert (tmp_path / "s" / "session.toml").is_file()
+
+
+def test_replay_refuses_a_remote_destination(capsys):
+    assert main(["replay", str(FIELD), "--to", "10.0.0.1:4098"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "not a loopback address" in err
+
+
+@pytest.mark.parametrize("rate", ["fast", "x0"])
+def test_replay_rate_must_be_a_factor_or_max(capsys, rate):
+    assert main(["replay", str(FIELD), "--rate", rate]) == 1
+    assert "--rate" in capsys.readouterr().err
+
+
+def test_steps_prints_proposals_beside_the_plan(capsys):
+    assert main(["steps", str(FIELD), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [p["start_frame"] for p in doc["plan"]] == [0, 19, 38, 57, 76, 95]
+    # every proposal is a frame where interference already is on (none in the clean first 19)
+    assert all(p["start_frame"] >= 19 for p in doc["detected"])
