@@ -284,7 +284,7 @@ class LiveConfig:
     layout: Mapping[str, Any] = field(default_factory=dict)
     chain: ChainConfig = field(default_factory=ChainConfig)
     target_ranges_m: tuple[float, ...] | None = None
-    max_lag_frames: int = 2
+    max_lag_frames: int = 8
     reorder_bytes: int = 64 * 1456
     rollover_bytes: int | None = None
     quota_bytes: int | None = None
@@ -518,10 +518,9 @@ class LiveMonitor:
                         f"chain behind by {skipped + 1} frames: processing frame {todo[-1]} only "
                         f"(every {skipped + 1}-th frame for now; the capture keeps every frame)"
                     )
-                for f in todo:
-                    t = time.perf_counter()
-                    self._process_frame(f, holes)
-                    t_chain += time.perf_counter() - t
+                t = time.perf_counter()
+                self._process_frames(todo, holes)
+                t_chain += time.perf_counter() - t
                 next_frame = todo[-1] + 1
         except KeyboardInterrupt:
             self.summary.stopped_by = "Ctrl-C"
@@ -571,20 +570,23 @@ class LiveMonitor:
             )
             self._say(text)
 
-    def _process_frame(self, f: int, holes: list[tuple[int, int]]) -> None:
+    def _process_frames(self, frames: list[int], holes: list[tuple[int, int]]) -> None:
+        """Run the chain once on consecutive frames (one call amortises its set-up), then
+        record and log each frame."""
         assert self.receiver is not None
-        raw = self.receiver.read(f * self.frame_bytes, (f + 1) * self.frame_bytes)
-        words = raw.view(np.int16).reshape(self.waveform.n_chirps, -1)
+        f0, n = frames[0], len(frames)
+        raw = self.receiver.read(f0 * self.frame_bytes, (f0 + n) * self.frame_bytes)
+        words = raw.view(np.int16).reshape(n * self.waveform.n_chirps, -1)
         cube = decode_chirps(words, self.layout, self.waveform.n_samples)
         n_tx = self.waveform.n_tx
         cube = cube.reshape(
-            1, self.waveform.n_chirps // n_tx, n_tx * self.layout.n_rx, self.waveform.n_samples
+            n, self.waveform.n_chirps // n_tx, n_tx * self.layout.n_rx, self.waveform.n_samples
         )
-        valid = chirp_valid(holes, f, 1, self.frame_bytes, self.chirp_bytes, n_tx)
+        valid = chirp_valid(holes, f0, n, self.frame_bytes, self.chirp_bytes, n_tx)
         ds = adc_dataset(
             cube,
             self.waveform,
-            frame=[f],
+            frame=frames,
             valid=valid,
             tx=np.repeat(np.asarray(self.layout.tx_order), self.layout.n_rx),
             rx=np.tile(np.asarray(self.layout.rx_mask), n_tx),
@@ -593,16 +595,18 @@ class LiveMonitor:
         res = process(
             ds, self.cfg.chain, target_ranges_m=self.target_ranges_m or None, keep_range_profile=False
         )
-        floor = float(res["noise_floor_db"].values[0])
-        whole = bool(valid.all())
-        if not whole:
-            self.summary.frames_with_lost_chirps += 1
-        # the detector sees only frames with every chirp (zero-filled chirps pull the floor down)
-        self.floors[f] = floor if whole else float("nan")
-        if self.rec is not None:
-            self._log_frame(f, res, cube, valid)
+        floors = np.asarray(res["noise_floor_db"].values, dtype=float)
+        for i, f in enumerate(frames):
+            whole = bool(valid[i].all())
+            if not whole:
+                self.summary.frames_with_lost_chirps += 1
+            # the detector sees only frames with every chirp (zero-filled chirps pull the floor down)
+            self.floors[f] = float(floors[i]) if whole else float("nan")
+            if self.rec is not None:
+                self._log_frame(f, i, res, valid[i])
 
-    def _log_frame(self, f: int, res: Any, cube: np.ndarray, valid: np.ndarray) -> None:
+    def _log_frame(self, f: int, i: int, res: Any, valid: np.ndarray) -> None:
+        """Log frame ``f`` (position ``i`` of the chain result ``res``) to rerun."""
         import rerun as rr
 
         from radarlab.viz.maps import colorize
@@ -610,22 +614,23 @@ class LiveMonitor:
         rec = self.rec
         rec.set_time("frame", sequence=int(f))
         rec.set_time("time", duration=float(f) / float(self.waveform.frame_rate_hz))
-        floor = float(res["noise_floor_db"].values[0])
+        floor = float(res["noise_floor_db"].values[i])
         rec.log("series/db/noise_floor", rr.Scalars(floor))
         if "reference_snr_db" in res:
-            for name, v in zip(self.target_names, res["reference_snr_db"].values[0]):
+            for name, v in zip(self.target_names, res["reference_snr_db"].values[i]):
                 rec.log(f"series/db/snr/{re.sub(r'[^A-Za-z0-9_-]', '_', name)}", rr.Scalars(float(v)))
-        n_det = int((res["detection_frame"].values == f).sum()) if "detection_frame" in res else 0
+        mine = np.asarray(res["detection_frame"].values) == f
+        n_det = int(mine.sum())
         rec.log("series/count/detections", rr.Scalars(n_det))
         rec.log("series/count/invalid_chirps", rr.Scalars(int((~valid).sum())))
-        rd = np.asarray(res["range_doppler"].values[0])  # (doppler, range) dB
+        rd = np.asarray(res["range_doppler"].values[i])  # (doppler, range) dB
         rec.log("data/range_doppler_db", rr.Tensor(rd, dim_names=("doppler", "range")))
         img = np.ascontiguousarray(rd.T[::-1])
         rec.log("frame/range_doppler", rr.Image(colorize(img, (floor - 5.0, floor + 55.0))))
         if n_det:
-            rr_m = np.asarray(res["detection_range_m"].values)
+            rr_m = np.asarray(res["detection_range_m"].values)[mine]
             rng_axis = np.asarray(res["range_m"].values)
-            vel = np.asarray(res["detection_velocity_mps"].values)
+            vel = np.asarray(res["detection_velocity_mps"].values)[mine]
             v_axis = np.asarray(res["velocity_mps"].values)
             col = np.searchsorted(v_axis, vel).clip(0, rd.shape[0] - 1)
             row = rd.shape[1] - 1 - np.searchsorted(rng_axis, rr_m).clip(0, rd.shape[1] - 1)

@@ -193,3 +193,24 @@ def test_marks_from_lines_and_keys():
     ]
     det = detected_plan([{"start_frame": 5, "delta_db": 1.0}, {"start_frame": 9, "delta_db": 1.0}])
     assert det[-1] == {"start_frame": 9, "active": [1, 2], "source": "detected"}
+
+
+def test_live_session_gives_the_compare_numbers_of_the_source(live_run):
+    """The measurement half of `radarlab compare` (chain -> per-step curves) on the live
+    session equals the one on the source session (the twin depends on the set-up only,
+    which the live session copied)."""
+    import xarray as xr
+
+    from analyses.curves import adc_curves
+    from radarlab.chain.pipeline import process
+
+    _, _, tmp = live_run
+    curves = []
+    for path in (FIELD, tmp / "session"):
+        s = load_session(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ds = open_recording(path)
+        proc = process(ds, target_ranges_m=[t.range_m for t in s.targets])
+        curves.append(adc_curves(proc, s)[0])
+    xr.testing.assert_allclose(curves[0], curves[1], rtol=0, atol=0)
