@@ -266,7 +266,8 @@ class LiveConfig:
     ``idle_stop_s``: stop that long after the stream goes quiet; ``rrd``: write the rerun
     recording there; ``serve``: serve the web viewer on 127.0.0.1; ``setup``: a session.toml
     whose set-up (targets, interferers, receiver, environment) the session takes;
-    ``marks_file``/``keys``: where marks come from; ``target_ranges_m``: reference targets
+    ``marks_file``/``keys``: where marks come from; ``layout``: the ``[recording.layout]``
+    options (default: the set-up's); ``target_ranges_m``: reference targets
     (default: the setup's); ``reorder_bytes``: how far the stream must run past a frame
     before it is taken (late packets)."""
 
@@ -354,12 +355,16 @@ class LiveMonitor:
         self.config = Path(cfg.config)
         if not self.config.is_file():
             raise InputError("no such waveform configuration", path=self.config)
+        self.setup = _load_setup(cfg.setup)
+        # the layout given, else the set-up's [recording.layout]
+        self.layout_options = dict(cfg.layout) or dict(
+            self.setup.get("recording", {}).get("layout", {}) or {}
+        )
         self.waveform, self.layout, _ = resolve_waveform_layout(
-            self.config, None, self.config, {"layout": dict(cfg.layout)}
+            self.config, None, self.config, {"layout": self.layout_options}
         )
         self.chirp_bytes = self.layout.chirp_bytes(self.waveform.n_samples)
         self.frame_bytes = self.chirp_bytes * self.waveform.n_chirps
-        self.setup = _load_setup(cfg.setup)
         targets = self.setup.get("targets", [])
         self.target_ranges_m = (
             tuple(cfg.target_ranges_m)
@@ -687,7 +692,7 @@ class LiveMonitor:
                 "format": "dca1000",
                 "files": files,
                 "waveform_file": self.config.name,
-                **({"layout": dict(self.cfg.layout)} if self.cfg.layout else {}),
+                **({"layout": self.layout_options} if self.layout_options else {}),
             },
         }
         for key in ("receiver", "simulation", "analysis"):

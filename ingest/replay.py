@@ -240,6 +240,7 @@ def replay(
         t0 = time.monotonic()
         base_bc = int(source.byte_count[0]) if source.n_packets else 0
         pack = struct.Struct("<I").pack
+        stopped = False
         for i in range(source.n_packets):
             if stop is not None and i % 64 == 0 and stop():
                 break
@@ -253,12 +254,17 @@ def replay(
             if window is not None and acked is not None and report.sent - acked() >= window:
                 deadline = time.monotonic() + ack_timeout_s
                 while report.sent - acked() >= window // 2:
+                    if stop is not None and stop():
+                        stopped = True
+                        break
                     if time.monotonic() > deadline:
                         raise RuntimeError(
                             f"the receiver counted {acked()} of {report.sent} packets "
                             f"within {ack_timeout_s} s"
                         )
                     time.sleep(0.0005)
+                if stopped:
+                    break
             payload = source.payloads[i]
             header = pack(int(source.seq[i]) & 0xFFFFFFFF) + b.to_bytes(6, "little")
             for _attempt in range(2000):  # bounded: about 1 s of a full buffer or no listener

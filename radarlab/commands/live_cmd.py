@@ -6,10 +6,8 @@ See :mod:`analyses.live`, :mod:`ingest.replay` and :mod:`analyses.changepoints`.
 
 from __future__ import annotations
 
-import tomllib
 import warnings
 from pathlib import Path
-from typing import Any
 
 import click
 
@@ -27,18 +25,6 @@ def _address(text: str, default_port: int, what: str) -> tuple[str, int]:
         return host, int(port)
     except ValueError:
         raise InputError(f"{what} {text!r} is not HOST or HOST:PORT") from None
-
-
-def _setup_layout(setup: Path | None) -> dict[str, Any]:
-    if setup is None:
-        return {}
-    p = setup / "session.toml" if setup.is_dir() else setup
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except (OSError, tomllib.TOMLDecodeError) as err:
-        raise InputError(f"cannot read the set-up ({err})", path=p) from None
-    return dict(data.get("recording", {}).get("layout", {}) or {})
 
 
 @click.command("live")
@@ -140,7 +126,6 @@ def live(
         setup=setup,
         marks_file=marks_file,
         keys=keys,
-        layout=_setup_layout(setup),
         max_lag_frames=max_lag_frames,
         dca_address=_address(dca, 4096, "--dca") if dca else None,
         dca_bind=(bind, 0),
