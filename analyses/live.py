@@ -697,7 +697,11 @@ class LiveMonitor:
         }
         for key in ("receiver", "simulation", "analysis"):
             if isinstance(setup.get(key), dict):
-                data[key] = setup[key]
+                data[key] = dict(setup[key])
+        if "n_frames" in data.get("simulation", {}):  # the set-up's count is not this recording's
+            del data["simulation"]["n_frames"]
+            if not data["simulation"]:
+                del data["simulation"]
         for key in ("targets", "interferers"):
             if setup.get(key):
                 data[key] = list(setup[key])

@@ -214,3 +214,32 @@ def test_live_session_gives_the_compare_numbers_of_the_source(live_run):
         proc = process(ds, target_ranges_m=[t.range_m for t in s.targets])
         curves.append(adc_curves(proc, s)[0])
     xr.testing.assert_allclose(curves[0], curves[1], rtol=0, atol=0)
+
+
+def test_full_disk_ends_the_run_with_a_partial_session(tmp_path):
+    cfg = LiveConfig(
+        config=FIELD / "profile.cfg",
+        out_dir=tmp_path / "s",
+        port=0,
+        layout=LAYOUT,
+        setup=FIELD / "session.toml",
+        quota_bytes=1_000_000,
+    )
+    mon = LiveMonitor(cfg, echo=lambda s: None)
+    sender = _feed(mon, mon.start())
+    summary = mon.run()
+    sender.join(10)
+    assert summary.stopped_by == "disk full" and summary.partial
+    out = tmp_path / "s"
+    doc = json.loads((out / "activation.json").read_text())
+    assert doc["partial"] is True
+    assert "PARTIAL" in load_session(out).description
+    size = (out / "adc_data_Raw_0.bin").stat().st_size
+    assert 0 < size <= 1_000_000 and size % 1456 == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = open_recording(out)
+        src = open_recording(FIELD)
+    n = got.sizes["frame"]
+    assert n == size // int(got.attrs["frame_bytes"])
+    np.testing.assert_array_equal(got["adc"].values, src["adc"].values[:n])

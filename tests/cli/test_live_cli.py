@@ -78,19 +78,20 @@ def test_live_command_receives_a_replay_into_a_session(tmp_path):
     assert (tmp_path / "s" / "session.toml").is_file()
 
 
-def test_sigterm_midstream_finalises_the_session_and_exits(tmp_path):
+@pytest.mark.parametrize(("sig", "reason"), [(signal.SIGTERM, "SIGTERM"), (signal.SIGINT, "Ctrl-C")])
+def test_a_signal_midstream_finalises_the_session_and_exits(tmp_path, sig, reason):
     port = _free_udp_port()
     proc = _start_live(tmp_path / "s", port)
     try:
         src = load_replay_source(FIELD)
         part = replace(src, seq=src.seq[:800], byte_count=src.byte_count[:800], payloads=src.payloads[:800])
         send(part, ("127.0.0.1", port), rate=4.0)
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(sig)
         result = _finish(proc)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert result["stopped_by"].startswith("SIGTERM") and result["packets"] == 800
+    assert result["stopped_by"].startswith(reason) and result["packets"] == 800
     side = json.loads((tmp_path / "s" / "adc_data_Raw_0.lost.json").read_text())
     assert side["stream_bytes"] == (tmp_path / "s" / "adc_data_Raw_0.bin").stat().st_size
     assert (tmp_path / "s" / "session.toml").is_file()
