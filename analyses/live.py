@@ -16,9 +16,10 @@ invalid, runs :func:`radarlab.chain.pipeline.process` on it and logs to rerun:
 ``marks``, ``status``
     the operator's marks and the monitor's own messages (e.g. when the chain falls behind).
 
-When the chain falls behind by more than ``max_lag_frames`` frames it processes only the
-newest frame and skips the rest (every N-th frame), and says so on the console and in
-``status``; the capture on disk is complete regardless.
+The frames waiting are processed in one call of the chain (its set-up cost is per call).
+When more than ``max_lag_frames`` frames wait, it processes only the newest
+``max_lag_frames`` and skips the older ones, and says so on the console and in ``status``;
+the capture on disk is complete regardless.
 
 Marks: a key press (``1``..``9``: interferer k on; ``n``: the next interferer on; ``0``: all
 off) or a line in a marks file (``[FRAME] on K [K ...]``, ``[FRAME] off K``, ``[FRAME] alloff``;
@@ -247,14 +248,16 @@ class KeyReader:
 
 # --- scheduling ------------------------------------------------------------------------------
 def frames_to_process(next_frame: int, ready: int, max_lag_frames: int) -> tuple[list[int], int]:
-    """Which of the ready frames ``next_frame..ready-1`` to process now, and how many are
-    skipped: all of them while at most ``max_lag_frames`` wait, else only the newest."""
+    """Which of the ready frames ``next_frame..ready-1`` to process now (one batch), and how
+    many are skipped: all of them while at most ``max_lag_frames`` wait, else the newest
+    ``max_lag_frames`` (at least one), the older ones skipped."""
     waiting = ready - next_frame
     if waiting <= 0:
         return [], 0
     if waiting <= max_lag_frames:
         return list(range(next_frame, ready)), 0
-    return [ready - 1], waiting - 1
+    keep = max(1, max_lag_frames)
+    return list(range(ready - keep, ready)), waiting - keep
 
 
 # --- the monitor -----------------------------------------------------------------------------
@@ -520,8 +523,8 @@ class LiveMonitor:
                 if skipped:
                     self.summary.frames_skipped += skipped
                     self._say(
-                        f"chain behind by {skipped + 1} frames: processing frame {todo[-1]} only "
-                        f"(every {skipped + 1}-th frame for now; the capture keeps every frame)"
+                        f"chain behind by {skipped + len(todo)} frames: skipping {skipped}, processing "
+                        f"frames {todo[0]}..{todo[-1]} (the capture keeps every frame)"
                     )
                 t = time.perf_counter()
                 self._process_frames(todo, holes)

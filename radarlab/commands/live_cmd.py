@@ -89,8 +89,8 @@ def _address(text: str, default_port: int, what: str) -> tuple[str, int]:
 )
 @click.option("--keys/--no-keys", default=True, show_default=True, help="Marks by key press (1-9, n, 0).")
 @click.option(
-    "--max-lag", "max_lag_frames", type=click.IntRange(min=0), default=2, show_default=True,
-    help="Frames the chain may fall behind before it processes only the newest.",
+    "--max-lag", "max_lag_frames", type=click.IntRange(min=0), default=8, show_default=True,
+    help="Frames the chain may fall behind; past that it processes the newest this many, skipping older.",
 )  # fmt: skip
 @json_option
 def live(

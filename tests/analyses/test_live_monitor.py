@@ -173,7 +173,8 @@ def test_stop_request_midstream_finalises_and_leaves_no_thread(tmp_path):
 def test_scheduler_processes_every_frame_or_only_the_newest():
     assert frames_to_process(5, 7, 2) == ([5, 6], 0)
     assert frames_to_process(5, 5, 2) == ([], 0)
-    assert frames_to_process(5, 10, 2) == ([9], 4)
+    assert frames_to_process(5, 10, 2) == ([8, 9], 3)
+    assert frames_to_process(5, 10, 0) == ([9], 4)
 
 
 def test_marks_from_lines_and_keys():
@@ -243,3 +244,30 @@ def test_full_disk_ends_the_run_with_a_partial_session(tmp_path):
     n = got.sizes["frame"]
     assert n == size // int(got.attrs["frame_bytes"])
     np.testing.assert_array_equal(got["adc"].values, src["adc"].values[:n])
+
+
+def test_key_presses_are_read_from_a_terminal_and_the_terminal_restored():
+    import os
+    import termios
+
+    from analyses.live import KeyReader
+
+    master, slave = os.openpty()
+    stream = os.fdopen(slave, "rb", buffering=0)
+    before = termios.tcgetattr(slave)
+    keys = KeyReader(stream).start()
+    try:
+        os.write(master, b"3n0")
+        got: list[str] = []
+        for _ in range(200):  # bounded wait for the thread to read them
+            got += keys.take()
+            if len(got) >= 3:
+                break
+            threading.Event().wait(0.01)
+    finally:
+        keys.stop()
+    assert got == ["3", "n", "0"]
+    assert termios.tcgetattr(slave) == before
+    assert not keys._thread.is_alive()
+    stream.close()
+    os.close(master)
