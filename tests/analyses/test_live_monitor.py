@@ -147,15 +147,21 @@ def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
     assert logged.size == summary.frames_processed
 
 
-def test_stop_request_midstream_finalises_and_leaves_no_thread(tmp_path):
+def _monitor(out: Path, **options) -> LiveMonitor:
+    """A monitor of the field fixture's profile and set-up on an ephemeral loopback port."""
     cfg = LiveConfig(
         config=FIELD / "profile.cfg",
-        out_dir=tmp_path / "s",
+        out_dir=out,
         port=0,
         layout=LAYOUT,
         setup=FIELD / "session.toml",
+        **options,
     )
-    mon = LiveMonitor(cfg, echo=lambda s: None)
+    return LiveMonitor(cfg, echo=lambda s: None)
+
+
+def test_stop_request_midstream_finalises_and_leaves_no_thread(tmp_path):
+    mon = _monitor(tmp_path / "s")
     address = mon.start()
     before = {t.name for t in threading.enumerate()}
     sender = _feed(mon, address, stop_after=800)
@@ -218,15 +224,7 @@ def test_live_session_gives_the_compare_numbers_of_the_source(live_run):
 
 
 def test_full_disk_ends_the_run_with_a_partial_session(tmp_path):
-    cfg = LiveConfig(
-        config=FIELD / "profile.cfg",
-        out_dir=tmp_path / "s",
-        port=0,
-        layout=LAYOUT,
-        setup=FIELD / "session.toml",
-        quota_bytes=1_000_000,
-    )
-    mon = LiveMonitor(cfg, echo=lambda s: None)
+    mon = _monitor(tmp_path / "s", quota_bytes=1_000_000)
     sender = _feed(mon, mon.start())
     summary = mon.run()
     sender.join(10)
