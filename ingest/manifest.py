@@ -28,6 +28,7 @@ import xarray as xr
 from radarlab.errors import InputError, ManifestError
 from radarlab.session import (
     ENVIRONMENTS,
+    STEP_SOURCES,
     ActivationStep,
     Emulation,
     Interferer,
@@ -81,7 +82,7 @@ _INTERFERER_KEYS = {
     "name",
     "elevation_deg",
 }
-_ACTIVATION_KEYS = {"start_frame", "start_time_s", "active"}
+_ACTIVATION_KEYS = {"start_frame", "start_time_s", "active", "source"}
 
 
 def is_session(path: str | Path) -> bool:
@@ -350,6 +351,10 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
         unknown = [a for a in active if a not in known]
         if unknown:
             p.add(f"{key}.active", f"names unknown interferer id(s) {unknown} (known: {sorted(known)})")
+        source = st.get("source", "planned")
+        if source not in STEP_SOURCES:
+            p.add(f"{key}.source", f"must be one of {', '.join(STEP_SOURCES)}, got {source!r}")
+            source = "planned"
         has_f, has_t = "start_frame" in st, "start_time_s" in st
         if has_f == has_t:
             p.add(key, "give exactly one of start_frame or start_time_s")
@@ -359,11 +364,11 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
             if isinstance(sf, bool) or not isinstance(sf, int) or sf < 0:
                 p.add(f"{key}.start_frame", f"must be an integer >= 0, got {sf!r}")
                 continue
-            activation.append(ActivationStep(tuple(active), start_frame=sf))
+            activation.append(ActivationStep(tuple(active), start_frame=sf, source=source))
         else:
             ts = p.number(st, "start_time_s", key, minimum=0.0)
             if ts is not None:
-                activation.append(ActivationStep(tuple(active), start_time_s=ts))
+                activation.append(ActivationStep(tuple(active), start_time_s=ts, source=source))
     kinds = {s.start_frame is None for s in activation}
     if len(kinds) > 1:
         p.add("activation", "mixes start_frame and start_time_s; use one of them throughout")

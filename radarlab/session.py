@@ -25,6 +25,7 @@ from radarlab.waveform import Waveform
 
 __all__ = [
     "ENVIRONMENTS",
+    "STEP_SOURCES",
     "ActivationStep",
     "Emulation",
     "Interferer",
@@ -132,13 +133,20 @@ class Interferer(_PolarPosition):
         return float(field_range_m(self.emulates.range_m, self.erp_dbm, self.emulates.erp_dbm))
 
 
+#: Where an activation step came from: written in a plan, marked by the operator during a live
+#: capture, or proposed by the change-point detector on the noise floor.
+STEP_SOURCES = ("planned", "marked", "detected")
+
+
 @dataclass(frozen=True)
 class ActivationStep:
-    """From ``start_frame`` (or ``start_time_s``) on, exactly the interferers ``active`` are on."""
+    """From ``start_frame`` (or ``start_time_s``) on, exactly the interferers ``active`` are on;
+    ``source`` says how the step is known (:data:`STEP_SOURCES`)."""
 
     active: tuple[int, ...]
     start_frame: int | None = None
     start_time_s: float | None = None
+    source: str = "planned"
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,11 @@ def describe(ds: xr.Dataset, path: Path) -> dict[str, Any]:
 def activation_table(session: Session) -> list[dict[str, Any]]:
     """The session's activation plan as JSON-ready rows (start frame or time, active ids)."""
     return [
-        {"start_frame": s.start_frame, "start_time_s": s.start_time_s, "active": list(s.active)}
+        {
+            "start_frame": s.start_frame,
+            "start_time_s": s.start_time_s,
+            "active": list(s.active),
+            "source": s.source,
+        }
         for s in session.activation
     ]
