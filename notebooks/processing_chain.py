@@ -48,7 +48,7 @@ import numpy as np
 
 from radarlab.chain.fft import doppler_fft, range_fft
 from radarlab.chain.integrate import noncoherent_integration, to_db
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import is_adc
 from radarlab.viz.figures import noise_floor_figure, plot_map, signal_maps_figure, top_view_figure
 from radarlab.viz.maps import complete_frames, frame_maps, map_scales, pick_compare_frames
@@ -118,13 +118,16 @@ print("active interferers per frame:", ds["active_interferers"].values)
 # %% [markdown]
 # ## The whole run through the chain
 #
-# `process` works frame block by frame block (bounded memory) and returns the range–Doppler
-# maps, the noise floor per frame, the reference-target SNR and the CFAR detections.
+# `process` works frame block by frame block (bounded memory) and returns the data model: a
+# tree with the group `maps` (range–Doppler maps, the noise floor per frame, the
+# reference-target SNR) and the group `detections` (the CFAR detections, the same detection
+# dataset a radar's own log gives).
 # We use the noise floor to pick the two frames to compare: the first interference-free frame
 # and, among the frames with the most interferers on, the one they hit hardest.
 
 # %%
-result = process(ds, config, target_ranges_m=target_ranges_m)
+tree = process(ds, config, target_ranges_m=target_ranges_m)
+result, detections = tree["maps"].to_dataset(), tree["detections"].to_dataset()
 i_clean, i_hit = pick_compare_frames(
     ds["active_interferers"].values, result["noise_floor_db"].values, complete_frames(ds)
 )  # frames with lost chirps only as a last resort
@@ -223,11 +226,7 @@ noise_floor_figure(result)
 
 # %%
 snr = result["reference_snr_db"].values if "reference_snr_db" in result else None
-detections = detections_of(result)
-counts = np.bincount(
-    np.searchsorted(result["frame"].values, detections["detection_frame"].values),
-    minlength=result.sizes["frame"],
-)
+counts = detections["n_detections"].values
 for k, f in enumerate(result["frame"].values):
     ref = "" if snr is None else ", reference SNR " + ", ".join(f"{v:.1f} dB" for v in snr[k])
     print(

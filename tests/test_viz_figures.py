@@ -10,7 +10,7 @@ from _viz_synth import synth_adc
 from matplotlib.figure import Figure
 
 from ingest.session import parse_session
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.viz.figures import noise_floor_figure, signal_maps_figure, top_view_figure
 from radarlab.viz.maps import frame_maps, map_scales, pick_compare_frames
 
@@ -111,7 +111,7 @@ def test_top_view_figure(adc, tmp_path):
         },
         tmp_path / "session.toml",
     )
-    det = detections_of(process(ds, ChainConfig()))
+    det = process(ds, ChainConfig())["detections"].to_dataset()
     fig = top_view_figure(session, det, frames=[0], show_emulated=True)
     ax = fig.axes[0]
     by_label = {line.get_label(): line for line in ax.lines}

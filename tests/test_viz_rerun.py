@@ -10,7 +10,7 @@ from _viz_rrd import blueprint_views, images, open_store, points, scalars, table
 from _viz_synth import synth_adc
 
 from ingest.session import parse_session
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import detection_dataset
 from radarlab.viz.maps import colorize, display_array, frame_maps
 from radarlab.viz.rerun import ViewOptions, default_blueprint, log_dataset, select_frames, write_rrd
@@ -100,7 +100,7 @@ def test_logged_range_doppler_equals_chain(written):
     tbl = table(store, "/data/range_doppler_db")
     frames = tbl.column("frame").to_pylist()
     assert frames == [0, 2, 4]
-    chain = process(ds, ChainConfig(), target_ranges_m=[t.range_m for t in session.targets])
+    chain = process(ds, ChainConfig(), target_ranges_m=[t.range_m for t in session.targets])["maps"]
     for frame, logged in zip(frames, tensors(tbl)):
         expected = chain["range_doppler"].sel(frame=frame).values
         assert logged.dtype == np.float32 and logged.shape == expected.shape == (32, 64)
@@ -138,7 +138,7 @@ def test_images_and_detection_pixels(written):
     )
     assert sorted(np.round(maps.detections["range_m"].values / 5) * 5) == [10.0, 25.0]
     # the top view puts each detection at its range from the host: |(-y, -x)| = range
-    det = detections_of(process(ds.isel(frame=[2]), ChainConfig()))
+    det = process(ds.isel(frame=[2]), ChainConfig())["detections"].to_dataset()
     top = points(table(store, "/top_view/detections"))[2]
     np.testing.assert_allclose(
         np.sort(np.hypot(top[:, 0], top[:, 1])), np.sort(det["range_m"].values), rtol=1e-5

@@ -60,7 +60,7 @@ def test_view_rrd_json_on_session(session_dir, tmp_path):
     assert info["map_frames"] == [0, 1, 2, 3]
     _, store = open_store(out)
     ds = open_recording(session_dir)
-    chain = process(ds, ChainConfig(), target_ranges_m=[10.0])
+    chain = process(ds, ChainConfig(), target_ranges_m=[10.0])["maps"]
     nf = chain["noise_floor_db"].values
     assert (info["clean_frame"], info["interfered_frame"]) == (0, 2 + int(np.argmax(nf[2:])))
     logged = tensors(table(store, "/data/range_doppler_db"))
@@ -94,8 +94,8 @@ def test_view_with_mitigation(session_dir, tmp_path, capsys):
     assert main(["view", str(session_dir), "--rrd", str(out), "--mitigate", "ar"]) == 0
     _, store = open_store(out)
     ds = open_recording(session_dir)
-    mitigated = process(ds, ChainConfig(mitigation="ar"), target_ranges_m=[10.0])
-    plain = process(ds, ChainConfig(), target_ranges_m=[10.0])
+    mitigated = process(ds, ChainConfig(mitigation="ar"), target_ranges_m=[10.0])["maps"]
+    plain = process(ds, ChainConfig(), target_ranges_m=[10.0])["maps"]
     logged = tensors(table(store, "/data/range_doppler_db"))
     np.testing.assert_array_equal(logged[3], mitigated["range_doppler"].values[3])
     nf = scalars(table(store, "/series/db/noise_floor"))

@@ -71,7 +71,6 @@ distinct interferers.
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
@@ -82,8 +81,9 @@ import scipy.stats
 import xarray as xr
 from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.ndimage import maximum_filter1d
-from scipy.special import gammaincc, gammainccinv, gammaincinv
+from scipy.special import gammainccinv, gammaincinv
 
+from radarlab.chain.cfar import os_threshold_factor
 from radarlab.datasets import ADC_DIMS, waveform_of
 from radarlab.errors import InputError
 
@@ -172,42 +172,11 @@ def threshold_factor(n_channels: int, pfa: float, n_reference: int | None = None
     return _os_factor(int(n_channels), float(pfa), int(n_reference))
 
 
-@functools.lru_cache(maxsize=256)
 def _os_factor(n_channels: int, pfa: float, n_reference: int) -> float:
     # a power above T * level (T > 1) lies above the order statistic, which is then the
-    # (k+1)-th smallest of the other n-1 powers: its CDF value u ~ Beta(k + 1, n - 1 - k)
-    n_other = n_reference - 1
-    k = n_reference // 2
-    if n_channels == 1:
-        i = np.arange(k + 1, dtype=np.float64)
-
-        def log_pfa(t: float) -> float:
-            return float(np.sum(np.log((n_other - i) / (n_other - i + t))))
-    else:
-        a, b = k + 1.0, float(n_other - k)
-        mode = (a - 1.0) / (a + b - 2.0)
-
-        def log_pfa(t: float) -> float:
-            def integrand(u: float) -> float:
-                level = gammaincinv(n_channels, u)  # the reference power at CDF value u
-                return float(scipy.stats.beta.pdf(u, a, b) * gammaincc(n_channels, t * level))
-
-            val, _ = scipy.integrate.quad(
-                integrand,
-                0.0,
-                1.0,
-                points=[mode],
-                epsabs=0.0,
-                epsrel=1e-7,
-                limit=200,
-            )
-            return float(np.log(max(val, 1e-300)))
-
-    target = np.log(pfa)
-    hi = 2.0 * float(gammainccinv(n_channels, pfa) / gammaincinv(n_channels, 0.5))
-    while log_pfa(hi) > target:
-        hi *= 2.0
-    return float(scipy.optimize.brentq(lambda t: log_pfa(t) - target, 1e-9, hi, xtol=1e-9, rtol=1e-10))
+    # (k+1)-th smallest of the other n-1 powers: the OS-CFAR law of radarlab.chain.cfar with
+    # n-1 training cells, rank k+1 and n_channels looks (defined there once, cached there)
+    return os_threshold_factor(n_reference - 1, n_reference // 2 + 1, pfa, n_looks=n_channels)
 
 
 # --- runs of hits along fast time ----------------------------------------------------------

@@ -34,6 +34,7 @@ leading dims (e.g. frames) are independent.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -118,17 +119,24 @@ def os_pfa(alpha: float, n_train: int, rank: int, *, n_looks: int = 1) -> float:
 
 
 def os_threshold_factor(n_train: int, rank: int, pfa: float, *, n_looks: int = 1) -> float:
-    """OS-CFAR threshold factor: ``alpha`` with ``os_pfa(alpha, n_train, rank) == pfa``."""
+    """OS-CFAR threshold factor: ``alpha`` with ``os_pfa(alpha, n_train, rank) == pfa`` (the
+    one OS-CFAR false-alarm law of the project; :mod:`radarlab.chain.bursts` uses it too).
+    Cached."""
     pfa = _check_pfa(pfa)
     looks = _check_looks(n_looks)
     if isinstance(n_train, bool) or int(n_train) != n_train or n_train < 1:
         raise ValueError(f"n_train must be a positive integer, got {n_train!r}")
     if isinstance(rank, bool) or int(rank) != rank or not 1 <= rank <= n_train:
         raise ValueError(f"rank must be an integer in 1..{int(n_train)}, got {rank!r}")
+    return _os_threshold_factor(int(n_train), int(rank), pfa, looks)
+
+
+@functools.lru_cache(maxsize=1024)
+def _os_threshold_factor(n_train: int, rank: int, pfa: float, looks: int) -> float:
     target = math.log(pfa)
 
     def f(log_alpha: float) -> float:
-        p = os_pfa(math.exp(log_alpha), int(n_train), int(rank), n_looks=looks)
+        p = os_pfa(math.exp(log_alpha), n_train, rank, n_looks=looks)
         return (math.log(p) if p > 0 else -1e3) - target
 
     lo, hi = -20.0, 2.0
@@ -186,7 +194,9 @@ def _prepare(
                 f"CFAR window (guard {gi} + train {ti} each side = {span} cells) is larger "
                 f"than the map along axis {a} ({arr.shape[a]} cells); reduce guard/train"
             )
-    return arr.astype(np.float64, copy=False), ax, g, t, wraps
+    # float32 maps stay float32 (ndimage sums in double internally), anything else float64
+    dtype = np.float32 if arr.dtype == np.float32 else np.float64
+    return arr.astype(dtype, copy=False), ax, g, t, wraps
 
 
 def _box_sum(
@@ -195,9 +205,8 @@ def _box_sum(
     out = x
     for a, h, w in zip(axes, half, wraps):
         if h:
-            out = ndi.uniform_filter1d(out, 2 * h + 1, axis=a, mode="wrap" if w else "constant", cval=0.0) * (
-                2 * h + 1
-            )
+            out = ndi.uniform_filter1d(out, 2 * h + 1, axis=a, mode="wrap" if w else "constant", cval=0.0)
+            out *= 2 * h + 1  # a new array: the filter never returns its input
     return out
 
 
@@ -235,11 +244,20 @@ def training_variance_factor(
     """``F = sum_ij rho(o_i - o_j) / N`` over the N training cells of an interior CFAR window
     (``guard``/``train`` per axis, ``cell_correlation[a][lag]`` the power correlation along
     axis a, lag 0 first; lags beyond the array count as uncorrelated). 1 for independent
-    cells; the variance of the training sum is F times that of N independent cells."""
+    cells; the variance of the training sum is F times that of N independent cells. Cached:
+    it depends only on the window and the correlation, never on the map."""
     if not (len(guard) == len(train) == len(cell_correlation)):
         raise ValueError(
             f"cell_correlation needs one array per CFAR axis ({len(guard)}), got {len(cell_correlation)}"
         )
+    key = tuple(tuple(np.asarray(r, dtype=np.float64).ravel().tolist()) for r in cell_correlation)
+    return _variance_factor(tuple(int(g) for g in guard), tuple(int(t) for t in train), key)
+
+
+@functools.lru_cache(maxsize=128)
+def _variance_factor(
+    guard: tuple[int, ...], train: tuple[int, ...], cell_correlation: tuple[tuple[float, ...], ...]
+) -> float:
     mask = np.ones([2 * (g + t) + 1 for g, t in zip(guard, train)])
     mask[tuple(slice(t, t + 2 * g + 1) for g, t in zip(guard, train))] = 0.0
     # pairs of training cells at every offset (lags -span..span per axis)
@@ -287,13 +305,35 @@ def ca_cfar(
     arr, ax, g, t, wraps = _prepare(power, guard, train, axes, wrap)
     outer = _box_sum(arr, ax, tuple(gi + ti for gi, ti in zip(g, t)), wraps)
     inner = _box_sum(arr, ax, g, wraps)
-    counts = training_counts(arr.shape, ax, g, t, wraps)
     factor = 1.0 if cell_correlation is None else training_variance_factor(g, t, cell_correlation)
+    shape = tuple(n if i in ax else 1 for i, n in enumerate(arr.shape))
+    scale = _ca_scale(shape, ax, g, t, wraps, pfa, looks, factor, arr.dtype.str)
+    threshold = np.subtract(outer, inner, out=outer)
+    np.maximum(threshold, 0.0, out=threshold)
+    threshold *= scale
+    return arr > threshold, threshold
+
+
+@functools.lru_cache(maxsize=64)
+def _ca_scale(
+    shape: tuple[int, ...],
+    ax: tuple[int, ...],
+    g: tuple[int, ...],
+    t: tuple[int, ...],
+    wraps: tuple[bool, ...],
+    pfa: float,
+    looks: int,
+    factor: float,
+    dtype: str,
+) -> np.ndarray:
+    """``alpha(N) / N`` of every cell (broadcastable to the map; depends only on the CFAR
+    axes' lengths and the settings, so it is made once)."""
+    counts = training_counts(shape, ax, g, t, wraps)
     uniq, inverse = np.unique(counts, return_inverse=True)
     alpha = np.asarray(cfar_threshold_factor(uniq / factor, pfa, n_looks=looks))
-    alpha = alpha[inverse].reshape(counts.shape)
-    threshold = np.maximum(outer - inner, 0.0) * (alpha / counts)
-    return arr > threshold, threshold
+    out = (alpha[inverse].reshape(counts.shape) / counts).astype(dtype)
+    out.flags.writeable = False
+    return out
 
 
 def os_cfar(

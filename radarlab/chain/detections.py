@@ -24,13 +24,15 @@ def detection_columns(
     noise_power: np.ndarray,
     cube: np.ndarray | None = None,
     doppler_index: np.ndarray | None = None,
+    channel_order: np.ndarray | None = None,
     angle_n_fft: int = 64,
     spacing_wavelengths: float = 0.5,
 ) -> dict[str, np.ndarray]:
     """Per-detection columns from plain arrays: ``rd_power`` and ``mask`` (frame, doppler,
     range), ``noise_power`` per frame (linear), optional complex ``cube`` (frame, doppler',
-    channel, range) whose Doppler row ``doppler_index[d]`` belongs to map row ``d`` (channels
-    in virtual-array order) for the azimuth. Returns the frame *position*, range_m,
+    channel, range) whose Doppler row ``doppler_index[d]`` belongs to map row ``d`` for the
+    azimuth, its channels in virtual-array order or put in it by ``channel_order`` (only the
+    detected cells' snapshots are reordered, not the cube). Returns the frame *position*, range_m,
     velocity_mps, azimuth_deg, snr_db, power_db and noise_db of every detected cell."""
     f, d, r = np.nonzero(mask)
     power = rd_power[f, d, r].astype(np.float64)
@@ -41,6 +43,8 @@ def detection_columns(
     if cube is not None and cube.shape[2] > 1 and f.size:
         rows = d if doppler_index is None else doppler_index[d]
         snapshots = cube[f, rows, :, r]  # (n_det, channel)
+        if channel_order is not None:
+            snapshots = snapshots[:, channel_order]
         spec = np.abs(
             angle_fft(snapshots, n_fft=angle_n_fft, spacing_wavelengths=spacing_wavelengths, axis=-1)
         )

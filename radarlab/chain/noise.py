@@ -163,11 +163,17 @@ def noise_floor_db(
         edge_fraction=edge_fraction,
     )
     lead = [d for d in rd_power.dims if d not in ("doppler", "range")]
-    arr = np.asarray(rd_power.transpose(*lead, "doppler", "range").values, dtype=np.float64)
-    cells = arr[..., mask.values]
+    arr = np.asarray(rd_power.transpose(*lead, "doppler", "range").values)
+    if arr.dtype.kind != "f":
+        arr = arr.astype(np.float64)
+    cells = arr[..., mask.values]  # in the map's own dtype: one copy of the noise cells only
     if not np.all(np.isfinite(cells)):
         raise ValueError("rd_power contains NaN or infinite values in the noise cells")
-    value = _reduce(cells, method, trim) / estimator_bias(method, looks, trim)
+    if method == "mean":  # float64 accumulation, as for a float64 map
+        level = cells.mean(axis=-1, dtype=np.float64)
+    else:
+        level = _reduce(cells.astype(np.float64, copy=False), method, trim)
+    value = level / estimator_bias(method, looks, trim)
     with np.errstate(divide="ignore"):
         db = 10.0 * np.log10(value)
     coords = {k: v for k, v in rd_power.coords.items() if set(v.dims) <= set(lead)}
@@ -232,14 +238,14 @@ def reference_snr_db(
         noise_kwargs.setdefault("exclude_range_m", tuple(ranges))
         noise_floor_db = _noise_floor(rd_power, **noise_kwargs)
     lead = [d for d in rd_power.dims if d not in ("doppler", "range")]
-    arr = np.asarray(rd_power.transpose(*lead, "doppler", "range").values, dtype=np.float64)
+    arr = np.asarray(rd_power.transpose(*lead, "doppler", "range").values)
     bins = _doppler_bins(rd_power)
     dsel = np.ones(bins.size, bool) if doppler_bins is None else np.abs(bins) <= int(doppler_bins)
     peaks = []
     for rr in ranges:
         k = int(np.argmin(np.abs(r - rr)))
         lo, hi = max(0, k - int(search_bins)), min(r.size, k + int(search_bins) + 1)
-        peaks.append(arr[..., dsel, lo:hi].max(axis=(-2, -1)))
+        peaks.append(arr[..., dsel, lo:hi].max(axis=(-2, -1)).astype(np.float64))
     peak = np.stack(peaks, axis=-1)
     floor = np.asarray(noise_floor_db.values, dtype=np.float64)[..., None]
     snr = 10.0 * np.log10(peak) - floor

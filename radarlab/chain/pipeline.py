@@ -1,43 +1,66 @@
 """The processing chain end to end: ADC dataset -> range-Doppler maps, noise floor per frame,
-reference-target SNR and a detection list, in ONE dataset.
+reference-target SNR and a detection list, as the data model's result tree
+(:mod:`radarlab.chain.result`: groups ``/maps`` and ``/detections``).
 
 The work goes frame block by frame block: each block of the (possibly lazy, dask- or
 backend-array-backed) ``adc`` is read, optionally mitigated
 (:func:`radarlab.chain.mitigation.mitigate`), windowed (range and Doppler windows applied in one
 pass), range- and Doppler-transformed with scipy.fft, integrated non-coherently over channels,
-and reduced to the map, the noise floor and the detections. Peak memory is one block's cube
-plus the output maps (float32 (frame, doppler, range)); the input cube is never loaded whole.
+and reduced to the map, the noise floor and the detections (:func:`process_block`: arrays in,
+arrays out). What depends only on the shapes, the windows and the settings (windows, cell
+correlation, CFAR factors, noise cells) is made once per call (:class:`ChainPlan`) and the
+costly parts are cached across calls.
+
+:func:`process` keeps the blocks in memory and returns the tree; :func:`process_to_netcdf`
+streams them to a file as they go (memory: about one block, whatever the capture length),
+locally or on a dask.distributed cluster.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import pickle
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.fft
 import xarray as xr
 
+from radarlab.chain.angle import virtual_order
 from radarlab.chain.cfar import ca_cfar, os_cfar
-from radarlab.chain.detections import detection_columns, detections_from_columns
-from radarlab.chain.fft import doppler_axis_mps, range_axis_m, scaled_window
+from radarlab.chain.detections import detection_columns
+from radarlab.chain.fft import apply_fft, doppler_axis_mps, range_axis_m, scaled_window
 from radarlab.chain.noise import NOISE_METHODS, noise_floor_db, reference_snr_db
 from radarlab.chain.peaks import group_peaks
+from radarlab.chain.result import (
+    DETECTION_COLUMNS,
+    BlockResult,
+    ProcessedHeader,
+    ProcessedWriter,
+    assemble,
+    open_processed,
+)
 from radarlab.chain.threshold import calibrate_fixed_threshold
 from radarlab.chain.windows import cell_power_correlation
-from radarlab.datasets import validate_adc, validate_detections, validate_maps, waveform_of
+from radarlab.datasets import validate_adc, waveform_of
 from radarlab.waveform import Waveform
 
 __all__ = [
-    "DETECTION_RENAMES",
     "DETECTORS",
     "ChainConfig",
-    "detections_of",
+    "ChainPlan",
     "map_cell_correlation",
+    "open_processed",
+    "plan_chain",
     "process",
+    "process_block",
+    "process_to_netcdf",
     "range_doppler_block",
 ]
 
@@ -132,17 +155,19 @@ def range_doppler_block(
     n_range: int,
     two_sided: bool = False,
     workers: int = -1,
+    window_2d: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Range and Doppler FFT of a (frame, chirp, channel, sample) complex64 block.
 
-    Both windows are applied in one pass (float32), then ``scipy.fft`` along samples (the
-    contiguous axis) and along chirps, in place (``workers``: scipy.fft threads; -1 = all
-    CPUs, 1 when the caller already runs one process per core, e.g. dask workers). Returns
-    ``(cube, power)``: the complex cube (frame, doppler, channel, range) in FFT order along
-    Doppler (not shifted) and the channel-integrated power (frame, doppler, range), float32,
-    fft-shifted along Doppler.
+    Both windows are applied in one pass (float32; ``window_2d`` is their (chirp, 1, sample)
+    product when the caller has it already), then ``scipy.fft`` along samples (the contiguous
+    axis) and along chirps, in place (``workers``: scipy.fft threads; -1 = all CPUs, 1 when the
+    caller already runs one process per core, e.g. dask workers). Returns ``(cube, power)``:
+    the complex cube (frame, doppler, channel, range) in FFT order along Doppler (not shifted)
+    and the channel-integrated power (frame, doppler, range), float32, fft-shifted along
+    Doppler, in the input's power unit (noise-scaled windows: noise reads its power per sample).
     """
-    w2 = (w_doppler[:, None, None] * w_range[None, None, :]).astype(np.float32)
+    w2 = window_2d if window_2d is not None else _window_2d(w_doppler, w_range)
     spec = np.multiply(x, w2[None], dtype=np.complex64)
     spec = scipy.fft.fft(spec, n=range_n_fft, axis=-1, workers=workers, overwrite_x=True)
     if two_sided:
@@ -155,6 +180,10 @@ def range_doppler_block(
     power = np.einsum("fdcr,fdcr->fdr", flat, flat)
     power = power.reshape(*power.shape[:-1], -1, 2).sum(axis=-1) / np.float32(spec.shape[2])
     return spec, scipy.fft.fftshift(power, axes=1)
+
+
+def _window_2d(w_doppler: np.ndarray, w_range: np.ndarray) -> np.ndarray:
+    return (w_doppler[:, None, None] * w_range[None, None, :]).astype(np.float32)
 
 
 def _frame_selection(n_frame: int, frames: Any) -> np.ndarray:
@@ -188,9 +217,11 @@ def _blocks(positions: np.ndarray, block: int) -> Iterator[np.ndarray]:
             yield run[i : i + block]
 
 
-def _default_block(ds: xr.Dataset, frame_bytes: int) -> int:
+def _default_block(ds: xr.Dataset, frame_bytes: int, budget_bytes: int = 0) -> int:
+    """Frames per block: ``budget_bytes`` (default :data:`BLOCK_BYTES`) of cube, rounded to
+    whole dask chunks of ``adc`` when it has them."""
     chunks = ds["adc"].chunks
-    by_budget = max(1, BLOCK_BYTES // max(1, frame_bytes))
+    by_budget = max(1, (budget_bytes or BLOCK_BYTES) // max(1, frame_bytes))
     if chunks:
         chunk = int(chunks[0][0])
         return max(1, (by_budget // chunk) * chunk) if by_budget >= chunk else chunk
@@ -212,6 +243,149 @@ def map_cell_correlation(
     return (
         cell_power_correlation(doppler_window, doppler_n_fft, int(2 * (g[0] + t[0]))),
         cell_power_correlation(range_window, range_n_fft, int(2 * (g[1] + t[1]))),
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _windows(
+    range_window: str,
+    doppler_window: str,
+    sidelobe_db: float,
+    n_sample: int,
+    n_chirp: int,
+    range_n_fft: int,
+    doppler_n_fft: int,
+    guard: tuple[int, int],
+    train: tuple[int, int],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """(range window, Doppler window, their (chirp, 1, sample) product, cell correlation by
+    lag (doppler, range)): depends only on names, lengths and the CFAR span; read-only."""
+    w_r = scaled_window(range_window, n_sample, sidelobe_db=sidelobe_db)
+    w_d = scaled_window(doppler_window, n_chirp, sidelobe_db=sidelobe_db)
+    w2 = _window_2d(w_d, w_r)
+    corr = map_cell_correlation(w_d, w_r, doppler_n_fft, range_n_fft, guard, train)
+    for arr in (w_r, w_d, w2, *corr):
+        arr.flags.writeable = False
+    return w_r, w_d, w2, corr
+
+
+@dataclass(frozen=True, eq=False)
+class ChainPlan:
+    """What the chain needs that depends only on the cube's shape, the waveform and the
+    settings: made once per :func:`process` call (the costly parts cached across calls), and
+    sent once to each worker of a cluster.
+
+    Windows are float32 and noise-scaled; ``range_m`` in m, ``velocity_mps`` in m/s (centred),
+    ``doppler_bins`` the centred Doppler bin numbers, ``unshift[d]`` the FFT-order cube row of
+    map row ``d``, ``channel_order`` the channels in virtual-array order (for the azimuth of the
+    detections only), ``target_ranges_m`` in m, ``fft_workers`` the scipy.fft threads.
+    """
+
+    config: ChainConfig
+    n_chirp: int
+    n_channel: int
+    n_sample: int
+    range_n_fft: int
+    doppler_n_fft: int
+    window_range: np.ndarray
+    window_doppler: np.ndarray
+    window_2d: np.ndarray
+    correlation: tuple[np.ndarray, np.ndarray]
+    range_m: np.ndarray
+    velocity_mps: np.ndarray
+    doppler_bins: np.ndarray
+    unshift: np.ndarray
+    channel_order: np.ndarray
+    target_ranges_m: tuple[float, ...] | None = None
+    keep_range_profile: bool = False
+    fft_workers: int = -1
+
+    @property
+    def n_range(self) -> int:
+        """Range bins of the maps."""
+        return int(self.range_m.size)
+
+    @property
+    def n_looks(self) -> int:
+        """Channels integrated non-coherently (the CFAR's and the noise floor's looks)."""
+        return self.n_channel
+
+    @functools.cached_property
+    def map_coords(self) -> dict[str, Any]:
+        """The coords of a (frame, doppler, range) power map of this plan."""
+        return {
+            "doppler": ("doppler", self.doppler_bins),
+            "velocity_mps": ("doppler", self.velocity_mps),
+            "range_m": ("range", self.range_m),
+        }
+
+    @functools.cached_property
+    def noise_kw(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`noise_floor_db` (targets and configured ranges excluded)."""
+        cfg = self.config
+        return {
+            "method": cfg.noise_method,
+            "exclude_range_m": tuple(cfg.exclude_range_m) + tuple(self.target_ranges_m or ()),
+            "guard_m": cfg.exclude_guard_m,
+            "exclude_zero_doppler_bins": cfg.exclude_zero_doppler_bins,
+            "edge_fraction": cfg.edge_fraction,
+        }
+
+
+def plan_chain(
+    ds: xr.Dataset,
+    config: ChainConfig | None = None,
+    *,
+    target_ranges_m: Sequence[float] | None = None,
+    keep_range_profile: bool = False,
+    waveform: Waveform | None = None,
+) -> ChainPlan:
+    """The :class:`ChainPlan` of an ADC dataset (validated) with ``config``. Raises ValueError
+    naming the setting when the FFT lengths or the CFAR window do not fit the cube."""
+    cfg = config or ChainConfig()
+    if not isinstance(ds, xr.Dataset):
+        raise ValueError(f"ds must be an ADC xarray.Dataset, got {type(ds).__name__}")
+    validate_adc(ds)
+    wf = waveform or waveform_of(ds)
+    adc = ds["adc"]
+    n_chirp, n_channel, n_sample = (int(adc.sizes[d]) for d in ("chirp", "channel", "sample"))
+    rng_nfft = cfg.range_n_fft or n_sample
+    dop_nfft = cfg.doppler_n_fft or n_chirp
+    if rng_nfft < n_sample:
+        raise ValueError(f"range_n_fft ({rng_nfft}) must be >= n_samples ({n_sample})")
+    if dop_nfft < n_chirp:
+        raise ValueError(f"doppler_n_fft ({dop_nfft}) must be >= the chirps per frame ({n_chirp})")
+    w_r, w_d, w2, corr = _windows(
+        cfg.range_window,
+        cfg.doppler_window,
+        float(cfg.sidelobe_db),
+        n_sample,
+        n_chirp,
+        rng_nfft,
+        dop_nfft,
+        cfg.guard,
+        cfg.train,
+    )
+    t_chirp = np.asarray(ds["chirp_time_s"].values, dtype=np.float64)
+    chirp_period = float(t_chirp[1] - t_chirp[0]) if n_chirp > 1 else wf.doppler_period_s
+    return ChainPlan(
+        config=cfg,
+        n_chirp=n_chirp,
+        n_channel=n_channel,
+        n_sample=n_sample,
+        range_n_fft=rng_nfft,
+        doppler_n_fft=dop_nfft,
+        window_range=w_r,
+        window_doppler=w_d,
+        window_2d=w2,
+        correlation=corr,
+        range_m=range_axis_m(wf, rng_nfft, two_sided=cfg.two_sided),
+        velocity_mps=doppler_axis_mps(dop_nfft, chirp_period, wf.wavelength_m),
+        doppler_bins=scipy.fft.fftshift(scipy.fft.fftfreq(dop_nfft, 1.0 / dop_nfft)).astype(np.int64),
+        unshift=scipy.fft.fftshift(np.arange(dop_nfft)),
+        channel_order=virtual_order(adc),
+        target_ranges_m=None if target_ranges_m is None else tuple(float(r) for r in target_ranges_m),
+        keep_range_profile=bool(keep_range_profile),
     )
 
 
@@ -250,208 +424,101 @@ def _detect(
     return mask
 
 
-def process(
-    ds: xr.Dataset,
-    config: ChainConfig | None = None,
+def process_block(
+    x: np.ndarray,
+    plan: ChainPlan,
     *,
-    frames: Any = None,
-    target_ranges_m: Sequence[float] | None = None,
-    keep_range_profile: bool = False,
-    progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
-    waveform: Waveform | None = None,
-) -> xr.Dataset:
-    """Run the chain on an ADC dataset; return one dataset with ``range_doppler`` (frame,
-    doppler, range; dB, float32), ``noise_floor_db`` (frame), ``reference_snr_db`` (frame,
-    target; when ``target_ranges_m`` is given) and the detection variables on dim
-    ``detection``. The detections' ``range_m`` / ``velocity_mps`` are stored as
-    ``detection_range_m`` / ``detection_velocity_mps`` because the plain names are the maps'
-    coordinates; :func:`detections_of` returns the detection dataset with its own names. The
-    result passes :func:`validate_maps`; ``detections_of(result)`` passes
-    :func:`validate_detections`. Detection ``snr_db`` is over the frame's noise floor; the CFAR
-    uses ``n_looks`` = the number of channels integrated.
-
-    ``frames``: a slice, ``(start, stop)`` or frame positions. ``keep_range_profile`` also
-    returns the complex ``range_profile`` (frame, chirp, channel, range; memory-heavy).
-    ``progress(iterable, n_blocks)`` wraps the block loop (e.g. a click progress bar).
-    """
-    cfg = config or ChainConfig()
-    if not isinstance(ds, xr.Dataset):
-        raise ValueError(f"ds must be an ADC xarray.Dataset, got {type(ds).__name__}")
-    validate_adc(ds)
-    wf = waveform or waveform_of(ds)
-    adc = ds["adc"]
-    n_frame, n_chirp, n_channel, n_sample = (
-        int(adc.sizes[d]) for d in ("frame", "chirp", "channel", "sample")
-    )
-    rng_nfft = cfg.range_n_fft or n_sample
-    dop_nfft = cfg.doppler_n_fft or n_chirp
-    if rng_nfft < n_sample:
-        raise ValueError(f"range_n_fft ({rng_nfft}) must be >= n_samples ({n_sample})")
-    if dop_nfft < n_chirp:
-        raise ValueError(f"doppler_n_fft ({dop_nfft}) must be >= the chirps per frame ({n_chirp})")
-    w_r = scaled_window(cfg.range_window, n_sample, sidelobe_db=cfg.sidelobe_db)
-    w_d = scaled_window(cfg.doppler_window, n_chirp, sidelobe_db=cfg.sidelobe_db)
-    correlation = map_cell_correlation(w_d, w_r, dop_nfft, rng_nfft, cfg.guard, cfg.train)
-    range_m = range_axis_m(wf, rng_nfft, two_sided=cfg.two_sided)
-    n_range = range_m.size
-    t_chirp = np.asarray(ds["chirp_time_s"].values, dtype=np.float64)
-    chirp_period = float(t_chirp[1] - t_chirp[0]) if n_chirp > 1 else wf.doppler_period_s
-    velocity = doppler_axis_mps(dop_nfft, chirp_period, wf.wavelength_m)
-    doppler_bins = scipy.fft.fftshift(scipy.fft.fftfreq(dop_nfft, 1.0 / dop_nfft)).astype(np.int64)
-    unshift = scipy.fft.fftshift(np.arange(dop_nfft))  # map row -> FFT-order row of the cube
-    order = np.argsort(
-        np.asarray(ds["tx"].values) * (int(ds["rx"].values.max()) + 1) + np.asarray(ds["rx"].values),
-        kind="stable",
-    )
-    n_looks = n_channel
-
-    positions = _frame_selection(n_frame, frames)
-    block = int(cfg.block_frames or _default_block(ds, n_chirp * n_channel * max(rng_nfft, n_sample) * 8))
-    blocks = list(_blocks(positions, block))
-    n_out = positions.size
-    rd_db = np.empty((n_out, dop_nfft, n_range), dtype=np.float32)
-    rp = np.empty((n_out, n_chirp, n_channel, n_range), dtype=np.complex64) if keep_range_profile else None
-    floors = np.empty(n_out)
-    ref_snr = np.empty((n_out, len(target_ranges_m))) if target_ranges_m is not None else None
-    det_cols: list[dict[str, np.ndarray]] = []
-    fixed_level = cfg.fixed_level_db
-    if cfg.detector == "fixed" and fixed_level is None and cfg.fixed_reference_db is not None:
-        fixed_level = calibrate_fixed_threshold(cfg.fixed_reference_db, cfg.fixed_margin_db)
-    exclude = tuple(cfg.exclude_range_m) + tuple(target_ranges_m or ())
-    noise_kw = {
-        "exclude_range_m": exclude,
-        "guard_m": cfg.exclude_guard_m,
-        "exclude_zero_doppler_bins": cfg.exclude_zero_doppler_bins,
-        "edge_fraction": cfg.edge_fraction,
-    }
-    map_coords = {
-        "doppler": ("doppler", doppler_bins),
-        "velocity_mps": ("doppler", velocity),
-        "range_m": ("range", range_m),
-    }
-    mitigate = None
-    if cfg.mitigation:
-        from radarlab.chain.mitigation import mitigate
-
-    out_pos = 0
-    iterator: Iterable[np.ndarray] = progress(blocks, len(blocks)) if progress else blocks
-    for idx in iterator:
-        a, b = int(idx[0]), int(idx[-1]) + 1
-        block_da = adc.isel(frame=slice(a, b))
-        if mitigate is not None:
-            block_da = mitigate(block_da, cfg.mitigation)
-        x = np.ascontiguousarray(np.asarray(block_da.values), dtype=np.complex64)
-        if rp is not None:
-            from radarlab.chain.fft import apply_fft
-
-            prof = apply_fft(
-                x, w_r, axis=-1, n_fft=rng_nfft, shift=cfg.two_sided, keep=None if cfg.two_sided else n_range
-            )
-            rp[out_pos : out_pos + x.shape[0]] = prof
-        cube, power = range_doppler_block(
+    start: int = 0,
+    fixed_level_db: float | None = None,
+    frame_numbers: Sequence[int] | None = None,
+) -> BlockResult:
+    """The chain on one (frame, chirp, channel, sample) complex64 block: maps (dB), noise floor
+    per frame (dB), reference SNR (dB over the floor), detections (SNR over the frame's floor;
+    the CFAR uses ``n_looks`` = channels integrated). ``start``: the block's output position;
+    ``fixed_level_db``: the fixed detector's level once known (else set here, see
+    :class:`ChainConfig`); ``frame_numbers`` name bad frames in errors."""
+    cfg = plan.config
+    x = np.ascontiguousarray(x, dtype=np.complex64)
+    n = x.shape[0]
+    profile = None
+    if plan.keep_range_profile:
+        profile = apply_fft(
             x,
-            w_r,
-            w_d,
-            range_n_fft=rng_nfft,
-            doppler_n_fft=dop_nfft,
-            n_range=n_range,
-            two_sided=cfg.two_sided,
+            plan.window_range,
+            axis=-1,
+            n_fft=plan.range_n_fft,
+            shift=cfg.two_sided,
+            keep=None if cfg.two_sided else plan.n_range,
         )
-        del x
-        if not np.all(np.isfinite(power)):
-            bad = a + int(np.nonzero(~np.isfinite(power).reshape(power.shape[0], -1).all(axis=1))[0][0])
-            raise ValueError(
-                f"adc frame {int(ds['frame'].values[bad])} contains NaN or infinite samples "
-                f"(repair or drop those frames with frames=)"
-            )
-        with np.errstate(divide="ignore"):
-            power_db = (10.0 * np.log10(np.maximum(power, np.finfo(np.float32).tiny))).astype(np.float32)
-        n = power.shape[0]
-        rd = xr.DataArray(
-            power,
-            dims=("frame", "doppler", "range"),
-            coords=map_coords,
-            attrs={"units": "1", "n_looks": n_looks},
+    cube, power = range_doppler_block(
+        x,
+        plan.window_range,
+        plan.window_doppler,
+        range_n_fft=plan.range_n_fft,
+        doppler_n_fft=plan.doppler_n_fft,
+        n_range=plan.n_range,
+        two_sided=cfg.two_sided,
+        workers=plan.fft_workers,
+        window_2d=plan.window_2d,
+    )
+    if not np.isfinite(power).all():
+        bad = int(np.nonzero(~np.isfinite(power).reshape(n, -1).all(axis=1))[0][0])
+        name = int(frame_numbers[bad]) if frame_numbers is not None else start + bad
+        raise ValueError(
+            f"adc frame {name} contains NaN or infinite samples (repair or drop those frames with frames=)"
         )
-        floor = noise_floor_db(rd, method=cfg.noise_method, **noise_kw).values
-        if cfg.detector == "fixed" and fixed_level is None:
-            fixed_level = calibrate_fixed_threshold(floor[0], cfg.fixed_margin_db)
-        mask = _detect(power, power_db, cfg, n_looks, fixed_level, correlation)
-        if cfg.group_peaks and mask.any():
-            mask = group_peaks(mask, power)
-        cols = (
-            detection_columns(
-                power,
-                mask,
-                range_m=range_m,
-                velocity_mps=velocity,
-                noise_power=10.0 ** (floor / 10.0),
-                cube=cube[:, :, order, :],
-                doppler_index=unshift,
-                angle_n_fft=cfg.angle_n_fft,
-                spacing_wavelengths=cfg.spacing_wavelengths,
-            )
-            if mask.any()
-            else None
-        )
-        if cols is not None:
-            cols["frame_pos"] = cols["frame_pos"] + out_pos
-            det_cols.append(cols)
-        if ref_snr is not None:
-            ref_snr[out_pos : out_pos + n] = reference_snr_db(
-                rd, target_ranges_m, noise_floor_db=xr.DataArray(floor, dims=("frame",))
-            ).values
-        rd_db[out_pos : out_pos + n] = power_db
-        floors[out_pos : out_pos + n] = floor
-        out_pos += n
-        del cube
-    return _assemble(
-        ds,
-        wf,
-        cfg,
-        positions,
-        rd_db,
-        floors,
-        ref_snr,
-        target_ranges_m,
-        det_cols,
-        rp,
-        map_coords,
-        doppler_bins,
-        n_looks,
-        fixed_level,
-        correlation,
+    power_db = np.maximum(power, np.finfo(np.float32).tiny)
+    np.log10(power_db, out=power_db)
+    power_db *= np.float32(10.0)
+    rd = xr.DataArray(
+        power,
+        dims=("frame", "doppler", "range"),
+        coords=plan.map_coords,
+        attrs={"units": "1", "n_looks": plan.n_looks},
+    )
+    floor = np.asarray(noise_floor_db(rd, **plan.noise_kw).values, dtype=np.float64)
+    level = fixed_level_db
+    if cfg.detector == "fixed" and level is None:
+        if cfg.fixed_level_db is not None:
+            level = float(cfg.fixed_level_db)
+        elif cfg.fixed_reference_db is not None:
+            level = calibrate_fixed_threshold(cfg.fixed_reference_db, cfg.fixed_margin_db)
+        else:
+            level = calibrate_fixed_threshold(floor[0], cfg.fixed_margin_db)
+    mask = _detect(power, power_db, cfg, plan.n_looks, level, plan.correlation)
+    if cfg.group_peaks and mask.any():
+        mask = group_peaks(mask, power)
+    cols = detection_columns(
+        power,
+        mask,
+        range_m=plan.range_m,
+        velocity_mps=plan.velocity_mps,
+        noise_power=10.0 ** (floor / 10.0),
+        cube=cube,
+        doppler_index=plan.unshift,
+        channel_order=plan.channel_order,
+        angle_n_fft=cfg.angle_n_fft,
+        spacing_wavelengths=cfg.spacing_wavelengths,
+    )
+    del cube
+    snr = None
+    if plan.target_ranges_m is not None:
+        snr = reference_snr_db(
+            rd, plan.target_ranges_m, noise_floor_db=xr.DataArray(floor, dims=("frame",))
+        ).values
+    return BlockResult(
+        start=start,
+        range_doppler_db=power_db,
+        noise_floor_db=floor,
+        reference_snr_db=snr,
+        detections={k: cols[k] for k in DETECTION_COLUMNS},
+        range_profile=profile,
+        fixed_level_db=level if cfg.detector == "fixed" else None,
     )
 
 
-def _assemble(
-    ds: xr.Dataset,
-    wf: Waveform,
-    cfg: ChainConfig,
-    positions: np.ndarray,
-    rd_db: np.ndarray,
-    floors: np.ndarray,
-    ref_snr: np.ndarray | None,
-    target_ranges_m: Sequence[float] | None,
-    det_cols: list[dict[str, np.ndarray]],
-    rp: np.ndarray | None,
-    map_coords: dict[str, Any],
-    doppler_bins: np.ndarray,
-    n_looks: int,
-    fixed_level: float | None,
-    correlation: tuple[np.ndarray, np.ndarray],
-) -> xr.Dataset:
-    sel = ds.isel(frame=positions)
-    frame = np.asarray(sel["frame"].values)
-    ft = np.asarray(sel["frame_time_s"].values, dtype=np.float64)
-    act = np.asarray(sel["active_interferers"].values)
-    keys = ("frame_pos", "range_m", "velocity_mps", "azimuth_deg", "snr_db", "power_db", "noise_db")
-    cols = {
-        k: np.concatenate([c[k] for c in det_cols])
-        if det_cols
-        else np.zeros(0, np.int64 if k == "frame_pos" else np.float64)
-        for k in keys
-    }
+def _header(ds: xr.Dataset, plan: ChainPlan, positions: np.ndarray, wf: Waveform) -> ProcessedHeader:
+    cfg = plan.config
     attrs = {
         **wf.to_attrs(),
         "radar": ds.attrs.get("radar", "A"),
@@ -462,116 +529,203 @@ def _assemble(
         "detector": cfg.detector,
         "pfa": float(cfg.pfa),
         "noise_method": cfg.noise_method,
-        "n_looks_count": int(n_looks),
+        "n_looks_count": int(plan.n_looks),
     }
-    if fixed_level is not None:
-        attrs["fixed_level_db"] = float(fixed_level)
-    det = detections_from_columns(
-        cols,
-        frame=frame,
-        frame_time_s=ft,
-        active_interferers=act,
-        radar=attrs["radar"],
-        source=attrs["source"],
-        format=attrs["format"],
-        source_files=attrs["source_files"],
+    if cfg.fixed_level_db is not None:
+        attrs["fixed_level_db"] = float(cfg.fixed_level_db)
+    profile_coords = None
+    if plan.keep_range_profile:
+        profile_coords = {
+            key: ds[key].variable.load() for key in ("chirp", "chirp_time_s", "channel", "tx", "rx")
+        }
+    det_attrs = {k: attrs[k] for k in ("radar", "source", "format", "source_files", "detector", "pfa")}
+    return ProcessedHeader(
+        frame=np.asarray(ds["frame"].values)[positions],
+        frame_time_s=np.asarray(ds["frame_time_s"].values, dtype=np.float64)[positions],
+        active_interferers=np.asarray(ds["active_interferers"].values)[positions],
+        doppler_bins=plan.doppler_bins,
+        velocity_mps=plan.velocity_mps,
+        range_m=plan.range_m,
+        target_ranges_m=plan.target_ranges_m,
+        cell_correlation=plan.correlation,
+        noise_method=cfg.noise_method,
+        attrs=attrs,
+        detection_attrs=det_attrs,
+        profile_coords=profile_coords,
+        n_chirp=plan.n_chirp,
+        n_channel=plan.n_channel,
     )
-    data_vars: dict[str, Any] = {
-        "range_doppler": (
-            ("frame", "doppler", "range"),
-            rd_db,
-            {
-                "units": "dB",
-                "long_name": "range-Doppler power, channels integrated",
-                "comment": "noise-scaled windows: noise cells read the input noise power per sample",
-                # power correlation of cells by lag (lag 0 first), what a CFAR on this map needs
-                "cell_correlation_doppler": np.asarray(correlation[0], dtype=np.float64),
-                "cell_correlation_range": np.asarray(correlation[1], dtype=np.float64),
-            },
-        ),
-        "noise_floor_db": (
-            ("frame",),
-            floors,
-            {"units": "dB", "long_name": "noise floor", "method": cfg.noise_method},
-        ),
-    }
-    coords: dict[str, Any] = {
-        "doppler": ("doppler", doppler_bins, {"units": "1", "long_name": "Doppler bin (0 = zero velocity)"}),
-        "velocity_mps": (
-            "doppler",
-            map_coords["velocity_mps"][1],
-            {"units": "m/s", "long_name": "radial velocity", "comment": "positive = receding"},
-        ),
-        "range": ("range", np.arange(rd_db.shape[2]), {"units": "1", "long_name": "range bin"}),
-        "range_m": ("range", map_coords["range_m"][1], {"units": "m", "long_name": "range"}),
-    }
-    if ref_snr is not None:
-        data_vars["reference_snr_db"] = (
-            ("frame", "target"),
-            ref_snr,
-            {"units": "dB", "long_name": "reference target SNR over the noise floor"},
-        )
-        coords["target"] = ("target", np.arange(len(target_ranges_m or ())), {"units": "1"})
-        coords["target_range_m"] = (
-            "target",
-            np.asarray(target_ranges_m, dtype=np.float64),
-            {"units": "m", "long_name": "reference target range"},
-        )
-    if rp is not None:
-        data_vars["range_profile"] = (
-            ("frame", "chirp", "channel", "range"),
-            rp,
-            {"units": "1", "long_name": "range FFT"},
-        )
-        for key in ("chirp", "chirp_time_s", "channel", "tx", "rx"):
-            coords[key] = ds[key].variable
-    maps = xr.Dataset(data_vars, coords=coords)
-    det = det.rename({k: v for k, v in DETECTION_RENAMES.items()})
-    out = xr.merge(
-        [
-            det,
-            maps.assign_coords(
-                frame=det["frame"],
-                frame_time_s=det["frame_time_s"],
-                active_interferers=det["active_interferers"],
-            ),
-        ],
-        compat="override",
-        join="exact",
-        combine_attrs="override",
+
+
+def _read_block(adc: xr.DataArray, a: int, b: int, mitigation: str | None) -> np.ndarray:
+    """Frames ``a:b`` of ``adc`` in memory (mitigated when asked), complex64."""
+    block = adc.isel(frame=slice(a, b))
+    if mitigation:
+        from radarlab.chain.mitigation import mitigate
+
+        block = mitigate(block, mitigation)
+    return np.ascontiguousarray(np.asarray(block.values), dtype=np.complex64)
+
+
+@dataclass(frozen=True)
+class _Run:
+    plan: ChainPlan
+    header: ProcessedHeader
+    specs: list[tuple[int, int, int]]  # (first frame position, stop position, output start)
+
+
+def _prepare_run(
+    ds: xr.Dataset,
+    config: ChainConfig | None,
+    frames: Any,
+    target_ranges_m: Sequence[float] | None,
+    keep_range_profile: bool,
+    waveform: Waveform | None,
+    block_bytes: int,
+) -> _Run:
+    plan = plan_chain(
+        ds, config, target_ranges_m=target_ranges_m, keep_range_profile=keep_range_profile, waveform=waveform
     )
-    out.attrs = attrs
-    validate_maps(out)
-    validate_detections(detections_of(out))
-    return out
+    wf = waveform or waveform_of(ds)
+    positions = _frame_selection(int(ds.sizes["frame"]), frames)
+    frame_bytes = plan.n_chirp * plan.n_channel * max(plan.range_n_fft, plan.n_sample) * 8
+    block = int(plan.config.block_frames or _default_block(ds, frame_bytes, block_bytes))
+    specs, out = [], 0
+    for idx in _blocks(positions, block):
+        specs.append((int(idx[0]), int(idx[-1]) + 1, out))
+        out += idx.size
+    return _Run(plan, _header(ds, plan, positions, wf), specs)
 
 
-#: detection columns whose names collide with the maps' coordinates (``range_m`` on ``range``,
-#: ``velocity_mps`` on ``doppler``) are stored under these names in the chain's result
-DETECTION_RENAMES = {"range_m": "detection_range_m", "velocity_mps": "detection_velocity_mps"}
+def _local_results(ds: xr.Dataset, run: _Run) -> Iterator[BlockResult]:
+    adc = ds["adc"]
+    frame_numbers = np.asarray(ds["frame"].values)
+    level = None
+    for a, b, start in run.specs:
+        x = _read_block(adc, a, b, run.plan.config.mitigation)
+        res = process_block(x, run.plan, start=start, fixed_level_db=level, frame_numbers=frame_numbers[a:b])
+        del x
+        level = res.fixed_level_db
+        yield res
 
 
-def detections_of(result: xr.Dataset) -> xr.Dataset:
-    """The detection dataset inside a :func:`process` result (the per-detection variables and
-    the per-frame coords, with ``detection_range_m`` / ``detection_velocity_mps`` named
-    ``range_m`` / ``velocity_mps`` again). Passes :func:`validate_detections`."""
-    back = {v: k for k, v in DETECTION_RENAMES.items()}
-    if any(name not in result.variables for name in back):
-        if (
-            "detection" in result.dims
-            and "range_m" in result.variables
-            and result["range_m"].dims == ("detection",)
-        ):
-            return validate_detections(result)
-        raise ValueError("result has no detection variables (expected the output of radarlab.chain.process)")
-    keep = [
-        name
-        for name, var in result.data_vars.items()
-        if var.dims in (("detection",), ("frame",)) and name != "noise_floor_db"
-    ]
-    det = result[keep]
-    det = det.drop_vars([c for c in det.coords if not set(det[c].dims) <= {"detection", "frame"}]).rename(
-        back
-    )
-    det.attrs = dict(result.attrs)
-    return validate_detections(det)
+def process(
+    ds: xr.Dataset,
+    config: ChainConfig | None = None,
+    *,
+    frames: Any = None,
+    target_ranges_m: Sequence[float] | None = None,
+    keep_range_profile: bool = False,
+    progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
+    waveform: Waveform | None = None,
+) -> xr.DataTree:
+    """Run the chain on an ADC dataset; return the result tree (:mod:`radarlab.chain.result`):
+    ``tree["maps"]`` with ``range_doppler`` (frame, doppler, range; dB, float32),
+    ``noise_floor_db`` (frame; dB), ``reference_snr_db`` (frame, target; dB over the floor,
+    when ``target_ranges_m`` in m is given); ``tree["detections"]``, the design's detection
+    dataset (:func:`radarlab.datasets.validate_detections`). Detection ``snr_db`` is over the
+    frame's noise floor; the CFAR uses ``n_looks`` = the number of channels integrated.
+
+    ``frames``: a slice, ``(start, stop)`` or frame positions. ``keep_range_profile`` also
+    returns the complex ``range_profile`` (frame, chirp, channel, range; memory-heavy) in
+    ``/maps``. ``progress(iterable, n_blocks)`` wraps the block loop (e.g. a progress bar).
+    Everything stays in memory: for long captures use :func:`process_to_netcdf`.
+    """
+    run = _prepare_run(ds, config, frames, target_ranges_m, keep_range_profile, waveform, BLOCK_BYTES)
+    results: Iterable[BlockResult] = _local_results(ds, run)
+    if progress is not None:
+        results = progress(results, len(run.specs))
+    return assemble(run.header, list(results))
+
+
+#: bytes of complex cube per block when streaming to a file (peak memory ~3 blocks)
+STREAM_BLOCK_BYTES = 64 * 2**20
+
+
+@functools.lru_cache(maxsize=2)
+def _opened(opener: bytes) -> xr.Dataset:
+    """The ADC dataset an opener gives, opened once per worker process."""
+    return pickle.loads(opener)()
+
+
+def _remote_block(
+    opener: bytes, a: int, b: int, start: int, plan: ChainPlan, level: float | None, frame_numbers: np.ndarray
+) -> BlockResult:
+    ds = _opened(opener)
+    x = _read_block(ds["adc"], a, b, plan.config.mitigation)
+    return process_block(x, plan, start=start, fixed_level_db=level, frame_numbers=frame_numbers)
+
+
+def _cluster_results(
+    ds: xr.Dataset, run: _Run, client: Any, opener: Callable[[], xr.Dataset], max_in_flight: int | None
+) -> Iterator[BlockResult]:
+    """Blocks processed on a dask.distributed cluster, yielded in order; at most
+    ``max_in_flight`` blocks (default: 2 per worker) are queued or held at a time."""
+    payload = pickle.dumps(opener)
+    n_workers = max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
+    limit = max(1, int(max_in_flight or 2 * n_workers))
+    (plan_future,) = client.scatter([run.plan], broadcast=True)
+    frame_numbers = np.asarray(ds["frame"].values)
+    level = None
+    pending: deque[Any] = deque()
+    specs = iter(run.specs)
+
+    def submit(spec: tuple[int, int, int]) -> None:
+        a, b, start = spec
+        pending.append(
+            client.submit(
+                _remote_block, payload, a, b, start, plan_future, level, frame_numbers[a:b], pure=False
+            )
+        )
+
+    if run.plan.config.detector == "fixed" and run.specs:
+        # the fixed level is set on the first frame, like a deployed radar: that block first
+        submit(next(specs))
+        first = pending.popleft().result()
+        level = first.fixed_level_db
+        yield first
+    for spec in specs:
+        submit(spec)
+        if len(pending) >= limit:
+            yield pending.popleft().result()
+    while pending:
+        yield pending.popleft().result()
+
+
+def process_to_netcdf(
+    ds: xr.Dataset,
+    path: str | Path,
+    config: ChainConfig | None = None,
+    *,
+    frames: Any = None,
+    target_ranges_m: Sequence[float] | None = None,
+    keep_range_profile: bool = False,
+    progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
+    waveform: Waveform | None = None,
+    client: Any = None,
+    opener: Callable[[], xr.Dataset] | None = None,
+    max_in_flight: int | None = None,
+) -> xr.DataTree:
+    """Run the chain and stream each block to the netCDF-4 file ``path`` as it is done
+    (groups ``/maps`` and ``/detections``, written atomically); return the file opened lazily
+    (:func:`open_processed`). Memory: a few blocks of ~``STREAM_BLOCK_BYTES`` of cube (or
+    ``config.block_frames``), not growing with the capture.
+
+    ``client``: a ``dask.distributed.Client``; the blocks then run on its workers, each
+    opening the recording with ``opener()`` (a picklable callable, e.g. a
+    ``functools.partial`` of a module-level function, that returns ``ds`` again), at most
+    ``max_in_flight`` blocks at a time (default 2 per worker). Same numbers as the local run.
+    """
+    run = _prepare_run(ds, config, frames, target_ranges_m, keep_range_profile, waveform, STREAM_BLOCK_BYTES)
+    if client is not None:
+        if opener is None:
+            raise ValueError("a cluster run needs opener=, a picklable callable that opens the recording")
+        results: Iterable[BlockResult] = _cluster_results(ds, run, client, opener, max_in_flight)
+    else:
+        results = _local_results(ds, run)
+    if progress is not None:
+        results = progress(results, len(run.specs))
+    with ProcessedWriter(path, run.header) as writer:
+        for res in results:
+            writer.write(res)
+    return open_processed(path)

@@ -37,11 +37,38 @@ def emit_json(obj: Any) -> None:
 
 
 def progress(
-    items: Iterable[T], label: str, *, length: int | None = None, quiet: bool = False
+    items: Iterable[T],
+    label: str,
+    *,
+    length: int | None = None,
+    quiet: bool = False,
+    every_s: float = 10.0,
 ) -> Iterator[T]:
-    """A click progress bar over ``items`` drawn on stderr (stdout stays clean for --json)."""
+    """Progress over ``items`` on stderr (stdout stays clean for --json): a click bar on a
+    terminal; on anything else (a log, CI) a line ``label: i/n (pct) after t s`` at the start,
+    at most every ``every_s`` seconds, and at the end, so a long run is never silent."""
     if quiet:
         yield from items
         return
-    with click.progressbar(items, label=label, length=length, file=sys.stderr, show_pos=True) as bar:
-        yield from bar
+    if sys.stderr.isatty():
+        with click.progressbar(items, label=label, length=length, file=sys.stderr, show_pos=True) as bar:
+            yield from bar
+        return
+    import time
+
+    t0 = last = time.monotonic()
+    total = f"/{length}" if length else ""
+
+    def line(i: int) -> None:
+        pct = f" ({100.0 * i / length:.0f} %)" if length else ""
+        click.echo(f"{label}: {i}{total}{pct} after {time.monotonic() - t0:.1f} s", err=True)
+
+    line(0)
+    i = 0
+    for i, item in enumerate(items, start=1):
+        yield item
+        now = time.monotonic()
+        if now - last >= every_s:
+            line(i)
+            last = now
+    line(i)

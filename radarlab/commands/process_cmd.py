@@ -1,9 +1,12 @@
 """``radarlab process PATH -o OUT.nc``: the processing chain on a recording or session.
 
-Writes one netCDF (atomically) with the range-Doppler maps, the noise floor per frame, the
-reference-target SNR (for a session's ``[[targets]]``) and the detection list; ``--json``
-prints the noise floor per activation step (frames with the same number of active
-interferers in a row), power-averaged, with its rise over the first interferer-free step.
+Writes one netCDF-4 file (atomically, streamed block by block so memory does not grow with the
+capture) with groups ``/maps`` (range-Doppler maps, noise floor per frame, reference-target SNR
+for a session's ``[[targets]]``) and ``/detections`` (the detection dataset); read it back with
+:func:`radarlab.chain.result.open_processed`. ``--scheduler ADDR`` runs the frame blocks on an
+existing dask.distributed cluster. ``--json`` prints the noise floor per activation step
+(frames with the same number of active interferers in a row), power-averaged, with its rise
+over the first interferer-free step.
 """
 
 from __future__ import annotations
@@ -52,15 +55,16 @@ def _parse_frames(text: str | None, frame_numbers: np.ndarray) -> np.ndarray | N
     return np.nonzero(keep)[0]
 
 
-def activation_step_summary(result: xr.Dataset) -> list[dict[str, Any]]:
-    """Noise floor per activation step of a chain result: runs of consecutive frames with the
-    same ``active_interferers``. Each step: first/last frame, frame count, active interferers,
-    noise floor (power-averaged and dB-averaged, dB), its rise over the first step with no
-    interferer active (else over the first step), detections per frame."""
-    act = np.asarray(result["active_interferers"].values)
-    floor = np.asarray(result["noise_floor_db"].values, dtype=np.float64)
-    frames = np.asarray(result["frame"].values)
-    ndet = np.asarray(result["n_detections"].values)
+def activation_step_summary(result: xr.DataTree) -> list[dict[str, Any]]:
+    """Noise floor per activation step of a chain result tree: runs of consecutive frames with
+    the same ``active_interferers``. Each step: first/last frame, frame count, active
+    interferers, noise floor (power-averaged and dB-averaged, dB), its rise over the first step
+    with no interferer active (else over the first step), detections per frame."""
+    maps, det = result["maps"], result["detections"]
+    act = np.asarray(maps["active_interferers"].values)
+    floor = np.asarray(maps["noise_floor_db"].values, dtype=np.float64)
+    frames = np.asarray(maps["frame"].values)
+    ndet = np.asarray(det["n_detections"].values)
     if act.size == 0:
         return []
     starts = np.concatenate([[0], np.nonzero(np.diff(act) != 0)[0] + 1])
@@ -86,18 +90,11 @@ def activation_step_summary(result: xr.Dataset) -> list[dict[str, Any]]:
 
 
 def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
-    """Open through :func:`ingest.open_recording`; a radarlab netCDF opens directly with
-    :func:`radarlab.io.read_netcdf` (lazily) when its ingest opener is not installed."""
+    """The recording at ``path`` through :func:`ingest.open_recording` (module-level so that a
+    cluster's workers can open it again: the ``--scheduler`` opener)."""
     from ingest.recording import open_recording
 
-    try:
-        return open_recording(path, format=fmt, config=config_path)
-    except ModuleNotFoundError as err:
-        if fmt is None and path.suffix.lower() == ".nc" and (err.name or "").startswith("ingest"):
-            from radarlab.io import read_netcdf
-
-            return read_netcdf(path)
-        raise
+    return open_recording(path, format=fmt, config=config_path)
 
 
 @click.command("process")
@@ -164,7 +161,13 @@ def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
     "--block-frames",
     type=click.IntRange(min=1),
     default=None,
-    help="Frames per processing block (default: ~256 MiB of cube).",
+    help="Frames per processing block (default: ~64 MiB of cube).",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDR",
+    help="Address of an existing dask scheduler (tcp://host:port): process the frame blocks on its workers.",
 )
 @json_option
 def process(
@@ -180,15 +183,16 @@ def process(
     mitigate: str | None,
     frames_text: str | None,
     block_frames: int | None,
+    scheduler: str | None,
     as_json: bool,
 ) -> None:
     """Run the processing chain on PATH (a recording or a session) and write maps, noise floor
-    per frame, reference-target SNR and detections to OUT.nc."""
+    per frame, reference-target SNR and detections to OUT.nc (groups /maps and /detections)."""
+    import functools
+
     from ingest.session import is_session, load_session
-    from radarlab.chain.pipeline import ChainConfig
-    from radarlab.chain.pipeline import process as run_chain
+    from radarlab.chain.pipeline import ChainConfig, process_to_netcdf
     from radarlab.datasets import is_adc
-    from radarlab.io import write_netcdf
 
     ds = _open(path, fmt, config_path)
     if not is_adc(ds):
@@ -212,26 +216,34 @@ def process(
             mitigation=mitigate,
             block_frames=block_frames,
         )
-        result = run_chain(
-            ds,
-            cfg,
-            frames=positions,
-            target_ranges_m=targets,
-            progress=lambda items, n: progress(items, "process: frame blocks", length=n),
-        )
+        client = _client(scheduler) if scheduler else None
+        try:
+            result = process_to_netcdf(
+                ds,
+                out_path,
+                cfg,
+                frames=positions,
+                target_ranges_m=targets,
+                progress=lambda items, n: progress(items, "process: frame blocks", length=n),
+                client=client,
+                opener=functools.partial(_open, path, fmt, config_path),
+            )
+        finally:
+            if client is not None:
+                client.close()
     except ValueError as err:
         if isinstance(err, InputError):
             raise
         raise InputError(str(err), path=path) from None
-    write_netcdf(result, out_path)
-    n_frames = result.sizes["frame"]
-    click.echo(f"process: {n_frames} frames, {result.sizes['detection']} detections -> {out_path}", err=True)
+    n_frames = result["maps"].sizes["frame"]
+    n_det = result["detections"].sizes["detection"]
+    click.echo(f"process: {n_frames} frames, {n_det} detections -> {out_path}", err=True)
     if as_json:
         emit_json(
             {
                 "output": str(out_path),
                 "n_frames": int(n_frames),
-                "n_detections": int(result.sizes["detection"]),
+                "n_detections": int(n_det),
                 "detector": detector,
                 "pfa": pfa,
                 "noise_method": noise_method,
@@ -239,3 +251,17 @@ def process(
                 "steps": activation_step_summary(result),
             }
         )
+
+
+def _client(address: str) -> Any:
+    """A dask.distributed client of the scheduler at ``address``; InputError naming it if none
+    answers."""
+    from distributed import Client
+
+    try:
+        return Client(address, timeout=10)
+    except (OSError, TimeoutError) as err:
+        raise InputError(
+            f"no dask scheduler answers at {address} ({err})",
+            fix="start one (dask scheduler) or leave out --scheduler to run locally",
+        ) from None

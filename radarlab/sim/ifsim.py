@@ -330,11 +330,11 @@ def simulate_detections(
     threshold): simulate the ADC run (or take ``adc``), run it through
     :func:`radarlab.chain.pipeline.process` with ``detector`` (or a full ``config``) and return
     the detection dataset, like an ingested B/C log (``source="simulation"``)."""
-    from radarlab.chain.pipeline import ChainConfig, detections_of, process
+    from radarlab.chain.pipeline import ChainConfig, process
 
     if adc is None:
         adc = simulate_adc(host, scene, n_frames=n_frames, rng=rng, progress=progress)
     cfg = config if config is not None else ChainConfig(detector=detector)
-    det = detections_of(process(adc, cfg))
+    det = process(adc, cfg)["detections"].to_dataset()
     det.attrs.update({"simulation_scene": scene.name, "detector": cfg.detector, "source": "simulation"})
     return det

@@ -32,7 +32,7 @@ def _floors(host: Any, blocks: list[np.ndarray], frames: list[int], config: Any)
     ds = adc_dataset(
         cube, host.waveform, frame=frames, source="simulation", format="simulation", radar=host.radar
     )
-    return np.asarray(process(ds, config)["noise_floor_db"].values, dtype=np.float64)
+    return np.asarray(process(ds, config)["maps"]["noise_floor_db"].values, dtype=np.float64)
 
 
 def noise_floors_db(

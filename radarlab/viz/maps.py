@@ -29,7 +29,7 @@ import numpy as np
 import xarray as xr
 
 from radarlab.chain.integrate import abs2
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import is_adc
 
 __all__ = [
@@ -140,8 +140,7 @@ def load_frames(ds: xr.Dataset, positions: Sequence[int] | np.ndarray) -> xr.Dat
     )
 
 
-def _frame_detections(proc: xr.Dataset, frame: int) -> xr.Dataset:
-    det = detections_of(proc)
+def _frame_detections(det: xr.Dataset, frame: int) -> xr.Dataset:
     keep = np.flatnonzero(np.asarray(det["detection_frame"].values) == frame)
     det_vars = [k for k, v in det.data_vars.items() if v.dims == ("detection",)]
     return det[det_vars].isel(detection=keep)
@@ -176,11 +175,13 @@ def frame_maps(
 
 
 def maps_of_result(
-    ds: xr.Dataset, proc: xr.Dataset, *, channel: int = 0, positions: Sequence[int] | None = None
+    ds: xr.Dataset, proc: xr.DataTree, *, channel: int = 0, positions: Sequence[int] | None = None
 ) -> list[FrameMaps]:
     """The maps of the frames at ``positions`` (default all) of a loaded ADC dataset ``ds``
     from its chain result ``proc`` (:func:`~radarlab.chain.pipeline.process` with
     ``keep_range_profile=True``, same frames)."""
+    det = proc["detections"].to_dataset()
+    proc = proc["maps"].to_dataset()
     if "range_profile" not in proc:
         raise ValueError("the chain result has no range_profile (run process with keep_range_profile=True)")
     if proc.sizes["frame"] != ds.sizes["frame"]:
@@ -227,7 +228,7 @@ def maps_of_result(
                 range_chirp_db=rc,
                 range_doppler_db=rd,
                 noise_floor_db=float(proc["noise_floor_db"].values[i]),
-                detections=_frame_detections(proc, frame),
+                detections=_frame_detections(det, frame),
             )
         )
     return out

@@ -53,7 +53,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 import xarray as xr
 
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import is_adc, is_detections
 from radarlab.io import atomic_path
 from radarlab.viz.maps import (
@@ -380,11 +380,9 @@ def _concat_detections(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarr
 
 
 def _det_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
-    """Per-detection columns of a detection dataset (a chain result is unpacked first)."""
+    """Per-detection columns of a detection dataset."""
     if "detection" not in ds.dims:
         return _concat_detections([])
-    if "range_doppler" in ds:
-        ds = detections_of(ds)
     out = {k: np.asarray(ds[k].values) for k in ("detection_frame", "range_m", "velocity_mps", "snr_db")}
     out["azimuth_deg"] = (
         np.asarray(ds["azimuth_deg"].values)
@@ -434,14 +432,15 @@ def _scan_adc(
         sub = load_frames(ds, sel[block])
         want = np.flatnonzero(is_map[block])
         proc = process(sub, config, target_ranges_m=target_ranges_m, keep_range_profile=want.size > 0)
-        nf.append(np.asarray(proc["noise_floor_db"].values, dtype=np.float64))
-        if "reference_snr_db" in proc and target_ranges_m:
-            r = proc["reference_snr_db"].transpose("frame", ...)
+        proc_maps = proc["maps"]
+        nf.append(np.asarray(proc_maps["noise_floor_db"].values, dtype=np.float64))
+        if "reference_snr_db" in proc_maps.data_vars and target_ranges_m:
+            r = proc_maps["reference_snr_db"].transpose("frame", ...)
             snr.append(np.asarray(r.values, dtype=np.float64).reshape(r.sizes["frame"], -1))
             if target_coord is None and len(r.dims) > 1:
                 other = r.dims[1]
                 target_coord = r[other].values if other in r.coords else None
-        dets.append(_det_columns(proc))
+        dets.append(_det_columns(proc["detections"].to_dataset()))
         if want.size:
             for maps in maps_of_result(sub, proc, channel=options.channel, positions=want):
                 log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)

@@ -1,5 +1,5 @@
-"""The chain end to end: one dataset out, lazy == eager with bounded memory, the mitigation
-hook, bad input, and the ``radarlab process`` command."""
+"""The chain end to end: the result tree (maps + the design's detections), lazy == eager with
+bounded memory, the mitigation hook, bad input, and the ``radarlab process`` command."""
 
 from __future__ import annotations
 
@@ -11,14 +11,15 @@ import dask
 import dask.array as dsa
 import numpy as np
 import pytest
+import xarray as xr
 from _chain_signals import complex_noise, point_target
 from click.testing import CliRunner
 
 from radarlab.chain import mitigation as mitigation_module
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, open_processed, process
 from radarlab.cli import cli
-from radarlab.datasets import adc_dataset, validate_maps
-from radarlab.io import read_netcdf, write_netcdf
+from radarlab.datasets import adc_dataset, validate_detections, validate_maps
+from radarlab.io import write_netcdf
 from radarlab.waveform import RADAR_A
 
 WF = RADAR_A.replace(n_chirps=64)
@@ -39,16 +40,23 @@ def eager_ds():
     return adc_dataset(x, WF, active_interferers=[0, 0, 0, 3, 3, 3], source="simulation")
 
 
-def test_process_returns_one_valid_dataset_with_the_target(eager_ds):
-    out = process(eager_ds, ChainConfig(pfa=1e-4), target_ranges_m=[35.0])
-    validate_maps(out)
-    det = detections_of(out)
+def test_process_returns_the_data_model_with_the_target(eager_ds):
+    tree = process(eager_ds, ChainConfig(pfa=1e-4), target_ranges_m=[35.0])
+    out = validate_maps(tree["maps"].to_dataset())
+    det = validate_detections(tree["detections"].to_dataset())
+    assert set(tree.children) == {"maps", "detections"}
     assert out["range_doppler"].dims == ("frame", "doppler", "range")
     assert out["range_doppler"].dtype == np.float32 and out["range_doppler"].attrs["units"] == "dB"
     assert out["noise_floor_db"].dims == ("frame",)
     assert out["reference_snr_db"].dims == ("frame", "target")
     np.testing.assert_array_equal(out["active_interferers"].values, [0, 0, 0, 3, 3, 3])
-    assert out.attrs["slope_hz_per_s"] == WF.slope_hz_per_s and out.attrs["source"] == "simulation"
+    np.testing.assert_array_equal(det["active_interferers"].values, [0, 0, 0, 3, 3, 3])
+    assert tree.attrs["slope_hz_per_s"] == WF.slope_hz_per_s and tree.attrs["source"] == "simulation"
+    assert det.attrs["source"] == "simulation"
+    # every dB names its reference
+    for var in (out["range_doppler"], out["noise_floor_db"], out["reference_snr_db"], det["snr_db"]):
+        assert var.attrs["units"] == "dB" and var.attrs["reference"].startswith("dB re ")
+    assert "noise floor" in det["snr_db"].attrs["reference"]
     np.testing.assert_allclose(out["noise_floor_db"].values, 0.0, atol=0.1)  # unit noise power
     strong = det.where(det.snr_db > 25, drop=True)
     assert strong.sizes["detection"] == N_FRAMES  # one grouped peak per frame
@@ -60,10 +68,12 @@ def test_process_returns_one_valid_dataset_with_the_target(eager_ds):
 
 
 def test_frames_selection_and_range_profile(eager_ds):
-    out = process(eager_ds, frames=slice(2, 5), keep_range_profile=True, config=ChainConfig(detector="none"))
+    tree = process(eager_ds, frames=slice(2, 5), keep_range_profile=True, config=ChainConfig(detector="none"))
+    out = tree["maps"].to_dataset()
     np.testing.assert_array_equal(out["frame"].values, [2, 3, 4])
     assert out["range_profile"].dims == ("frame", "chirp", "channel", "range")
-    assert out.sizes["detection"] == 0
+    assert tree["detections"].sizes["detection"] == 0
+    np.testing.assert_array_equal(tree["detections"]["n_detections"].values, [0, 0, 0])
     validate_maps(out)
 
 
@@ -91,10 +101,7 @@ def test_lazy_equals_eager_and_reads_each_frame_once(eager_ds):
     with dask.config.set(scheduler="synchronous"):
         lazy = process(lazy_ds, cfg, target_ranges_m=[35.0])
     assert sorted(calls) == list(range(N_FRAMES))  # every frame read exactly once
-    np.testing.assert_array_equal(lazy["range_doppler"].values, eager["range_doppler"].values)
-    np.testing.assert_array_equal(lazy["noise_floor_db"].values, eager["noise_floor_db"].values)
-    np.testing.assert_array_equal(lazy["reference_snr_db"].values, eager["reference_snr_db"].values)
-    np.testing.assert_array_equal(lazy["detection_range_m"].values, eager["detection_range_m"].values)
+    xr.testing.assert_identical(lazy, eager)
 
 
 def _peak_bytes(n_frames: int) -> tuple[int, int]:
@@ -130,7 +137,7 @@ def test_mitigation_runs_on_each_block_before_the_range_fft(eager_ds, monkeypatc
     monkeypatch.setattr(mitigation_module, "mitigate", fake)
     out = process(eager_ds, ChainConfig(mitigation="zero", block_frames=4, detector="none"))
     assert seen == [("zero", 4), ("zero", 2)]
-    assert float(out["range_doppler"].max()) < -200
+    assert float(out["maps"]["range_doppler"].max()) < -200
 
 
 def test_chain_bad_input_names_the_problem(eager_ds):
@@ -164,9 +171,9 @@ def test_process_command_writes_netcdf_and_json_steps(tmp_path, eager_ds):
     assert [s["active_interferers"] for s in steps] == [0, 3]
     assert [s["n_frames"] for s in steps] == [3, 3]
     assert steps[1]["rise_db"] == pytest.approx(20 * np.log10(2.0), abs=0.1)
-    back = read_netcdf(out_path)
-    validate_maps(back)
-    assert detections_of(back).sizes["frame"] == N_FRAMES
+    back = open_processed(out_path)
+    validate_maps(back["maps"].to_dataset())
+    assert validate_detections(back["detections"].to_dataset()).sizes["frame"] == N_FRAMES
     res = CliRunner().invoke(cli, ["process", str(src), "-o", str(tmp_path / "x.nc"), "--frames", "40:50"])
     assert res.exit_code != 0 and "selects no frame" in str(res.exception or res.output)
 
@@ -198,11 +205,11 @@ def test_whole_chain_false_alarm_rate_on_noise():
     ds = adc_dataset(x, WF.replace(n_chirps=128))
     cells = 16 * 128 * WF.n_samples
     rect = ChainConfig(pfa=1e-3, group_peaks=False, range_window="none", doppler_window="none")
-    assert process(ds, rect).sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
+    assert process(ds, rect)["detections"].sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
     hann = ChainConfig(pfa=1e-3, group_peaks=False)
     out = process(ds, hann)
-    assert out.sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
+    assert out["detections"].sizes["detection"] / cells == pytest.approx(1e-3, rel=0.2)
     # the map says how its cells are correlated, for CFARs run on it later (Hann: 4/9 at lag 1)
-    attrs = out["range_doppler"].attrs
+    attrs = out["maps"]["range_doppler"].attrs
     assert attrs["cell_correlation_range"][:2] == pytest.approx([1.0, 4 / 9], abs=1e-3)
     assert attrs["cell_correlation_doppler"][0] == pytest.approx(1.0)

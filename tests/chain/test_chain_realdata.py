@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from radarlab.chain.fft import range_fft
-from radarlab.chain.pipeline import ChainConfig, detections_of, process
+from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import validate_maps
 
 pytestmark = pytest.mark.realdata
@@ -32,8 +32,8 @@ def test_iwr1843_capture_range_peak_and_image_rejection(realdata):
     p2 = (np.abs(two.values[0][valid]) ** 2).mean(axis=(0, 1))
     mirror = int(np.argmin(np.abs(two.range_m.values + float(one.range_m[k]))))
     assert 10 * np.log10(p2.max() / p2[mirror]) > 25  # Q/I order right: the image is far weaker
-    out = process(ds, ChainConfig(pfa=1e-3))
-    validate_maps(out)
-    det = detections_of(out)
+    tree = process(ds, ChainConfig(pfa=1e-3))
+    out = validate_maps(tree["maps"].to_dataset())
+    det = tree["detections"].to_dataset()
     assert np.isfinite(out["noise_floor_db"].values).all()
     assert np.any(np.abs(det.range_m.values - float(one.range_m[k])) < 2 * float(one.range_m[1]))
