@@ -382,7 +382,11 @@ class ProcessedWriter:
                 chunks=(1, h.n_chirp, 1, n_r) if h.n_frames else None,
             )
             _write_attrs(
-                self._rp, {**va["range_profile"], "coordinates": "frame_time_s active_interferers range_m"}
+                self._rp,
+                {
+                    **va["range_profile"],
+                    "coordinates": "frame_time_s active_interferers range_m chirp_time_s tx rx",
+                },
             )
         det = f.create_group("detections")
         det.dimensions = {"detection": None, "frame": h.n_frames}
