@@ -15,16 +15,21 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from radarlab.chain.bursts import detect_bursts_block
-from radarlab.chain.mitigation import MITIGATIONS, mitigate_block
-from radarlab.chain.pipeline import ChainConfig, process
-from radarlab.sim.ifsim import simulate_adc
-from radarlab.sim.layouts import build_scene, preset_layout
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import Row, emit  # noqa: E402
+
+from radarlab.chain.bursts import detect_bursts_block  # noqa: E402
+from radarlab.chain.mitigation import MITIGATIONS, mitigate_block  # noqa: E402
+from radarlab.chain.pipeline import ChainConfig, process  # noqa: E402
+from radarlab.sim.ifsim import simulate_adc  # noqa: E402
+from radarlab.sim.layouts import build_scene, preset_layout  # noqa: E402
 
 
 def median_s(func: Callable[[], object], repeats: int) -> float:
@@ -75,6 +80,10 @@ def main() -> None:
     print(f"{'variant':34s} {'ms/frame':>10s} {'M samples/s':>12s} {'x chain':>8s}")
     for name, t in rows:
         print(f"{name:34s} {t * 1e3:10.1f} {n_samples / t / 1e6:12.1f} {t / base:8.2f}")
+    emit(
+        [Row("chain (process, CA-CFAR)", base * 1e3, "ms", None, "one frame")]
+        + [Row(f"{name} / chain", t / base, "x", None) for name, t in rows[1:]]
+    )
 
 
 if __name__ == "__main__":

@@ -20,16 +20,20 @@ from __future__ import annotations
 import argparse
 import resource
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from radarlab.chain.pipeline import ChainConfig, process
-from radarlab.sim.ifsim import simulate_adc
-from radarlab.sim.layouts import build_scene, preset_layout
-from radarlab.viz.rerun import ViewOptions, write_rrd
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import Row, emit  # noqa: E402
+
+from radarlab.chain.pipeline import ChainConfig, process  # noqa: E402
+from radarlab.sim.ifsim import simulate_adc  # noqa: E402
+from radarlab.sim.layouts import build_scene, preset_layout  # noqa: E402
+from radarlab.viz.rerun import ViewOptions, write_rrd  # noqa: E402
 
 
 def timed(fn, repeat: int) -> float:
@@ -73,6 +77,14 @@ def main() -> None:
         f"({size_all / args.frames / 2**20:.2f} MiB per frame)"
     )
     print(f"peak resident memory: {peak_mib:.0f} MiB (cube itself {ds['adc'].nbytes / 2**20:.0f} MiB)")
+    emit(
+        [
+            Row("view / chain", t_view / t_chain, "x", "<= 2", f"maps on all {args.frames} frames"),
+            Row("view_decimated / chain", t_dec / t_chain, "x", None, f"maps on {quarter} frames"),
+            Row(".rrd size per mapped frame", size_all / args.frames / 2**20, "MiB", None),
+            Row("peak resident memory", peak_mib, "MiB", None, f"cube {ds['adc'].nbytes / 2**20:.0f} MiB"),
+        ]
+    )
 
 
 if __name__ == "__main__":

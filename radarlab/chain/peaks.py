@@ -30,6 +30,7 @@ def group_peaks(
     for a, w in zip(ax, wraps):
         size[a] = 3
         modes[a] = "wrap" if w else "constant"
-    masked = np.where(m, p.astype(np.float64, copy=False), -np.inf)
+    # float maps keep their dtype (the max is exact either way), anything else goes to float64
+    masked = np.where(m, p if p.dtype.kind == "f" else p.astype(np.float64), -np.inf)
     local_max = ndi.maximum_filter(masked, size=size, mode=modes, cval=-np.inf)
     return m & (masked >= local_max)
