@@ -37,7 +37,7 @@ import numpy as np
 import xarray as xr
 
 from radarlab.chain.detections import detections_from_columns
-from radarlab.datasets import validate_maps
+from radarlab.datasets import DETECTION_OPTIONAL, DETECTION_REQUIRED, validate_maps
 from radarlab.errors import InputError
 from radarlab.io import _clean_attrs, atomic_path
 
@@ -65,17 +65,9 @@ DB_REFERENCES: dict[str, str] = {
 #: per-detection columns a block hands over (``frame_pos``: position in the block's frames)
 DETECTION_COLUMNS = ("frame_pos", "range_m", "velocity_mps", "azimuth_deg", "snr_db", "power_db", "noise_db")
 
-_DETECTION_ORDER = ("detection_frame", "time_s", "range_m", "azimuth_deg", "velocity_mps", "snr_db")
-_DETECTION_UNITS = {
-    "detection_frame": "1",
-    "time_s": "s",
-    "range_m": "m",
-    "azimuth_deg": "deg",
-    "velocity_mps": "m/s",
-    "snr_db": "dB",
-    "power_db": "dB",
-    "noise_db": "dB",
-}
+# the detection group's columns, in the order and with the units of the data model
+_DETECTION_ORDER = tuple(DETECTION_REQUIRED)
+_DETECTION_UNITS = {**DETECTION_REQUIRED, **DETECTION_OPTIONAL}
 _MAP_COORD_NAMES = ("frame_time_s", "active_interferers", "velocity_mps", "range_m")
 
 
