@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -123,7 +123,6 @@ class ProcessedHeader:
     profile_coords: dict[str, xr.Variable] | None = None
     n_chirp: int = 0
     n_channel: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
