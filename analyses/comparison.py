@@ -74,7 +74,7 @@ def _curves_of(
         from radarlab.chain.pipeline import process
 
         ranges = [t.range_m for t in session.targets] or None
-        proc = process(ds, chain_cfg, target_ranges_m=ranges, progress=progress)
+        proc = process(ds, chain_cfg, target_ranges_m=ranges, progress=progress)["maps"].to_dataset()
         return adc_curves(proc, session, cfg)
     if not session.targets:
         raise InputError(

@@ -600,9 +600,10 @@ class LiveMonitor:
             rx=np.tile(np.asarray(self.layout.rx_mask), n_tx),
             format="dca1000",
         )
-        res = process(
+        tree = process(
             ds, self.cfg.chain, target_ranges_m=self.target_ranges_m or None, keep_range_profile=False
         )
+        res, det = tree["maps"].to_dataset(), tree["detections"].to_dataset()
         floors = np.asarray(res["noise_floor_db"].values, dtype=float)
         for i, f in enumerate(frames):
             whole = bool(valid[i].all())
@@ -611,10 +612,10 @@ class LiveMonitor:
             # the detector sees only frames with every chirp (zero-filled chirps pull the floor down)
             self.floors[f] = float(floors[i]) if whole else float("nan")
             if self.rec is not None:
-                self._log_frame(f, i, res, valid[i])
+                self._log_frame(f, i, res, det, valid[i])
 
-    def _log_frame(self, f: int, i: int, res: Any, valid: np.ndarray) -> None:
-        """Log frame ``f`` (position ``i`` of the chain result ``res``) to rerun."""
+    def _log_frame(self, f: int, i: int, res: Any, det: Any, valid: np.ndarray) -> None:
+        """Log frame ``f`` (position ``i`` of the chain's maps ``res``; detections ``det``) to rerun."""
         import rerun as rr
 
         from radarlab.viz.maps import colorize
@@ -627,7 +628,7 @@ class LiveMonitor:
         if "reference_snr_db" in res:
             for name, v in zip(self.target_names, res["reference_snr_db"].values[i]):
                 rec.log(f"series/db/snr/{re.sub(r'[^A-Za-z0-9_-]', '_', name)}", rr.Scalars(float(v)))
-        mine = np.asarray(res["detection_frame"].values) == f
+        mine = np.asarray(det["detection_frame"].values) == f
         n_det = int(mine.sum())
         rec.log("series/count/detections", rr.Scalars(n_det))
         rec.log("series/count/invalid_chirps", rr.Scalars(int((~valid).sum())))
@@ -636,9 +637,9 @@ class LiveMonitor:
         img = np.ascontiguousarray(rd.T[::-1])
         rec.log("frame/range_doppler", rr.Image(colorize(img, (floor - 5.0, floor + 55.0))))
         if n_det:
-            rr_m = np.asarray(res["detection_range_m"].values)[mine]
+            rr_m = np.asarray(det["range_m"].values)[mine]
             rng_axis = np.asarray(res["range_m"].values)
-            vel = np.asarray(res["detection_velocity_mps"].values)[mine]
+            vel = np.asarray(det["velocity_mps"].values)[mine]
             v_axis = np.asarray(res["velocity_mps"].values)
             col = np.searchsorted(v_axis, vel).clip(0, rd.shape[0] - 1)
             row = rd.shape[1] - 1 - np.searchsorted(rng_axis, rr_m).clip(0, rd.shape[1] - 1)

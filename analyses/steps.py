@@ -13,12 +13,14 @@ ascending) and ``n_frames`` (frames averaged in that step).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from radarlab.datasets import UNKNOWN_INTERFERERS
 from radarlab.errors import InputError
+from radarlab.physics import power_mean_db
 
 __all__ = [
     "NoCleanStepError",
@@ -26,6 +28,7 @@ __all__ = [
     "frame_steps",
     "per_step",
     "step_counts",
+    "step_summary",
 ]
 
 
@@ -104,3 +107,40 @@ def per_step(da: xr.DataArray, reduce: Callable[[xr.DataArray], xr.DataArray]) -
     out["n_frames"].attrs = {"units": "1", "long_name": "frames in the step"}
     out["step"].attrs = {"units": "1"}
     return out
+
+
+def step_summary(maps: xr.Dataset, n_detections: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """The noise floor of a chain result per activation step (:func:`frame_steps`: the frames
+    with the same number of active interferers), as JSON-ready rows: first and last frame
+    number, frame count, active interferers, noise floor (dB power average and mean of dB),
+    its rise over the step with none active (else the step with the fewest) in dB, detections
+    per frame. Frames whose count is unknown form one row with ``active_interferers = -1``
+    when no frame's count is known."""
+    floor = np.asarray(maps["noise_floor_db"].values, dtype=np.float64)
+    frames = np.asarray(maps["frame"].values)
+    act = np.asarray(maps["active_interferers"].values) if "active_interferers" in maps.coords else None
+    ndet = np.zeros(frames.size) if n_detections is None else np.asarray(n_detections, dtype=float)
+    if frames.size == 0:
+        return []
+    if act is None or not np.any(act != UNKNOWN_INTERFERERS):
+        groups = [(UNKNOWN_INTERFERERS, np.arange(frames.size))]
+    else:
+        groups = [(int(n), np.flatnonzero(act == n)) for n in np.unique(act[act != UNKNOWN_INTERFERERS])]
+    steps = []
+    for n, idx in groups:
+        f = floor[idx]
+        steps.append(
+            {
+                "first_frame": int(frames[idx[0]]),
+                "last_frame": int(frames[idx[-1]]),
+                "n_frames": int(idx.size),
+                "active_interferers": n,
+                "noise_floor_db": float(power_mean_db(f)),
+                "noise_floor_db_avg_of_db": float(np.mean(f)),
+                "detections_per_frame": float(np.mean(ndet[idx])),
+            }
+        )
+    ref = next((st for st in steps if st["active_interferers"] == 0), steps[0])
+    for st in steps:
+        st["rise_db"] = st["noise_floor_db"] - ref["noise_floor_db"]
+    return steps

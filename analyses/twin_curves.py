@@ -61,7 +61,7 @@ def twin_curves(
             ]
         else:
             adc = simulate_adc(host, ch.scene, n_frames=ch.n_frames, rng=ch.rng)
-            proc = process(adc, chain_cfg, target_ranges_m=ranges)
+            proc = process(adc, chain_cfg, target_ranges_m=ranges)["maps"].to_dataset()
             keep = [v for v in ("noise_floor_db", "reference_snr_db", "range_doppler") if v in proc]
             part = proc[keep].assign_coords(frame=frames).load()
         per.append(part)

@@ -37,7 +37,7 @@ def _session(rise_db: float, rng, active=None, target_m=20.0, amplitude=0.4):
     beat_hz = 2 * target_m * WF.slope_hz_per_s / SPEED_OF_LIGHT_M_PER_S
     tone = amplitude * np.exp(2j * np.pi * beat_hz * np.arange(WF.n_samples) / WF.sample_rate_hz)
     ds = adc_dataset((noise + tone).astype(np.complex64), WF, active_interferers=act)
-    proc = process(ds, ChainConfig(), target_ranges_m=[target_m])
+    proc = process(ds, ChainConfig(), target_ranges_m=[target_m])["maps"].to_dataset()
     session = SimpleNamespace(targets=[SimpleNamespace(name="cr")], waveform=WF, interferers=())
     return proc, session
 

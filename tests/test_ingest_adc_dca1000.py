@@ -229,7 +229,7 @@ def test_multi_gigabyte_capture_opens_lazily_and_reduces_in_bounded_memory(tmp_p
 
         tracemalloc.reset_peak()
         result = process(ds, frames=slice(0, 8))
-        assert result.sizes["frame"] == 8
+        assert result["maps"].sizes["frame"] == 8
     except ImportError:
         tracemalloc.reset_peak()
         for f in range(8):

@@ -25,7 +25,7 @@ def test_noise_only_floor_is_kt0f_fs_gain(noise_figure_db, receive_gain_db):
         RADAR_A.replace(n_chirps=32), noise_figure_db=noise_figure_db, receive_gain_db=receive_gain_db
     )
     ds = simulate_adc(host, Scene(), n_frames=4, rng=np.random.default_rng(5))
-    floors = process(ds, ChainConfig(detector="none"))["noise_floor_db"].values
+    floors = process(ds, ChainConfig(detector="none"))["maps"]["noise_floor_db"].values
     expected = (
         10 * math.log10(BOLTZMANN_J_PER_K * T0_K * 10 ** (noise_figure_db / 10) * 25e6) + receive_gain_db
     )
@@ -43,7 +43,7 @@ def test_target_snr_is_radar_equation_plus_processing_gain():
     out = process(
         ds, ChainConfig(detector="none", range_window="rect", doppler_window="rect"), target_ranges_m=[r]
     )
-    snr = average_noise_floor_db(out["reference_snr_db"].values[:, 0])
+    snr = average_noise_floor_db(out["maps"]["reference_snr_db"].values[:, 0])
     p_r = radar_received_power_w(0.01, 10**1.4, 10**1.4, wf.wavelength_m, 10.0, r)
     snr_in = 10 * math.log10(p_r / host.noise_power_w)
     gain = 10 * math.log10(wf.n_samples * wf.n_chirps)

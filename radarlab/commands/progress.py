@@ -31,6 +31,8 @@ class Bar:
         self._t0 = self._last
 
     def __enter__(self) -> Bar:
+        if not self.quiet and not self._tty:
+            self._line(None)
         if not self.quiet and self._tty:
             self._bar = click.progressbar(
                 length=max(self.length, 1),
@@ -58,9 +60,11 @@ class Bar:
             self._line(item)
 
     def _line(self, item: str | None) -> None:
-        tail = f" ({item})" if item else ""
+        pct = f" ({100.0 * self.pos / self.length:.0f} %)" if self.length else ""
+        tail = f", {item}" if item else ""
         click.echo(
-            f"{self.label}: {self.pos}/{self.length}{tail}, {time.monotonic() - self._t0:.0f} s", err=True
+            f"{self.label}: {self.pos}/{self.length}{pct} after {time.monotonic() - self._t0:.1f} s{tail}",
+            err=True,
         )
 
     def __exit__(self, *exc: Any) -> None:
@@ -69,7 +73,7 @@ class Bar:
         if self._bar is not None:
             self._bar.__exit__(*exc)
         elif exc[0] is None:
-            self._line("done")
+            self._line(None)
 
 
 def progress(

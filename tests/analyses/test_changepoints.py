@@ -74,7 +74,7 @@ def test_bundled_recordings_no_step_before_the_first_interferer(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ds = open_recording(ROOT / "fixtures" / name)
-    floor = process(ds)["noise_floor_db"].values
+    floor = process(ds)["maps"]["noise_floor_db"].values
     first_on = min(st.start_frame for st in load_session(ROOT / "fixtures" / name).activation if st.active)
     found = detect_steps(floor)
     assert all(s.start_frame >= first_on for s in found)

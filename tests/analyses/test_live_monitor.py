@@ -129,7 +129,7 @@ def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
     # a frame with every chirp has the floor the offline chain gives
     from radarlab.chain.pipeline import process
 
-    offline = process(src, target_ranges_m=[20.0, 40.0, 60.0])["noise_floor_db"].values
+    offline = process(src, target_ranges_m=[20.0, 40.0, 60.0])["maps"]["noise_floor_db"].values
     done = [f for f in mon.floors if np.isfinite(mon.floors[f])]
     np.testing.assert_allclose([mon.floors[f] for f in done], offline[done], rtol=0, atol=1e-9)
     rrd = tmp / "live.rrd"
@@ -220,7 +220,7 @@ def test_live_session_gives_the_compare_numbers_of_the_source(live_run):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ds = open_recording(path)
-        proc = process(ds, target_ranges_m=[t.range_m for t in s.targets])
+        proc = process(ds, target_ranges_m=[t.range_m for t in s.targets])["maps"].to_dataset()
         curves.append(adc_curves(proc, s)[0])
     xr.testing.assert_allclose(curves[0], curves[1], rtol=0, atol=0)
 
