@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +46,9 @@ __all__ = [
     "load_session",
     "experiment_of_attrs",
     "open_experiment",
+    "outside_paths",
     "parse_session",
+    "unknown_key_message",
     "write_session",
 ]
 
@@ -65,7 +67,14 @@ _TOP_KEYS = {
     "simulation",
     "analysis",
 }
-_RECORDING_KEYS = {"format", "files", "waveform_file"}  # + format options passed through
+_RECORDING_KEYS = {"format", "files", "waveform_file", "allow_outside_paths"}  # + format options
+#: extra ``[recording]`` option keys a format's opener reads besides the layout keys
+#: (:data:`ingest.adclayout.LAYOUT_KEYS` and the ``[recording.layout]`` sub-table); formats not
+#: listed here pass their options through unchecked (the opener checks them)
+_FORMAT_OPTION_KEYS: dict[str, frozenset[str]] = {
+    "dca1000": frozenset(),
+    "pcap": frozenset({"data_port"}),
+}
 _RECEIVER_KEYS = ("tx_power_dbm", "tx_gain_dbi", "rx_gain_dbi", "noise_figure_db")
 _TARGET_KEYS = {"name", "rcs_dbsm", "range_m", "azimuth_deg", "velocity_mps", "elevation_deg"}
 _INTERFERER_KEYS = {
@@ -107,10 +116,11 @@ def find_manifest(path: str | Path) -> Path:
     return p.resolve()
 
 
-def load_session(path: str | Path) -> Session:
+def load_session(path: str | Path, *, analysis_keys: Collection[str] | None = None) -> Session:
     """Read and validate a session from its folder or its ``session.toml``.
 
-    Raises :class:`~radarlab.errors.ManifestError` listing every problem with its key path.
+    Raises :class:`~radarlab.errors.ManifestError` listing every problem with its key path
+    (``analysis_keys``: see :func:`parse_session`).
     """
     manifest = find_manifest(path)
     try:
@@ -119,7 +129,23 @@ def load_session(path: str | Path) -> Session:
         raise InputError(f"not valid TOML: {err}", path=manifest) from None
     except UnicodeDecodeError:
         raise InputError("not a UTF-8 text file", path=manifest) from None
-    return parse_session(data, manifest)
+    return parse_session(data, manifest, analysis_keys=analysis_keys)
+
+
+def unknown_key_message(key: str, allowed: Collection[str], table: str) -> str:
+    """``unknown key (known: ...)`` for ``key`` of ``table``, short enough for one error line:
+    the full list of known keys when it fits in about 150 characters, else the closest ones
+    and the section of docs/manifest.md that lists them all."""
+    import difflib
+
+    known = sorted(allowed)
+    listing = ", ".join(known)
+    close = difflib.get_close_matches(key, known, n=3, cutoff=0.6)
+    hint = f"did you mean {' or '.join(close)}? " if close else ""
+    if len(listing) <= 150:
+        return f"unknown key ({hint}known: {listing})"
+    section = table.split("[")[0]
+    return f"unknown key ({hint}{len(known)} known keys, listed under [{section}] in docs/manifest.md)"
 
 
 class _Problems:
@@ -157,9 +183,12 @@ class _Problems:
         return float(value)
 
     def unknown(self, table: Mapping[str, Any], allowed: set[str], path: str) -> None:
+        """One problem per key of ``table`` not in ``allowed``, naming the known keys (the
+        closest ones and a pointer to docs/manifest.md where the full list is too long for
+        one line)."""
         for key in table:
             if key not in allowed:
-                self.add(f"{path}.{key}", f"unknown key (known: {', '.join(sorted(allowed))})")
+                self.add(f"{path}.{key}", unknown_key_message(key, allowed, path))
 
 
 def _waveform_from_table(table: Mapping[str, Any], path: str, problems: _Problems) -> Waveform | None:
@@ -173,8 +202,66 @@ def _waveform_from_table(table: Mapping[str, Any], path: str, problems: _Problem
         return None
 
 
-def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
-    """Validate a manifest already parsed from TOML; ``manifest`` anchors relative paths."""
+def _recording_option_keys(fmt: str) -> set[str] | None:
+    """Known ``[recording]`` option keys of ``fmt``; None where the opener checks its own."""
+    if fmt not in _FORMAT_OPTION_KEYS:
+        return None
+    from ingest.adclayout import LAYOUT_KEYS
+
+    return set(_RECORDING_KEYS) | {"layout"} | set(LAYOUT_KEYS) | set(_FORMAT_OPTION_KEYS[fmt])
+
+
+def _inside(path: Path, root: Path) -> bool:
+    return path == root or root in path.parents
+
+
+def outside_paths(session: Session) -> list[Path]:
+    """The session's recording files and waveform file that lie outside its folder (allowed
+    only with ``[recording] allow_outside_paths = true``)."""
+    rec, root = session.recording, session.root
+    if rec is None or root is None:
+        return []
+    paths = [*rec.files, *([rec.waveform_file] if rec.waveform_file is not None else [])]
+    return [f for f in paths if not _inside(Path(f), Path(root).resolve())]
+
+
+def _check_tables(data: Mapping[str, Any], p: _Problems, analysis_keys: Collection[str] | None) -> None:
+    """Refuse unknown keys in ``[simulation]``, ``[analysis.chain]`` and (with
+    ``analysis_keys``) ``[analysis]``."""
+    sim = data.get("simulation")
+    if isinstance(sim, dict) and sim:
+        from radarlab.sim.scenes import SIMULATION_KEYS
+
+        p.unknown(sim, set(SIMULATION_KEYS), "simulation")
+    ana = data.get("analysis")
+    if not isinstance(ana, dict):
+        return
+    if analysis_keys is not None:
+        p.unknown(ana, set(analysis_keys) | {"chain"}, "analysis")
+    chain = ana.get("chain")
+    if chain is None:
+        return
+    if not isinstance(chain, dict):
+        p.add("analysis.chain", "must be a table")
+        return
+    import dataclasses
+
+    from radarlab.chain.pipeline import ChainConfig
+
+    p.unknown(chain, {f.name for f in dataclasses.fields(ChainConfig)}, "analysis.chain")
+
+
+def parse_session(
+    data: Mapping[str, Any], manifest: str | Path, *, analysis_keys: Collection[str] | None = None
+) -> Session:
+    """Validate a manifest already parsed from TOML; ``manifest`` anchors relative paths.
+
+    Every problem is collected and raised at once as a :class:`ManifestError`. The keys of
+    ``[simulation]`` (:data:`radarlab.sim.scenes.SIMULATION_KEYS`) and ``[analysis.chain]``
+    (the fields of :class:`radarlab.chain.pipeline.ChainConfig`) are always checked; those of
+    ``[analysis]`` only when the caller passes ``analysis_keys`` (the analyses own that list, the
+    fields of :class:`analyses.curves.AnalysisConfig`, and ingest may not import analyses;
+    ``radarlab validate`` passes it, and the analyses refuse unknown keys when they run)."""
     manifest = Path(manifest).resolve()
     root = manifest.parent
     p = _Problems()
@@ -201,6 +288,13 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
 
                 if fmt not in FORMATS:
                     p.add("recording.format", f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+                known_opts = _recording_option_keys(fmt)
+                if known_opts is not None:
+                    p.unknown(rec, known_opts, "recording")
+            allow_outside = rec.get("allow_outside_paths", False)
+            if not isinstance(allow_outside, bool):
+                p.add("recording.allow_outside_paths", f"must be true or false, got {allow_outside!r}")
+                allow_outside = False
             files = rec.get("files", [])
             if isinstance(files, str):
                 files = [files]
@@ -212,6 +306,12 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
                 fp = (root / f).resolve()
                 if not fp.exists():
                     p.add(f"recording.files[{i}]", f"{f!r} does not exist in {root}")
+                elif not allow_outside and not _inside(fp, root):
+                    p.add(
+                        f"recording.files[{i}]",
+                        f"{f!r} lies outside the session folder (move it in, or set "
+                        "[recording] allow_outside_paths = true)",
+                    )
                 paths.append(fp)
             wf = rec.get("waveform_file")
             if wf is not None:
@@ -219,6 +319,12 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
                 if not waveform_file.is_file():
                     p.add("recording.waveform_file", f"{wf!r} does not exist in {root}")
                     waveform_file = None
+                elif not allow_outside and not _inside(waveform_file, root):
+                    p.add(
+                        "recording.waveform_file",
+                        f"{wf!r} lies outside the session folder (move it in, or set "
+                        "[recording] allow_outside_paths = true)",
+                    )
             options = {k: v for k, v in rec.items() if k not in _RECORDING_KEYS}
             recording = RecordingSpec(str(fmt), tuple(paths), waveform_file, options)
 
@@ -374,6 +480,7 @@ def parse_session(data: Mapping[str, Any], manifest: str | Path) -> Session:
     for key in ("simulation", "analysis"):
         if key in data and not isinstance(data[key], dict):
             p.add(key, "must be a table")
+    _check_tables(data, p, analysis_keys)
 
     if p.items:
         raise ManifestError(manifest, p.items)

@@ -34,6 +34,7 @@ __all__ = [
     "MIN_INTERFERER_RANGE_M",
     "PLACEMENTS",
     "POLARIZATION_ISOLATION_DB",
+    "SIMULATION_KEYS",
     "build_scene",
     "host_of",
     "interferer_waveform",
@@ -50,6 +51,9 @@ CARRIER_POLICY = "per_frame"
 DRIFT_PPM_STD = 20.0
 POLARIZATION_ISOLATION_DB = 15.0
 PLACEMENTS = ("emulated", "field")
+#: Every key of a session's ``[simulation]`` table (the manifest refuses any other); add a key
+#: here when the simulator starts reading one. ``seed`` is accepted but not used by the twin.
+SIMULATION_KEYS = ("n_frames", "placement", "carrier_policy", "drift_ppm_std", "carrier_band_hz", "seed")
 #: An interferer closer than this would sit inside the host's housing (and outside Friis' far field).
 MIN_INTERFERER_RANGE_M = 0.3
 #: -3 dB beamwidths used for an interferer's pattern when it does not face the host, deg.
