@@ -48,6 +48,7 @@ __all__ = [
     "open_experiment",
     "outside_paths",
     "parse_session",
+    "require_session",
     "unknown_key_message",
     "write_session",
 ]
@@ -97,6 +98,20 @@ def is_session(path: str | Path) -> bool:
     """True for a folder holding a ``session.toml`` or a path to a ``.toml`` manifest."""
     p = Path(path)
     return (p.is_dir() and (p / MANIFEST_NAME).is_file()) or (p.suffix == ".toml" and p.is_file())
+
+
+def require_session(path: str | Path, command: str = "compare") -> Path:
+    """``path`` if it is a session, else :class:`InputError` saying that ``command`` needs a
+    session with an activation plan and how to make one (``radarlab init``)."""
+    p = Path(path)
+    if is_session(p):
+        return p
+    what = "a folder without session.toml" if p.is_dir() else f"a {p.suffix or 'plain'} file"
+    raise InputError(
+        f"{command} needs a session (folder or session.toml with an [[activation]] plan), not {what}",
+        path=p,
+        fix="make one: radarlab init CAPTURE [--config CFG] -o SESSION_DIR, then radarlab validate",
+    )
 
 
 def find_manifest(path: str | Path) -> Path:
@@ -208,7 +223,7 @@ def _recording_option_keys(fmt: str) -> set[str] | None:
         return None
     from ingest.adclayout import LAYOUT_KEYS
 
-    return set(_RECORDING_KEYS) | {"layout"} | set(LAYOUT_KEYS) | set(_FORMAT_OPTION_KEYS[fmt])
+    return set(_RECORDING_KEYS) | {"layout", "partial"} | set(LAYOUT_KEYS) | set(_FORMAT_OPTION_KEYS[fmt])
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -291,6 +306,8 @@ def parse_session(
                 known_opts = _recording_option_keys(fmt)
                 if known_opts is not None:
                     p.unknown(rec, known_opts, "recording")
+            if not isinstance(rec.get("partial", False), bool):
+                p.add("recording.partial", f"must be true or false, got {rec['partial']!r}")
             allow_outside = rec.get("allow_outside_paths", False)
             if not isinstance(allow_outside, bool):
                 p.add("recording.allow_outside_paths", f"must be true or false, got {allow_outside!r}")

@@ -18,7 +18,46 @@ from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.waveform import Waveform
 
-__all__ = ["check_manifest", "open_recording", "open_session", "recording_frames"]
+__all__ = ["check_layout", "check_manifest", "open_recording", "open_session", "recording_frames"]
+
+#: formats holding radarlab's own files, whose ``radar`` attribute is kept as written
+_OWN_FORMATS = ("netcdf", "hdf5")
+
+
+def check_layout(ds: xr.Dataset, stated: Waveform | None, source: str | Path | None) -> None:
+    """Raise :class:`InputError` with the fix where the chirps and channels of an ADC dataset
+    are not what the stated waveform (a configuration file or ``[waveform]``, named by
+    ``source``) describes: ``n_chirps`` chirps of ``n_rx`` channels, or a TDM-MIMO cube of
+    ``n_chirps / n_tx`` loops of ``n_tx * n_rx`` virtual channels."""
+    if stated is None or not is_adc(ds):
+        return
+    n_chirp, n_channel = int(ds.sizes["chirp"]), int(ds.sizes["channel"])
+    n, t, r = int(stated.n_chirps), int(stated.n_tx), int(stated.n_rx)
+    loops = n // t if t else n
+    if (n_chirp == n and n_channel == r) or (t > 1 and n_chirp == loops and n_channel == t * r):
+        return
+    if n_channel % r == 0 and n_channel // r > 1:
+        tx = n_channel // r
+        fix = f"n_chirps = {n_chirp * tx}, n_tx = {tx}, n_rx = {r}"
+    else:
+        fix = f"n_chirps = {n_chirp}, n_tx = 1, n_rx = {n_channel}"
+    where = Path(source).name if source else "the stated waveform"
+    raise InputError(
+        f"{where} describes {n} chirps = {loops} loops x {t} TX, {r} RX; "
+        f"the data have {n_chirp} chirps x {n_channel} channels",
+        path=ds.attrs.get("source_files", [""])[0] or None,
+        fix=f"use this recording's configuration, or a [waveform] with {fix}",
+    )
+
+
+def _stated_waveform(waveform: Waveform | None, config: Path | None) -> Waveform | None:
+    if waveform is not None:
+        return waveform
+    if config is None:
+        return None
+    from ingest.authoring import read_config
+
+    return read_config(config)[0]
 
 
 def check_manifest(session: Session, ds: xr.Dataset) -> None:
@@ -75,7 +114,8 @@ def open_session(
     chunks: Mapping[str, int] | None = None,
     format: str | None = None,
 ) -> xr.Dataset:
-    """Open the recording of a validated session, with its activation plan applied."""
+    """Open the recording of a validated session, with its activation plan applied; a trailing
+    partial frame is kept when ``partial`` or the manifest's ``[recording] partial = true``."""
     if session.recording is None:
         raise InputError(
             "the session has no [recording] table",
@@ -85,14 +125,21 @@ def open_session(
     rec = session.recording
     fmt = format or rec.format
     opener = get_opener(fmt)
+    options = dict(rec.options)
+    partial = bool(options.pop("partial", False)) or partial  # [recording] partial = true
     ds = opener(
         list(rec.files),
         waveform=session.waveform,
         config=rec.waveform_file,
-        options=dict(rec.options),
+        options=options,
         partial=partial,
     )
     check_manifest(session, ds)
+    check_layout(
+        ds,
+        _stated_waveform(session.waveform, rec.waveform_file),
+        rec.waveform_file if session.waveform is None else session.manifest,
+    )
     ds = apply_activation(ds, session)
     if "frame" in ds.dims and session.activation:
         n_frames = ds.sizes["frame"]
@@ -143,13 +190,25 @@ def open_recording(
     if fmt not in FORMATS:
         raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
     opener = get_opener(fmt)
+    cfg = Path(config) if config else None
+    if cfg is not None and cfg.suffix.lower() == ".toml" and waveform is None:
+        from ingest.authoring import stated_waveform
+
+        waveform, cfg = stated_waveform(cfg), None
     ds = opener(
         [p],
         waveform=waveform,
-        config=Path(config) if config else None,
+        config=cfg,
         options=dict(options or {}),
         partial=partial,
     )
+    used_cfg = cfg or (Path(ds.attrs["config_file"]) if ds.attrs.get("config_file") else None)
+    check_layout(ds, _stated_waveform(waveform, used_cfg), used_cfg if waveform is None else None)
+    if fmt not in _OWN_FORMATS:
+        from ingest.authoring import config_device
+
+        label = (options or {}).get("radar") or config_device(used_cfg)
+        ds = ds.assign_attrs(radar=str(label))
     if is_adc(ds):
         validate_adc(ds)
     elif "detection" in ds.dims:

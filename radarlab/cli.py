@@ -22,6 +22,8 @@ COMMANDS: dict[str, str] = {
     "highway-misses": "radarlab.commands.highway_cmd:highway_misses",
     "view": "radarlab.commands.view_cmd:view",
     "reproduce": "radarlab.commands.compare_cmd:reproduce",
+    "init": "radarlab.commands.init_cmd:init",
+    "validate": "radarlab.commands.init_cmd:validate",
 }
 
 _HELP = {
@@ -34,6 +36,8 @@ _HELP = {
     "highway-misses": "Which interferer masked the target in each missed dwell of one configuration.",
     "view": "Signal maps and detections in the rerun viewer.",
     "reproduce": "The paper's experimental claims, paper value vs radarlab value.",
+    "init": "A commented session.toml skeleton from a capture and its configuration.",
+    "validate": "Every problem of a session at once: manifest, files, recording vs manifest.",
 }
 
 

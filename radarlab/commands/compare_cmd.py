@@ -18,7 +18,7 @@ from typing import Any
 
 import click
 
-from radarlab.commands.common import emit_json, json_option
+from radarlab.commands.common import emit_json, json_option, output_path
 from radarlab.commands.progress import stages
 
 __all__ = ["compare", "reproduce"]
@@ -91,6 +91,7 @@ def cache_options(fn: Any) -> Any:
     "--output",
     "out_dir",
     type=click.Path(file_okay=False, path_type=Path),
+    callback=output_path,
     default=None,
     help="Report folder (default: reports/<session name>).",
 )
@@ -154,8 +155,9 @@ def compare(
     from analyses.cache import Cache
     from analyses.comparison import STAGES, run_comparison
     from analyses.metrics import compare_json
-    from ingest.manifest import load_session
+    from ingest.manifest import load_session, require_session
 
+    require_session(session)
     if mitigate is not None:
         from radarlab.chain.mitigation import check_method
 
@@ -198,6 +200,7 @@ def compare(
     "--output",
     "out_file",
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     default=None,
     help="Write the table as Markdown to this file (e.g. reports/reproduction.md).",
 )

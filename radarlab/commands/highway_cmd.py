@@ -12,7 +12,7 @@ from typing import Any
 import click
 import numpy as np
 
-from radarlab.commands.common import emit_json, json_option
+from radarlab.commands.common import emit_json, json_option, output_path
 from radarlab.errors import InputError
 from radarlab.sim.mitigation import TECHNIQUES
 
@@ -109,7 +109,14 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
 )
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler (tcp://host:port).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True, help="OUT.nc")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
+    required=True,
+    help="OUT.nc",
+)
 @json_option
 def highway(
     quick: bool,
@@ -198,7 +205,14 @@ def highway(
 @click.option("--quick", is_flag=True, help="The --quick study's dwells (reduced, 6 drops x 8 dwells).")
 @click.option("--dwells", type=click.IntRange(min=1), default=None, help="Dwells per drop.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None, help="OUT.nc")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
+    default=None,
+    help="OUT.nc",
+)
 @json_option
 def highway_misses(
     config: int,

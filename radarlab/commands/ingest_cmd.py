@@ -18,41 +18,13 @@ import click
 import numpy as np
 import xarray as xr
 
-from radarlab.commands.common import emit_json, json_option
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path
 from radarlab.commands.progress import dask_progress
 from radarlab.summary import activation_table, describe
 
 __all__ = ["info", "ingest"]
 
 _BLOCK_BYTES = 64 << 20  # complex64 bytes per frame block written at once
-
-
-def _format_choice() -> click.Choice:
-    from ingest.formats import FORMATS
-
-    return click.Choice(sorted(FORMATS), case_sensitive=False)
-
-
-def _common(fn: Any) -> Any:
-    fn = click.option(
-        "--partial",
-        is_flag=True,
-        help="Keep a trailing partial frame (whole chirps kept, the rest marked invalid).",
-    )(fn)
-    fn = click.option(
-        "--format",
-        "fmt",
-        type=_format_choice(),
-        default=None,
-        help="Recording format (default: from the file name or the session).",
-    )(fn)
-    fn = click.option(
-        "--config",
-        type=click.Path(exists=True, dir_okay=False, path_type=Path),
-        default=None,
-        help="Waveform configuration: mmWave SDK .cfg, Studio .lua or .json.",
-    )(fn)
-    return fn
 
 
 def _open(path: Path, config: Path | None, fmt: str | None, partial: bool) -> tuple[xr.Dataset, list[str]]:
@@ -106,6 +78,8 @@ def _print_text(d: dict[str, Any]) -> None:
         click.echo(f"  fields      {', '.join(d['fields'])}")
     else:
         click.echo(f"  variables   {', '.join(d.get('variables', []))}")
+    if d.get("outside_paths"):
+        click.echo(f"  outside     {', '.join(d['outside_paths'])} (allow_outside_paths = true)")
     if "active_interferers" in d:
         click.echo(
             "  active      "
@@ -141,16 +115,18 @@ def _id_ranges(ids: list[int]) -> str:
 
 @click.command("info")
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
-@_common
+@opening_options
 @json_option
 def info(path: Path, config: Path | None, fmt: str | None, partial: bool, as_json: bool) -> None:
     """Format, waveform, shape, duration, lost packets and activation plan of PATH (a raw file,
     a detection log, a radarlab file, or a session folder / session.toml)."""
-    from ingest.manifest import is_session, load_session
+    from ingest.manifest import is_session, load_session, outside_paths
 
     ds, notes = _open(path, config, fmt, partial)
     d = describe(ds, path)
-    d["activation"] = activation_table(load_session(path)) if is_session(path) else None
+    session = load_session(path) if is_session(path) else None
+    d["activation"] = activation_table(session) if session is not None else None
+    d["outside_paths"] = [str(f) for f in outside_paths(session)] if session is not None else []
     d["warnings"] = notes
     if as_json:
         emit_json(d)
@@ -166,9 +142,10 @@ def info(path: Path, config: Path | None, fmt: str | None, partial: bool, as_jso
     "output",
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     help="The netCDF file to write (written to a temporary name, then renamed).",
 )
-@_common
+@opening_options
 @click.option("--compress", is_flag=True, help="gzip-compress the data variables.")
 @json_option
 def ingest(

@@ -15,7 +15,7 @@ import click
 import numpy as np
 import xarray as xr
 
-from radarlab.commands.common import emit_json, json_option, progress
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path, progress
 from radarlab.errors import InputError
 
 __all__ = ["activation_step_summary", "process"]
@@ -85,13 +85,13 @@ def activation_step_summary(result: xr.Dataset) -> list[dict[str, Any]]:
     return steps
 
 
-def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
+def _open(path: Path, fmt: str | None, config_path: Path | None, partial: bool = False) -> xr.Dataset:
     """Open through :func:`ingest.open_recording`; a radarlab netCDF opens directly with
     :func:`radarlab.io.read_netcdf` (lazily) when its ingest opener is not installed."""
     from ingest.recording import open_recording
 
     try:
-        return open_recording(path, format=fmt, config=config_path)
+        return open_recording(path, format=fmt, config=config_path, partial=partial)
     except ModuleNotFoundError as err:
         if fmt is None and path.suffix.lower() == ".nc" and (err.name or "").startswith("ingest"):
             from radarlab.io import read_netcdf
@@ -107,17 +107,11 @@ def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
     "--output",
     "out_path",
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     required=True,
     help="Output netCDF file (written atomically).",
 )
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=None,
-    help="Waveform configuration file (SDK .cfg, Studio .lua or .json).",
-)
-@click.option("--format", "fmt", default=None, help="Recording format (default: from the name / manifest).")
+@opening_options
 @click.option(
     "--detector",
     type=click.Choice(["ca_cfar", "os_cfar", "fixed", "none"]),
@@ -170,8 +164,9 @@ def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
 def process(
     path: Path,
     out_path: Path,
-    config_path: Path | None,
+    config: Path | None,
     fmt: str | None,
+    partial: bool,
     detector: str,
     pfa: float,
     fixed_level_db: float | None,
@@ -190,7 +185,7 @@ def process(
     from radarlab.datasets import is_adc
     from radarlab.io import write_netcdf
 
-    ds = _open(path, fmt, config_path)
+    ds = _open(path, fmt, config, partial)
     if not is_adc(ds):
         raise InputError(
             "holds detections, not ADC samples: the chain needs IF samples",

@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from radarlab.commands.common import emit_json, json_option, progress
+from radarlab.commands.common import emit_json, json_option, output_path, progress
 from radarlab.commands.progress import dask_progress
 
 #: above this many bytes of ADC samples the run is simulated lazily, frame by frame, while writing
@@ -26,6 +26,7 @@ LAZY_BYTES = 512 * 2**20
     "output",
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     help="netCDF file to write.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of every random draw.")

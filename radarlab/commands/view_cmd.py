@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from radarlab.commands.common import emit_json, json_option, progress
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path, progress
 from radarlab.errors import InputError
 
 __all__ = ["parse_frames", "view"]
@@ -54,6 +54,7 @@ def _default_rrd_name(path: Path, session: object | None) -> Path:
     "--rrd",
     "rrd_path",
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     default=None,
     help="Write the recording to this .rrd file (no viewer is started unless --serve).",
 )
@@ -78,14 +79,7 @@ def _default_rrd_name(path: Path, session: object | None) -> Path:
     metavar="NAME",
     help="Interference mitigation before the range FFT (zero, taper, ar).",
 )
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=None,
-    help="Waveform configuration file (SDK .cfg, Studio .lua or .json).",
-)
-@click.option("--format", "fmt", default=None, help="Recording format (default: from the name / manifest).")
+@opening_options
 @click.option(
     "--channel",
     type=click.IntRange(min=0),
@@ -107,8 +101,9 @@ def view(
     frames_text: str | None,
     max_frames: int,
     mitigate: str | None,
-    config_path: Path | None,
+    config: Path | None,
     fmt: str | None,
+    partial: bool,
     channel: int,
     web_port: int,
     as_json: bool,
@@ -130,7 +125,7 @@ def view(
                 f"--mitigate {mitigate!r} is not a known mitigation",
                 fix=f"use one of {', '.join(MITIGATIONS)}",
             )
-    ds = open_recording(path, format=fmt, config=config_path)
+    ds = open_recording(path, format=fmt, config=config, partial=partial)
     # the set-up for the top view: the session, or the layout a simulated file was made from
     session = load_session(path) if is_session(path) else experiment_of_attrs(ds.attrs)
     config = ChainConfig(mitigation=mitigate) if mitigate else None
