@@ -71,8 +71,8 @@ def output_path(ctx: click.Context | None, param: click.Parameter | None, value:
     if not parent.is_dir():
         flag = "/".join(param.opts) if param is not None and param.opts else "-o"
         raise InputError(
-            f"{flag}: the folder {parent} does not exist; radarlab creates only the output itself",
-            path=value,
-            fix=f"create it first with mkdir -p {parent}, or choose another {flag}",
+            f"no such folder for {flag} {Path(value).name}; radarlab creates only the output itself",
+            path=parent,
+            fix=f"create the folder first (mkdir -p), or choose another {flag}",
         )
     return Path(value)

@@ -89,8 +89,11 @@ def validate(session: Path, as_json: bool) -> None:
             dims = ", ".join(f"{n} {k}" for k, n in dict(result.summary.get("dims", {})).items())
             click.echo(f"{result.manifest}: valid ({result.summary.get('kind')}: {dims})")
         else:
-            click.echo(f"Error: {result.manifest}: {len(result.problems)} problem(s):", err=True)
             for problem in result.problems:
                 click.echo(f"  {problem}", err=True)
     if not result.ok:
-        raise click.exceptions.Exit(1)
+        raise InputError(
+            f"{len(result.problems)} problem(s)" + ("" if as_json else ", listed above"),
+            path=result.manifest,
+            fix="correct them, then run radarlab validate again",
+        )
