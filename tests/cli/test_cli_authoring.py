@@ -54,7 +54,9 @@ def test_every_opening_command_has_the_shared_options(name):
 
 def test_init_validate_round_trip(tmp_path, capsys):
     out_dir = tmp_path / "a"
-    rc, out, err = _run(capsys, "init", RADAR_A / "adc_data_Raw_0.bin", "--config", RADAR_A / "profile.cfg", "-o", out_dir)
+    rc, out, err = _run(
+        capsys, "init", RADAR_A / "adc_data_Raw_0.bin", "--config", RADAR_A / "profile.cfg", "-o", out_dir
+    )
     assert rc == 0, err
     text = (out_dir / "session.toml").read_text()
     data = tomllib.loads(text)
@@ -71,8 +73,12 @@ def test_validate_lists_every_problem_one_line_each(tmp_path, capsys):
     bad = tmp_path / "bad"
     bad.mkdir()
     text = (RADAR_B / "session.toml").read_text()
-    text = text.replace("[simulation]\n", "[simulation]\nn_frame = 3\n").replace("gate_m = 1.0", "gatem = 1.0")
-    text = text.replace('files = ["detections.csv"]', 'files = ["detections.csv"]\nallow_outside_paths = "yes"')
+    text = text.replace("[simulation]\n", "[simulation]\nn_frame = 3\n").replace(
+        "gate_m = 1.0", "gatem = 1.0"
+    )
+    text = text.replace(
+        'files = ["detections.csv"]', 'files = ["detections.csv"]\nallow_outside_paths = "yes"'
+    )
     (bad / "session.toml").write_text(text)
     rc, out, err = _run(capsys, "validate", bad)
     assert rc == 1
@@ -132,6 +138,13 @@ def test_radar_label_from_the_configuration():
     assert open_recording(RADAR_A).attrs["radar"] == "A"  # the session says so
     csv = open_recording(
         RADAR_B / "detections.csv",
-        options={"columns": {"range_m": "range", "azimuth_deg": "azimuth", "velocity_mps": "velocity", "snr_db": "snr"}},
+        options={
+            "columns": {
+                "range_m": "range",
+                "azimuth_deg": "azimuth",
+                "velocity_mps": "velocity",
+                "snr_db": "snr",
+            }
+        },
     )
     assert csv.attrs["radar"] == "unknown"
