@@ -23,8 +23,13 @@
 # 4. **CFAR**: the raised floor costs SNR on the reference target and, with a fixed
 #    threshold, produces false detections.
 #
-# The notebook loads a bundled session (``fixtures/<name>/session.toml``) or, where none is
-# bundled, simulates a small anechoic-chamber layout (`radarlab.sim.presets`), and runs every
+# Run it with `pip install -e ".[notebook]"` and
+# `jupytext --to notebook --execute notebooks/processing_chain.py` (writes the executed
+# `notebooks/processing_chain.ipynb`, which git ignores).
+#
+# The notebook loads a bundled session (``fixtures/<name>/session.toml``, found beside the
+# notebook or in the checkout radarlab is imported from) or, where none is bundled, says so and
+# simulates a small anechoic-chamber layout (`radarlab.sim.presets`), and runs every
 # step with the project's own chain (`radarlab.chain`), so the figures are what
 # `radarlab process` computes.
 
@@ -56,14 +61,27 @@ config = ChainConfig()  # Hann windows, CA-CFAR at Pfa 1e-4, mean noise floor
 matplotlib.rcParams["figure.dpi"] = figure_dpi
 
 
+def fixture_roots():
+    """Where bundled sessions may be: ``fixtures/`` beside the notebook's folder (the kernel
+    runs in it under jupytext/nbclient) or above the working folder, then the checkout that
+    radarlab is imported from (so the notebook finds them when run from anywhere)."""
+    import radarlab
+
+    here = Path.cwd()
+    candidates = [d / "fixtures" for d in (here, *here.parents[:2])]
+    candidates.append(Path(radarlab.__file__).resolve().parents[1] / "fixtures")
+    return candidates
+
+
 def bundled_adc_session():
-    """The first fixture session whose recording holds raw ADC samples, or None."""
+    """The first fixture session whose recording holds raw ADC samples, or None (saying why)."""
     from ingest.formats import FORMATS
     from ingest.manifest import load_session
 
-    here = Path.cwd()
-    roots = [d / "fixtures" for d in (here, *here.parents[:2]) if (d / "fixtures").is_dir()]
+    roots = [d for d in fixture_roots() if d.is_dir()]
     if not roots:
+        looked = ", ".join(str(d) for d in fixture_roots())
+        print(f"no bundled sessions found (looked in {looked}): simulating instead")
         return None
     for manifest in sorted(roots[0].glob("*/session.toml")):
         s = load_session(manifest)
@@ -73,6 +91,7 @@ def bundled_adc_session():
             and FORMATS[s.recording.format].kind in ("adc", "any")
         ):
             return manifest
+    print(f"no bundled ADC session in {roots[0]}: simulating instead")
     return None
 
 

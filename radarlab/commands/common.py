@@ -61,18 +61,21 @@ def opening_options(fn: Any) -> Any:
 
 
 def output_path(ctx: click.Context | None, param: click.Parameter | None, value: Path | None) -> Path | None:
-    """click callback of every ``-o`` (file or folder): the output's parent folder must exist.
+    """click callback of every ``-o`` / ``--rrd``: only the output's own folder may be missing.
 
-    Only the output itself (a file, or a report / session folder) is ever created, never
-    missing parents (run as root, a typo would otherwise create ``/nonexistent/dir``)."""
+    A file output may go into one new folder (``-o out/x.nc`` creates ``out``), a folder
+    output (``compare -o``, ``init -o``) is created itself; a missing parent above that is
+    refused in one line, never created (run as root, a typo once created ``/nonexistent/dir``)."""
     if value is None:
         return None
-    parent = Path(value).expanduser().absolute().parent
-    if not parent.is_dir():
+    target = Path(value).expanduser().absolute()
+    is_dir = param is not None and isinstance(param.type, click.Path) and not param.type.file_okay
+    own = target if is_dir else target.parent
+    if not own.parent.is_dir():
         flag = "/".join(param.opts) if param is not None and param.opts else "-o"
         raise InputError(
-            f"no such folder for {flag} {Path(value).name}; radarlab creates only the output itself",
-            path=parent,
+            f"no such folder for {flag} {target.name}; radarlab creates only the output's own folder",
+            path=own.parent,
             fix=f"create the folder first (mkdir -p), or choose another {flag}",
         )
     return Path(value)

@@ -32,7 +32,7 @@ def _short_lines(text: str) -> None:
 
 
 def _command(name: str) -> click.Command:
-    return cli.get_command(click.Context(cli), name)
+    return cli.get_command(click.Context(cli, **cli.context_settings), name)
 
 
 @pytest.mark.parametrize("name", ["info", "ingest", "process", "view", "init"])
@@ -114,12 +114,19 @@ def test_compare_on_a_non_session_says_how_to_make_one(tmp_path, capsys, suffix)
     ],
 )
 def test_output_into_a_missing_parent_is_refused_in_one_line(tmp_path, capsys, args, dirname):
-    target = tmp_path / "missing" / dirname
+    """Only the output's own folder may be created: a file's folder, or the output folder."""
+    own_folder = not dirname.endswith((".nc", ".rrd"))
+    target = tmp_path / "missing" / dirname if own_folder else tmp_path / "missing" / "own" / dirname
     rc, out, err = _run(capsys, *args, target)
     assert rc == 1
     assert len(err.splitlines()) == 1 and "no such folder" in err and "mkdir -p" in err, err
     assert not (tmp_path / "missing").exists()
     _short_lines(err)
+
+
+def test_output_own_folder_is_created(tmp_path, capsys):
+    rc, _, err = _run(capsys, "ingest", RADAR_B / "session.toml", "-o", tmp_path / "own" / "x.nc")
+    assert rc == 0 and (tmp_path / "own" / "x.nc").is_file(), err
 
 
 def test_every_command_with_an_output_checks_it():
