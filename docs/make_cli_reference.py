@@ -18,7 +18,11 @@ def reference() -> str:
     """The Markdown reference: every sub-command's usage, help and options."""
     from radarlab.cli import COMMANDS, cli
 
-    ctx = click.Context(cli, info_name="radarlab", terminal_width=100, max_content_width=100)
+    # the group's own context settings (-h), so the text does not depend on whether a command
+    # already ran in this process (click caches each command's help option on first use)
+    ctx = click.Context(
+        cli, info_name="radarlab", terminal_width=100, max_content_width=100, **cli.context_settings
+    )
     lines = [
         "# Command-line reference",
         "",

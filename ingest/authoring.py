@@ -27,6 +27,7 @@ from radarlab.waveform import WAVEFORM_KEYS, Waveform
 __all__ = [
     "Validation",
     "config_device",
+    "guess_columns",
     "session_skeleton",
     "stated_waveform",
     "validate_session",
@@ -91,6 +92,41 @@ def config_device(path: str | Path | None) -> str:
     return m.group(1) if m else "unknown"
 
 
+#: dataset name -> header names it is guessed from (lower case) in a CSV log without a column map
+_COLUMN_GUESSES: dict[str, tuple[str, ...]] = {
+    "detection_frame": ("frame", "frame_id", "frame_number", "frame_no", "scan"),
+    "time_s": ("time", "timestamp", "t", "stamp"),
+    "range_m": ("range", "r", "rng", "distance"),
+    "azimuth_deg": ("azimuth", "az", "angle"),
+    "elevation_deg": ("elevation", "el"),
+    "velocity_mps": ("velocity", "doppler", "v", "vel", "radial_velocity"),
+    "snr_db": ("snr",),
+    "noise_db": ("noise",),
+    "power_db": ("power", "intensity"),
+    "rcs_dbsm": ("rcs",),
+    "x_m": ("x",),
+    "y_m": ("y",),
+    "z_m": ("z",),
+}
+
+
+def guess_columns(path: str | Path) -> dict[str, str]:
+    """A ``[recording.columns]`` map guessed from a CSV/TSV log's header: dataset name ->
+    header name, for the headers named as in :data:`_COLUMN_GUESSES` (case-insensitive)."""
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        header = fh.readline().strip()
+    names = [n.strip().strip('"') for n in re.split(r"[,\t;]", header) if n.strip()]
+    lower = {n.lower(): n for n in names}
+    out = {}
+    for dataset_name, guesses in _COLUMN_GUESSES.items():
+        if dataset_name in names:
+            continue
+        hit = next((lower[g] for g in guesses if g in lower), None)
+        if hit is not None:
+            out[dataset_name] = hit
+    return out
+
+
 def _toml(value: Any) -> str:
     from ingest.manifest import _toml_value
 
@@ -135,7 +171,16 @@ def session_skeleton(
     session_dir = Path(session_dir).resolve()
     cfg = Path(config).resolve() if config is not None else None
     fmt = format or guess_format(capture)
-    ds = open_recording(capture, format=fmt, config=cfg, partial=partial)
+    columns: dict[str, str] = {}
+    try:
+        ds = open_recording(capture, format=fmt, config=cfg, partial=partial)
+    except InputError as err:
+        if fmt != "csv" or "missing column" not in str(err):
+            raise
+        columns = guess_columns(capture)
+        if not columns:
+            raise
+        ds = open_recording(capture, format=fmt, config=cfg, partial=partial, options={"columns": columns})
     adc = is_adc(ds)
     kind = FORMATS[fmt].kind if fmt in FORMATS else "any"
     device = config_device(cfg)
@@ -172,6 +217,13 @@ def session_skeleton(
         dims = list(ds.attrs.get("source_dims", []))
         if dims:
             lines.append(f"dims = {_toml(dims)}  # the names of the array's axes")
+    if columns:
+        lines += [
+            "",
+            "[recording.columns]  # TODO: check; guessed from the header (dataset name = column in the file)",
+            *(f"{k} = {_toml(v)}" for k, v in columns.items()),
+            "# units are the dataset names' (m, deg, m/s, s, dB) unless [recording.units] says otherwise",
+        ]
     lines.append("")
     wf_attrs = {k: ds.attrs[k] for k in WAVEFORM_KEYS if k in ds.attrs}
     waveform = None
@@ -230,12 +282,13 @@ def session_skeleton(
         f"start_frame = {max(first, 0)}",
         "active = []",
     ]
-    if kind == "detections" or not adc:
-        lines.insert(
-            lines.index("[receiver]  # TODO: your radar's values (radarlab's defaults shown)"),
-            "# (detection log) TODO: [recording.columns] maps dataset names to the log's columns "
-            'where they differ, e.g. range_m = "range"\n',
-        )
+    if (kind == "detections" or not adc) and not columns:
+        at = lines.index("[receiver]  # TODO: your radar's values (radarlab's defaults shown)")
+        lines[at:at] = [
+            "# (detection log) [recording.columns] maps dataset names to the log's columns where",
+            '# they differ, e.g. range_m = "range"; [recording.units] their units (docs/manifest.md)',
+            "",
+        ]
     return "\n".join(lines) + "\n", ds
 
 

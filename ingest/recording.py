@@ -3,6 +3,7 @@ radarlab's own files or a whole session, and returns a dataset of radarlab's dat
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -18,7 +19,14 @@ from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.waveform import Waveform
 
-__all__ = ["check_layout", "check_manifest", "open_recording", "open_session", "recording_frames"]
+__all__ = [
+    "check_layout",
+    "check_manifest",
+    "open_recording",
+    "open_session",
+    "recording_frames",
+    "sniff_text_log",
+]
 
 #: formats holding radarlab's own files, whose ``radar`` attribute is kept as written
 _OWN_FORMATS = ("netcdf", "hdf5")
@@ -48,6 +56,51 @@ def check_layout(ds: xr.Dataset, stated: Waveform | None, source: str | Path | N
         path=ds.attrs.get("source_files", [""])[0] or None,
         fix=f"use this recording's configuration, or a [waveform] with {fix}",
     )
+
+
+_COMPLEX_TEXT = re.compile(r"^\(?[-+]?[0-9.]+(e[-+]?[0-9]+)?[-+][0-9.]+(e[-+]?[0-9]+)?j\)?$", re.IGNORECASE)
+
+
+def sniff_text_log(path: Path) -> None:
+    """Refuse, in one line saying what the file looks like, a text file that is no detection
+    log: a column of complex numbers (OpenRadar's ``chirp.txt`` / ``frame.txt`` cubes) or
+    binary data."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if b"\0" in head:
+        raise InputError(
+            "looks like binary data, not a text detection log",
+            path=path,
+            fix="pass --format (format= in Python) naming what it is",
+        )
+    first = next((ln.strip() for ln in head.decode("utf-8", "replace").splitlines() if ln.strip()), "")
+    tokens = [t for t in re.split(r"[\s,;]+", first) if t][:8]
+    if tokens and all(_COMPLEX_TEXT.match(t) for t in tokens[:-1] or tokens):
+        value = complex(tokens[0].strip("()"))
+        raise InputError(
+            f"looks like text columns of complex numbers ({value:.4g}, ...), not a detection log",
+            path=path,
+            fix="a cube: numpy.loadtxt(it, dtype=complex), reshape to (chirp, channel, sample), "
+            "numpy.save as .npy, open that with --config",
+        )
+
+
+#: a command-line option named in a reader's error -> the same for the Python API
+_API_NAMES = {"--partial": "partial=True", "--config": "config=", "--format": "format="}
+_SESSION_NAMES = {"--partial": "[recording] partial = true", "--config": "[recording] waveform_file"}
+
+
+def _reword(err: InputError, *, session: bool) -> InputError:
+    """The error with every command-line option it names followed by the keyword argument of
+    :func:`open_recording` (or, for a session, the manifest key) that does the same."""
+    names = _SESSION_NAMES if session else _API_NAMES
+    text = str(err)
+    for flag, alt in names.items():
+        if alt not in text:
+            text = re.sub(rf"{flag}\b", f"{flag} or {alt}", text)
+    if text != str(err):
+        err.args = (text,)
+    return err
 
 
 def _stated_waveform(waveform: Waveform | None, config: Path | None) -> Waveform | None:
@@ -170,10 +223,43 @@ def open_recording(
     ``path`` is a raw file (format from ``format`` or the file name), a radarlab netCDF/HDF5
     file, or a session (folder or ``session.toml``; its manifest gives the format, files,
     waveform, layout and activation plan). ``config`` is a waveform configuration file (SDK
-    .cfg, Studio .lua or .json); ``options`` the format options (the manifest's
+    .cfg, Studio .lua or .json, or a ``.toml`` of stated parameters,
+    :func:`ingest.authoring.stated_waveform`); ``options`` the format options (the manifest's
     ``[recording]`` keys such as ``layout`` or ``columns``); ``partial`` keeps a trailing
     partial frame (its missing chirps marked invalid). With ``chunks`` the data are dask arrays.
+
+    A stated waveform whose chirps or channels disagree with the data is refused with the fix
+    (:func:`check_layout`). A raw file's ``radar`` attribute is what the configuration says
+    (the device it names, e.g. "IWR1843"), else ``options["radar"]``, else "unknown": a
+    recording is radar A or B only when a session says so. An error that names a command-line
+    option (``--partial``) also names the keyword argument (``partial=True``) or, for a
+    session, the manifest key (``[recording] partial = true``).
     """
+    try:
+        return _open_recording(
+            path,
+            format=format,
+            config=config,
+            options=options,
+            waveform=waveform,
+            partial=partial,
+            chunks=chunks,
+        )
+    except InputError as err:
+        raise _reword(err, session=is_session(path)) from err.__cause__
+
+
+def _open_recording(
+    path: str | Path,
+    *,
+    format: str | None = None,
+    config: str | Path | None = None,
+    options: Mapping[str, Any] | None = None,
+    waveform: Waveform | None = None,
+    partial: bool = False,
+    chunks: Mapping[str, int] | None = None,
+) -> xr.Dataset:
+    """:func:`open_recording` without the rewording of its errors."""
     p = Path(path)
     if not p.exists():
         raise InputError("no such file or folder", path=p)
@@ -187,6 +273,8 @@ def open_recording(
             fix="point at a file, or add a session.toml describing the recording",
         )
     fmt = format or guess_format(p)
+    if format is None and fmt == "csv" and p.suffix.lower() == ".txt":
+        sniff_text_log(p)
     if fmt not in FORMATS:
         raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
     opener = get_opener(fmt)

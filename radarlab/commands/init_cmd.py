@@ -61,17 +61,35 @@ def init(
         )
 
 
+def _analysis_keys(session: Path) -> set[str] | None:
+    """The known ``[analysis]`` keys (the fields of :class:`analyses.curves.AnalysisConfig`),
+    imported only where the manifest has ``[analysis]`` keys to check (the analyses pull in
+    scipy.signal: about 2 s)."""
+    import tomllib
+
+    from ingest.manifest import find_manifest
+
+    try:
+        data = tomllib.loads(find_manifest(session).read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, InputError):
+        return None  # validate_session reports it
+    table = data.get("analysis")
+    if not isinstance(table, dict) or not set(table) - {"chain"}:
+        return None
+    from analyses.curves import AnalysisConfig
+
+    return {f.name for f in dataclasses.fields(AnalysisConfig)}
+
+
 @click.command("validate")
 @click.argument("session", type=click.Path(exists=True, path_type=Path))
 @json_option
 def validate(session: Path, as_json: bool) -> None:
     """Check SESSION (a folder or its session.toml): every manifest problem at once, then that
     the recording opens and agrees with the manifest. Exits 1 when there is a problem."""
-    from analyses.curves import AnalysisConfig
     from ingest.authoring import validate_session
 
-    keys = {f.name for f in dataclasses.fields(AnalysisConfig)}
-    result = validate_session(session, analysis_keys=keys)
+    result = validate_session(session, analysis_keys=_analysis_keys(session))
     if as_json:
         emit_json(
             {
