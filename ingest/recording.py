@@ -236,74 +236,52 @@ def open_recording(
     session, the manifest key (``[recording] partial = true``).
     """
     try:
-        return _open_recording(
-            path,
-            format=format,
-            config=config,
-            options=options,
+        p = Path(path)
+        if not p.exists():
+            raise InputError("no such file or folder", path=p)
+        if is_session(p):
+            session = load_session(p)
+            return open_session(session, partial=partial, chunks=chunks, format=format)
+        if p.is_dir():
+            raise InputError(
+                "a folder without session.toml",
+                path=p,
+                fix="point at a file, or add a session.toml describing the recording",
+            )
+        fmt = format or guess_format(p)
+        if format is None and fmt == "csv" and p.suffix.lower() == ".txt":
+            sniff_text_log(p)
+        if fmt not in FORMATS:
+            raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
+        opener = get_opener(fmt)
+        cfg = Path(config) if config else None
+        if cfg is not None and cfg.suffix.lower() == ".toml" and waveform is None:
+            from ingest.authoring import stated_waveform
+
+            waveform, cfg = stated_waveform(cfg), None
+        ds = opener(
+            [p],
             waveform=waveform,
+            config=cfg,
+            options=dict(options or {}),
             partial=partial,
-            chunks=chunks,
         )
+        used_cfg = cfg or (Path(ds.attrs["config_file"]) if ds.attrs.get("config_file") else None)
+        check_layout(ds, _stated_waveform(waveform, used_cfg), used_cfg if waveform is None else None)
+        if fmt not in _OWN_FORMATS:
+            from ingest.authoring import config_device
+
+            label = (options or {}).get("radar") or config_device(used_cfg)
+            ds = ds.assign_attrs(radar=str(label))
+        if is_adc(ds):
+            validate_adc(ds)
+        elif "detection" in ds.dims:
+            validate_detections(ds)
+        if chunks is not None:
+            ds = ds.chunk(dict(chunks))
+        return ds
     except InputError as err:
         raise _reword(err, session=is_session(path)) from err.__cause__
-
-
-def _open_recording(
-    path: str | Path,
-    *,
-    format: str | None = None,
-    config: str | Path | None = None,
-    options: Mapping[str, Any] | None = None,
-    waveform: Waveform | None = None,
-    partial: bool = False,
-    chunks: Mapping[str, int] | None = None,
-) -> xr.Dataset:
-    """:func:`open_recording` without the rewording of its errors."""
-    p = Path(path)
-    if not p.exists():
-        raise InputError("no such file or folder", path=p)
-    if is_session(p):
-        session = load_session(p)
-        return open_session(session, partial=partial, chunks=chunks, format=format)
-    if p.is_dir():
-        raise InputError(
-            "a folder without session.toml",
-            path=p,
-            fix="point at a file, or add a session.toml describing the recording",
-        )
-    fmt = format or guess_format(p)
-    if format is None and fmt == "csv" and p.suffix.lower() == ".txt":
-        sniff_text_log(p)
-    if fmt not in FORMATS:
-        raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
-    opener = get_opener(fmt)
-    cfg = Path(config) if config else None
-    if cfg is not None and cfg.suffix.lower() == ".toml" and waveform is None:
-        from ingest.authoring import stated_waveform
-
-        waveform, cfg = stated_waveform(cfg), None
-    ds = opener(
-        [p],
-        waveform=waveform,
-        config=cfg,
-        options=dict(options or {}),
-        partial=partial,
-    )
-    used_cfg = cfg or (Path(ds.attrs["config_file"]) if ds.attrs.get("config_file") else None)
-    check_layout(ds, _stated_waveform(waveform, used_cfg), used_cfg if waveform is None else None)
-    if fmt not in _OWN_FORMATS:
-        from ingest.authoring import config_device
-
-        label = (options or {}).get("radar") or config_device(used_cfg)
-        ds = ds.assign_attrs(radar=str(label))
-    if is_adc(ds):
-        validate_adc(ds)
-    elif "detection" in ds.dims:
-        validate_detections(ds)
-    if chunks is not None:
-        ds = ds.chunk(dict(chunks))
-    return ds
 
 
 def recording_frames(session: Session) -> int | None:
