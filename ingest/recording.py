@@ -14,7 +14,7 @@ import xarray as xr
 
 from ingest.formats import FORMATS, get_opener, guess_format
 from ingest.manifest import apply_activation, is_session, load_session
-from radarlab.datasets import is_adc, validate_adc, validate_detections
+from radarlab.datasets import is_adc, validate_adc, validate_detections, validate_maps
 from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.waveform import Waveform
@@ -275,6 +275,11 @@ def open_recording(
             ds = ds.assign_attrs(radar=str(label))
         if is_adc(ds):
             validate_adc(ds)
+        elif "detection" in ds.dims and fmt in _OWN_FORMATS and "range_doppler" in ds.data_vars:
+            from radarlab.chain.pipeline import detections_of  # a `radarlab process` output
+
+            validate_maps(ds)
+            validate_detections(detections_of(ds))
         elif "detection" in ds.dims:
             validate_detections(ds)
         if chunks is not None:

@@ -155,3 +155,14 @@ def test_radar_label_from_the_configuration():
         },
     )
     assert csv.attrs["radar"] == "unknown"
+
+
+def test_view_and_info_open_a_process_output(tmp_path, capsys):
+    out = tmp_path / "p.nc"
+    rc, _, err = _run(capsys, "process", RADAR_A, "-o", out, "--frames", ":4")
+    assert rc == 0, err
+    rc, _, err = _run(capsys, "view", out, "--rrd", tmp_path / "v.rrd", "--max-frames", "2")
+    assert rc == 0, err
+    assert (tmp_path / "v.rrd").stat().st_size > 0
+    rc, out_text, err = _run(capsys, "info", out)
+    assert rc == 0 and "detections" in out_text, err
