@@ -3,6 +3,7 @@ radarlab's own files or a whole session, and returns a dataset of radarlab's dat
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -13,12 +14,103 @@ import xarray as xr
 
 from ingest.formats import FORMATS, get_opener, guess_format
 from ingest.manifest import apply_activation, is_session, load_session
-from radarlab.datasets import is_adc, validate_adc, validate_detections
+from radarlab.datasets import is_adc, validate_adc, validate_detections, validate_maps
 from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.waveform import Waveform
 
-__all__ = ["check_manifest", "open_recording", "open_session", "recording_frames"]
+__all__ = [
+    "check_layout",
+    "check_manifest",
+    "open_recording",
+    "open_session",
+    "recording_frames",
+    "sniff_text_log",
+]
+
+#: formats holding radarlab's own files, whose ``radar`` attribute is kept as written
+_OWN_FORMATS = ("netcdf", "hdf5")
+
+
+def check_layout(ds: xr.Dataset, stated: Waveform | None, source: str | Path | None) -> None:
+    """Raise :class:`InputError` with the fix where the chirps and channels of an ADC dataset
+    are not what the stated waveform (a configuration file or ``[waveform]``, named by
+    ``source``) describes: ``n_chirps`` chirps of ``n_rx`` channels, or a TDM-MIMO cube of
+    ``n_chirps / n_tx`` loops of ``n_tx * n_rx`` virtual channels."""
+    if stated is None or not is_adc(ds):
+        return
+    n_chirp, n_channel = int(ds.sizes["chirp"]), int(ds.sizes["channel"])
+    n, t, r = int(stated.n_chirps), int(stated.n_tx), int(stated.n_rx)
+    loops = n // t if t else n
+    if (n_chirp == n and n_channel == r) or (t > 1 and n_chirp == loops and n_channel == t * r):
+        return
+    if n_channel % r == 0 and n_channel // r > 1:
+        tx = n_channel // r
+        fix = f"n_chirps = {n_chirp * tx}, n_tx = {tx}, n_rx = {r}"
+    else:
+        fix = f"n_chirps = {n_chirp}, n_tx = 1, n_rx = {n_channel}"
+    where = Path(source).name if source else "the stated waveform"
+    raise InputError(
+        f"{where} describes {n} chirps = {loops} loops x {t} TX, {r} RX; "
+        f"the data have {n_chirp} chirps x {n_channel} channels",
+        path=ds.attrs.get("source_files", [""])[0] or None,
+        fix=f"use this recording's configuration, or a [waveform] with {fix}",
+    )
+
+
+_COMPLEX_TEXT = re.compile(r"^\(?[-+]?[0-9.]+(e[-+]?[0-9]+)?[-+][0-9.]+(e[-+]?[0-9]+)?j\)?$", re.IGNORECASE)
+
+
+def sniff_text_log(path: Path) -> None:
+    """Refuse, in one line saying what the file looks like, a text file that is no detection
+    log: a column of complex numbers (OpenRadar's ``chirp.txt`` / ``frame.txt`` cubes) or
+    binary data."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if b"\0" in head:
+        raise InputError(
+            "looks like binary data, not a text detection log",
+            path=path,
+            fix="pass --format (format= in Python) naming what it is",
+        )
+    first = next((ln.strip() for ln in head.decode("utf-8", "replace").splitlines() if ln.strip()), "")
+    tokens = [t for t in re.split(r"[\s,;]+", first) if t][:8]
+    if tokens and all(_COMPLEX_TEXT.match(t) for t in tokens[:-1] or tokens):
+        value = complex(tokens[0].strip("()"))
+        raise InputError(
+            f"looks like text columns of complex numbers ({value:.4g}, ...), not a detection log",
+            path=path,
+            fix="a cube: numpy.loadtxt(it, dtype=complex), reshape to (chirp, channel, sample), "
+            "numpy.save as .npy, open that with --config",
+        )
+
+
+#: a command-line option named in a reader's error -> the same for the Python API
+_API_NAMES = {"--partial": "partial=True", "--config": "config=", "--format": "format="}
+_SESSION_NAMES = {"--partial": "[recording] partial = true", "--config": "[recording] waveform_file"}
+
+
+def _reword(err: InputError, *, session: bool) -> InputError:
+    """The error with every command-line option it names followed by the keyword argument of
+    :func:`open_recording` (or, for a session, the manifest key) that does the same."""
+    names = _SESSION_NAMES if session else _API_NAMES
+    text = str(err)
+    for flag, alt in names.items():
+        if alt not in text:
+            text = re.sub(rf"{flag}\b", f"{flag} or {alt}", text)
+    if text != str(err):
+        err.args = (text,)
+    return err
+
+
+def _stated_waveform(waveform: Waveform | None, config: Path | None) -> Waveform | None:
+    if waveform is not None:
+        return waveform
+    if config is None:
+        return None
+    from ingest.authoring import read_config
+
+    return read_config(config)[0]
 
 
 def check_manifest(session: Session, ds: xr.Dataset) -> None:
@@ -75,7 +167,8 @@ def open_session(
     chunks: Mapping[str, int] | None = None,
     format: str | None = None,
 ) -> xr.Dataset:
-    """Open the recording of a validated session, with its activation plan applied."""
+    """Open the recording of a validated session, with its activation plan applied; a trailing
+    partial frame is kept when ``partial`` or the manifest's ``[recording] partial = true``."""
     if session.recording is None:
         raise InputError(
             "the session has no [recording] table",
@@ -85,14 +178,21 @@ def open_session(
     rec = session.recording
     fmt = format or rec.format
     opener = get_opener(fmt)
+    options = dict(rec.options)
+    partial = bool(options.pop("partial", False)) or partial  # [recording] partial = true
     ds = opener(
         list(rec.files),
         waveform=session.waveform,
         config=rec.waveform_file,
-        options=dict(rec.options),
+        options=options,
         partial=partial,
     )
     check_manifest(session, ds)
+    check_layout(
+        ds,
+        _stated_waveform(session.waveform, rec.waveform_file),
+        rec.waveform_file if session.waveform is None else session.manifest,
+    )
     ds = apply_activation(ds, session)
     if "frame" in ds.dims and session.activation:
         n_frames = ds.sizes["frame"]
@@ -123,40 +223,90 @@ def open_recording(
     ``path`` is a raw file (format from ``format`` or the file name), a radarlab netCDF/HDF5
     file, or a session (folder or ``session.toml``; its manifest gives the format, files,
     waveform, layout and activation plan). ``config`` is a waveform configuration file (SDK
-    .cfg, Studio .lua or .json); ``options`` the format options (the manifest's
+    .cfg, Studio .lua or .json, or a ``.toml`` of stated parameters,
+    :func:`ingest.authoring.stated_waveform`); ``options`` the format options (the manifest's
     ``[recording]`` keys such as ``layout`` or ``columns``); ``partial`` keeps a trailing
     partial frame (its missing chirps marked invalid). With ``chunks`` the data are dask arrays.
+
+    A stated waveform whose chirps or channels disagree with the data is refused with the fix
+    (:func:`check_layout`). A raw file's ``radar`` attribute is what the configuration says
+    (the device it names, e.g. "IWR1843"), else ``options["radar"]``, else "unknown": a
+    recording is radar A or B only when a session says so. An error that names a command-line
+    option (``--partial``) also names the keyword argument (``partial=True``) or, for a
+    session, the manifest key (``[recording] partial = true``).
     """
-    p = Path(path)
-    if not p.exists():
-        raise InputError("no such file or folder", path=p)
-    if is_session(p):
-        session = load_session(p)
-        return open_session(session, partial=partial, chunks=chunks, format=format)
-    if p.is_dir():
-        raise InputError(
-            "a folder without session.toml",
-            path=p,
-            fix="point at a file, or add a session.toml describing the recording",
+    try:
+        p = Path(path)
+        if not p.exists():
+            raise InputError("no such file or folder", path=p)
+        if is_session(p):
+            session = load_session(p)
+            return open_session(session, partial=partial, chunks=chunks, format=format)
+        if p.is_dir():
+            raise InputError(
+                "a folder without session.toml",
+                path=p,
+                fix="point at a file, or add a session.toml describing the recording",
+            )
+        fmt = format or guess_format(p)
+        if format is None and fmt == "csv" and p.suffix.lower() == ".txt":
+            sniff_text_log(p)
+        if fmt not in FORMATS:
+            raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
+        if fmt == "netcdf" and _is_processed(p):
+            return _processed_detections(p)
+        opener = get_opener(fmt)
+        cfg = Path(config) if config else None
+        if cfg is not None and cfg.suffix.lower() == ".toml" and waveform is None:
+            from ingest.authoring import stated_waveform
+
+            waveform, cfg = stated_waveform(cfg), None
+        ds = opener(
+            [p],
+            waveform=waveform,
+            config=cfg,
+            options=dict(options or {}),
+            partial=partial,
         )
-    fmt = format or guess_format(p)
-    if fmt not in FORMATS:
-        raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
-    opener = get_opener(fmt)
-    ds = opener(
-        [p],
-        waveform=waveform,
-        config=Path(config) if config else None,
-        options=dict(options or {}),
-        partial=partial,
-    )
-    if is_adc(ds):
-        validate_adc(ds)
-    elif "detection" in ds.dims:
-        validate_detections(ds)
-    if chunks is not None:
-        ds = ds.chunk(dict(chunks))
-    return ds
+        used_cfg = cfg or (Path(ds.attrs["config_file"]) if ds.attrs.get("config_file") else None)
+        check_layout(ds, _stated_waveform(waveform, used_cfg), used_cfg if waveform is None else None)
+        if fmt not in _OWN_FORMATS:
+            from ingest.authoring import config_device
+
+            label = (options or {}).get("radar") or config_device(used_cfg)
+            ds = ds.assign_attrs(radar=str(label))
+        if is_adc(ds):
+            validate_adc(ds)
+        elif "detection" in ds.dims:
+            validate_detections(ds)
+        if chunks is not None:
+            ds = ds.chunk(dict(chunks))
+        return ds
+    except InputError as err:
+        raise _reword(err, session=is_session(path)) from err.__cause__
+
+
+def _is_processed(path: Path) -> bool:
+    """True for a file ``radarlab process`` wrote (netCDF groups /maps and /detections)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return "maps" in f and "detections" in f
+    except (OSError, ValueError):
+        return False
+
+
+def _processed_detections(path: Path) -> xr.Dataset:
+    """The detection dataset of a ``radarlab process`` output, with the result's attributes
+    (the maps stay in the file's /maps group: :func:`radarlab.chain.result.open_processed`)."""
+    from radarlab.chain.result import open_processed
+
+    tree = open_processed(path)
+    validate_maps(tree["maps"].to_dataset())
+    det = tree["detections"].to_dataset()
+    det.attrs = {**dict(tree.attrs), **dict(det.attrs), "maps_group": "/maps"}
+    return validate_detections(det)
 
 
 def recording_frames(session: Session) -> int | None:

@@ -92,8 +92,8 @@ def test_info_on_a_session_shows_waveform_shape_and_activation(session, capsys):
     assert d["kind"] == "adc" and d["frames"] == 5 and d["shape"] == [5, 4, 8, 64]
     assert d["duration_s"] == pytest.approx(0.5) and d["lost_packets"] == 0
     assert d["activation"] == [
-        {"start_frame": 0, "start_time_s": None, "active": []},
-        {"start_frame": 3, "start_time_s": None, "active": [1]},
+        {"start_frame": 0, "start_time_s": None, "active": [], "source": "planned"},
+        {"start_frame": 3, "start_time_s": None, "active": [1], "source": "planned"},
     ]
     assert d["active_interferers"] == {"0": 3, "1": 2}
     assert d["waveform"]["slope_hz_per_s"] == 30e12 and d["virtual_channels"]["tx"] == [0] * 4 + [1] * 4

@@ -1,17 +1,21 @@
-"""Shared pieces of the sub-commands: JSON output and the progress helpers on stderr."""
+"""Shared pieces of the sub-commands: JSON output, the progress helpers on stderr, the options
+that open a recording (``--config``, ``--format``, ``--partial``: one definition for info,
+ingest, process, view and init) and the check of ``-o`` outputs."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import click
 
 from radarlab.commands.progress import progress
+from radarlab.errors import InputError
 from radarlab.io import json_default
 from radarlab.jsonsafe import json_safe
 
-__all__ = ["emit_json", "json_option", "progress"]
+__all__ = ["emit_json", "json_option", "opening_options", "output_path", "progress"]
 
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print the headline numbers as one JSON object on stdout."
@@ -21,3 +25,57 @@ json_option = click.option(
 def emit_json(obj: Any) -> None:
     """Print ``obj`` as one line of JSON on stdout (:func:`radarlab.jsonsafe.json_safe`)."""
     click.echo(json.dumps(json_safe(obj), default=json_default))
+
+
+def _format_names() -> list[str]:
+    from ingest.formats import FORMATS  # the registry only: no reader is imported
+
+    return sorted(FORMATS)
+
+
+def opening_options(fn: Any) -> Any:
+    """The options of every command that opens a recording, passed to the command as
+    ``config`` (Path or None), ``fmt`` (str or None) and ``partial`` (bool), and from there to
+    :func:`ingest.open_recording` unchanged."""
+    fn = click.option(
+        "--partial",
+        is_flag=True,
+        help="Keep a trailing partial frame (whole chirps kept, the rest marked invalid).",
+    )(fn)
+    fn = click.option(
+        "--format",
+        "fmt",
+        type=click.Choice(_format_names(), case_sensitive=False),
+        default=None,
+        help="Recording format (default: from the file name or the session).",
+    )(fn)
+    fn = click.option(
+        "--config",
+        "config",
+        type=click.Path(exists=True, dir_okay=False, path_type=Path),
+        default=None,
+        help="Waveform configuration: mmWave SDK .cfg, Studio .lua or .json, or a .toml of stated "
+        "[waveform] parameters (docs/manifest.md).",
+    )(fn)
+    return fn
+
+
+def output_path(ctx: click.Context | None, param: click.Parameter | None, value: Path | None) -> Path | None:
+    """click callback of every ``-o`` / ``--rrd``: only the output's own folder may be missing.
+
+    A file output may go into one new folder (``-o out/x.nc`` creates ``out``), a folder
+    output (``compare -o``, ``init -o``) is created itself; a missing parent above that is
+    refused in one line, never created (run as root, a typo once created ``/nonexistent/dir``)."""
+    if value is None:
+        return None
+    target = Path(value).expanduser().absolute()
+    is_dir = param is not None and isinstance(param.type, click.Path) and not param.type.file_okay
+    own = target if is_dir else target.parent
+    if not own.parent.is_dir():
+        flag = "/".join(param.opts) if param is not None and param.opts else "-o"
+        raise InputError(
+            f"no such folder for {flag} {target.name}; radarlab creates only the output's own folder",
+            path=own.parent,
+            fix=f"create the folder first (mkdir -p), or choose another {flag}",
+        )
+    return Path(value)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from radarlab.commands.common import emit_json, json_option
+from radarlab.commands.common import emit_json, json_option, output_path
 from radarlab.errors import InputError
 
 __all__ = ["live", "replay", "steps"]
@@ -41,6 +41,7 @@ def _address(text: str, default_port: int, what: str) -> tuple[str, int]:
     "out_dir",
     required=True,
     type=click.Path(file_okay=False, path_type=Path),
+    callback=output_path,
     help="Session folder.",
 )
 @click.option(
@@ -67,6 +68,7 @@ def _address(text: str, default_port: int, what: str) -> tuple[str, int]:
     "--rrd",
     "rrd_path",
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     default=None,
     help="Write the live .rrd.",
 )
@@ -263,7 +265,7 @@ def steps(
             "steps needs ADC data (a detection log has no noise floor per frame)", path=recording
         )
     res = process(ds)
-    found = steps_of_recording(res["noise_floor_db"], min_step_db=min_step_db, min_frames=min_frames)
+    found = steps_of_recording(res["maps"]["noise_floor_db"], min_step_db=min_step_db, min_frames=min_frames)
     plan = []
     if is_session(recording):
         plan = [

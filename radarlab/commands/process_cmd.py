@@ -18,7 +18,7 @@ import click
 import numpy as np
 import xarray as xr
 
-from radarlab.commands.common import emit_json, json_option, progress
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path, progress
 from radarlab.errors import InputError
 
 __all__ = ["process"]
@@ -55,12 +55,12 @@ def _parse_frames(text: str | None, frame_numbers: np.ndarray) -> np.ndarray | N
     return np.nonzero(keep)[0]
 
 
-def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
+def _open(path: Path, fmt: str | None, config_path: Path | None, partial: bool = False) -> xr.Dataset:
     """The recording at ``path`` through :func:`ingest.open_recording` (module-level so that a
     cluster's workers can open it again: the ``--scheduler`` opener)."""
     from ingest.recording import open_recording
 
-    return open_recording(path, format=fmt, config=config_path)
+    return open_recording(path, format=fmt, config=config_path, partial=partial)
 
 
 @click.command("process")
@@ -70,17 +70,11 @@ def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
     "--output",
     "out_path",
     type=click.Path(dir_okay=False, path_type=Path),
+    callback=output_path,
     required=True,
     help="Output netCDF file (written atomically).",
 )
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=None,
-    help="Waveform configuration file (SDK .cfg, Studio .lua or .json).",
-)
-@click.option("--format", "fmt", default=None, help="Recording format (default: from the name / manifest).")
+@opening_options
 @click.option(
     "--detector",
     type=click.Choice(["ca_cfar", "os_cfar", "fixed", "none"]),
@@ -139,8 +133,9 @@ def _open(path: Path, fmt: str | None, config_path: Path | None) -> xr.Dataset:
 def process(
     path: Path,
     out_path: Path,
-    config_path: Path | None,
+    config: Path | None,
     fmt: str | None,
+    partial: bool,
     detector: str,
     pfa: float,
     fixed_level_db: float | None,
@@ -161,7 +156,7 @@ def process(
     from radarlab.chain.pipeline import ChainConfig, process_to_netcdf
     from radarlab.datasets import is_adc
 
-    ds = _open(path, fmt, config_path)
+    ds = _open(path, fmt, config, partial)
     if not is_adc(ds):
         raise InputError(
             "holds detections, not ADC samples: the chain needs IF samples",
@@ -193,7 +188,7 @@ def process(
                 target_ranges_m=targets,
                 progress=lambda items, n: progress(items, "process: frame blocks", length=n),
                 client=client,
-                opener=functools.partial(_open, path, fmt, config_path),
+                opener=functools.partial(_open, path, fmt, config, partial),
             )
         finally:
             if client is not None:
