@@ -78,20 +78,78 @@ def cli() -> None:
     """
 
 
+#: longest error line printed (characters); the rest is elided with "..."
+MAX_ERROR_CHARS = 300
+
+
+def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """``text`` folded onto one line (newlines become "; ") and cut to ``limit`` characters."""
+    flat = "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
+    if len(flat) > limit:
+        flat = flat[: limit - 3].rstrip() + "..."
+    return flat
+
+
+def _argument_path(argv: list[str]) -> str:
+    """The first argument that names an existing file or folder (for the last-resort error)."""
+    import os
+
+    for arg in argv:
+        if not arg.startswith("-") and arg not in COMMANDS and os.path.lexists(arg):
+            return arg
+    return "radarlab"
+
+
+def _error(message: str) -> None:
+    click.echo(one_line(f"Error: {message}"), err=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the command line; errors become one line on stderr and exit 1."""
+    """Entry point: run the command line; errors become one line on stderr and exit 1.
+
+    Anything that is not one of radarlab's errors becomes ``Error: FILE: internal error: TYPE:
+    message`` (one line); the traceback is printed only with ``RADARLAB_DEBUG=1``. Every error
+    line is at most :data:`MAX_ERROR_CHARS` characters.
+    """
+    import os
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = os.environ.get("RADARLAB_DEBUG", "") not in ("", "0")
     try:
-        cli.main(args=argv, prog_name="radarlab", standalone_mode=False)
+        cli.main(args=args, prog_name="radarlab", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)
     except click.ClickException as exc:
-        exc.show()
+        message = exc.format_message()
+        if isinstance(exc, click.UsageError) and exc.ctx is not None:
+            message += f" (see {exc.ctx.command_path} --help)"
+        _error(message)
         return exc.exit_code
     except click.Abort:
         click.echo("Aborted.", err=True)
         return 130
+    except KeyboardInterrupt:
+        click.echo("Aborted.", err=True)
+        return 130
+    except BrokenPipeError:
+        return 1
     except (RadarlabError, OSError) as exc:
-        click.echo(f"Error: {exc}", err=True)
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        if isinstance(exc, OSError) and exc.filename is None:
+            _error(f"{_argument_path(args)}: {exc.strerror or exc}")
+        else:
+            _error(str(exc))
+        return 1
+    except (Exception, RecursionError, MemoryError) as exc:  # last resort: one line, never a traceback
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        text = str(exc) or repr(exc)
+        _error(f"{_argument_path(args)}: internal error: {type(exc).__name__}: {text}")
         return 1
     return 0
 
