@@ -639,11 +639,22 @@ def detections_from_table(
     # ---- frames first (on every row whose frame-defining column is there), then drop NaN rows.
     # ``rows`` (file row numbers in output order) stays None while it is simply every row.
     row_frame = None if table.row_frame is None else np.asarray(table.row_frame, dtype=np.int64)
-    # a column whose sum is not NaN holds no NaN (one pass, no mask): only the others get a mask
-    isnan = {k: np.isnan(v) for k, v in values.items() if v.dtype.kind == "f" and np.isnan(np.add.reduce(v))}
+    # a column whose sum is finite holds no NaN or inf (one pass, no mask): only the others get a
+    # mask; +-inf is treated like NaN (dropped and counted)
+    with np.errstate(invalid="ignore", over="ignore"):
+        isnan = {
+            k: ~np.isfinite(v)
+            for k, v in values.items()
+            if v.dtype.kind == "f" and not np.isfinite(np.add.reduce(v))
+        }
+    n_inf = {k: int(np.isinf(values[k]).sum()) for k in isnan}
     bad = np.zeros(n, bool)
     for mask in isnan.values():
         bad |= mask
+    impossible = _impossible_rows(values, path)
+    if impossible is not None:
+        bad |= impossible
+        out_attrs["impossible_rows_count"] = int(impossible.sum())
     any_bad = bool(bad.any())
     if row_frame is not None:
         key = None
@@ -677,13 +688,25 @@ def detections_from_table(
         det_frame = det_frame[keep]
         n_float = sum(v.dtype.kind == "f" for v in values.values())
         n_empty = int(np.logical_and.reduce(list(isnan.values())).sum()) if len(isnan) == n_float else 0
-        per_col = ", ".join(f"{k} {int(m.sum())}" for k, m in isnan.items() if m.any())
-        warnings.warn(
-            f"{path}: dropped {int(bad.sum())} of {n} rows with NaN or empty values "
-            f"({n_empty} entirely empty; NaN per column: {per_col})",
-            IngestWarning,
-            stacklevel=3,
+        per_col = ", ".join(
+            f"{k} {int(m.sum())}" + (f" ({n_inf[k]} inf)" if n_inf.get(k) else "")
+            for k, m in isnan.items()
+            if m.any()
         )
+        n_nonfinite = int(np.logical_or.reduce(list(isnan.values())).sum()) if isnan else 0
+        nonfinite = f"with NaN or empty values ({n_empty} entirely empty; NaN per column: {per_col})"
+        if impossible is None or not impossible.any():
+            text = f"dropped {int(bad.sum())} of {n} rows {nonfinite}"
+        else:
+            first = int(np.argmax(impossible))
+            text = f"dropped {int(bad.sum())} of {n} rows: " + (
+                f"{n_nonfinite} {nonfinite}; " if n_nonfinite else ""
+            )
+            text += (
+                f"{int(impossible.sum())} with impossible values (negative range, |azimuth| > 180 deg "
+                f"or |elevation| > 90 deg; first at row {first}: {_describe_impossible(values, first)})"
+            )
+        warnings.warn(f"{path}: {text}", IngestWarning, stacklevel=3)
         out_attrs["dropped_rows_count"] = int(bad.sum())
     values = {k: (v if rows is None else v[rows]) for k, v in values.items() if k != "detection_frame"}
     n_kept = int(det_frame.shape[0])
@@ -735,6 +758,41 @@ def detections_from_table(
         attrs=out_attrs,
         **optional,
     )
+
+
+#: the physical bounds of a detection: range >= 0 m, |azimuth| <= 180 deg, |elevation| <= 90 deg
+_BOUNDS = {"range_m": (0.0, np.inf), "azimuth_deg": (-180.0, 180.0), "elevation_deg": (-90.0, 90.0)}
+
+
+def _impossible_rows(values: Mapping[str, np.ndarray], path: Path | None) -> np.ndarray | None:
+    """Rows whose range, azimuth or elevation lies outside :data:`_BOUNDS` (NaN rows are not
+    counted here); ``None`` where every row is possible."""
+    out = None
+    for name, (lo, hi) in _BOUNDS.items():
+        v = values.get(name)
+        if v is None or v.dtype.kind != "f":
+            continue
+        with np.errstate(invalid="ignore"):
+            mask = (v < lo) | (v > hi)
+        if mask.any():
+            out = mask if out is None else out | mask
+    return out
+
+
+def _describe_impossible(values: Mapping[str, np.ndarray], row: int) -> str:
+    """The out-of-bounds values of one row, e.g. ``range_m = -50``."""
+    parts = []
+    for name, (lo, hi) in _BOUNDS.items():
+        v = values.get(name)
+        if v is not None and v.dtype.kind == "f" and not (lo <= v[row] <= hi) and np.isfinite(v[row]):
+            parts.append(f"{name} = {v[row]:g}")
+    return ", ".join(parts)
+
+
+#: ``all_frames`` may add at most this many empty frames per frame with detections (plus
+#: :data:`MAX_EMPTY_FRAMES_BASE`): a frame number beyond that is corrupted, not a gap
+MAX_EMPTY_FRAMES_PER_FRAME = 100
+MAX_EMPTY_FRAMES_BASE = 1_000_000
 
 
 def _derive_geometry(values: dict[str, np.ndarray]) -> list[str]:
@@ -870,8 +928,29 @@ def _frames(
             check_order(fr, "frame number", rows)
             if t is not None:
                 check_order(t, "time", rows)
+        if fr.dtype.kind == "f" and fr.size and np.abs(fr).max() > 2.0**53:
+            i = int(np.argmax(np.abs(fr) > 2.0**53))
+            raise InputError(
+                f"frame number {fr[i]:.6g} at row {i if rows is None else int(rows[i])} is beyond "
+                "2**53 (not an exact integer): the frame column is corrupted",
+                path=path,
+            )
         det = fr.astype(np.int64, copy=False)
         uniq = det[_run_starts(det)]
+        if options.all_frames and n:
+            span = int(uniq[-1]) - int(uniq[0]) + 1
+            limit = MAX_EMPTY_FRAMES_BASE + MAX_EMPTY_FRAMES_PER_FRAME * len(uniq)
+            if span > limit:
+                gaps = np.diff(uniq)
+                k = int(np.argmax(gaps)) if len(gaps) else 0
+                raise InputError(
+                    f"all_frames would make {span} frames (numbers {int(uniq[0])}..{int(uniq[-1])}) "
+                    f"for {len(uniq)} frames with detections; the largest jump is {int(uniq[k])} -> "
+                    f"{int(uniq[k + 1]) if len(gaps) else int(uniq[k])}: a frame number is corrupted "
+                    f"(at most {limit} frames are made)",
+                    path=path,
+                    fix="correct the frame number, or remove all_frames",
+                )
         frames = np.arange(uniq[0], uniq[-1] + 1) if options.all_frames and n else uniq
         out_attrs["frame_recovery"] = "column"
         return frames, _frame_times(det, t, frames), det, order

@@ -128,9 +128,31 @@ def rollover_files(path: Path) -> list[Path]:
     while True:
         nxt = path.with_name(f"{m.group(1)}{k}{m.group(3)}")
         if not nxt.exists():
-            return out
+            break
         out.append(nxt)
         k += 1
+    _check_rollover_sizes(out)
+    return out
+
+
+def _check_rollover_sizes(files: list[Path]) -> None:
+    """Rollover files are filled to one size before the next begins: refuse a set where a
+    file before the last is smaller than a later one (an unrelated ``_Raw_1.bin`` lying
+    beside a short ``_Raw_0.bin``)."""
+    if len(files) < 2:
+        return
+    sizes = [f.stat().st_size for f in files]
+    for i in range(len(files) - 1):
+        if sizes[i] < max(sizes[i + 1 :]) or sizes[i] != sizes[0]:
+            j = i + 1 + int(np.argmax(sizes[i + 1 :])) if sizes[i] < max(sizes[i + 1 :]) else i
+            raise InputError(
+                f"{files[i].name} holds {sizes[i]} bytes but {files[j].name} holds {sizes[j]}: "
+                "size-rollover files are each filled to the same size before the next begins, so "
+                f"{files[i + 1].name} and after are not this recording's continuation",
+                path=files[0],
+                fix="move the unrelated files away, or list the recording's files in a session's "
+                "[recording] files",
+            )
 
 
 def _u48(b: bytes) -> int:

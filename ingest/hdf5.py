@@ -221,14 +221,53 @@ def open_hdf5(
 
         return open_h5table(files, waveform=waveform, config=config, options=options, partial=partial)
     path = files[0]
+    try:
+        return _open_radarlab_hdf5(path)
+    except InputError:
+        raise
+    except (KeyError, ValueError, TypeError, OSError, RuntimeError) as err:
+        text = str(err).strip('"') or type(err).__name__
+        raise InputError(
+            f"tagged as radarlab's HDF5 but not readable as one: {type(err).__name__}: {text}",
+            path=path,
+            fix="re-write it with radarlab (ingest / write_hdf5), or remove its radarlab_format attribute",
+        ) from None
+
+
+#: coordinates up to this many elements are read when the file is opened; larger ones must
+#: hold at least 1/1024 of their bytes on disk (a few bytes cannot claim gigabytes)
+_EAGER_COORD_ELEMENTS = 1 << 22
+
+
+def _open_radarlab_hdf5(path: Path) -> xr.Dataset:
     with h5py.File(path, "r") as f:
         attrs = _read_attrs(f)
+        if _COORDS_ATTR not in f.attrs:
+            raise InputError(
+                f"tagged as radarlab's HDF5 but has no {_COORDS_ATTR} attribute (its coordinates "
+                "are not named)",
+                path=path,
+                fix="re-write it with radarlab, or remove its radarlab_format attribute",
+            )
         coord_names = set(json.loads(f.attrs[_COORDS_ATTR]))
         variables: dict[str, xr.Variable] = {}
         for name, dset in f.items():
             if not isinstance(dset, h5py.Dataset) or dset.attrs.get("radarlab_index_only"):
                 continue
+            if _DIMS_ATTR not in dset.attrs:
+                raise InputError(f"dataset {name!r} has no {_DIMS_ATTR} attribute", path=path)
             dims = tuple(json.loads(dset.attrs[_DIMS_ATTR]))
+            if len(dims) != dset.ndim:
+                raise InputError(f"dataset {name!r} has {dset.ndim} axes but names {len(dims)}", path=path)
+            if dset.size > _EAGER_COORD_ELEMENTS and name in coord_names:
+                stored = dset.id.get_storage_size()
+                if stored * 1024 < dset.size * dset.dtype.itemsize:
+                    raise InputError(
+                        f"coordinate {name!r} declares {dset.size} elements "
+                        f"({dset.size * dset.dtype.itemsize} bytes) but the file stores {stored} bytes "
+                        "of it: the file is truncated or corrupted",
+                        path=path,
+                    )
             stated = str(dset.attrs.get("radarlab_dtype", dset.dtype))
             as_bool = stated == "bool"
             var_attrs = _read_attrs(dset)

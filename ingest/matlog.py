@@ -50,25 +50,91 @@ MAT_OPTIONS: dict[str, str] = {
 def _load_v5(path: Path) -> dict[str, Any]:
     """Variables as numpy arrays, structs as dicts, struct arrays as lists of dicts."""
     from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
 
+    if path.stat().st_size == 0:
+        raise InputError("the .mat file is empty (0 bytes)", path=path)
     try:
         raw = loadmat(path, squeeze_me=False, struct_as_record=True, chars_as_strings=True)
-    except (ValueError, TypeError, OSError) as err:
-        raise InputError(f"not a readable MATLAB file ({err})", path=path) from None
-    return {k: _v5_value(v) for k, v in raw.items() if not k.startswith("__")}
+    except (ValueError, TypeError, OSError, IndexError, KeyError, EOFError, MatReadError) as err:
+        raise InputError(f"not a readable MATLAB file ({type(err).__name__}: {err})", path=path) from None
+    out = {}
+    for k, v in raw.items():
+        if k.startswith("__"):
+            continue
+        frames = _cell_frames(v, k, path)
+        out[k] = frames if frames is not None else _v5_value(v, k, path)
+    return out
 
 
-def _v5_value(v: Any) -> Any:
+def _is_text(x: Any) -> bool:
+    return isinstance(x, str) or (isinstance(x, np.ndarray) and x.dtype.kind in "US")
+
+
+def _text(x: Any) -> str:
+    return str(x) if isinstance(x, str) else str(np.asarray(x).reshape(-1)[0]) if np.size(x) else ""
+
+
+def _cell_frames(v: Any, name: str, path: Path) -> list[dict[str, np.ndarray]] | None:
+    """A cell array with one cell per frame, each a cell matrix whose first row names the
+    columns and whose other rows are detections (as AWR1642 recorders write it), as one dict of
+    column vectors per frame; ``None`` if ``v`` is not laid out so."""
+    if not (isinstance(v, np.ndarray) and v.dtype == object and v.size):
+        return None
+    cells = list(v.reshape(-1, order="F"))
+    if not all(isinstance(c, np.ndarray) and c.dtype == object and c.ndim == 2 for c in cells):
+        return None
+    if not all(c.shape[0] >= 1 and all(_is_text(x) for x in c[0]) for c in cells):
+        return None
+    frames = []
+    for f, c in enumerate(cells):
+        header = [_text(x) for x in c[0]]
+        cols: dict[str, np.ndarray] = {}
+        for j, col in enumerate(header):
+            values = []
+            for r in range(1, c.shape[0]):
+                x = c[r, j]
+                if _is_text(x) or np.size(x) > 1:
+                    raise InputError(
+                        f"variable {name!r} is a cell array per frame with a header row, but cell "
+                        f"{f + 1} row {r + 1} column {col!r} holds {_text(x)[:30]!r}, not one number",
+                        path=path,
+                    )
+                try:
+                    values.append(
+                        float(np.asarray(x, dtype=np.float64).reshape(-1)[0]) if np.size(x) else np.nan
+                    )
+                except (TypeError, ValueError):
+                    raise InputError(
+                        f"variable {name!r}: cell {f + 1} row {r + 1} column {col!r} is not a number",
+                        path=path,
+                    ) from None
+            cols[col] = np.asarray(values, np.float64)
+        frames.append(cols)
+    return frames
+
+
+def _v5_value(v: Any, name: str = "", path: Path | None = None) -> Any:
     if isinstance(v, np.ndarray) and v.dtype.names:
-        elements = [{n: _v5_value(e[n]) for n in v.dtype.names} for e in v.reshape(-1, order="F")]
+        elements = [
+            {n: _v5_value(e[n], f"{name}.{n}", path) for n in v.dtype.names} for e in v.reshape(-1, order="F")
+        ]
         return elements[0] if v.size == 1 else elements
     if isinstance(v, np.ndarray) and v.dtype == object:
-        return np.array(
-            [
-                np.asarray(_v5_value(x), dtype=np.float64).reshape(-1)[0] if np.size(x) else np.nan
-                for x in v.reshape(-1, order="F")
-            ]
-        )
+        try:
+            return np.array(
+                [
+                    np.asarray(_v5_value(x), dtype=np.float64).reshape(-1)[0] if np.size(x) else np.nan
+                    for x in v.reshape(-1, order="F")
+                ]
+            )
+        except (TypeError, ValueError):
+            raise InputError(
+                f"variable {name!r} is a cell array holding text or nested cells radarlab cannot "
+                "read as numbers (it reads column vectors, structs, struct arrays, and a cell per "
+                "frame whose first row names the columns)",
+                path=path,
+            ) from None
     return np.asarray(v).reshape(-1, order="F")
 
 
@@ -187,6 +253,17 @@ def _elements_table(elements: list[dict[str, Any]], opts: ColumnOptions, path: P
 
 
 def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
+    try:
+        return _read_one_unguarded(path, opts)
+    except InputError:
+        raise
+    except (ValueError, TypeError, IndexError, KeyError, OSError) as err:
+        raise InputError(
+            f"not a readable MATLAB detection log ({type(err).__name__}: {err})", path=path
+        ) from None
+
+
+def _read_one_unguarded(path: Path, opts: ColumnOptions) -> ColumnTable:
     v73 = h5py.is_hdf5(path)
     variables = _load_v73(path) if v73 else _load_v5(path)
     name, value = _pick(variables, opts, path)

@@ -84,6 +84,22 @@ def read_idx(path: str | Path) -> tuple[np.ndarray, int]:
             f"the index header lists {n} frames ({need} bytes) but the file has {len(raw)} bytes", path=p
         )
     recs = np.frombuffer(raw, _IDX_RECORD, count=n, offset=_IDX_HEADER.itemsize)
+    stored = np.nonzero(recs["size"] > 0)[0]
+    off = recs["offset"][stored].astype(np.int64)
+    if len(off) > 1:
+        step = np.diff(off)
+        back = np.nonzero(step < recs["size"][stored[:-1]].astype(np.int64))[0]
+        if len(back):
+            k = int(back[0])
+            i, j = int(stored[k]), int(stored[k + 1])
+            word = "repeats" if off[k + 1] == off[k] else "overlaps"
+            raise InputError(
+                f"frame {j} of the index {word} frame {i} (data offsets {int(off[k])} and "
+                f"{int(off[k + 1])}, frames of {int(recs['size'][i])} bytes): a frame would be "
+                "read twice",
+                path=p,
+                fix="the index file is corrupted; re-export the capture",
+            )
     return recs, int(head["data_file_size"])
 
 

@@ -10,6 +10,7 @@ false). The file carries no waveform: its stated parameters come from ``waveform
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +21,7 @@ import xarray as xr
 
 from ingest.lazy import lazy_variable
 from radarlab.datasets import ADC_DIMS, adc_dataset
-from radarlab.errors import InputError
+from radarlab.errors import InputError, one_line
 from radarlab.waveform import Waveform
 
 __all__ = ["open_npy_cube"]
@@ -36,6 +37,24 @@ def _uint16_bits(arr: np.ndarray) -> bool:
     hi = max(float(p.max()) for p in parts)
     integral = all(np.array_equal(p, np.round(p)) for p in parts)
     return integral and lo >= 0 and hi <= 65535 and hi > 32767
+
+
+#: bytes of a floating-point cube scanned for NaN / Inf samples when it is opened
+NON_FINITE_PROBE_BYTES = 64 << 20
+
+
+def _warn_non_finite(arr: np.ndarray, path: Path) -> None:
+    """Warn if the first :data:`NON_FINITE_PROBE_BYTES` of a float cube hold NaN or Inf."""
+    flat = arr.reshape(-1)
+    n = min(flat.size, max(1, NON_FINITE_PROBE_BYTES // arr.dtype.itemsize))
+    bad = int(np.count_nonzero(~np.isfinite(np.asarray(flat[:n]))))
+    if bad:
+        scope = "all" if n == flat.size else f"the first {n}"
+        warnings.warn(
+            f"{path}: {bad} of {scope} samples are NaN or Inf; the chain's FFTs spread them over "
+            "whole chirps",
+            stacklevel=3,
+        )
 
 
 def _to_int16(x: np.ndarray) -> np.ndarray:
@@ -108,9 +127,22 @@ def open_npy_cube(
             )
         waveform, _ = read_waveform_config(config)
     try:
+        if path.stat().st_size == 0:
+            raise InputError("the .npy file is empty (0 bytes)", path=path)
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError) as err:
-        raise InputError(f"not a readable .npy array: {err}", path=path) from None
+    except (ValueError, OSError, OverflowError, MemoryError, EOFError) as err:
+        if isinstance(err, InputError):
+            raise
+        raise InputError(f"not a readable .npy array: {one_line(str(err), 160)}", path=path) from None
+    if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "biufc" or arr.dtype.names:
+        kind = getattr(arr, "dtype", type(arr).__name__)
+        raise InputError(
+            f"the .npy array holds {kind} values, not numbers: it is not an ADC cube",
+            path=path,
+            fix="save the cube as a complex or integer array",
+        )
+    if arr.size == 0:
+        raise InputError(f"the .npy array is empty (shape {arr.shape})", path=path)
     dims = tuple(opts.get("dims", _DEFAULT_DIMS.get(arr.ndim, ())))
     if len(dims) != arr.ndim or len(set(dims)) != len(dims) or not set(dims) <= set(ADC_DIMS):
         raise InputError(
@@ -128,6 +160,8 @@ def open_npy_cube(
     flag = opts.get("uint16_bits", "auto")
     reinterpret = _uint16_bits(arr.reshape(-1)) if flag == "auto" else bool(flag)
     reader = NpyCubeReader(path, order, tuple(expand), reinterpret, tuple(arr.shape))
+    if arr.dtype.kind in "fc":
+        _warn_non_finite(arr, path)
     n_samples = reader.shape[3]
     if n_samples != waveform.n_samples:
         raise InputError(

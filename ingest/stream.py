@@ -17,7 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ByteStream"]
+__all__ = ["MAX_HOLE_FACTOR", "ByteStream", "stream_from_packets"]
+
+#: the bytes of lost packets (holes after the first packet received) may be at most this many
+#: times the bytes received; a byte count beyond that is a corrupted header, not packet loss
+MAX_HOLE_FACTOR = 4
 
 
 class ByteStream:
@@ -171,6 +175,8 @@ def stream_from_packets(
     length: np.ndarray,
     file_index: np.ndarray,
     file_offset: np.ndarray,
+    *,
+    name: str | Path | None = None,
 ) -> tuple[ByteStream, dict[str, int]]:
     """Reassemble DCA1000 packets by their byte count (the 48-bit count of payload bytes sent
     before each packet), not by their order or by assuming frames align to packets.
@@ -179,6 +185,11 @@ def stream_from_packets(
     count says; bytes of lost packets are holes that read as zeros. Returns the stream and a
     report: ``packets``, ``lost_packets`` (gaps in the sequence numbers), ``lost_bytes``,
     ``out_of_order_packets``, ``duplicate_packets``.
+
+    Bytes missing before the first packet are a capture that began late and cost nothing; the
+    holes after it may total at most :data:`MAX_HOLE_FACTOR` times the bytes received, else the
+    capture is refused (a corrupted byte count would otherwise claim terabytes of zeros).
+    ``name`` is the file named in that error (default: the first path).
     """
     seq = np.asarray(seq, np.int64)
     bc = np.asarray(byte_count, np.int64)
@@ -201,6 +212,7 @@ def stream_from_packets(
         cut = np.clip(prev_end - starts, 0, None)
         cut[0] = 0
         starts, offs, lengths = starts + cut, offs + cut, np.clip(lengths - cut, 0, None)
+    _check_holes(starts, lengths, seq[sel], name if name is not None else _first_path(paths))
     stream = ByteStream(paths, starts, lengths, np.asarray(file_index, np.int64)[sel], offs)
     useq = np.unique(seq)
     lost_packets = int(useq[-1] - useq[0] + 1 - len(useq)) if len(useq) else 0
@@ -213,3 +225,38 @@ def stream_from_packets(
         "duplicate_packets": int(duplicates),
     }
     return stream, report
+
+
+def _first_path(paths: Sequence[str | Path | ByteStream]) -> Path | None:
+    """The first file behind ``paths`` (through nested streams)."""
+    for p in paths:
+        if isinstance(p, ByteStream):
+            return _first_path(p.paths)
+        return Path(p)
+    return None
+
+
+def _check_holes(starts: np.ndarray, lengths: np.ndarray, seq: np.ndarray, name: str | Path | None) -> None:
+    """Refuse packets whose byte counts leave more than ``MAX_HOLE_FACTOR`` x the received
+    bytes unfilled after the first packet (``starts`` sorted, ``seq`` their sequence numbers)."""
+    from radarlab.errors import InputError
+
+    if len(starts) < 2:
+        return
+    received = int(lengths.sum())
+    ends = starts + lengths
+    run_end = np.maximum.accumulate(ends)
+    gaps = np.clip(starts[1:] - run_end[:-1], 0, None)
+    holes = int(gaps.sum())
+    if holes <= MAX_HOLE_FACTOR * max(received, 1):
+        return
+    k = int(np.argmax(gaps)) + 1
+    raise InputError(
+        f"packet with sequence number {int(seq[k])} claims byte count {int(starts[k])}, "
+        f"{int(gaps[k - 1])} bytes past the data before it: the lost bytes would be "
+        f"{holes / max(received, 1):.3g}x the {received} bytes received (at most "
+        f"{MAX_HOLE_FACTOR}x is taken for packet loss); the packet header is corrupted",
+        path=name,
+        fix="the recording cannot be reassembled by byte count; re-record, or cut the "
+        "capture before the corrupted packet",
+    )

@@ -45,6 +45,50 @@ __all__ = ["read_waveform_config", "waveform_from_params"]
 
 _FOUR_LANE_DEVICES = ("12", "14")  # xWR12xx / xWR14xx stream on four LVDS lanes
 
+#: TI's limits (mmWave SDK / mmwavelink): chirp configuration indices 0..511, 1..255 loops per
+#: frame, at most 4096 ADC samples per chirp (the largest of any xWR device), frame periods up
+#: to 1342.18 ms (a 40-bit count of 5 ns ticks); a configuration beyond them is corrupted.
+MAX_CHIRP_INDEX = 511
+MAX_LOOPS = 255
+MAX_ADC_SAMPLES = 4096
+MAX_PERIODICITY_MS = 1342.18
+#: the longest Lua right-hand side evaluated (characters); longer ones are left unread
+_MAX_LUA_EXPR = 400
+
+
+def _int_field(value: Any, name: str, path: Path, lo: int, hi: int) -> int:
+    """``value`` as an integer in ``[lo, hi]``, or an :class:`InputError` naming ``name``."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} = {str(value)[:40]!r} is not a number", path=path) from None
+    if not (lo <= f <= hi) or f != int(f):
+        raise InputError(
+            f"{name} = {str(value)[:40]} is not an integer in {lo}..{hi} (TI's limit)", path=path
+        )
+    return int(f)
+
+
+def _real_field(value: Any, name: str, path: Path, lo: float, hi: float, *, low_open: bool = False) -> float:
+    """``value`` as a finite float in ``[lo, hi]`` (``(lo, hi]`` with ``low_open``)."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} = {str(value)[:40]!r} is not a number", path=path) from None
+    if not (lo < f <= hi if low_open else lo <= f <= hi):
+        bracket = "(" if low_open else "["
+        raise InputError(f"{name} = {str(value)[:40]} is outside {bracket}{lo:g}, {hi:g}]", path=path)
+    return f
+
+
+def _chirp_range(start: Any, end: Any, name: str, path: Path) -> range:
+    """Chirp indices ``start..end`` of a chirpCfg / frameCfg, within TI's 0..511."""
+    a = _int_field(start, f"{name} start chirp", path, 0, MAX_CHIRP_INDEX)
+    b = _int_field(end, f"{name} end chirp", path, 0, MAX_CHIRP_INDEX)
+    if b < a:
+        raise InputError(f"{name} ends at chirp {b} before it starts ({a})", path=path)
+    return range(a, b + 1)
+
 
 def _scheme_for_device(name: str) -> str | None:
     m = re.search(r"(?:[xai]wr|ar)\s*(\d{2})(?:\d{2}|xx)", name, re.IGNORECASE)
@@ -70,7 +114,22 @@ def waveform_from_params(
     path: str | Path,
     name: str = "",
 ) -> Waveform:
-    """A waveform from TI's units (GHz, us, MHz/us, ksps, ms)."""
+    """A waveform from TI's units (GHz, us, MHz/us, ksps, ms), every field checked against
+    TI's limits first (non-finite, zero or out-of-range values name the field)."""
+    p = Path(path)
+    start_ghz = _real_field(start_ghz, "start frequency (GHz)", p, 1.0, 300.0)
+    idle_us = _real_field(idle_us, "idle time (us)", p, 0.0, 1e5)
+    adc_start_us = _real_field(adc_start_us, "ADC start time (us)", p, -1e3, 1e5)
+    ramp_end_us = _real_field(ramp_end_us, "ramp end time (us)", p, 0.0, 1e5, low_open=True)
+    slope_mhz_per_us = _real_field(slope_mhz_per_us, "slope (MHz/us)", p, -1e4, 1e4)
+    n_samples = _int_field(n_samples, "ADC samples per chirp", p, 1, MAX_ADC_SAMPLES)
+    sample_rate_ksps = _real_field(sample_rate_ksps, "sample rate (ksps)", p, 0.0, 1e5, low_open=True)
+    chirps_per_loop = _int_field(chirps_per_loop, "chirps per loop", p, 1, MAX_CHIRP_INDEX + 1)
+    n_loops = _int_field(n_loops, "loops per frame", p, 1, MAX_LOOPS)
+    periodicity_ms = _real_field(
+        periodicity_ms, "frame periodicity (ms)", p, 0.0, MAX_PERIODICITY_MS, low_open=True
+    )
+    n_rx = _int_field(n_rx, "RX count", p, 0, 32)
     try:
         return Waveform(
             carrier_hz=start_ghz * 1e9,
@@ -87,7 +146,7 @@ def waveform_from_params(
             complex_if=complex_if,
             name=name,
         )
-    except ValueError as err:
+    except (ValueError, ArithmeticError) as err:
         raise InputError(f"the configuration does not state a valid waveform: {err}", path=path) from None
 
 
@@ -129,9 +188,15 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
         if len(args) < n:
             raise InputError(f"{name} has {len(args)} arguments, expected {n}", path=path)
         try:
-            return [float(a) for a in args]
+            values = [float(a) for a in args]
         except ValueError:
             raise InputError(f"{name} has a non-numeric argument: {' '.join(args)}", path=path) from None
+        import math
+
+        bad = [a for a, v in zip(args, values) if not math.isfinite(v)]
+        if bad:
+            raise InputError(f"{name} has a non-finite argument {bad[0]}: {' '.join(args)}", path=path)
+        return values
 
     if "advFrameCfg" in cmds or "subFrameCfg" in cmds:
         raise InputError(
@@ -143,21 +208,22 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
     frame = nums(one("frameCfg"), 5, "frameCfg")
     chan = nums(one("channelCfg"), 2, "channelCfg")
     adc = nums(one("adcCfg"), 2, "adcCfg")
-    chirp_start, chirp_end, n_loops, periodicity = int(frame[0]), int(frame[1]), int(frame[2]), frame[4]
+    slots = list(_chirp_range(frame[0], frame[1], "frameCfg", path))
+    chirp_start, chirp_end, n_loops, periodicity = slots[0], slots[-1], frame[2], frame[4]
     chirps = {}
     for args in cmds.get("chirpCfg", []):
         c = nums(args, 8, "chirpCfg")
-        for idx in range(int(c[0]), int(c[1]) + 1):
-            chirps[idx] = int(c[7])
-    slots = list(range(chirp_start, chirp_end + 1))
+        tx_mask = _int_field(c[7], "chirpCfg TX mask", path, 0, 0xFFFF)
+        for idx in _chirp_range(c[0], c[1], "chirpCfg", path):
+            chirps[idx] = tx_mask
     missing = [i for i in slots if i not in chirps]
     if missing:
         raise InputError(
             f"frameCfg uses chirps {chirp_start}..{chirp_end} but chirpCfg defines none for {missing}",
             path=path,
         )
-    rx_mask = _bits(int(chan[0]))
-    fmt = int(adc[1])
+    rx_mask = _bits(_int_field(chan[0], "channelCfg RX mask", path, 1, 0xFF))
+    fmt = _int_field(adc[1], "adcCfg output format", path, 0, 2)
     mode = {0: "real", 1: "complex1x", 2: "complex2x"}.get(fmt)
     if mode is None:
         raise InputError(
@@ -201,7 +267,7 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
         adc_start_us=prof[3],
         ramp_end_us=prof[4],
         slope_mhz_per_us=prof[7],
-        n_samples=int(prof[9]),
+        n_samples=prof[9],
         sample_rate_ksps=prof[10],
         chirps_per_loop=len(slots),
         n_loops=n_loops,
@@ -218,32 +284,62 @@ def _read_sdk_cfg(path: Path) -> tuple[Waveform, dict[str, Any]]:
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
 
+class _Unreadable(Exception):
+    """A Lua expression radarlab does not evaluate (kept as its text)."""
+
+
 def _lua_value(expr: str, env: Mapping[str, Any]) -> Any:
+    """The value of a Lua right-hand side: a number, a string literal, or arithmetic
+    (``+ - * /``, unary minus) on numbers and named numbers. Anything else -- string
+    arithmetic, division by zero, a non-finite or huge result, a long or deeply nested
+    expression -- is returned as its text, which the callers report as unreadable."""
+    import math
+
     expr = expr.strip()
     if not expr:
         return None
+    if len(expr) > _MAX_LUA_EXPR:
+        return expr[:_MAX_LUA_EXPR] + "..."
     try:
         node = ast.parse(expr, mode="eval").body
-    except SyntaxError:
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
         return expr
 
-    def ev(n: ast.AST) -> Any:
+    def number(v: Any) -> float | int:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise _Unreadable
+        if not math.isfinite(v) or abs(v) > 1e300:
+            raise _Unreadable
+        return v
+
+    def ev(n: ast.AST, depth: int = 0) -> Any:
+        if depth > 50:
+            raise _Unreadable
         if isinstance(n, ast.Constant):
-            return n.value
+            return n.value if isinstance(n.value, str) else number(n.value)
         if isinstance(n, ast.Name):
             if n.id not in env:
-                raise KeyError(n.id)
+                raise _Unreadable
             return env[n.id]
         if isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.USub):
-            return -ev(n.operand)
+            return number(-number(ev(n.operand, depth + 1)))
         if isinstance(n, ast.BinOp) and type(n.op) in _OPS:
-            return _OPS[type(n.op)](ev(n.left), ev(n.right))
-        raise ValueError(expr)
+            left, right = number(ev(n.left, depth + 1)), number(ev(n.right, depth + 1))
+            if isinstance(n.op, ast.Div) and right == 0:
+                raise _Unreadable
+            return number(_OPS[type(n.op)](left, right))
+        raise _Unreadable
 
     try:
         return ev(node)
-    except (KeyError, ValueError, TypeError):
+    except (_Unreadable, ArithmeticError, RecursionError):
         return expr
+
+
+def _short(args: list[Any], limit: int = 120) -> str:
+    """The arguments of a call as text cut to ``limit`` characters (for error lines)."""
+    text = ", ".join(str(a) for a in args)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _split_args(text: str) -> list[str]:
@@ -290,7 +386,7 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
             raise InputError(f"the Lua script never calls ar1.{name}", path=path)
         args = calls[name][-1]
         if len(args) < n or not all(isinstance(a, int | float) for a in args[:n]):
-            raise InputError(f"ar1.{name} has unreadable arguments {args}", path=path)
+            raise InputError(f"ar1.{name} has unreadable arguments ({_short(args)})", path=path)
         return args
 
     prof = last("ProfileConfig", 18)
@@ -299,11 +395,11 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
     chirps: dict[int, int] = {}
     for args in calls.get("ChirpConfig", []):
         if len(args) < 10 or not all(isinstance(a, int | float) for a in args[:10]):
-            raise InputError(f"ar1.ChirpConfig has unreadable arguments {args}", path=path)
+            raise InputError(f"ar1.ChirpConfig has unreadable arguments ({_short(args)})", path=path)
         mask = sum(int(bool(args[7 + t])) << t for t in range(3))
-        for idx in range(int(args[0]), int(args[1]) + 1):
+        for idx in _chirp_range(args[0], args[1], "ar1.ChirpConfig", path):
             chirps[idx] = mask
-    slots = list(range(int(frame[0]), int(frame[1]) + 1))
+    slots = list(_chirp_range(frame[0], frame[1], "ar1.FrameConfig", path))
     missing = [i for i in slots if i not in chirps]
     if missing:
         raise InputError(
@@ -311,8 +407,10 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
             f"none for {missing}",
             path=path,
         )
-    rx_mask = [r for r in range(4) if int(chan[3 + r])]
-    fmt = int(chan[8])
+    if not all(isinstance(a, int | float) and a == a for a in chan[:10]):
+        raise InputError(f"ar1.ChanNAdcConfig has unreadable arguments ({_short(chan)})", path=path)
+    rx_mask = [r for r in range(4) if chan[3 + r]]
+    fmt = _int_field(chan[8], "ar1.ChanNAdcConfig ADC format", path, 0, 2)
     mode = {0: "real", 1: "complex1x", 2: "complex2x"}.get(fmt)
     if mode is None:
         raise InputError(
@@ -322,10 +420,10 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
         "complex_mode": mode,
         "rx_mask": rx_mask,
         "tx_order": [_tx_of(chirps[i], k) for k, i in enumerate(slots)],
-        "adc_bits": {0: 12, 1: 14, 2: 16}.get(int(chan[7]), 16),
+        "adc_bits": {0: 12, 1: 14, 2: 16}.get(chan[7], 16),
     }
     if mode != "real":
-        options["iq_order"] = "QI" if int(chan[9]) else "IQ"
+        options["iq_order"] = "QI" if chan[9] else "IQ"
     if "LVDSLaneConfig" in calls:
         lanes = calls["LVDSLaneConfig"][-1]
         n_lanes = sum(int(bool(x)) for x in lanes[1:5] if isinstance(x, int | float))
@@ -340,11 +438,11 @@ def _read_lua(path: Path) -> tuple[Waveform, dict[str, Any]]:
         adc_start_us=prof[3],
         ramp_end_us=prof[4],
         slope_mhz_per_us=prof[11],
-        n_samples=int(prof[13]),
+        n_samples=prof[13],
         sample_rate_ksps=prof[14],
         chirps_per_loop=len(slots),
-        n_loops=int(frame[3]),
-        periodicity_ms=float(frame[4]),
+        n_loops=frame[3],
+        periodicity_ms=frame[4],
         n_rx=len(rx_mask),
         complex_if=mode != "real",
         path=path,
@@ -396,17 +494,26 @@ def _num(v: Any, name: str, path: Path) -> float:
     raise InputError(f"the JSON setup has no readable {name} (got {v!r})", path=path)
 
 
-def _read_json(path: Path) -> tuple[Waveform, dict[str, Any]]:
+def _read_json(path: Path, _seen: tuple[Path, ...] = ()) -> tuple[Waveform, dict[str, Any]]:
+    if path.resolve() in _seen:
+        chain = " -> ".join(p.name for p in (*_seen, path.resolve()))
+        raise InputError(
+            f"the setup files point at each other ({chain})",
+            path=path,
+            fix="point configUsed at the .mmwave.json",
+        )
     try:
         data = json.loads(path.read_text(errors="replace"))
     except json.JSONDecodeError as err:
         raise InputError(f"not valid JSON: {err}", path=path) from None
+    except RecursionError:
+        raise InputError("not readable JSON: nested too deeply", path=path) from None
     if _find(data, "rlProfileCfg_t") is None:
         used = _find(data, "configUsed")
         if isinstance(used, str) and used:
             candidate = path.parent / Path(used.replace("\\", "/")).name
             if candidate.exists() and candidate != path:
-                return _read_json(candidate)
+                return _read_json(candidate, (*_seen, path.resolve()))
             raise InputError(
                 f"the setup file points at {used!r}, which is not beside it",
                 path=path,
@@ -439,19 +546,28 @@ def _read_json(path: Path) -> tuple[Waveform, dict[str, Any]]:
             path,
         )
     )
-    rx_en = int(_num(_find(chan, "rxChannelEn") or 15, "rxChannelEn", path))
+    rx_en = _int_field(
+        _num(_find(chan, "rxChannelEn") or 15, "rxChannelEn", path), "rxChannelEn", path, 1, 0xFF
+    )
     chirps: dict[int, int] = {}
     for c in _find_all(data, "rlChirpCfg_t"):
         if isinstance(c, dict):
-            mask = int(_num(_find(c, "txEnable"), "txEnable", path))
-            for idx in range(
-                int(_num(_find(c, "chirpStartIdx"), "chirpStartIdx", path)),
-                int(_num(_find(c, "chirpEndIdx"), "chirpEndIdx", path)) + 1,
+            mask = _int_field(_num(_find(c, "txEnable"), "txEnable", path), "txEnable", path, 0, 0xFFFF)
+            for idx in _chirp_range(
+                _num(_find(c, "chirpStartIdx"), "chirpStartIdx", path),
+                _num(_find(c, "chirpEndIdx"), "chirpEndIdx", path),
+                "rlChirpCfg_t",
+                path,
             ):
                 chirps[idx] = mask
-    start = int(_num(_find(frame, "chirpStartIdx"), "chirpStartIdx", path))
-    end = int(_num(_find(frame, "chirpEndIdx"), "chirpEndIdx", path))
-    slots = list(range(start, end + 1))
+    slots = list(
+        _chirp_range(
+            _num(_find(frame, "chirpStartIdx"), "chirpStartIdx", path),
+            _num(_find(frame, "chirpEndIdx"), "chirpEndIdx", path),
+            "rlFrameCfg_t",
+            path,
+        )
+    )
     options: dict[str, Any] = {
         "complex_mode": mode,
         "rx_mask": _bits(rx_en),
@@ -471,10 +587,10 @@ def _read_json(path: Path) -> tuple[Waveform, dict[str, Any]]:
         adc_start_us=p("adcStartTimeConst_usec"),
         ramp_end_us=p("rampEndTime_usec"),
         slope_mhz_per_us=p("freqSlopeConst_MHz_usec"),
-        n_samples=int(p("numAdcSamples")),
+        n_samples=p("numAdcSamples"),
         sample_rate_ksps=p("digOutSampleRate"),
         chirps_per_loop=len(slots),
-        n_loops=int(_num(_find(frame, "numLoops"), "numLoops", path)),
+        n_loops=_num(_find(frame, "numLoops"), "numLoops", path),
         periodicity_ms=_num(_find(frame, "framePeriodicity_msec"), "framePeriodicity_msec", path),
         n_rx=len(options["rx_mask"]),
         complex_if=mode != "real",
@@ -493,6 +609,15 @@ def read_waveform_config(path: str | Path) -> tuple[Waveform, dict[str, Any]]:
     p = Path(path)
     if not p.is_file():
         raise InputError("no such waveform configuration file", path=p)
+    try:
+        return _read_config(p)
+    except (ArithmeticError, ValueError, TypeError, RecursionError, MemoryError, UnicodeError) as err:
+        if isinstance(err, InputError):
+            raise
+        raise InputError(f"unreadable waveform configuration: {type(err).__name__}: {err}", path=p) from None
+
+
+def _read_config(p: Path) -> tuple[Waveform, dict[str, Any]]:
     suffix = p.suffix.lower()
     if suffix == ".lua":
         return _read_lua(p)

@@ -9,7 +9,7 @@ import sys
 import click
 
 from radarlab import __version__
-from radarlab.errors import RadarlabError
+from radarlab.errors import MAX_ERROR_CHARS, RadarlabError, one_line  # noqa: F401 (re-exported)
 
 #: command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
@@ -78,18 +78,6 @@ def cli() -> None:
     """
 
 
-#: longest error line printed (characters); the rest is elided with "..."
-MAX_ERROR_CHARS = 300
-
-
-def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
-    """``text`` folded onto one line (newlines become "; ") and cut to ``limit`` characters."""
-    flat = "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
-    if len(flat) > limit:
-        flat = flat[: limit - 3].rstrip() + "..."
-    return flat
-
-
 def _argument_path(argv: list[str]) -> str:
     """The first argument that names an existing file or folder (for the last-resort error)."""
     import os
@@ -143,7 +131,29 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _error(str(exc))
         return 1
-    except (Exception, RecursionError, MemoryError) as exc:  # last resort: one line, never a traceback
+    except RuntimeError as exc:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        text = str(exc)
+        if text.startswith("Symlink loop from"):  # pathlib.Path.resolve on a loop (Python < 3.13)
+            target = text.split("from", 1)[1].strip().strip("'")
+            _error(f"{target}: symlink loop (the link points back at itself)")
+        else:
+            _error(f"{_argument_path(args)}: internal error: {type(exc).__name__}: {text or repr(exc)}")
+        return 1
+    except MemoryError as exc:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        _error(
+            f"{_argument_path(args)}: out of memory ({exc or 'MemoryError'}): the input claims "
+            "more than this machine holds"
+        )
+        return 1
+    except (Exception, RecursionError) as exc:  # last resort: one line, never a traceback
         if debug:
             import traceback
 

@@ -8,6 +8,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: longest error line printed (characters); the rest is elided with "..."
+MAX_ERROR_CHARS = 300
+
+
+def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """``text`` folded onto one line (line breaks become "; ") and cut to ``limit`` characters."""
+    flat = "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
+    if len(flat) > limit:
+        flat = flat[: limit - 3].rstrip() + "..."
+    return flat
+
 
 class RadarlabError(Exception):
     """Base class of every error radarlab raises on purpose."""

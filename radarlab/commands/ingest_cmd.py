@@ -307,10 +307,10 @@ def ingest(
         block = max(1, _BLOCK_BYTES // max(per_frame, 1))
         n_blocks = -(-ds.sizes["frame"] // block)
         ds = ds.chunk({"frame": block, "chirp": -1, "channel": -1, "sample": -1})
-    if output.resolve() in {Path(f).resolve() for f in np.atleast_1d(ds.attrs.get("source_files", [])) if f}:
-        from radarlab.errors import InputError
+    from radarlab.io import check_output
 
-        raise InputError("the output would overwrite the recording", path=output, fix="choose another -o")
+    inputs = [path, path / "session.toml" if path.is_dir() else None, config, ds.attrs.get("config_file")]
+    check_output(output, protected=[*inputs, *np.atleast_1d(ds.attrs.get("source_files", []))])
     with _DaskProgress(f"ingest {path.name} ({n_blocks} frame blocks)", quiet=n_blocks < 2):
         write_netcdf(ds, output, compress=compress)
     d = describe(ds, path)

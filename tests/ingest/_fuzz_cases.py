@@ -33,8 +33,11 @@ class Cases:
         self.root = root
         self.items: list[dict] = []
 
-    def add(self, case_id: str, argv: list[str], expect: str = "any") -> None:
-        self.items.append({"id": case_id, "argv": [str(a) for a in argv], "cwd": str(self.root), "expect": expect})
+    def add(self, case_id: str, argv: list[str], expect: str = "any", **limits: int) -> None:
+        """One case; ``limits`` may set ``fsize_mb`` (the largest file the case may write)."""
+        self.items.append(
+            {"id": case_id, "argv": [str(a) for a in argv], "cwd": str(self.root), "expect": expect, **limits}
+        )
 
     def folder(self, name: str) -> Path:
         p = self.root / name
@@ -69,7 +72,18 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
     for k, off in enumerate(_offsets(rng, size, 4)):
         s = _copy_session(src, c.root / f"dca-trunc-{k}")
         _truncate_copy(src / bin_name, s / bin_name, off)
-        c.add(f"dca truncated at {off}", ["info", s])
+        c.add(f"dca truncated at {off}", ["info", s / bin_name, "--config", s / "profile.cfg"])
+        c.add(
+            f"dca truncated at {off}, --partial",
+            ["info", s / bin_name, "--config", s / "profile.cfg", "--partial"],
+        )
+    s = c.root / "dca-trunc-3"
+    c.add(
+        "ingest onto a full disk",
+        ["ingest", s / bin_name, "--config", s / "profile.cfg", "-o", c.root / "full.nc"],
+        expect="error",
+        fsize_mb=1,
+    )
     payload = 1456
     step = payload + 10
     for k, value in enumerate(BAD_BYTE_COUNTS):
@@ -78,7 +92,10 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
         with open(s / bin_name, "r+b") as fh:
             fh.seek(packet * step + 4)
             fh.write(int(value).to_bytes(6, "little"))
-        c.add(f"dca byte count {value} in packet {packet}", ["info", s])
+        c.add(
+            f"dca byte count {value} in packet {packet}",
+            ["info", s / bin_name, "--config", s / "profile.cfg"],
+        )
         if k < 2:
             c.add(f"dca ingest byte count {value}", ["ingest", s, "-o", c.root / f"dca-bc-{k}.nc"])
     s = _copy_session(src, c.root / "dca-seq")
@@ -88,7 +105,10 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
     c.add("dca sequence number 2**32-1", ["info", s])
     # configuration fields
     cfg = (src / "profile.cfg").read_text()
-    lines = {m.group(1): m.group(0) for m in re.finditer(r"^(profileCfg|chirpCfg|frameCfg|channelCfg|adcCfg|adcbufCfg) .*$", cfg, re.M)}
+    lines = {
+        m.group(1): m.group(0)
+        for m in re.finditer(r"^(profileCfg|chirpCfg|frameCfg|channelCfg|adcCfg|adcbufCfg) .*$", cfg, re.M)
+    }
     picks = []
     for command, line in lines.items():
         n_fields = len(line.split()) - 1
@@ -102,7 +122,7 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
         parts = lines[command].split()
         parts[field + 1] = value
         (s / "profile.cfg").write_text(cfg.replace(lines[command], " ".join(parts)))
-        c.add(f"cfg {command} field {field} = {value}", ["info", s])
+        c.add(f"cfg {command} field {field} = {value}", ["info", s / bin_name, "--config", s / "profile.cfg"])
     for n, line in enumerate(
         [
             "chirpCfg 0 1000000000 0 0 0 0 0 1",
@@ -119,7 +139,12 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
     # an unrelated rollover file beside a small _Raw_0.bin
     s = _copy_session(src, c.root / "dca-rollover")
     (s / "adc_data_Raw_1.bin").write_bytes(rng.integers(0, 256, 300_000, dtype=np.uint8).tobytes())
-    c.add("dca unrelated _Raw_1.bin", ["info", s])
+    c.add("dca unrelated _Raw_1.bin", ["info", s / bin_name, "--config", s / "profile.cfg"], expect="error")
+    s = c.folder("dca-rollover-plain")
+    (s / "adc_data_Raw_0.bin").write_bytes(np.zeros(30208 * 2, np.int16).tobytes())
+    (s / "adc_data_Raw_1.bin").write_bytes(rng.integers(0, 256, 30208 * 8, dtype=np.uint8).tobytes())
+    shutil.copy(src / "profile.cfg", s / "profile.cfg")
+    c.add("dca unrelated _Raw_1.bin, no packet headers", ["info", s / "adc_data_Raw_0.bin"], expect="error")
     # outputs onto inputs
     s = _copy_session(src, c.root / "dca-out")
     for target in ("session.toml", "profile.cfg", bin_name):
@@ -161,7 +186,10 @@ def pcap_cases(c: Cases, rng: np.random.Generator) -> None:
         p.write_bytes(bytes(buf))
         c.add(f"pcap byte count {value}", ["info", p, "--config", cfg, "--partial"])
         if k == 0:
-            c.add("pcap ingest byte count 2**40", ["ingest", p, "--config", cfg, "--partial", "-o", folder / "bc.nc"])
+            c.add(
+                "pcap ingest byte count 2**40",
+                ["ingest", p, "--config", cfg, "--partial", "-o", folder / "bc.nc"],
+            )
     for k, field in enumerate((8, 12)):  # incl_len, orig_len of the third record
         buf = bytearray(data)
         rec = payloads[2] - 42 - 16
@@ -239,7 +267,11 @@ def json_cases(c: Cases, rng: np.random.Generator) -> None:
     ):
         pp, ff = dict(prof), dict(frame)
         (pp if table == "p" else ff)[key] = value
-        doc = {"rlProfileCfg_t": pp, "rlFrameCfg_t": ff, "rlChirpCfg_t": {"chirpStartIdx": 0, "chirpEndIdx": 0, "txEnable": 1}}
+        doc = {
+            "rlProfileCfg_t": pp,
+            "rlFrameCfg_t": ff,
+            "rlChirpCfg_t": {"chirpStartIdx": 0, "chirpEndIdx": 0, "txEnable": 1},
+        }
         p = folder / f"m{k}.json"
         p.write_text(json.dumps(doc))
         c.add(f"json {key} = {value}", ["info", data, "--config", p, "--partial"])
@@ -269,10 +301,17 @@ def npy_cases(c: Cases, rng: np.random.Generator) -> None:
             p = _truncate_copy(src, folder / f"trunc-{off}.npy", off)
             c.add(f"npy truncated at {off}", ["info", p, "--config", cfg])
             if off > 1000:
-                c.add(f"npy ingest truncated at {off}", ["ingest", p, "--config", cfg, "-o", folder / f"t{off}.nc"])
+                c.add(
+                    f"npy ingest truncated at {off}",
+                    ["ingest", p, "--config", cfg, "-o", folder / f"t{off}.nc"],
+                )
     (folder / "empty.npy").write_bytes(b"")
     c.add("npy zero-length", ["info", folder / "empty.npy", "--config", cfg], expect="error")
-    c.add("npy zero-length ingest", ["ingest", folder / "empty.npy", "--config", cfg, "-o", folder / "e.nc"], expect="error")
+    c.add(
+        "npy zero-length ingest",
+        ["ingest", folder / "empty.npy", "--config", cfg, "-o", folder / "e.nc"],
+        expect="error",
+    )
     np.save(folder / "strings.npy", np.array([["a" * 128] * 128] * 4))
     c.add("npy string dtype", ["info", folder / "strings.npy", "--config", cfg], expect="error")
     np.save(folder / "objects.npy", np.zeros(3, complex))
@@ -331,7 +370,6 @@ def csv_cases(c: Cases, rng: np.random.Generator) -> None:
         c.add(f"csv row {row} {column} = {value}", ["info", s])
         if k in (0, 3, 6):
             c.add(f"csv ingest row {row} {column} = {value}", ["ingest", s, "-o", c.root / f"csv-val-{k}.nc"])
-    folder = c.folder("txt")
     src_txt = REALDATA / "OpenRadar" / "assets" / "frame.txt"
     if src_txt.exists():
         c.add("OpenRadar complex .txt cube", ["info", src_txt], expect="error")
@@ -398,6 +436,8 @@ def mdf4_cases(c: Cases, rng: np.random.Generator) -> None:
         Signal(np.arange(40, dtype=np.uint32), t, name="frame"),
         Signal(rng.uniform(1, 60, 40), t, name="range", unit="m"),
         Signal(rng.uniform(-60, 60, 40), t, name="azimuth", unit="deg"),
+        Signal(rng.uniform(-5, 5, 40), t, name="velocity", unit="m/s"),
+        Signal(rng.uniform(10, 30, 40), t, name="snr", unit="dB"),
     ]
     mdf = MDF(version="4.10")
     mdf.append(sigs)
@@ -407,11 +447,11 @@ def mdf4_cases(c: Cases, rng: np.random.Generator) -> None:
     session.mkdir()
     toml = (
         'name = "mdf"\nradar = "B"\n[recording]\nformat = "mdf4"\nfiles = ["log.mf4"]\nframe_column = "frame"\n'
-        '[recording.columns]\nrange_m = "range"\nazimuth_deg = "azimuth"\n'
+        '[recording.columns]\nrange_m = "range"\nazimuth_deg = "azimuth"\nvelocity_mps = "velocity"\nsnr_db = "snr"\n'
     )
     shutil.copy(good, session / "log.mf4")
     (session / "session.toml").write_text(toml)
-    c.add("mdf4 log", ["info", session / "session.toml"])
+    c.add("mdf4 log", ["info", session / "session.toml"], expect="ok")
     size = good.stat().st_size
     for off in _offsets(rng, size, 4):
         s = folder / f"t{off}"
@@ -454,9 +494,11 @@ def mat_cases(c: Cases, rng: np.random.Generator) -> None:
             "frame": np.repeat(np.arange(10), 3).reshape(-1, 1).astype(float),
             "range_m": rng.uniform(1, 60, n).reshape(-1, 1),
             "azimuth_deg": rng.uniform(-60, 60, n).reshape(-1, 1),
+            "velocity_mps": rng.uniform(-5, 5, n).reshape(-1, 1),
+            "snr_db": rng.uniform(10, 30, n).reshape(-1, 1),
         },
     )
-    c.add("mat column vectors", ["info", good])
+    c.add("mat column vectors", ["info", good], expect="ok")
     size = good.stat().st_size
     for off in _offsets(rng, size, 3):
         p = _truncate_copy(good, folder / f"t{off}.mat", off)
@@ -464,10 +506,15 @@ def mat_cases(c: Cases, rng: np.random.Generator) -> None:
     # a cell per frame with a header row, as AWR1642 recorders write it
     cells = np.empty((5, 1), dtype=object)
     for f in range(5):
-        rows = np.empty((4, 3), dtype=object)
-        rows[0] = ["range", "azimuth", "velocity"]
+        rows = np.empty((4, 4), dtype=object)
+        rows[0] = ["range_m", "azimuth_deg", "velocity_mps", "snr_db"]
         for r in range(1, 4):
-            rows[r] = [float(rng.uniform(1, 60)), float(rng.uniform(-60, 60)), float(rng.uniform(-5, 5))]
+            rows[r] = [
+                float(rng.uniform(1, 60)),
+                float(rng.uniform(-60, 60)),
+                float(rng.uniform(-5, 5)),
+                20.0,
+            ]
         cells[f, 0] = rows
     savemat(folder / "cells.mat", {"detections": cells})
     c.add("mat cell array per frame with a header row", ["info", folder / "cells.mat"], expect="ok")
@@ -504,13 +551,13 @@ def mmwcas_cases(c: Cases, rng: np.random.Generator) -> None:
         if name != "good":
             shutil.copytree(folder / "good", d)
         (d / "session.toml").write_text(wf)
+    from ingest.mmwcas import _IDX_HEADER, _IDX_RECORD
+
     idx = folder / "repeat" / "master_0000_idx.bin"
-    raw = bytearray(idx.read_bytes())
-    # records are 24 bytes (two uint64 then timestamp) after a 24-byte header; copy record 0's offset to record 1
-    head = 24
-    rec = (len(raw) - head) // 3
-    raw[head + rec : head + rec + 16] = raw[head : head + 16]
-    idx.write_bytes(bytes(raw))
+    raw = idx.read_bytes()
+    recs = np.frombuffer(raw, _IDX_RECORD, offset=_IDX_HEADER.itemsize).copy()
+    recs["offset"][1] = recs["offset"][0]  # frame 1 read from frame 0's bytes
+    idx.write_bytes(raw[: _IDX_HEADER.itemsize] + recs.tobytes())
     data = folder / "trunc" / "slave2_0000_data.bin"
     data.write_bytes(data.read_bytes()[: data.stat().st_size // 3])
     idx = folder / "huge" / "master_0000_idx.bin"
@@ -535,7 +582,11 @@ def symlink_cases(c: Cases, rng: np.random.Generator) -> None:
     (folder / "loopdir").symlink_to(folder / "loopdir")
     for p in ("a.bin", "self.csv", "session", "loopdir"):
         c.add(f"symlink loop {p}", ["info", folder / p], expect="error")
-    c.add("ingest onto a symlink loop", ["ingest", FIXTURES / "anechoic-radar-b", "-o", folder / "a.bin"], expect="error")
+    c.add(
+        "ingest onto a symlink loop",
+        ["ingest", FIXTURES / "anechoic-radar-b", "-o", folder / "a.bin"],
+        expect="error",
+    )
 
 
 BUILDERS = (

@@ -65,7 +65,7 @@ def _preload() -> None:
 
 def _run_child(case: dict, out_path: str, err_path: str, info_path: str) -> None:
     as_mb = int(os.environ.get("FUZZ_AS_MB", "1536"))
-    fsize_mb = int(os.environ.get("FUZZ_FSIZE_MB", "64"))
+    fsize_mb = int(case.get("fsize_mb") or os.environ.get("FUZZ_FSIZE_MB", "64"))
     limit = _status_kb("VmSize") * 1024 + as_mb * (1 << 20)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     resource.setrlimit(resource.RLIMIT_FSIZE, (fsize_mb << 20, fsize_mb << 20))
