@@ -64,10 +64,56 @@ def _read_kwargs(path: Path, opts: ColumnOptions, partial: bool) -> dict[str, An
     return kw
 
 
+def _looks(text: str, limit: int = 60) -> str:
+    """The start of a line, cut to ``limit`` characters, for an error message."""
+    text = text.strip()
+    return repr(text if len(text) <= limit else text[: limit - 3] + "...")
+
+
+def _sniff(path: Path, kw: Mapping[str, Any]) -> bool:
+    """Refuse a file that is not a delimited text table with a header line, saying what it
+    looks like; returns whether the file ends with a line break (False: cut inside a line)."""
+    import re
+
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 1))
+            last = fh.read(1)
+    except OSError as err:
+        raise InputError(f"cannot read the file ({err.strerror or err})", path=path) from None
+    if b"\0" in head:
+        raise InputError(
+            f"binary data (NUL bytes in the first {len(head)} bytes), not a text detection log", path=path
+        )
+    first = head.decode(kw.get("encoding") or "utf-8", errors="replace").splitlines()[:1]
+    line = first[0] if first else ""
+    sep = kw.get("sep", ",")
+    if line and re.fullmatch(r"[\s(]*[-+0-9.eE]+[-+][-+0-9.eE]*j[)\s]*.*", line) and "j" in line[:80]:
+        raise InputError(
+            f"this looks like a cube of complex numbers written as text (first line {_looks(line)}), "
+            "not a detection log with a header line",
+            path=path,
+            fix="convert it to a .npy array (numpy.loadtxt(..., dtype=complex)) and open that with --config",
+        )
+    if line and sep not in ("\\s+", r"\s+") and sep not in line and re.fullmatch(r"[-+0-9.eE\s]+", line):
+        raise InputError(
+            f"the first line holds only numbers and no {sep!r} separators ({_looks(line)}): not a "
+            "detection log with a header line",
+            path=path,
+            fix="add a header line naming the columns, or set delimiter in [recording]",
+        )
+    return size == 0 or last in (b"\n", b"\r")
+
+
 def _read_one(path: Path, opts: ColumnOptions, partial: bool) -> dict[str, Any]:
     """The used columns of one file. Every column is tokenized (not only the used ones) so that
-    a line with too many fields is noticed rather than silently cut."""
+    a line with too many fields is noticed rather than silently cut. A file that ends inside a
+    line (no final line break) loses that last row, with a warning, unless ``partial``."""
     kw = _read_kwargs(path, opts, partial)
+    ends_with_newline = _sniff(path, kw)
     if kw["engine"] == "pyarrow":
         kw.pop("skip_blank_lines")
     try:
@@ -92,6 +138,14 @@ def _read_one(path: Path, opts: ColumnOptions, partial: bool) -> dict[str, Any]:
             IngestWarning,
             stacklevel=3,
         )
+    if not ends_with_newline and len(df) and not partial:
+        warnings.warn(
+            f"{path}: the file ends inside a line (no final line break), so its last row "
+            f"({len(df)}) may be cut short; dropped it (pass --partial to keep it)",
+            IngestWarning,
+            stacklevel=3,
+        )
+        df = df.iloc[:-1]
     use = needed_columns([str(c) for c in df.columns], opts, path=path)
     return {c: df[c].to_numpy() for c in use}
 

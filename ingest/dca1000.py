@@ -352,6 +352,13 @@ def open_adc_stream(
     base = first_frame * fb
     actual = data_end - base
     n_whole, tail = divmod(actual, fb)
+    if actual < cb:
+        raise InputError(
+            f"the data hold {actual} bytes, less than one chirp of this configuration ({cb} bytes): "
+            "there is nothing to read",
+            path=path,
+            fix="check the file and its configuration",
+        )
     if n_whole == 0 and not partial:
         sample_bytes = 4 if layout.is_complex else 2
         raise InputError(

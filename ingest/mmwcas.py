@@ -259,6 +259,20 @@ def open_mmwcas(
             n_ok = min(n_ok, fits)
             dev_streams.append(ByteStream.concatenated([data]))
         n_keep = len(recs) if partial else n_ok
+        if n_ok < len(recs):
+            import warnings
+
+            short = [d for d in DEVICE_NAMES if files_of_set[d].stat().st_size < int(recs["offset"][-1]) + fb]
+            warnings.warn(
+                f"{files_of_set['master']}: the index lists {len(recs)} frames but "
+                f"{', '.join(short) or 'a device'} data file(s) hold only {n_ok} whole frames; "
+                + (
+                    "the missing frames are marked invalid"
+                    if partial
+                    else f"dropping the last {len(recs) - n_ok} (pass --partial to keep them, marked invalid)"
+                ),
+                stacklevel=3,
+            )
         if n_keep == 0 and len(recs):
             raise InputError(
                 f"the index lists {len(recs)} frames of {fb} bytes but the data file holds "

@@ -290,8 +290,53 @@ def write_netcdf(ds: xr.Dataset, path: str | Path, *, compress: bool = False) ->
             if var.ndim:
                 encoding[name] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
     with atomic_path(target, suffix=".nc.part") as tmp:
-        out.to_netcdf(tmp, engine="h5netcdf", encoding=encoding or None)
+        try:
+            out.to_netcdf(tmp, engine="h5netcdf", encoding=encoding or None)
+        except BaseException as err:
+            _forget_failed_h5netcdf(tmp)
+            _raise_if_disk_full(err, target)
+            raise
     return target
+
+
+def _raise_if_disk_full(err: BaseException, target: Path) -> None:
+    """Re-raise a write that failed for lack of space as one :class:`InputError` line."""
+    import errno
+
+    code = getattr(err, "errno", None)
+    text = str(err)
+    if (
+        code not in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+        and "errno = 28" not in text
+        and "errno = 27" not in text
+    ):
+        return
+    from radarlab.errors import InputError
+
+    reason = os.strerror(code) if code else "no space left"
+    raise InputError(
+        f"could not write the output ({reason}); nothing was written",
+        path=target,
+        fix="free disk space, or write to another disk with -o",
+    ) from None
+
+
+def _forget_failed_h5netcdf(path: Path) -> None:
+    """Mark the h5netcdf files open on ``path`` as closed after a failed write (a full disk).
+
+    When h5py fails to close a file whose last write failed, h5netcdf's ``close`` raises before
+    it records the file as closed, and its ``__del__`` then flushes the half-closed file again:
+    a segmentation fault. Marking it closed leaves the file to h5py's own cleanup."""
+    import gc
+
+    try:
+        import h5netcdf
+    except ImportError:  # pragma: no cover - h5netcdf is a dependency
+        return
+    name = str(path)
+    for obj in gc.get_objects():
+        if isinstance(obj, h5netcdf.File) and str(getattr(obj, "_filename", "")) == name:
+            obj._closed = True
 
 
 def read_netcdf(path: str | Path, *, chunks: dict[str, int] | None = None) -> xr.Dataset:
