@@ -146,12 +146,11 @@ def _check_rollover_sizes(files: list[Path]) -> None:
         if sizes[i] < max(sizes[i + 1 :]) or sizes[i] != sizes[0]:
             j = i + 1 + int(np.argmax(sizes[i + 1 :])) if sizes[i] < max(sizes[i + 1 :]) else i
             raise InputError(
-                f"{files[i].name} holds {sizes[i]} bytes but {files[j].name} holds {sizes[j]}: "
-                "size-rollover files are each filled to the same size before the next begins, so "
-                f"{files[i + 1].name} and after are not this recording's continuation",
+                f"{files[i + 1].name} is not this recording's continuation: {files[i].name} before "
+                f"it holds {sizes[i]} bytes, {files[j].name} {sizes[j]} (rollover files are filled "
+                "to one size in turn)",
                 path=files[0],
-                fix="move the unrelated files away, or list the recording's files in a session's "
-                "[recording] files",
+                fix="move the unrelated files away, or list the files in a session's [recording] files",
             )
 
 

@@ -47,8 +47,9 @@ def open_netcdf(
     path = Path(paths[0])
     try:
         return read_netcdf(path)
-    except (OSError, ValueError) as err:
-        raise InputError(f"not a readable netCDF file: {err}", path=path) from None
+    except (OSError, ValueError, KeyError, RuntimeError, TypeError, IndexError) as err:
+        text = str(err).strip("'\"")
+        raise InputError(f"not a readable netCDF file ({type(err).__name__}: {text})", path=path) from None
 
 
 # --- attributes ------------------------------------------------------------------------------

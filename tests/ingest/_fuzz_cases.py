@@ -404,10 +404,13 @@ def hdf5_cases(c: Cases, rng: np.random.Generator) -> None:
     c.add("hdf5 table claiming 1e12 rows", ["info", p])
     (folder / "empty.h5").write_bytes(b"")
     c.add("hdf5 zero-length", ["info", folder / "empty.h5"], expect="error")
-    # a netCDF written by radarlab, then truncated
-    nc = folder / "det.nc"
-    c.add("ingest csv to netCDF", ["ingest", FIXTURES / "anechoic-radar-b", "-o", nc], expect="ok")
-    # the truncations are made by the test after this case has run (see test module)
+    # a netCDF written by radarlab (here, in-process), then truncated and sprayed with noise
+    from ingest import open_recording
+    from radarlab.io import write_netcdf
+
+    nc = write_netcdf(open_recording(FIXTURES / "anechoic-radar-b"), folder / "det.nc")
+    c.add("netCDF as written", ["info", nc], expect="ok")
+    netcdf_truncations(c, rng, nc)
 
 
 def netcdf_truncations(c: Cases, rng: np.random.Generator, nc: Path) -> None:
