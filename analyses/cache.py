@@ -9,15 +9,22 @@ and give back the very numbers that were stored. Entries are netCDF files (datas
 files (plain values) written atomically (:mod:`radarlab.io`), so a crash never leaves a torn
 entry behind.
 
+Every entry has a SHA-256 checksum beside it (``KEY.nc.sha256``), written after the entry and
+checked on every read: an entry whose bytes changed (a truncated file, a float changed in
+place), that has no checksum or cannot be read is a miss -- it is deleted, a warning names it,
+and the value is computed again. A damaged cache therefore never reaches a report.
+
 The cache folder is ``$RADARLAB_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/radarlab`` or
 ``~/.cache/radarlab``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import warnings
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -26,10 +33,15 @@ import numpy as np
 import xarray as xr
 
 from radarlab import __version__
-from radarlab.io import read_netcdf, write_json, write_netcdf
+from radarlab.io import atomic_path, read_netcdf, write_json, write_netcdf
 from radarlab.provenance import code_fingerprint
 
-__all__ = ["HASH_LIMIT_BYTES", "Cache", "default_cache_dir", "file_fingerprint"]
+__all__ = ["HASH_LIMIT_BYTES", "Cache", "CacheWarning", "default_cache_dir", "file_fingerprint"]
+
+
+class CacheWarning(UserWarning):
+    """A cache entry that failed its checksum (or could not be read) and was recomputed."""
+
 
 #: Files up to this size are keyed by their content hash, bigger ones by size + mtime.
 HASH_LIMIT_BYTES = 64 * 1024 * 1024
@@ -110,32 +122,89 @@ class Cache:
     def _path(self, key: str, suffix: str) -> Path:
         return self.root / key[:2] / f"{key}{suffix}"
 
-    def get_dataset(self, key: str) -> xr.Dataset | None:
-        """The stored dataset (loaded into memory), or None."""
-        path = self._path(key, ".nc")
+    @staticmethod
+    def _sum_path(path: Path) -> Path:
+        return path.with_name(path.name + ".sha256")
+
+    @staticmethod
+    def _digest(path: Path) -> str:
+        h = hashlib.sha256()
+        with path.open("rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        return h.hexdigest()
+
+    def _seal(self, path: Path) -> Path:
+        """Write the checksum of the entry ``path`` beside it (atomically, after the entry)."""
+        with atomic_path(self._sum_path(path), suffix=".sha256.part") as tmp:
+            tmp.write_text(self._digest(path) + "\n")
+        return path
+
+    def _discard(self, path: Path, why: str) -> None:
+        """Delete a damaged entry and its checksum, and say so (one warning naming it)."""
+        for p in (path, self._sum_path(path)):
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+        warnings.warn(
+            f"{path}: cache entry {why}; deleted it and computing the value again", CacheWarning, stacklevel=3
+        )
+
+    def _verified(self, path: Path) -> bool:
+        """True if ``path`` exists and matches its stored checksum; a damaged entry is
+        discarded (:meth:`_discard`) and False returned."""
         if not self.enabled or not path.is_file():
+            return False
+        try:
+            stored = self._sum_path(path).read_text(encoding="ascii").strip()
+        except (OSError, UnicodeDecodeError):
+            self._discard(path, "has no readable checksum")
+            return False
+        try:
+            actual = self._digest(path)
+        except OSError as err:
+            self._discard(path, f"cannot be read ({err.strerror or err})")
+            return False
+        if actual != stored:
+            self._discard(path, "does not match its checksum (changed or cut short)")
+            return False
+        return True
+
+    def get_dataset(self, key: str) -> xr.Dataset | None:
+        """The stored dataset (loaded into memory), or None (also for a damaged entry, which
+        is deleted with a :class:`CacheWarning`)."""
+        path = self._path(key, ".nc")
+        if not self._verified(path):
             return None
-        with read_netcdf(path) as ds:
-            return ds.load()
+        try:
+            with read_netcdf(path) as ds:
+                return ds.load()
+        except (OSError, ValueError, KeyError, RuntimeError, TypeError) as err:
+            self._discard(path, f"cannot be read ({type(err).__name__}: {err})")
+            return None
 
     def put_dataset(self, key: str, ds: xr.Dataset) -> Path | None:
-        """Store ``ds`` under ``key`` (atomically)."""
+        """Store ``ds`` under ``key`` (atomically), then its checksum."""
         if not self.enabled:
             return None
-        return write_netcdf(ds, self._path(key, ".nc"))
+        return self._seal(write_netcdf(ds, self._path(key, ".nc")))
 
     def get_json(self, key: str) -> Any:
-        """The stored JSON value, or None."""
+        """The stored JSON value, or None (also for a damaged entry, which is deleted with a
+        :class:`CacheWarning`)."""
         path = self._path(key, ".json")
-        if not self.enabled or not path.is_file():
+        if not self._verified(path):
             return None
-        return json.loads(path.read_text(encoding="utf-8"))
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as err:
+            self._discard(path, f"cannot be read ({type(err).__name__}: {err})")
+            return None
 
     def put_json(self, key: str, value: Any) -> Path | None:
-        """Store a JSON-serialisable value under ``key`` (atomically)."""
+        """Store a JSON-serialisable value under ``key`` (atomically), then its checksum."""
         if not self.enabled:
             return None
-        return write_json(value, self._path(key, ".json"))
+        return self._seal(write_json(value, self._path(key, ".json")))
 
     def dataset(self, key: str, compute: Callable[[], xr.Dataset]) -> xr.Dataset:
         """The dataset stored under ``key``; computed with ``compute()`` and stored on a miss.
