@@ -618,19 +618,19 @@ def write_report(
 ) -> ReportFiles:
     """Write ``report.html``, ``metrics.json`` and ``curves_<label>.nc`` into ``out_dir``
     (every file atomically)."""
-    from radarlab.io import write_json, write_netcdf
+    from radarlab.io import atomic_folder, write_json, write_netcdf
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     page = render_html(metrics, figures, title=title)
-    html_path = out / "report.html"
-    with atomic_path(html_path, suffix=".html.part") as tmp:
-        tmp.write_text(page, encoding="utf-8")
-    metrics_path = write_json(_json_clean(metrics), out / "metrics.json")
-    written: dict[str, Path] = {}
-    for label, ds in (curves or {}).items():
-        written[label] = write_netcdf(ds, out / f"curves_{label}.nc")
-    return ReportFiles(html=html_path, metrics=metrics_path, curves=written)
+    # the folder is written under a temporary name and swapped in as a unit (issue 16)
+    with atomic_folder(out, owned=("report.html", "metrics.json", "curves_*.nc")) as tmp:
+        with atomic_path(tmp / "report.html", suffix=".html.part") as part:
+            part.write_text(page, encoding="utf-8")
+        write_json(_json_clean(metrics), tmp / "metrics.json")
+        for label, ds in (curves or {}).items():
+            write_netcdf(ds, tmp / f"curves_{label}.nc")
+    written = {label: out / f"curves_{label}.nc" for label in (curves or {})}
+    return ReportFiles(html=out / "report.html", metrics=out / "metrics.json", curves=written)
 
 
 def _json_clean(value: Any) -> Any:

@@ -16,7 +16,7 @@ import os
 import shutil
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -144,11 +144,19 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 @contextlib.contextmanager
-def atomic_folder(path: str | Path) -> Iterator[Path]:
+def atomic_folder(path: str | Path, *, owned: Sequence[str] = ("*",)) -> Iterator[Path]:
     """Yield a temporary folder beside ``path`` to write a set of outputs into; on success it
     replaces ``path`` as a unit (one ``rename``; an existing folder is swapped out with one
-    ``renameat2(RENAME_EXCHANGE)`` and then deleted), on failure it is deleted. Readers never
-    see new files beside old ones. Stale temporary folders of killed runs are removed first."""
+    ``renameat2(RENAME_EXCHANGE)`` where the system has it, and then deleted), on failure it
+    is deleted. Readers never see new files beside old ones.
+
+    ``owned`` are glob patterns of the names the writer produces (default: everything). Files
+    of the existing folder that match none of them (the user's own) are carried over into the
+    new folder (hard links, else copies) before the swap; old files that match are dropped, so
+    no output of an earlier run survives beside the new ones. Stale temporary folders of
+    killed runs beside ``path`` are removed first (:func:`remove_stale_parts`)."""
+    import fnmatch
+
     target = Path(path)
     if target.exists() and not target.is_dir():
         from radarlab.errors import InputError
@@ -163,16 +171,26 @@ def atomic_folder(path: str | Path) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)
         if target.is_dir():
+            for old in target.iterdir():
+                if any(fnmatch.fnmatch(old.name, pat) for pat in owned) or (tmp / old.name).exists():
+                    continue
+                if old.is_dir() and not old.is_symlink():
+                    shutil.copytree(old, tmp / old.name, symlinks=True)
+                    continue
+                try:
+                    os.link(old, tmp / old.name, follow_symlinks=False)
+                except OSError:
+                    shutil.copy2(old, tmp / old.name, follow_symlinks=False)
             if _exchange(tmp, target):
                 shutil.rmtree(tmp, ignore_errors=True)  # tmp now holds the old folder
                 return
-            old = Path(
+            old_dir = Path(
                 tempfile.mkdtemp(prefix=_part_prefix(target) + "old.", suffix=_PART_MARK, dir=target.parent)
             )
-            os.rmdir(old)
-            os.rename(target, old)
+            os.rmdir(old_dir)
+            os.rename(target, old_dir)
             os.rename(tmp, target)
-            shutil.rmtree(old, ignore_errors=True)
+            shutil.rmtree(old_dir, ignore_errors=True)
         else:
             os.rename(tmp, target)
     except BaseException:
