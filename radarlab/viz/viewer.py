@@ -6,13 +6,21 @@ The web viewer is served by the ``rerun`` binary shipped in the rerun-sdk wheel 
 bind address and listen on 0.0.0.0 (checked with ``ss -ltn``), which would expose the
 recording to the network. rerun's own usage analytics follow the user's ``rerun analytics``
 setting (they are off where ``CI`` is set).
+
+The server never outlives radarlab: it is started with ``PR_SET_PDEATHSIG`` (Linux; it gets
+SIGTERM when radarlab dies, even by SIGKILL), :func:`wait_until_interrupted` turns SIGTERM and
+SIGHUP into a clean stop as Ctrl-C already was, and an ``atexit`` hook stops it on any other
+exit.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import os
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import tempfile
@@ -156,8 +164,11 @@ def serve_rrd(
     ]
     # the server's log goes to a file, not a pipe nobody reads (a full pipe would stall it)
     log = tempfile.TemporaryFile(prefix="radarlab-rerun-serve-")
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
+    proc = subprocess.Popen(
+        cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, preexec_fn=_die_with_parent(os.getpid())
+    )
     served = ServedViewer(process=proc, web_port=web, grpc_port=grpc, log=log)
+    atexit.register(served.stop)
     try:
         _wait_listening(web, proc, startup_timeout_s)
     except RuntimeError as err:
@@ -170,20 +181,59 @@ def serve_rrd(
     return served
 
 
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with_parent(parent_pid: int) -> Callable[[], None]:
+    """A ``preexec_fn`` that makes the child receive SIGTERM when its parent dies (Linux
+    ``prctl(PR_SET_PDEATHSIG)``), and exit at once if the parent is already gone."""
+
+    def preexec() -> None:
+        with contextlib.suppress(Exception):  # not Linux: the signal handlers and atexit remain
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent_pid:  # the parent died before prctl took effect
+            os._exit(1)
+
+    return preexec
+
+
+class _Stop(Exception):
+    """Raised by the SIGTERM / SIGHUP handler inside :func:`wait_until_interrupted`."""
+
+
 def wait_until_interrupted(
     served: ServedViewer, *, duration_s: float | None = None, sleep: Callable[[float], None] = time.sleep
 ) -> None:
-    """Block until Ctrl-C (or ``duration_s`` seconds, or the server exits), then stop it."""
+    """Block until Ctrl-C, SIGTERM or SIGHUP (or ``duration_s`` seconds, or the server exits),
+    then stop the server. A SIGTERM / SIGHUP is re-delivered afterwards with its previous
+    handler, so radarlab still ends as that signal asks."""
     start = time.monotonic()
+    received: list[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        received.append(signum)
+        raise _Stop
+
+    previous: dict[int, Any] = {}
+    with contextlib.suppress(ValueError):  # only the main thread may set handlers
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            previous[sig] = signal.signal(sig, handler)
     try:
         while served.process.poll() is None:
             if duration_s is not None and time.monotonic() - start >= duration_s:
                 break
             sleep(0.2)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Stop):
         pass
     finally:
         served.stop()
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+    if received:
+        os.kill(os.getpid(), received[0])
 
 
 def spawn_viewer(rrd_path: str | Path) -> subprocess.Popen:
