@@ -41,6 +41,7 @@ first interference-free frame with every chirp received.
 from __future__ import annotations
 
 import math
+import os
 import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -703,12 +704,20 @@ def write_rrd(
     success) with :func:`default_blueprint`; no viewer is started."""
     target = Path(path)
     with atomic_path(target, suffix=".rrd") as tmp:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or target.stem)
-        rec.save(tmp)
+        # an .rrd was asked for by name: RERUN=off (which disables the SDK) must not drop it
+        rerun_env = os.environ.pop("RERUN", None)
         try:
-            summary = log_dataset(rec, ds, session=session, options=options, progress=progress, strict=strict)
-            rec.send_blueprint(default_blueprint(summary))
+            rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or target.stem)
+            rec.save(tmp)
+            try:
+                summary = log_dataset(
+                    rec, ds, session=session, options=options, progress=progress, strict=strict
+                )
+                rec.send_blueprint(default_blueprint(summary))
+            finally:
+                rec.flush()
+                rec.disconnect()
         finally:
-            rec.flush()
-            rec.disconnect()
+            if rerun_env is not None:
+                os.environ["RERUN"] = rerun_env
     return summary
