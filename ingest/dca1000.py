@@ -282,12 +282,12 @@ def size_diagnosis(actual: int, waveform: Waveform, layout: Layout) -> str:
         ),
     ]
     candidates += [
-        (f"{k} RX channels instead of {r} (RX count / rx_mask)", s * c * k * w * 2)
+        (f"{k} RX channels instead of {r} (RX mask)", s * c * k * w * 2)
         for k in (1, 2, 3, 4, 8, 16)
         if k != r
     ]
     candidates += [
-        (f"{k} samples per chirp instead of {s} (sample count)", k * c * r * w * 2)
+        (f"{k} samples per chirp instead of {s}", k * c * r * w * 2)
         for k in sorted({s // 2, s * 2, 64, 128, 256, 512, 1024})
         if k != s and k > 0
     ]
@@ -299,7 +299,7 @@ def size_diagnosis(actual: int, waveform: Waveform, layout: Layout) -> str:
             )
         )
     fits = [
-        f"{cause} (the size is {actual // fb} whole frame(s) of {fb} bytes)"
+        f"{cause}: {actual // fb} frames"
         for cause, fb in candidates
         if fb and actual >= fb and actual % fb == 0
     ]
@@ -369,10 +369,16 @@ def open_adc_stream(
         )
     if tail and not partial:
         hint = size_diagnosis(actual, waveform, layout)
-        extra = f" ({hint})" if hint.startswith("most likely") else ""
+        if hint.startswith("most likely"):
+            # another configuration fits the size exactly: reading this one would be garbage
+            raise InputError(
+                f"{actual} bytes are not whole {fb}-byte frames of this configuration; {hint}",
+                path=path,
+                fix="fix the configuration, or pass --partial to read the data as configured",
+            )
         warnings.warn(
             f"{path}: dropping a trailing partial frame of {tail} bytes "
-            f"({tail // cb} whole chirps); pass --partial to keep it{extra}",
+            f"({tail // cb} whole chirps); pass --partial to keep it",
             stacklevel=3,
         )
         n_frames = n_whole

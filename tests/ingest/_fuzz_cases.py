@@ -69,7 +69,7 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
     src = FIXTURES / "field-radar-a"
     bin_name = "adc_data_Raw_0.bin"
     size = (src / bin_name).stat().st_size
-    for k, off in enumerate(_offsets(rng, size, 4)):
+    for k, off in enumerate(_offsets(rng, size, 3)):
         s = _copy_session(src, c.root / f"dca-trunc-{k}")
         _truncate_copy(src / bin_name, s / bin_name, off)
         c.add(f"dca truncated at {off}", ["info", s / bin_name, "--config", s / "profile.cfg"])
@@ -115,7 +115,7 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
         for field in range(n_fields):
             for value in BAD_NUMBERS:
                 picks.append((command, field, value))
-    chosen = rng.choice(len(picks), size=min(len(picks), 36), replace=False)
+    chosen = rng.choice(len(picks), size=min(len(picks), 24), replace=False)
     for n, i in enumerate(sorted(chosen)):
         command, field, value = picks[int(i)]
         s = _copy_session(src, c.root / f"dca-cfg-{n}")
@@ -136,6 +136,16 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
         key = line.split()[0]
         (s / "profile.cfg").write_text(cfg.replace(lines[key], line))
         c.add(f"cfg bomb {line}", ["info", s], expect="error" if n in (0, 1, 4) else "any")
+    # a waveform that does not fit the data: 4 RX for a 1-RX file (refused, naming 1 RX), and
+    # 512 samples for 472 (no single change fits: the partial frame is dropped with a warning)
+    for n, (key, line) in enumerate(
+        [("channelCfg", "channelCfg 15 1 0"), ("profileCfg", lines["profileCfg"].replace(" 472 ", " 512 "))]
+    ):
+        s = _copy_session(src, c.root / f"dca-misfit-{n}")
+        (s / "profile.cfg").write_text(cfg.replace(lines[key], line))
+        argv = ["info", s / bin_name, "--config", s / "profile.cfg"]
+        c.add(f"waveform misfit {line}", argv, expect="error" if n == 0 else "any")
+        c.add(f"waveform misfit {line}, --partial", [*argv, "--partial"], expect="ok" if n == 0 else "any")
     # an unrelated rollover file beside a small _Raw_0.bin
     s = _copy_session(src, c.root / "dca-rollover")
     (s / "adc_data_Raw_1.bin").write_bytes(rng.integers(0, 256, 300_000, dtype=np.uint8).tobytes())

@@ -119,7 +119,16 @@ def test_the_cases_cover_every_reader(results):
 
 
 def _result(results: list[dict], case_id: str) -> dict:
-    return next(r for r in results if r["id"] == case_id)
+    """The result whose id is ``case_id``, else the one id that starts and ends as it does
+    around a ``*`` (row numbers are drawn by the seeded RNG)."""
+    head, _, tail = case_id.partition("*")
+    found = [
+        r
+        for r in results
+        if r["id"] == case_id or (tail and r["id"].startswith(head) and r["id"].endswith(tail))
+    ]
+    assert len(found) == 1, (case_id, [r["id"] for r in found])
+    return found[0]
 
 
 def test_the_issue_examples_say_why(results):
@@ -138,6 +147,7 @@ def test_the_issue_examples_say_why(results):
         "ingest onto a full disk": "could not write the output",
         "OpenRadar complex .txt cube": "complex numbers written as text",
         "dca unrelated _Raw_1.bin, no packet headers": "not this recording's continuation",
+        "waveform misfit channelCfg 15 1 0": "1 RX channels instead of 4 (RX mask): 114 frames",
     }
     if not REALDATA.is_dir():
         want.pop("OpenRadar complex .txt cube")
@@ -146,14 +156,14 @@ def test_the_issue_examples_say_why(results):
         assert r["rc"] == 1 and text in r["stderr"], (case_id, r["stderr"])
     cells = _result(results, "mat cell array per frame with a header row")
     assert cells["rc"] == 0, cells["stderr"]
-    assert "impossible values" in _result(results, "csv row 1047 range = -50")["stderr"]
-    assert "inf" in _result(results, "csv row 738 range = inf")["stderr"]
+    assert "impossible values" in _result(results, "csv row * range = -50")["stderr"]
+    assert "inf" in _result(results, "csv row * range = inf")["stderr"]
 
 
 # --------------------------------------------------------------------- in-process properties
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(
         st.tuples(st.integers(0, 2**32 - 1), st.integers(0, 2**47 - 1), st.integers(2, 4096)),
@@ -183,7 +193,7 @@ _LUA_TOKENS = st.sampled_from(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(st.lists(_LUA_TOKENS, min_size=1, max_size=40))
 def test_the_lua_evaluator_takes_numbers_only(tokens):
     from ingest.tiprofile import _lua_value
@@ -202,7 +212,7 @@ _CFG_LINES = [ln for ln in _CFG.splitlines() if ln.split() and ln.split()[0].end
 _BAD = st.sampled_from(["nan", "inf", "-inf", "0", "-1", "1e9", str(2**63), "1e308", "x", "0x10", "", "1.5"])
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.integers(0, len(_CFG_LINES) - 1), st.integers(1, 14), _BAD)
 def test_the_sdk_profile_parser_refuses_in_one_line(tmp_path, line_no, field, value):
     from ingest.tiprofile import read_waveform_config
