@@ -57,7 +57,39 @@ def _attr_text(value: Any) -> str:
     return str(value)
 
 
+#: a dataset larger than this (bytes) must store at least 1/:data:`_MAX_RATIO` of its bytes
+_CHECK_ABOVE_BYTES = 64 << 20
+_MAX_RATIO = 4096
+
+
+def _check_claimed(dset: h5py.Dataset, name: str, path: Path) -> None:
+    """Refuse a dataset that claims far more rows than the file stores (a few bytes that
+    declare terabytes: unwritten chunks read as fill values)."""
+    nbytes = int(dset.size) * int(dset.dtype.itemsize)
+    if nbytes <= _CHECK_ABOVE_BYTES:
+        return
+    stored = int(dset.id.get_storage_size())
+    if stored * _MAX_RATIO < nbytes:
+        raise InputError(
+            f"{name!r} declares {dset.shape[0]} rows ({nbytes} bytes) but the file stores {stored} "
+            "bytes of it: the file is truncated or corrupted",
+            path=path,
+        )
+
+
 def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
+    try:
+        return _read_one_unguarded(path, opts)
+    except InputError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as err:
+        text = str(err).strip("'\"")
+        raise InputError(
+            f"not a readable HDF5 detection table ({type(err).__name__}: {text})", path=path
+        ) from None
+
+
+def _read_one_unguarded(path: Path, opts: ColumnOptions) -> ColumnTable:
     try:
         f = h5py.File(path, "r")
     except OSError as err:
@@ -91,6 +123,7 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
                 )
             names = list(obj.dtype.names)
             use = needed_columns(names, opts, path=path)
+            _check_claimed(obj, where, path)
             data = obj.fields(use)[()] if len(use) > 1 else {use[0]: obj.fields(use[0])[()]}
             columns = {n: np.asarray(data[n]).reshape(-1) for n in use}
             units = {n: _attr_text(obj.attrs[f"{n}_units"]) for n in use if f"{n}_units" in obj.attrs}
@@ -108,6 +141,8 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
                     f"{', '.join(f'{k} {v}' for k, v in lengths.items())}",
                     path=path,
                 )
+            for n in use:
+                _check_claimed(dsets[n], f"{where.rstrip('/')}/{n}", path)
             columns = {n: dsets[n][()] for n in use}
             units = {n: _attr_text(dsets[n].attrs["units"]) for n in use if "units" in dsets[n].attrs}
     return ColumnTable(columns, units=units, attrs={"hdf5_table": where})

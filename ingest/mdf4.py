@@ -96,6 +96,15 @@ def _same_length(sigs: list[Any], names: list[str], path: Path) -> None:
 
 
 def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
+    try:
+        return _read_one_unguarded(path, opts)
+    except InputError:
+        raise
+    except Exception as err:  # asammdf raises many kinds on damaged data blocks (zlib, struct, ...)
+        raise InputError(f"the MDF file is damaged ({type(err).__name__}: {err})", path=path) from None
+
+
+def _read_one_unguarded(path: Path, opts: ColumnOptions) -> ColumnTable:
     from asammdf import MDF
 
     try:

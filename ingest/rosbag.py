@@ -69,6 +69,28 @@ def pointcloud2_array(msg: Any) -> np.ndarray:
     return np.frombuffer(np.ascontiguousarray(data), dtype=dtype, count=n_points)
 
 
+def _messages(reader: Any, conns: list[Any], topic: str, path: Path) -> Any:
+    """``reader.messages(...)`` with errors raised while iterating (a damaged chunk, a cut
+    index) turned into one :class:`InputError` line, as the bag's opening is."""
+    it = iter(reader.messages(connections=conns))
+    n = 0
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except InputError:
+            raise
+        except Exception as err:  # rosbags raises its own errors for damaged chunks
+            raise InputError(
+                f"reading message {n} on {topic} failed ({type(err).__name__}: {err}): the bag is damaged",
+                path=path,
+                fix="reindex a ROS1 bag that was not closed ('rosbag reindex'), or re-record",
+            ) from None
+        n += 1
+        yield item
+
+
 def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -119,11 +141,18 @@ def _read_one(path: Path, opts: ColumnOptions) -> ColumnTable:
         record_ns: list[int] = []
         header_ns: list[int] = []
         dtype = None
-        for conn, timestamp, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
+        for conn, timestamp, raw in _messages(reader, conns, topic, path):
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as err:  # rosbags' deserializers raise many kinds on damaged bytes
+                raise InputError(
+                    f"message {len(clouds_per_msg)} on {topic} cannot be decoded ({type(err).__name__}: "
+                    f"{err}): the bag is damaged",
+                    path=path,
+                ) from None
             try:
                 points = pointcloud2_array(msg)
-            except ValueError as err:
+            except (ValueError, TypeError, AttributeError) as err:
                 raise InputError(
                     f"message {len(clouds_per_msg)} on {topic}: malformed PointCloud2 ({err})", path=path
                 ) from None

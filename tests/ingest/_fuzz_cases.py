@@ -410,8 +410,22 @@ def hdf5_cases(c: Cases, rng: np.random.Generator) -> None:
     c.add("hdf5 radarlab attributes not JSON", ["info", p], expect="error")
     p = folder / "table.h5"
     with h5py.File(p, "w") as f:
-        f.create_dataset("range", shape=(10**12,), dtype=np.float64, chunks=(1 << 16,))
-    c.add("hdf5 table claiming 1e12 rows", ["info", p])
+        g = f.create_group("dets")
+        for name in ("frame", "range_m", "azimuth_deg", "velocity_mps", "snr_db"):
+            g.create_dataset(name, shape=(10**12,), dtype=np.float64, chunks=(1 << 16,))
+    c.add("hdf5 table claiming 1e12 rows", ["info", p], expect="error")
+    p = folder / "small-table.h5"
+    with h5py.File(p, "w") as f:
+        g = f.create_group("dets")
+        for name in ("frame", "range_m", "azimuth_deg", "velocity_mps", "snr_db"):
+            g.create_dataset(
+                name, data=np.arange(20, dtype=np.float64) // 4 if name == "frame" else np.full(20, 3.0)
+            )
+    c.add("hdf5 small detection table", ["info", p], expect="ok")
+    raw = p.read_bytes()
+    for off in _offsets(rng, len(raw), 3):
+        q = _truncate_copy(p, folder / f"table-t{off}.h5", off)
+        c.add(f"hdf5 table truncated at {off}", ["info", q])
     (folder / "empty.h5").write_bytes(b"")
     c.add("hdf5 zero-length", ["info", folder / "empty.h5"], expect="error")
     # a netCDF written by radarlab (here, in-process), then truncated and sprayed with noise

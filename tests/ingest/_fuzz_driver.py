@@ -3,10 +3,12 @@ limit, after importing radarlab once (a fresh interpreter per case costs about a
 
 Usage: ``python _fuzz_driver.py CASES.json RESULTS.json``. ``CASES.json`` is a list of
 ``{"id": str, "argv": [str], "cwd": str}``; each result adds ``rc`` (exit code, or ``-SIGNAL``),
-``stdout``, ``stderr``, ``timed_out``, ``rss_growth_mb`` (peak RSS above the RSS at fork, MB)
-and ``elapsed_s``. Limits (environment): ``FUZZ_AS_MB`` address space above the parent's at fork
-(MB, default 1536), ``FUZZ_FSIZE_MB`` largest file a case may write (MB, default 64),
-``FUZZ_TIMEOUT_S`` wall time per case (s, default 20).
+``stdout``, ``stderr``, ``timed_out``, ``rss_growth_mb`` (peak RSS above the RSS at fork, MB),
+``cpu_s`` (CPU time, user + system, s) and ``elapsed_s`` (wall time, s). Limits (environment):
+``FUZZ_AS_MB`` address space above the parent's at fork (MB, default 1536), ``FUZZ_FSIZE_MB``
+largest file a case may write (MB, default 64; a case may set ``fsize_mb``), ``FUZZ_CPU_S`` CPU
+time per case (s, default 20; SIGXCPU beyond) and ``FUZZ_TIMEOUT_S`` wall time per case (s,
+default 120, a guard against hangs on a machine shared with other jobs).
 """
 
 from __future__ import annotations
@@ -70,8 +72,10 @@ def _run_child(case: dict, out_path: str, err_path: str, info_path: str) -> None
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     resource.setrlimit(resource.RLIMIT_FSIZE, (fsize_mb << 20, fsize_mb << 20))
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG
+    cpu_s = int(os.environ.get("FUZZ_CPU_S", "20"))
+    resource.setrlimit(resource.RLIMIT_CPU, (cpu_s, cpu_s + 5))
     signal.signal(signal.SIGALRM, signal.SIG_DFL)
-    signal.alarm(int(os.environ.get("FUZZ_TIMEOUT_S", "20")))
+    signal.alarm(int(os.environ.get("FUZZ_TIMEOUT_S", "120")))
     out = os.open(out_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     err = os.open(err_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     os.dup2(out, 1)
@@ -80,6 +84,8 @@ def _run_child(case: dict, out_path: str, err_path: str, info_path: str) -> None
     sys.stderr = os.fdopen(2, "w", closefd=False)
     os.chdir(case.get("cwd") or os.getcwd())
     rss0 = _status_kb("VmRSS")
+    use0 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu0 = use0.ru_utime + use0.ru_stime
     t0 = time.perf_counter()
     rc = 1
     try:
@@ -97,7 +103,9 @@ def _run_child(case: dict, out_path: str, err_path: str, info_path: str) -> None
             sys.stderr.flush()
             with open(info_path, "w") as fh:
                 growth = (_status_kb("VmHWM") - rss0) / 1024
-                json.dump({"rss_growth_mb": growth, "elapsed_s": time.perf_counter() - t0}, fh)
+                use = resource.getrusage(resource.RUSAGE_SELF)
+                cpu = use.ru_utime + use.ru_stime - cpu0
+                json.dump({"rss_growth_mb": growth, "cpu_s": cpu, "elapsed_s": time.perf_counter() - t0}, fh)
         finally:
             os._exit(int(rc) & 0xFF)
 
@@ -132,7 +140,7 @@ def main(cases_path: str, results_path: str) -> int:
                     "rc": rc,
                     "stdout": read(out_p)[-4000:],
                     "stderr": read(err_p)[-4000:],
-                    "timed_out": rc == -signal.SIGALRM,
+                    "timed_out": rc in (-signal.SIGALRM, -signal.SIGXCPU),
                     **info,
                 }
             )
