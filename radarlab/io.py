@@ -27,6 +27,7 @@ __all__ = [
     "atomic_folder",
     "atomic_path",
     "check_output",
+    "input_paths",
     "is_radarlab_output",
     "json_default",
     "read_netcdf",
@@ -229,6 +230,13 @@ def is_radarlab_output(path: str | Path) -> bool:
     return False
 
 
+def input_paths(path: str | Path) -> list[Path]:
+    """What an output must never replace for an input ``path``: the path itself and, for a
+    session folder, its ``session.toml`` (for :func:`check_output`'s ``protected``)."""
+    p = Path(path)
+    return [p, p / "session.toml"] if p.is_dir() else [p]
+
+
 def check_output(
     output: str | Path, *, protected: list[str | Path] | tuple[str | Path, ...] = (), folder: bool = False
 ) -> Path:
@@ -259,6 +267,16 @@ def check_output(
                 f"the output would overwrite the input {Path(p).name}", path=out, fix="choose another -o"
             )
     if folder:
+        for p in protected:
+            if not p:
+                continue
+            with contextlib.suppress(RuntimeError, OSError):
+                if resolved in Path(p).resolve().parents:
+                    raise InputError(
+                        f"the output folder holds the input {Path(p).name}; it is replaced as a unit",
+                        path=out,
+                        fix="choose an output folder outside the session",
+                    )
         if out.exists() and not out.is_dir():
             raise InputError("the output folder is an existing file", path=out, fix="choose another -o")
         return out

@@ -197,6 +197,9 @@ def compare(
 
     if out_dir is None:
         out_dir = Path("reports") / load_session(session).name
+    from radarlab.io import check_output, input_paths
+
+    check_output(out_dir, protected=input_paths(session), folder=True)
     cache = Cache(cache_dir, enabled=not no_cache)
     with _JobBar(list(STAGES)) as bar:
         result = run_comparison(

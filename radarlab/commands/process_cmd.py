@@ -191,6 +191,12 @@ def process(
     from radarlab.io import write_netcdf
 
     ds = _open(path, fmt, config_path)
+    from radarlab.io import check_output, input_paths
+
+    check_output(
+        out_path,
+        protected=[*input_paths(path), config_path, *np.atleast_1d(ds.attrs.get("source_files", []))],
+    )
     if not is_adc(ds):
         raise InputError(
             "holds detections, not ADC samples: the chain needs IF samples",

@@ -84,6 +84,9 @@ def simulate(
     from radarlab.sim.rise import noise_floors_db, rise_by_step
 
     layout = load_layout(layout_or_session)
+    from radarlab.io import check_output, input_paths
+
+    check_output(output, protected=input_paths(layout_or_session))
     if frames is not None:
         layout = layout.with_frames(frames)
     if carriers is not None:

@@ -171,3 +171,25 @@ def test_ingest_refuses_to_write_onto_its_session(tmp_path, capsys):
     assert main(["ingest", str(session), "-o", str(session / "session.toml")]) == 1
     assert "would overwrite the input session.toml" in capsys.readouterr().err
     assert (session / "session.toml").read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    ("argv", "why"),
+    [
+        (["process", "{s}", "-o", "{s}/session.toml"], "would overwrite the input session.toml"),
+        (["process", "{s}", "-o", "{s}/profile.cfg"], "not a file radarlab wrote"),
+        (["simulate", "{s}", "-o", "{s}/session.toml"], "would overwrite the input session.toml"),
+        (["compare", "{s}", "-o", "{s}"], "would overwrite the input"),
+        (["compare", "{s}", "-o", "{s}/.."], "holds the input"),
+    ],
+)
+def test_process_simulate_and_compare_refuse_outputs_onto_the_session(tmp_path, capsys, argv, why):
+    import shutil
+
+    session = tmp_path / "s"
+    shutil.copytree(ROOT / "fixtures" / "anechoic-radar-a", session)
+    before = {p.name: p.read_bytes() for p in session.iterdir()}
+    assert main([a.format(s=session) for a in argv]) == 1
+    err = capsys.readouterr().err
+    assert why in err and err.count("\n") == 1
+    assert {p.name: p.read_bytes() for p in session.iterdir()} == before
