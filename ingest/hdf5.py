@@ -21,6 +21,7 @@ import xarray as xr
 from xarray.backends import BackendArray
 from xarray.core import indexing
 
+from ingest.lazy import warn_non_finite_adc
 from radarlab.errors import InputError
 from radarlab.io import atomic_path, read_netcdf
 from radarlab.waveform import Waveform
@@ -46,7 +47,9 @@ def open_netcdf(
         raise InputError(f"a netCDF dataset is one file, got {len(paths)}")
     path = Path(paths[0])
     try:
-        return read_netcdf(path)
+        ds = read_netcdf(path)
+        warn_non_finite_adc(ds, path)
+        return ds
     except (OSError, ValueError, KeyError, RuntimeError, TypeError, IndexError) as err:
         text = str(err).strip("'\"")
         raise InputError(f"not a readable netCDF file ({type(err).__name__}: {text})", path=path) from None
@@ -223,7 +226,9 @@ def open_hdf5(
         return open_h5table(files, waveform=waveform, config=config, options=options, partial=partial)
     path = files[0]
     try:
-        return _open_radarlab_hdf5(path)
+        ds = _open_radarlab_hdf5(path)
+        warn_non_finite_adc(ds, path)
+        return ds
     except InputError:
         raise
     except (KeyError, ValueError, TypeError, OSError, RuntimeError) as err:

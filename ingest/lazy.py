@@ -17,7 +17,16 @@ import numpy as np
 from xarray.backends import BackendArray
 from xarray.core import indexing
 
-__all__ = ["FrameReader", "FrameBackendArray", "lazy_variable"]
+__all__ = [
+    "NON_FINITE_PROBE_BYTES",
+    "FrameReader",
+    "FrameBackendArray",
+    "lazy_variable",
+    "warn_non_finite_adc",
+]
+
+#: bytes of an opened ADC cube scanned for NaN / Inf samples (the first frames)
+NON_FINITE_PROBE_BYTES = 64 << 20
 
 
 class FrameReader(Protocol):
@@ -73,3 +82,25 @@ class FrameBackendArray(BackendArray):
 def lazy_variable(reader: FrameReader) -> indexing.LazilyIndexedArray:
     """Data for an xarray variable that decodes frames on demand."""
     return indexing.LazilyIndexedArray(FrameBackendArray(reader))
+
+
+def warn_non_finite_adc(ds: Any, path: Any) -> int:
+    """Warn if the first :data:`NON_FINITE_PROBE_BYTES` of ``ds["adc"]`` hold NaN or Inf
+    samples (an FFT spreads one over its whole chirp); returns how many were found. Datasets
+    without an ``adc`` variable, or with an integer one, cost nothing."""
+    import warnings
+
+    if "adc" not in getattr(ds, "data_vars", {}) or ds["adc"].dtype.kind not in "fc" or ds["adc"].size == 0:
+        return 0
+    adc = ds["adc"]
+    per_frame = max(1, int(adc.size // max(1, adc.shape[0])) * adc.dtype.itemsize)
+    n = max(1, min(adc.shape[0], NON_FINITE_PROBE_BYTES // per_frame))
+    block = np.asarray(adc[:n].values)
+    bad = int(np.count_nonzero(~np.isfinite(block)))
+    if bad:
+        scope = "all frames" if n == adc.shape[0] else f"the first {n} frames"
+        warnings.warn(
+            f"{path}: {bad} NaN or Inf ADC samples in {scope}; the chain's FFTs spread each over its chirp",
+            stacklevel=3,
+        )
+    return bad

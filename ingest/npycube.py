@@ -10,7 +10,6 @@ false). The file carries no waveform: its stated parameters come from ``waveform
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ingest.lazy import lazy_variable
+from ingest.lazy import lazy_variable, warn_non_finite_adc
 from radarlab.datasets import ADC_DIMS, adc_dataset
 from radarlab.errors import InputError, one_line
 from radarlab.waveform import Waveform
@@ -37,24 +36,6 @@ def _uint16_bits(arr: np.ndarray) -> bool:
     hi = max(float(p.max()) for p in parts)
     integral = all(np.array_equal(p, np.round(p)) for p in parts)
     return integral and lo >= 0 and hi <= 65535 and hi > 32767
-
-
-#: bytes of a floating-point cube scanned for NaN / Inf samples when it is opened
-NON_FINITE_PROBE_BYTES = 64 << 20
-
-
-def _warn_non_finite(arr: np.ndarray, path: Path) -> None:
-    """Warn if the first :data:`NON_FINITE_PROBE_BYTES` of a float cube hold NaN or Inf."""
-    flat = arr.reshape(-1)
-    n = min(flat.size, max(1, NON_FINITE_PROBE_BYTES // arr.dtype.itemsize))
-    bad = int(np.count_nonzero(~np.isfinite(np.asarray(flat[:n]))))
-    if bad:
-        scope = "all" if n == flat.size else f"the first {n}"
-        warnings.warn(
-            f"{path}: {bad} of {scope} samples are NaN or Inf; the chain's FFTs spread them over "
-            "whole chirps",
-            stacklevel=3,
-        )
 
 
 def _to_int16(x: np.ndarray) -> np.ndarray:
@@ -160,8 +141,6 @@ def open_npy_cube(
     flag = opts.get("uint16_bits", "auto")
     reinterpret = _uint16_bits(arr.reshape(-1)) if flag == "auto" else bool(flag)
     reader = NpyCubeReader(path, order, tuple(expand), reinterpret, tuple(arr.shape))
-    if arr.dtype.kind in "fc":
-        _warn_non_finite(arr, path)
     n_samples = reader.shape[3]
     if n_samples != waveform.n_samples:
         raise InputError(
@@ -169,7 +148,7 @@ def open_npy_cube(
             path=path,
             fix="check the stated parameters or option dims",
         )
-    return adc_dataset(
+    ds = adc_dataset(
         lazy_variable(reader),
         waveform,
         format="npy",
@@ -180,3 +159,6 @@ def open_npy_cube(
             "config_file": str(config) if config else "",
         },
     )
+    if arr.dtype.kind in "fc":
+        warn_non_finite_adc(ds, path)
+    return ds

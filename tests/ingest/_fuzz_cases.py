@@ -434,7 +434,31 @@ def hdf5_cases(c: Cases, rng: np.random.Generator) -> None:
 
     nc = write_netcdf(open_recording(FIXTURES / "anechoic-radar-b"), folder / "det.nc")
     c.add("netCDF as written", ["info", nc], expect="ok")
+    adc = xr_adc_with_nan(folder / "nan-adc.nc")
+    c.add("netCDF ADC with NaN samples", ["info", adc], expect="ok")
     netcdf_truncations(c, rng, nc)
+
+
+def xr_adc_with_nan(path: Path) -> Path:
+    """A radarlab ADC netCDF whose first frame holds NaN and Inf samples."""
+    from ingest.npycube import open_npy_cube
+    from ingest.tiprofile import read_waveform_config
+    from radarlab.io import write_netcdf
+
+    cfg = path.with_suffix(".cfg")
+    cfg.write_text(NPY_CFG)
+    cube = np.ones((2, 8, 128), np.complex64)
+    cube[0, 0, :4] = np.nan
+    cube[1, 2, 5] = np.inf
+    npy = path.with_suffix(".npy")
+    np.save(npy, cube)
+    wf, _ = read_waveform_config(cfg)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = open_npy_cube([npy], waveform=wf).load()
+    return write_netcdf(ds, path)
 
 
 def netcdf_truncations(c: Cases, rng: np.random.Generator, nc: Path) -> None:

@@ -157,6 +157,9 @@ def test_the_issue_examples_say_why(results):
     for case_id, text in want.items():
         r = _result(results, case_id)
         assert r["rc"] == 1 and text in r["stderr"], (case_id, r["stderr"])
+    nan = _result(results, "netCDF ADC with NaN samples")
+    assert "5 NaN or Inf ADC samples" in nan["stderr"], nan["stderr"]
+    assert "NaN or Inf ADC samples" in _result(results, "npy non-finite samples")["stderr"]
     cells = _result(results, "mat cell array per frame with a header row")
     assert cells["rc"] == 0, cells["stderr"]
     assert "impossible values" in _result(results, "csv row * range = -50")["stderr"]
