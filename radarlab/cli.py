@@ -9,7 +9,7 @@ import sys
 import click
 
 from radarlab import __version__
-from radarlab.errors import MAX_ERROR_CHARS, RadarlabError, one_line  # noqa: F401 (re-exported)
+from radarlab.errors import MAX_ERROR_CHARS, RadarlabError, error_line, one_line  # noqa: F401 (re-exported)
 
 #: command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
@@ -128,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         if isinstance(exc, OSError) and exc.filename is None:
             _error(f"{_argument_path(args)}: {exc.strerror or exc}")
+        elif isinstance(exc, RadarlabError):
+            click.echo(error_line(exc), err=True)
         else:
             _error(str(exc))
         return 1

@@ -20,6 +20,23 @@ def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
     return flat
 
 
+def error_line(err: BaseException, limit: int = MAX_ERROR_CHARS, prefix: str = "Error: ") -> str:
+    """``prefix`` + ``str(err)`` on one line of at most ``limit`` characters. For an
+    :class:`InputError` the file and the fix are kept whole where they fit and the message
+    between them is shortened, so the line still says what to do."""
+    path = getattr(err, "path", None)
+    fix = getattr(err, "fix", None)
+    message = getattr(err, "message", None)
+    if not isinstance(err, InputError) or message is None:
+        return one_line(prefix + str(err), limit)
+    head = prefix + (f"{path}: " if path is not None else "")
+    tail = f" ({one_line(fix, limit)})" if fix else ""
+    room = limit - len(head) - len(tail)
+    if room < 60:  # a long path or fix: cut the whole line instead
+        return one_line(prefix + str(err), limit)
+    return head + one_line(message, room) + tail
+
+
 class RadarlabError(Exception):
     """Base class of every error radarlab raises on purpose."""
 
@@ -34,6 +51,7 @@ class InputError(RadarlabError, ValueError):
     def __init__(self, message: str, *, path: str | Path | None = None, fix: str | None = None):
         self.path = Path(path) if path is not None else None
         self.fix = fix
+        self.message = message
         text = f"{self.path}: {message}" if self.path is not None else message
         if fix:
             text = f"{text} ({fix})"

@@ -193,3 +193,12 @@ def test_process_simulate_and_compare_refuse_outputs_onto_the_session(tmp_path, 
     err = capsys.readouterr().err
     assert why in err and err.count("\n") == 1
     assert {p.name: p.read_bytes() for p in session.iterdir()} == before
+
+
+def test_a_capped_error_line_keeps_the_file_and_the_fix():
+    from radarlab.errors import error_line
+
+    line = error_line(InputError("x" * 1000, path="/data/a.pcap", fix="pass --partial"))
+    assert len(line) <= MAX_ERROR_CHARS
+    assert line.startswith("Error: /data/a.pcap: xxx") and line.endswith("... (pass --partial)")
+    assert error_line(InputError("short", path="p")) == "Error: p: short"
