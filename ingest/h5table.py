@@ -71,7 +71,7 @@ def _check_claimed(dset: h5py.Dataset, name: str, path: Path) -> None:
     stored = int(dset.id.get_storage_size())
     if stored * _MAX_RATIO < nbytes:
         raise InputError(
-            f"{name!r} declares {dset.shape[0]} rows ({nbytes} bytes) but the file stores {stored} "
+            f"{name!r} declares {dset.size} values ({nbytes} bytes) but the file stores {stored} "
             "bytes of it: the file is truncated or corrupted",
             path=path,
         )

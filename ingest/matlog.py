@@ -147,7 +147,7 @@ def _load_v73(path: Path) -> dict[str, Any]:
         return {k: _v73_value(f, obj) for k, obj in f.items() if not k.startswith("#")}
 
 
-def _v73_value(f: h5py.File, obj: Any) -> Any:
+def _v73_value(f: h5py.File, obj: Any, path: Path | None = None) -> Any:
     if isinstance(obj, h5py.Group):
         fields = {k: v for k, v in obj.items()}
         ref_fields = {
@@ -159,6 +159,9 @@ def _v73_value(f: h5py.File, obj: Any) -> Any:
                 {k: _v73_value(f, f[v[()].reshape(-1)[i]]) for k, v in ref_fields.items()} for i in range(n)
             ]
         return {k: _v73_value(f, v) for k, v in fields.items()}
+    from ingest.h5table import _check_claimed
+
+    _check_claimed(obj, obj.name, Path(f.filename) if path is None else path)
     data = obj[()]
     if obj.attrs.get("MATLAB_empty", 0):
         return np.zeros(0)

@@ -574,6 +574,16 @@ def mat_cases(c: Cases, rng: np.random.Generator) -> None:
     bad_cells[1, 0] = np.array([["x", "y"], ["c", "d"]], dtype=object)
     savemat(folder / "badcells.mat", {"detections": bad_cells})
     c.add("mat cell array of text only", ["info", folder / "badcells.mat"], expect="error")
+    import h5py
+
+    big = folder / "claims.mat"
+    with h5py.File(big, "w", userblock_size=512) as f:
+        for name in ("frame", "range_m", "azimuth_deg", "velocity_mps", "snr_db"):
+            d = f.create_dataset(name, shape=(1, 10**11), dtype=np.float64, chunks=(1, 1 << 16))
+            d.attrs["MATLAB_class"] = np.bytes_("double")
+    with open(big, "r+b") as fh:
+        fh.write(b"MATLAB 7.3 MAT-file, Platform: GLNXA64, HDF5 schema 1.00 .")
+    c.add("mat v7.3 claiming 1e11 values per column", ["info", big], expect="error")
 
 
 # --- MMWCAS cascade --------------------------------------------------------------------------
