@@ -111,7 +111,7 @@ def open_npy_cube(
         if path.stat().st_size == 0:
             raise InputError("the .npy file is empty (0 bytes)", path=path)
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError, OverflowError, MemoryError, EOFError) as err:
+    except Exception as err:  # numpy's header parser raises ValueError, SyntaxError, TokenError ...
         if isinstance(err, InputError):
             raise
         raise InputError(f"not a readable .npy array: {one_line(str(err), 160)}", path=path) from None

@@ -57,6 +57,22 @@ def _truncate_copy(src: Path, dst: Path, size: int) -> Path:
     return dst
 
 
+def _sprayed(rng: np.random.Generator, src: Path, folder: Path, n: int, head_bytes: int = 1024) -> list[Path]:
+    """``n`` copies of ``src`` with 8 random bytes written at a random offset: in the first
+    ``head_bytes`` (header fields: sizes, counts, offsets) for the first half, anywhere after."""
+    raw = src.read_bytes()
+    out = []
+    for k in range(n):
+        limit = min(len(raw) - 8, head_bytes) if k < (n + 1) // 2 else len(raw) - 8
+        at = int(rng.integers(0, max(1, limit)))
+        buf = bytearray(raw)
+        buf[at : at + 8] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+        p = folder / f"{src.stem}-spray{k}-{at}{src.suffix}"
+        p.write_bytes(bytes(buf))
+        out.append(p)
+    return out
+
+
 def _offsets(rng: np.random.Generator, size: int, n: int) -> list[int]:
     """``n`` truncation offsets: the edges (0, 1, size - 1) and random ones in between."""
     out = {0, 1, max(0, size - 1)}
@@ -200,6 +216,8 @@ def pcap_cases(c: Cases, rng: np.random.Generator) -> None:
                 "pcap ingest byte count 2**40",
                 ["ingest", p, "--config", cfg, "--partial", "-o", folder / "bc.nc"],
             )
+    for p in _sprayed(rng, pcap, folder, 4, head_bytes=200):
+        c.add(f"pcap 8 noise bytes ({p.stem})", ["info", p, "--config", cfg, "--partial"])
     for k, field in enumerate((8, 12)):  # incl_len, orig_len of the third record
         buf = bytearray(data)
         rec = payloads[2] - 42 - 16
@@ -335,6 +353,10 @@ def npy_cases(c: Cases, rng: np.random.Generator) -> None:
         header = header.rstrip("\n").ljust(header_end - 10 - 1) + "\n"
         p.write_bytes(raw[:10] + header.encode("latin1")[: header_end - 10] + raw[header_end:])
         c.add(f"npy claims shape {shape}", ["info", p, "--config", cfg], expect="error")
+    small = folder / "small.npy"
+    np.save(small, (np.arange(4 * 8 * 128) % 97).reshape(4, 8, 128).astype(np.complex64))
+    for p in _sprayed(rng, small, folder, 4, head_bytes=128):
+        c.add(f"npy 8 noise bytes ({p.stem})", ["info", p, "--config", cfg])
     nan = np.full((2, 8, 128), np.nan + 1j * np.inf, np.complex64)
     np.save(folder / "nonfinite.npy", nan)
     c.add("npy non-finite samples", ["info", folder / "nonfinite.npy", "--config", cfg])
@@ -426,6 +448,8 @@ def hdf5_cases(c: Cases, rng: np.random.Generator) -> None:
     for off in _offsets(rng, len(raw), 3):
         q = _truncate_copy(p, folder / f"table-t{off}.h5", off)
         c.add(f"hdf5 table truncated at {off}", ["info", q])
+    for q in _sprayed(rng, p, folder, 4, head_bytes=4096):
+        c.add(f"hdf5 table 8 noise bytes ({q.stem})", ["info", q])
     (folder / "empty.h5").write_bytes(b"")
     c.add("hdf5 zero-length", ["info", folder / "empty.h5"], expect="error")
     # a netCDF written by radarlab (here, in-process), then truncated and sprayed with noise
@@ -510,6 +534,12 @@ def mdf4_cases(c: Cases, rng: np.random.Generator) -> None:
         _truncate_copy(good, s / "log.mf4", off)
         (s / "session.toml").write_text(toml)
         c.add(f"mdf4 truncated at {off}", ["info", s / "session.toml"])
+    for k, p in enumerate(_sprayed(rng, good, folder, 6)):
+        s = folder / f"spray{k}"
+        s.mkdir()
+        shutil.copy(p, s / "log.mf4")
+        (s / "session.toml").write_text(toml)
+        c.add(f"mdf4 8 noise bytes ({p.stem})", ["info", s / "session.toml"])
 
 
 def rosbag_cases(c: Cases, rng: np.random.Generator) -> None:
@@ -554,6 +584,8 @@ def mat_cases(c: Cases, rng: np.random.Generator) -> None:
     for off in _offsets(rng, size, 3):
         p = _truncate_copy(good, folder / f"t{off}.mat", off)
         c.add(f"mat truncated at {off}", ["info", p])
+    for p in _sprayed(rng, good, folder, 4, head_bytes=256):
+        c.add(f"mat 8 noise bytes ({p.stem})", ["info", p])
     # a cell per frame with a header row, as AWR1642 recorders write it
     cells = np.empty((5, 1), dtype=object)
     for f in range(5):
