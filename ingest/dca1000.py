@@ -276,25 +276,23 @@ def size_diagnosis(actual: int, waveform: Waveform, layout: Layout) -> str:
     w = 2 if layout.is_complex else 1
     candidates = [
         (
-            f"{'real' if layout.is_complex else 'complex'} samples instead of "
+            f"{'real' if layout.is_complex else 'complex'} samples, not "
             f"{'complex' if layout.is_complex else 'real'} (complex/real mode)",
             s * c * r * (3 - w) * 2,
         ),
     ]
     candidates += [
-        (f"{k} RX channels instead of {r} (RX mask)", s * c * k * w * 2)
-        for k in (1, 2, 3, 4, 8, 16)
-        if k != r
+        (f"{k} RX channels instead of {r}", s * c * k * w * 2) for k in (1, 2, 3, 4, 8, 16) if k != r
     ]
     candidates += [
-        (f"{k} samples per chirp instead of {s}", k * c * r * w * 2)
+        (f"{k} samples, not {s}", k * c * r * w * 2)
         for k in sorted({s // 2, s * 2, 64, 128, 256, 512, 1024})
         if k != s and k > 0
     ]
     if waveform.n_tx > 1:
         candidates.append(
             (
-                f"{c // waveform.n_tx} chirps per frame instead of {c} (TX count)",
+                f"{c // waveform.n_tx} chirps, not {c} (TX count)",
                 s * (c // waveform.n_tx) * r * w * 2,
             )
         )
@@ -374,7 +372,7 @@ def open_adc_stream(
             raise InputError(
                 f"{actual} bytes are not whole {fb}-byte frames of this configuration; {hint}",
                 path=path,
-                fix="fix the configuration, or pass --partial to read the data as configured",
+                fix="fix the configuration, or pass --partial to read it as configured",
             )
         warnings.warn(
             f"{path}: dropping a trailing partial frame of {tail} bytes "

@@ -6,6 +6,7 @@ and, where one is known, the fix. The command line prints ``str(error)`` and exi
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 #: longest error line printed (characters); the rest is elided with "..."
@@ -22,14 +23,25 @@ def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
 
 def error_line(err: BaseException, limit: int = MAX_ERROR_CHARS, prefix: str = "Error: ") -> str:
     """``prefix`` + ``str(err)`` on one line of at most ``limit`` characters. For an
-    :class:`InputError` the file and the fix are kept whole where they fit and the message
-    between them is shortened, so the line still says what to do."""
+    :class:`InputError` that does not fit, the file (relative to the working folder where
+    that is shorter) and the fix are kept whole and the message between them is shortened, so
+    the line still says what to do."""
     path = getattr(err, "path", None)
     fix = getattr(err, "fix", None)
     message = getattr(err, "message", None)
     if not isinstance(err, InputError) or message is None:
         return one_line(prefix + str(err), limit)
-    head = prefix + (f"{path}: " if path is not None else "")
+    if len(prefix) + len(str(err)) <= limit and "\n" not in str(err):
+        return prefix + str(err)
+    shown = str(path) if path is not None else None
+    if shown is not None and os.path.isabs(shown):
+        try:
+            rel = os.path.relpath(shown)
+        except ValueError:
+            rel = shown
+        if len(rel) < len(shown) and not rel.startswith(".."):
+            shown = rel  # below the working folder: the shorter name leaves room for the message
+    head = prefix + (f"{shown}: " if shown is not None else "")
     tail = f" ({one_line(fix, limit)})" if fix else ""
     room = limit - len(head) - len(tail)
     if room < 60:  # a long path or fix: cut the whole line instead

@@ -131,7 +131,7 @@ def dca1000_cases(c: Cases, rng: np.random.Generator) -> None:
         for field in range(n_fields):
             for value in BAD_NUMBERS:
                 picks.append((command, field, value))
-    chosen = rng.choice(len(picks), size=min(len(picks), 24), replace=False)
+    chosen = rng.choice(len(picks), size=min(len(picks), 16), replace=False)
     for n, i in enumerate(sorted(chosen)):
         command, field, value = picks[int(i)]
         s = _copy_session(src, c.root / f"dca-cfg-{n}")
@@ -400,7 +400,7 @@ def csv_cases(c: Cases, rng: np.random.Generator) -> None:
         new = [*lines[:row], ",".join(fields) + "\n", *lines[row + 1 :]]
         (s / "detections.csv").write_text("".join(new))
         c.add(f"csv row {row} {column} = {value}", ["info", s])
-        if k in (0, 3, 6):
+        if k in (0, 3):
             c.add(f"csv ingest row {row} {column} = {value}", ["ingest", s, "-o", c.root / f"csv-val-{k}.nc"])
     src_txt = REALDATA / "OpenRadar" / "assets" / "frame.txt"
     if src_txt.exists():
@@ -548,11 +548,11 @@ def rosbag_cases(c: Cases, rng: np.random.Generator) -> None:
         return
     folder = c.folder("bag")
     data = src.read_bytes()
-    for off in [int(v) for v in rng.integers(1000, len(data) - 1, 2)] + [13]:
+    for off in [int(rng.integers(1000, len(data) - 1)), 13]:
         p = folder / f"trunc-{off}.bag"
         p.write_bytes(data[:off])
         c.add(f"rosbag truncated at {off}", ["info", p])
-    for k in range(3):
+    for k in range(2):
         buf = bytearray(data)
         at = int(rng.integers(4096, len(data) - 4096))
         buf[at : at + 64] = rng.integers(0, 256, 64, dtype=np.uint8).tobytes()

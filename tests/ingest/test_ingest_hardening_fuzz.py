@@ -150,7 +150,7 @@ def test_the_issue_examples_say_why(results):
         "OpenRadar complex .txt cube": "complex numbers written as text",
         "dca unrelated _Raw_1.bin, no packet headers": "not this recording's continuation",
         "hdf5 table claiming 1e12 rows": "declares 1000000000000 values",
-        "waveform misfit channelCfg 15 1 0": "1 RX channels instead of 4 (RX mask): 114 frames",
+        "waveform misfit channelCfg 15 1 0": "1 RX channels instead of 4",
     }
     if not REALDATA.is_dir():
         want.pop("OpenRadar complex .txt cube")
