@@ -402,6 +402,11 @@ def csv_cases(c: Cases, rng: np.random.Generator) -> None:
         c.add(f"csv row {row} {column} = {value}", ["info", s])
         if k in (0, 3):
             c.add(f"csv ingest row {row} {column} = {value}", ["ingest", s, "-o", c.root / f"csv-val-{k}.nc"])
+    s = _copy_session(src, c.root / "csv-last-frame")
+    last = lines[-1].rstrip("\n").split(",")
+    last[header.index("frame")] = "2000000000"
+    (s / "detections.csv").write_text("".join(lines[:-1]) + ",".join(last) + "\n")
+    c.add("csv last frame number 2e9 with all_frames", ["info", s], expect="error")
     src_txt = REALDATA / "OpenRadar" / "assets" / "frame.txt"
     if src_txt.exists():
         c.add("OpenRadar complex .txt cube", ["info", src_txt], expect="error")

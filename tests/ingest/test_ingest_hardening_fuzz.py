@@ -150,6 +150,7 @@ def test_the_issue_examples_say_why(results):
         "OpenRadar complex .txt cube": "complex numbers written as text",
         "dca unrelated _Raw_1.bin, no packet headers": "not this recording's continuation",
         "hdf5 table claiming 1e12 rows": "declares 1000000000000 values",
+        "csv last frame number 2e9 with all_frames": "all_frames would make",
         "waveform misfit channelCfg 15 1 0": "1 RX channels instead of 4",
     }
     if not REALDATA.is_dir():
@@ -157,6 +158,7 @@ def test_the_issue_examples_say_why(results):
     for case_id, text in want.items():
         r = _result(results, case_id)
         assert r["rc"] == 1 and text in r["stderr"], (case_id, r["stderr"])
+    assert "ends inside a line" in _result(results, "csv cut inside its last line")["stderr"]
     nan = _result(results, "netCDF ADC with NaN samples")
     assert "5 NaN or Inf ADC samples" in nan["stderr"], nan["stderr"]
     assert "NaN or Inf ADC samples" in _result(results, "npy non-finite samples")["stderr"]
