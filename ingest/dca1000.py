@@ -128,9 +128,30 @@ def rollover_files(path: Path) -> list[Path]:
     while True:
         nxt = path.with_name(f"{m.group(1)}{k}{m.group(3)}")
         if not nxt.exists():
-            return out
+            break
         out.append(nxt)
         k += 1
+    _check_rollover_sizes(out)
+    return out
+
+
+def _check_rollover_sizes(files: list[Path]) -> None:
+    """Rollover files are filled to one size before the next begins: refuse a set where a
+    file before the last is smaller than a later one (an unrelated ``_Raw_1.bin`` lying
+    beside a short ``_Raw_0.bin``)."""
+    if len(files) < 2:
+        return
+    sizes = [f.stat().st_size for f in files]
+    for i in range(len(files) - 1):
+        if sizes[i] < max(sizes[i + 1 :]) or sizes[i] != sizes[0]:
+            j = i + 1 + int(np.argmax(sizes[i + 1 :])) if sizes[i] < max(sizes[i + 1 :]) else i
+            raise InputError(
+                f"{files[i + 1].name} is not this recording's continuation: {files[i].name} before "
+                f"it holds {sizes[i]} bytes, {files[j].name} {sizes[j]} (rollover files are filled "
+                "to one size in turn)",
+                path=files[0],
+                fix="move the unrelated files away, or list the files in a session's [recording] files",
+            )
 
 
 def _u48(b: bytes) -> int:
@@ -255,30 +276,28 @@ def size_diagnosis(actual: int, waveform: Waveform, layout: Layout) -> str:
     w = 2 if layout.is_complex else 1
     candidates = [
         (
-            f"{'real' if layout.is_complex else 'complex'} samples instead of "
+            f"{'real' if layout.is_complex else 'complex'} samples, not "
             f"{'complex' if layout.is_complex else 'real'} (complex/real mode)",
             s * c * r * (3 - w) * 2,
         ),
     ]
     candidates += [
-        (f"{k} RX channels instead of {r} (RX count / rx_mask)", s * c * k * w * 2)
-        for k in (1, 2, 3, 4, 8, 16)
-        if k != r
+        (f"{k} RX channels instead of {r}", s * c * k * w * 2) for k in (1, 2, 3, 4, 8, 16) if k != r
     ]
     candidates += [
-        (f"{k} samples per chirp instead of {s} (sample count)", k * c * r * w * 2)
+        (f"{k} samples, not {s}", k * c * r * w * 2)
         for k in sorted({s // 2, s * 2, 64, 128, 256, 512, 1024})
         if k != s and k > 0
     ]
     if waveform.n_tx > 1:
         candidates.append(
             (
-                f"{c // waveform.n_tx} chirps per frame instead of {c} (TX count)",
+                f"{c // waveform.n_tx} chirps, not {c} (TX count)",
                 s * (c // waveform.n_tx) * r * w * 2,
             )
         )
     fits = [
-        f"{cause} (the size is {actual // fb} whole frame(s) of {fb} bytes)"
+        f"{cause}: {actual // fb} frames"
         for cause, fb in candidates
         if fb and actual >= fb and actual % fb == 0
     ]
@@ -330,6 +349,13 @@ def open_adc_stream(
     base = first_frame * fb
     actual = data_end - base
     n_whole, tail = divmod(actual, fb)
+    if actual < cb:
+        raise InputError(
+            f"the data hold {actual} bytes, less than one chirp of this configuration ({cb} bytes): "
+            "there is nothing to read",
+            path=path,
+            fix="check the file and its configuration",
+        )
     if n_whole == 0 and not partial:
         sample_bytes = 4 if layout.is_complex else 2
         raise InputError(
@@ -341,10 +367,16 @@ def open_adc_stream(
         )
     if tail and not partial:
         hint = size_diagnosis(actual, waveform, layout)
-        extra = f" ({hint})" if hint.startswith("most likely") else ""
+        if hint.startswith("most likely"):
+            # another configuration fits the size exactly: reading this one would be garbage
+            raise InputError(
+                f"{actual} bytes are not whole {fb}-byte frames of this configuration; {hint}",
+                path=path,
+                fix="fix the configuration, or pass --partial to read it as configured",
+            )
         warnings.warn(
             f"{path}: dropping a trailing partial frame of {tail} bytes "
-            f"({tail // cb} whole chirps); pass --partial to keep it{extra}",
+            f"({tail // cb} whole chirps); pass --partial to keep it",
             stacklevel=3,
         )
         n_frames = n_whole

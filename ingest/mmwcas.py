@@ -84,6 +84,22 @@ def read_idx(path: str | Path) -> tuple[np.ndarray, int]:
             f"the index header lists {n} frames ({need} bytes) but the file has {len(raw)} bytes", path=p
         )
     recs = np.frombuffer(raw, _IDX_RECORD, count=n, offset=_IDX_HEADER.itemsize)
+    stored = np.nonzero(recs["size"] > 0)[0]
+    off = recs["offset"][stored].astype(np.int64)
+    if len(off) > 1:
+        step = np.diff(off)
+        back = np.nonzero(step < recs["size"][stored[:-1]].astype(np.int64))[0]
+        if len(back):
+            k = int(back[0])
+            i, j = int(stored[k]), int(stored[k + 1])
+            word = "repeats" if off[k + 1] == off[k] else "overlaps"
+            raise InputError(
+                f"frame {j} of the index {word} frame {i} (data offsets {int(off[k])} and "
+                f"{int(off[k + 1])}, frames of {int(recs['size'][i])} bytes): a frame would be "
+                "read twice",
+                path=p,
+                fix="the index file is corrupted; re-export the capture",
+            )
     return recs, int(head["data_file_size"])
 
 
@@ -243,6 +259,20 @@ def open_mmwcas(
             n_ok = min(n_ok, fits)
             dev_streams.append(ByteStream.concatenated([data]))
         n_keep = len(recs) if partial else n_ok
+        if n_ok < len(recs):
+            import warnings
+
+            short = [d for d in DEVICE_NAMES if files_of_set[d].stat().st_size < int(recs["offset"][-1]) + fb]
+            warnings.warn(
+                f"{files_of_set['master']}: the index lists {len(recs)} frames but "
+                f"{', '.join(short) or 'a device'} data file(s) hold only {n_ok} whole frames; "
+                + (
+                    "the missing frames are marked invalid"
+                    if partial
+                    else f"dropping the last {len(recs) - n_ok} (pass --partial to keep them, marked invalid)"
+                ),
+                stacklevel=3,
+            )
         if n_keep == 0 and len(recs):
             raise InputError(
                 f"the index lists {len(recs)} frames of {fb} bytes but the data file holds "

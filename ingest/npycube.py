@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ingest.lazy import lazy_variable
+from ingest.lazy import lazy_variable, warn_non_finite_adc
 from radarlab.datasets import ADC_DIMS, adc_dataset
-from radarlab.errors import InputError
+from radarlab.errors import InputError, one_line
 from radarlab.waveform import Waveform
 
 __all__ = ["open_npy_cube"]
@@ -108,9 +108,22 @@ def open_npy_cube(
             )
         waveform, _ = read_waveform_config(config)
     try:
+        if path.stat().st_size == 0:
+            raise InputError("the .npy file is empty (0 bytes)", path=path)
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError) as err:
-        raise InputError(f"not a readable .npy array: {err}", path=path) from None
+    except Exception as err:  # numpy's header parser raises ValueError, SyntaxError, TokenError ...
+        if isinstance(err, InputError):
+            raise
+        raise InputError(f"not a readable .npy array: {one_line(str(err), 160)}", path=path) from None
+    if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "biufc" or arr.dtype.names:
+        kind = getattr(arr, "dtype", type(arr).__name__)
+        raise InputError(
+            f"the .npy array holds {kind} values, not numbers: it is not an ADC cube",
+            path=path,
+            fix="save the cube as a complex or integer array",
+        )
+    if arr.size == 0:
+        raise InputError(f"the .npy array is empty (shape {arr.shape})", path=path)
     dims = tuple(opts.get("dims", _DEFAULT_DIMS.get(arr.ndim, ())))
     if len(dims) != arr.ndim or len(set(dims)) != len(dims) or not set(dims) <= set(ADC_DIMS):
         raise InputError(
@@ -135,7 +148,7 @@ def open_npy_cube(
             path=path,
             fix="check the stated parameters or option dims",
         )
-    return adc_dataset(
+    ds = adc_dataset(
         lazy_variable(reader),
         waveform,
         format="npy",
@@ -146,3 +159,6 @@ def open_npy_cube(
             "config_file": str(config) if config else "",
         },
     )
+    if arr.dtype.kind in "fc":
+        warn_non_finite_adc(ds, path)
+    return ds

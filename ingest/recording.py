@@ -25,7 +25,6 @@ __all__ = [
     "open_recording",
     "open_session",
     "recording_frames",
-    "sniff_text_log",
 ]
 
 #: formats holding radarlab's own files, whose ``radar`` attribute is kept as written
@@ -56,33 +55,6 @@ def check_layout(ds: xr.Dataset, stated: Waveform | None, source: str | Path | N
         path=ds.attrs.get("source_files", [""])[0] or None,
         fix=f"use this recording's configuration, or a [waveform] with {fix}",
     )
-
-
-_COMPLEX_TEXT = re.compile(r"^\(?[-+]?[0-9.]+(e[-+]?[0-9]+)?[-+][0-9.]+(e[-+]?[0-9]+)?j\)?$", re.IGNORECASE)
-
-
-def sniff_text_log(path: Path) -> None:
-    """Refuse, in one line saying what the file looks like, a text file that is no detection
-    log: a column of complex numbers (OpenRadar's ``chirp.txt`` / ``frame.txt`` cubes) or
-    binary data."""
-    with open(path, "rb") as fh:
-        head = fh.read(4096)
-    if b"\0" in head:
-        raise InputError(
-            "looks like binary data, not a text detection log",
-            path=path,
-            fix="pass --format (format= in Python) naming what it is",
-        )
-    first = next((ln.strip() for ln in head.decode("utf-8", "replace").splitlines() if ln.strip()), "")
-    tokens = [t for t in re.split(r"[\s,;]+", first) if t][:8]
-    if tokens and all(_COMPLEX_TEXT.match(t) for t in tokens[:-1] or tokens):
-        value = complex(tokens[0].strip("()"))
-        raise InputError(
-            f"looks like text columns of complex numbers ({value:.4g}, ...), not a detection log",
-            path=path,
-            fix="a cube: numpy.loadtxt(it, dtype=complex), reshape to (chirp, channel, sample), "
-            "numpy.save as .npy, open that with --config",
-        )
 
 
 #: a command-line option named in a reader's error -> the same for the Python API
@@ -249,8 +221,6 @@ def open_recording(
                 fix="point at a file, or add a session.toml describing the recording",
             )
         fmt = format or guess_format(p)
-        if format is None and fmt == "csv" and p.suffix.lower() == ".txt":
-            sniff_text_log(p)
         if fmt not in FORMATS:
             raise InputError(f"unknown format {fmt!r}; known formats: {', '.join(FORMATS)}", path=p)
         if fmt == "netcdf" and _is_processed(p):

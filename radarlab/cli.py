@@ -9,7 +9,7 @@ import sys
 import click
 
 from radarlab import __version__
-from radarlab.errors import RadarlabError
+from radarlab.errors import MAX_ERROR_CHARS, RadarlabError, error_line, one_line  # noqa: F401 (re-exported)
 
 #: command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
@@ -88,20 +88,90 @@ def cli() -> None:
     """
 
 
+def _argument_path(argv: list[str]) -> str:
+    """The first argument that names an existing file or folder (for the last-resort error)."""
+    import os
+
+    for arg in argv:
+        if not arg.startswith("-") and arg not in COMMANDS and os.path.lexists(arg):
+            return arg
+    return "radarlab"
+
+
+def _error(message: str) -> None:
+    click.echo(one_line(f"Error: {message}"), err=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the command line; errors become one line on stderr and exit 1."""
+    """Entry point: run the command line; errors become one line on stderr and exit 1.
+
+    Anything that is not one of radarlab's errors becomes ``Error: FILE: internal error: TYPE:
+    message`` (one line); the traceback is printed only with ``RADARLAB_DEBUG=1``. Every error
+    line is at most :data:`MAX_ERROR_CHARS` characters.
+    """
+    import os
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = os.environ.get("RADARLAB_DEBUG", "") not in ("", "0")
     try:
-        cli.main(args=argv, prog_name="radarlab", standalone_mode=False)
+        cli.main(args=args, prog_name="radarlab", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)
     except click.ClickException as exc:
-        exc.show()
+        message = exc.format_message()
+        if isinstance(exc, click.UsageError) and exc.ctx is not None:
+            message += f" (see {exc.ctx.command_path} --help)"
+        _error(message)
         return exc.exit_code
     except click.Abort:
         click.echo("Aborted.", err=True)
         return 130
+    except KeyboardInterrupt:
+        click.echo("Aborted.", err=True)
+        return 130
+    except BrokenPipeError:
+        return 1
     except (RadarlabError, OSError) as exc:
-        click.echo(f"Error: {exc}", err=True)
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        if isinstance(exc, OSError) and exc.filename is None:
+            _error(f"{_argument_path(args)}: {exc.strerror or exc}")
+        elif isinstance(exc, RadarlabError):
+            click.echo(error_line(exc), err=True)
+        else:
+            _error(str(exc))
+        return 1
+    except RuntimeError as exc:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        text = str(exc)
+        if text.startswith("Symlink loop from"):  # pathlib.Path.resolve on a loop (Python < 3.13)
+            target = text.split("from", 1)[1].strip().strip("'")
+            _error(f"{target}: symlink loop (the link points back at itself)")
+        else:
+            _error(f"{_argument_path(args)}: internal error: {type(exc).__name__}: {text or repr(exc)}")
+        return 1
+    except MemoryError as exc:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        _error(
+            f"{_argument_path(args)}: out of memory ({exc or 'MemoryError'}): the input claims "
+            "more than this machine holds"
+        )
+        return 1
+    except (Exception, RecursionError) as exc:  # last resort: one line, never a traceback
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        text = str(exc) or repr(exc)
+        _error(f"{_argument_path(args)}: internal error: {type(exc).__name__}: {text}")
         return 1
     return 0
 

@@ -6,7 +6,47 @@ and, where one is known, the fix. The command line prints ``str(error)`` and exi
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+#: longest error line printed (characters); the rest is elided with "..."
+MAX_ERROR_CHARS = 300
+
+
+def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """``text`` folded onto one line (line breaks become "; ") and cut to ``limit`` characters."""
+    flat = "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
+    if len(flat) > limit:
+        flat = flat[: limit - 3].rstrip() + "..."
+    return flat
+
+
+def error_line(err: BaseException, limit: int = MAX_ERROR_CHARS, prefix: str = "Error: ") -> str:
+    """``prefix`` + ``str(err)`` on one line of at most ``limit`` characters. For an
+    :class:`InputError` that does not fit, the file (relative to the working folder where
+    that is shorter) and the fix are kept whole and the message between them is shortened, so
+    the line still says what to do."""
+    path = getattr(err, "path", None)
+    fix = getattr(err, "fix", None)
+    message = getattr(err, "message", None)
+    if not isinstance(err, InputError) or message is None:
+        return one_line(prefix + str(err), limit)
+    if len(prefix) + len(str(err)) <= limit and "\n" not in str(err):
+        return prefix + str(err)
+    shown = str(path) if path is not None else None
+    if shown is not None and os.path.isabs(shown):
+        try:
+            rel = os.path.relpath(shown)
+        except ValueError:
+            rel = shown
+        if len(rel) < len(shown) and not rel.startswith(".."):
+            shown = rel  # below the working folder: the shorter name leaves room for the message
+    head = prefix + (f"{shown}: " if shown is not None else "")
+    tail = f" ({one_line(fix, limit)})" if fix else ""
+    room = limit - len(head) - len(tail)
+    if room < 60:  # a long path or fix: cut the whole line instead
+        return one_line(prefix + str(err), limit)
+    return head + one_line(message, room) + tail
 
 
 class RadarlabError(Exception):
@@ -23,6 +63,7 @@ class InputError(RadarlabError, ValueError):
     def __init__(self, message: str, *, path: str | Path | None = None, fix: str | None = None):
         self.path = Path(path) if path is not None else None
         self.fix = fix
+        self.message = message
         text = f"{self.path}: {message}" if self.path is not None else message
         if fix:
             text = f"{text} ({fix})"

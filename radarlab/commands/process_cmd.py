@@ -155,8 +155,13 @@ def process(
     from ingest.manifest import is_session, load_session
     from radarlab.chain.pipeline import ChainConfig, process_to_netcdf
     from radarlab.datasets import is_adc
+    from radarlab.io import check_output, input_paths
 
     ds = _open(path, fmt, config, partial)
+    check_output(
+        out_path,
+        protected=[*input_paths(path), config, *np.atleast_1d(ds.attrs.get("source_files", []))],
+    )
     if not is_adc(ds):
         raise InputError(
             "holds detections, not ADC samples: the chain needs IF samples",

@@ -63,12 +63,13 @@ def simulate(
     """Simulate LAYOUT_OR_SESSION (a preset name or a session folder / session.toml)."""
     from ingest.manifest import open_experiment
     from ingest.recording import recording_frames
-    from radarlab.io import write_netcdf
+    from radarlab.io import check_output, input_paths, write_netcdf
     from radarlab.sim import scenes
     from radarlab.sim.ifsim import simulate_adc, simulate_detections
     from radarlab.sim.rise import noise_floors_db, rise_by_step
     from radarlab.sim.twin import is_detection_radar, twin_chain_config
 
+    check_output(output, protected=input_paths(layout_or_session))
     session = open_experiment(layout_or_session)
     n_frames = frames or scenes.simulation_frames(session, recording_frames(session))
     session = scenes.with_frames(session, n_frames)
