@@ -22,13 +22,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import xarray as xr
 
 from analyses.agreement import DEFAULT_TOLERANCE_DB, Agreement, agreement
 from analyses.association import frame_association
 from analyses.cache import Cache
 from analyses.compare_figures import compare_figures
-from analyses.curves import AnalysisConfig, adc_curves, detection_curves, primary_loss
+from analyses.curves import AnalysisConfig, adc_curves, detection_curves, detection_statistics, primary_loss
 from analyses.metrics import Metrics, SessionInfo, build_metrics
 from analyses.report import write_report
 from analyses.twin_curves import twin_curves
@@ -37,10 +38,10 @@ from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.sim.twin import default_twin_frames_per_step, expected_rise_db, twin_chain_config, twin_seed
 
-__all__ = ["STAGES", "ComparisonResult", "cached_curves", "run_comparison"]
+__all__ = ["STAGES", "ComparisonResult", "cached_curves", "run_comparison", "twin_units"]
 
 #: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
-CURVES_FORMAT = 4
+CURVES_FORMAT = 5
 #: Steps of the job, for the progress bar.
 STAGES = ("ingest", "measured curves", "simulated twin", "compare", "mitigation", "figures", "report")
 
@@ -84,6 +85,41 @@ def _curves_of(
         )
     detected, snr, n_false, noise = frame_association(ds, session.targets, range_tol_m=cfg.gate_m)
     return detection_curves(detected, snr, n_false, session, cfg, noise_db=noise)
+
+
+def twin_units(simulated: xr.Dataset, cfg: AnalysisConfig) -> xr.Dataset:
+    """The twin's curves with its independent units made explicit: coordinate ``n_units`` (step,
+    chunks) and the detection errors (rate, farthest target, degraded / lost steps) recomputed
+    over chunks rather than frames.
+
+    Frames of one twin chunk share one scene draw (:func:`radarlab.sim.twin.twin_chunks`: each
+    step's frames in consecutive chunks of ``twin_chunk_frames``), so a chunk, not a frame, is
+    an independent unit. A ``chunk`` coordinate already on ``frame_detected`` is used as given."""
+    size = simulated.attrs.get("twin_chunk_frames")
+    if size is None:
+        return simulated
+    size = int(size)
+    n_frames = simulated["n_frames"].values
+    out = simulated.assign_coords(
+        n_units=(
+            "step",
+            -(-n_frames // size),
+            {"units": "1", "long_name": "independent chunks (twin scene draws)"},
+        )
+    )
+    out.attrs["detection_units"] = "chunk"
+    if "frame_detected" not in out:
+        return out
+    flags = out["frame_detected"]
+    if "chunk" not in flags.coords:
+        act = flags["active_interferers"].values
+        run = np.r_[0, np.cumsum(act[1:] != act[:-1])]
+        starts = np.r_[0, np.flatnonzero(act[1:] != act[:-1]) + 1]
+        within = np.arange(act.size) - starts[run]
+        per_run = -(-np.bincount(run) // size)
+        first = np.r_[0, np.cumsum(per_run)[:-1]]
+        flags = flags.assign_coords(chunk=("frame", first[run] + within // size))
+    return detection_statistics(out.drop_vars("frame_detected"), flags.astype(bool), cfg)
 
 
 def cached_curves(
@@ -293,6 +329,7 @@ def run_comparison(
             )
 
         simulated, w_s = cached_curves(cache, key_s, make_sim)
+        simulated = twin_units(simulated, cfg)
         if "noise_rise_db" in simulated and session.activation and is_adc(ds):
             simulated["noise_rise_expected_db"] = xr.DataArray(
                 expected_rise_db(session, simulated["n_active"].values, seed=seed),

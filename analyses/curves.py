@@ -25,14 +25,27 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
+from warnings import catch_warnings, simplefilter
 
 import numpy as np
 import xarray as xr
 
 from analyses.detectors import detector_outcomes, detector_steps
-from analyses.max_range import measured_max_range, predicted_max_range, target_degradation
+from analyses.max_range import (
+    NEVER,
+    farthest_detected_m,
+    first_below_index,
+    predicted_max_range,
+    target_degradation,
+)
 from analyses.noise_floor import noise_floor_steps
-from analyses.pd import detection_rate_steps, false_detections_steps
+from analyses.pd import (
+    binomial_se,
+    cluster_rate_se,
+    detection_rate_steps,
+    false_detections_steps,
+    wilson_interval,
+)
 from analyses.similarity import extra_loss, interferer_similarity, similarity_steps
 from analyses.snr import snr_steps, target_snr_from_log
 from analyses.steps import NoCleanStepError, baseline_step, frame_steps
@@ -41,10 +54,18 @@ from analyses.uncertainty import (
     bootstrap_steps,
     mean_db_statistic,
     power_mean_db_statistic,
+    unit_bootstrap_rates,
 )
 from radarlab.errors import InputError
 
-__all__ = ["AnalysisConfig", "adc_curves", "curves_to_json", "detection_curves", "primary_loss"]
+__all__ = [
+    "AnalysisConfig",
+    "adc_curves",
+    "curves_to_json",
+    "detection_curves",
+    "detection_statistics",
+    "primary_loss",
+]
 
 
 @dataclass(frozen=True)
@@ -114,34 +135,154 @@ def _target_names(session: Any, n: int) -> list[str]:
     return names if len(names) == n else [f"target{i}" for i in range(n)]
 
 
+def detection_statistics(
+    curves: xr.Dataset, frame_detected: xr.DataArray, cfg: AnalysisConfig, warnings: list[str] | None = None
+) -> xr.Dataset:
+    """Per-frame detection analyses of one source, with their errors, added to ``curves``.
+
+    ``frame_detected``: (frame, target) booleans, whether each reference target was detected in
+    each frame (coords ``active_interferers`` and, optionally, ``chunk``: the id of the
+    independent unit each frame belongs to; without it every frame is its own unit). Adds:
+
+    * ``frame_detected`` (frame, target), the input (kept for re-analysis);
+    * ``detection_rate`` (step, target, fraction of frames), its standard error
+      ``detection_rate_se`` (binomial over frames; over chunks: the ratio-estimator error) and a
+      95 % Wilson interval ``detection_rate_lo`` / ``detection_rate_hi``; coordinate ``n_units``
+      (step): the independent units (frames or chunks) behind each step;
+    * ``max_range_measured_m`` (step): the farthest target detected in at least
+      ``cfg.detect_fraction`` of the frames, with ``max_range_measured_se_m`` and a 95 %
+      interval ``max_range_measured_lo_m`` / ``_hi_m`` from a bootstrap over the units;
+    * ``degraded_from_n_active`` / ``lost_from_n_active`` (target; -1 = never, see
+      :data:`analyses.max_range.NEVER`) with their 95 % bootstrap intervals ``*_lo`` / ``*_hi``
+      (a bound of -1: never in that share of the replicas), and ``clean_rate``.
+    """
+    flags = frame_detected.transpose("frame", "target")
+    steps = frame_steps(flags)
+    levels = np.asarray(curves["n_active"].values)
+    flags = flags.sel(frame=steps["frame"].values)
+    step_index = np.searchsorted(levels, steps.values)
+    has_chunk = "chunk" in flags.coords
+    unit = np.asarray(flags["chunk"].values) if has_chunk else np.arange(flags.sizes["frame"])
+    x = np.asarray(flags.values, dtype=bool)
+    n_steps, n_targets = levels.size, x.shape[1]
+    hits = np.zeros((n_steps, n_targets))
+    np.add.at(hits, step_index, x)
+    n_frames = np.bincount(step_index, minlength=n_steps).astype(float)
+    rate = hits / np.maximum(n_frames, 1)[:, None]
+    rate[n_frames == 0] = np.nan
+    n_units = np.array([np.unique(unit[step_index == k]).size for k in range(n_steps)])
+    if has_chunk:
+        se = np.full_like(rate, np.nan)
+        for k in range(n_steps):
+            rows = step_index == k
+            ids, inv = np.unique(unit[rows], return_inverse=True)
+            uh = np.zeros((ids.size, n_targets))
+            np.add.at(uh, inv, x[rows])
+            se[k] = cluster_rate_se(uh, np.bincount(inv, minlength=ids.size))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n_eff = np.where(se > 0, rate * (1 - rate) / se**2, n_units[:, None])
+        n_eff = np.minimum(n_eff, n_frames[:, None])
+    else:
+        se = binomial_se(rate, n_frames[:, None])
+        n_eff = np.broadcast_to(n_frames[:, None], rate.shape)
+    lo, hi = wilson_interval(rate, n_eff)
+    unit_name = "chunk" if has_chunk else "frame"
+    sd = ("step", "target")
+    tcoords = {k: v for k, v in curves.coords.items() if v.dims == ("target",)}
+    curves = curves.assign_coords(
+        n_units=("step", n_units.astype(np.int64), {"units": "1", "long_name": f"independent {unit_name}s"})
+    )
+    curves.attrs["detection_units"] = unit_name
+    curves["frame_detected"] = xr.DataArray(
+        x.astype(np.int8),
+        dims=("frame", "target"),
+        coords={
+            "frame": flags["frame"].values,
+            "active_interferers": ("frame", steps.values),
+            **({"chunk": ("frame", unit)} if has_chunk else {}),
+        },
+        attrs={"units": "1", "long_name": "reference target detected in the frame (1) or not (0)"},
+    )
+    rate_da = xr.DataArray(rate, dims=sd, coords=curves["detection_rate"].coords)
+    curves["detection_rate"] = rate_da.assign_attrs(
+        units="1", long_name="fraction of the step's frames in which the target was detected"
+    )
+    curves["detection_rate_se"] = (
+        sd,
+        se,
+        {"units": "1", "long_name": f"standard error of the detection rate ({unit_name}s as units)"},
+    )
+    curves["detection_rate_lo"] = (sd, lo, {"units": "1", "long_name": "95 % Wilson interval, low end"})
+    curves["detection_rate_hi"] = (sd, hi, {"units": "1", "long_name": "95 % Wilson interval, high end"})
+    ranges = np.asarray(curves["target_range_m"].values, dtype=float)
+    frac = cfg.detect_fraction
+    curves["max_range_measured_m"] = xr.DataArray(
+        farthest_detected_m(rate, ranges, frac),
+        dims="step",
+        attrs={
+            "units": "m",
+            "long_name": f"farthest reference target detected in >= {frac:.0%} of the frames",
+        },
+    )
+    deg = target_degradation(curves["detection_rate"], degraded_fraction=cfg.degraded_fraction, fraction=frac)
+    for name in ("degraded_from_n_active", "lost_from_n_active", "clean_rate"):
+        curves[name] = deg[name]
+    rng = np.random.default_rng([int(cfg.bootstrap_seed), 14])
+    boot = unit_bootstrap_rates(x, step_index, unit, n_steps=n_steps, rng=rng, n_boot=cfg.n_boot)
+    far = farthest_detected_m(boot, ranges, frac)  # (boot, step)
+    with catch_warnings():
+        simplefilter("ignore", RuntimeWarning)
+        curves["max_range_measured_se_m"] = (
+            "step",
+            np.nanstd(far, axis=0, ddof=1),
+            {"units": "m", "long_name": f"bootstrap standard error over {unit_name}s"},
+        )
+        q = np.nanquantile(far, [0.025, 0.975], axis=0)
+    curves["max_range_measured_lo_m"] = ("step", q[0], {"units": "m", "long_name": "95 % interval, low end"})
+    curves["max_range_measured_hi_m"] = ("step", q[1], {"units": "m", "long_name": "95 % interval, high end"})
+    padded = np.append(levels, NEVER)
+    for name, level, stays in (
+        ("degraded_from_n_active", cfg.degraded_fraction, False),
+        ("lost_from_n_active", frac, True),
+    ):
+        idx = first_below_index(boot, level, stays=stays)  # (boot, target), n_steps = never
+        qlo, qhi = (np.quantile(idx, p, axis=0, method="inverted_cdf") for p in (0.025, 0.975))
+        for suffix, q_idx, end in (("lo", qlo, "low"), ("hi", qhi, "high")):
+            curves[f"{name}_{suffix}"] = xr.DataArray(
+                padded[q_idx].astype(np.int64),
+                dims="target",
+                coords=tcoords,
+                attrs={"units": "1", "never": NEVER, "long_name": f"95 % bootstrap interval, {end} end"},
+            )
+    if warnings is not None:
+        for name, r0 in zip(curves["target"].values, rate[0]):
+            if r0 < frac:
+                rng_m = float(curves["target_range_m"].sel(target=name))
+                warnings.append(
+                    f"reference target {name} at {rng_m:g} m was detected in only {r0:.0%} of the "
+                    f"frames of the reference step: check its position and RCS in the manifest"
+                )
+    return curves
+
+
 def _range_and_similarity(
     curves: xr.Dataset,
     session: Any,
     frames: xr.DataArray,
-    loss: xr.DataArray | None,
+    loss: tuple[str, xr.DataArray] | None,
     cfg: AnalysisConfig,
     warnings: list[str],
+    frame_detected: xr.DataArray | None = None,
 ) -> xr.Dataset:
-    if "detection_rate" in curves:
-        rate = curves["detection_rate"]
-        curves["max_range_measured_m"] = measured_max_range(rate, fraction=cfg.detect_fraction)
-        curves = curves.merge(
-            target_degradation(rate, degraded_fraction=cfg.degraded_fraction, fraction=cfg.detect_fraction)
-        )
-        for name in rate["target"].values:
-            r0 = float(rate.sel(target=name).isel(step=0))
-            if r0 < cfg.detect_fraction:
-                rng = float(rate["target_range_m"].sel(target=name))
-                warnings.append(
-                    f"reference target {name} at {rng:g} m was detected in only {r0:.0%} of the "
-                    f"frames of the reference step: check its position and RCS in the manifest"
-                )
+    if frame_detected is not None and "detection_rate" in curves:
+        curves = detection_statistics(curves, frame_detected, cfg, warnings)
+    loss_name = None if loss is None else loss[0]
+    loss = None if loss is None else loss[1]
     clean = cfg.clean_max_range_m
     if clean is None and "max_range_measured_m" in curves:
         clean = float(curves["max_range_measured_m"].isel(step=0))
-    if loss is not None and clean is not None and np.isfinite(clean):
-        curves["max_range_predicted_m"] = predicted_max_range(loss, clean)
-        curves.attrs["clean_max_range_m"] = clean
+    if loss is not None and clean is not None and np.isfinite(clean) and clean > 0:
+        curves = _predicted_range(curves, loss_name or "", loss, float(clean), cfg)
     host = getattr(session, "waveform", None)
     interferers = getattr(session, "interferers", ())
     if host is not None and interferers and loss is not None:
@@ -165,6 +306,41 @@ def _range_and_similarity(
         curves.attrs["similar_interferers"] = ",".join(
             str(i) for i, s in sims.items() if s >= cfg.similarity_threshold
         )
+    return curves
+
+
+def _predicted_range(
+    curves: xr.Dataset, loss_name: str, loss: xr.DataArray, clean_m: float, cfg: AnalysisConfig
+) -> xr.Dataset:
+    """The radar-equation range from ``loss`` (dB) and the clean range, with its delta-method
+    error from the loss's standard error, and attributes saying which average it rests on."""
+    pred = predicted_max_range(loss, clean_m)
+    if loss_name == "noise_rise_db":
+        basis = f"{cfg.noise_averaging}-averaged noise-floor rise"
+        se_name = "noise_rise_se_db"
+        se_db = curves[se_name] if se_name in curves else None
+    else:
+        tname = loss_name[len("snr_loss_db[") : -1]
+        basis = f"{cfg.snr_averaging}-averaged SNR loss of {tname}"
+        se_db = curves["snr_loss_se_db"].sel(target=tname, drop=True) if "snr_loss_se_db" in curves else None
+    averaging = cfg.noise_averaging if loss_name == "noise_rise_db" else cfg.snr_averaging
+    curves["max_range_predicted_m"] = pred.assign_attrs(
+        units="m",
+        long_name="maximum detection range from the radar equation",
+        loss_curve=loss_name,
+        averaging=averaging,
+        basis=basis,
+        clean_max_range_m=clean_m,
+        comment="R_clean * 10^(-loss/40); R_clean taken as exact (the farthest target detected at the "
+        "clean step, or [analysis] clean_max_range_m)",
+    )
+    if se_db is not None:
+        curves["max_range_predicted_se_m"] = (pred * np.log(10.0) / 40.0 * se_db).assign_attrs(
+            units="m", long_name="standard error from the loss's standard error (delta method)"
+        )
+    curves.attrs["clean_max_range_m"] = clean_m
+    curves.attrs["max_range_predicted_basis"] = basis
+    curves.attrs["max_range_predicted_averaging"] = averaging
     return curves
 
 
@@ -220,6 +396,7 @@ def adc_curves(
     """All per-step curves of a processed ADC session (the chain's output), and warnings."""
     cfg = cfg or AnalysisConfig()
     warnings: list[str] = []
+    frame_det = None
     floor = processed["noise_floor_db"]
     frame_steps(floor)
     base = _baseline(floor, cfg, warnings)
@@ -248,6 +425,7 @@ def adc_curves(
             doppler_gate_bins=cfg.doppler_gate_bins,
             baseline=base,
         )
+        frame_det = outcomes["detected"].sel(detector="ca_cfar", drop=True)
         det = detector_steps(outcomes)
         attrs["fixed_level_db"] = float(outcomes.attrs["fixed_level_db"])
         parts.append(det)
@@ -271,7 +449,9 @@ def adc_curves(
     curves.attrs = attrs
     curves.attrs["n_boot"] = int(cfg.n_boot)
     curves.attrs["confidence"] = float(cfg.confidence)
-    curves = _range_and_similarity(curves, session, floor, curves["noise_rise_db"], cfg, warnings)
+    curves = _range_and_similarity(
+        curves, session, floor, ("noise_rise_db", curves["noise_rise_db"]), cfg, warnings, frame_det
+    )
     curves["frame_noise_floor_db"] = xr.DataArray(
         floor.values,
         dims="frame",
@@ -321,7 +501,7 @@ def detection_curves(
         "confidence": float(cfg.confidence),
     }
     loss = primary_loss(curves)
-    curves = _range_and_similarity(curves, session, n_false, None if loss is None else loss[1], cfg, warnings)
+    curves = _range_and_similarity(curves, session, n_false, loss, cfg, warnings, detected.astype(bool))
     if noise_db is not None and "noise_rise_db" in curves:
         coords = {"frame": noise_db["frame"].values}
         if "active_interferers" in noise_db.coords:

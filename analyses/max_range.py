@@ -19,11 +19,38 @@ import xarray as xr
 from radarlab.physics import max_range_scale
 
 __all__ = [
+    "NEVER",
     "clean_max_range_m",
+    "farthest_detected_m",
+    "first_below_index",
     "measured_max_range",
     "predicted_max_range",
     "target_degradation",
 ]
+
+
+#: ``degraded_from_n_active`` / ``lost_from_n_active`` of a target that stays above its threshold
+#: up to the last step (in the curves dataset; metrics.json says null, the report "never").
+NEVER = -1
+
+
+def farthest_detected_m(rates: np.ndarray, ranges_m: np.ndarray, fraction: float) -> np.ndarray:
+    """Range (m) of the farthest target whose rate is at least ``fraction``: ``rates`` (..., step,
+    target) fractions, ``ranges_m`` (target,); NaN where no target is (or its rate is NaN)."""
+    ok = np.asarray(rates) >= fraction
+    r = np.where(ok, np.asarray(ranges_m, dtype=float), -np.inf).max(axis=-1)
+    return np.where(np.isfinite(r), r, np.nan)
+
+
+def first_below_index(rates: np.ndarray, level: float, *, stays: bool) -> np.ndarray:
+    """Per target, the index of the first step whose rate is below ``level`` (``stays``: below
+    from there to the last step); ``rates`` (..., step, target); n_steps where that never
+    happens (int array (..., target))."""
+    below = np.asarray(rates) < level
+    if stays:  # below from this step on: reverse cumulative AND
+        below = np.flip(np.logical_and.accumulate(np.flip(below, axis=-2), axis=-2), axis=-2)
+    idx = np.argmax(below, axis=-2)
+    return np.where(below.any(axis=-2), idx, below.shape[-2]).astype(np.int64)
 
 
 def predicted_max_range(loss_db: xr.DataArray, clean_range_m: float) -> xr.DataArray:
@@ -76,7 +103,8 @@ def target_degradation(
 
     ``degraded_from_n_active``: the first step (by ``n_active``) whose detection rate drops
     below ``degraded_fraction``; ``lost_from_n_active``: the first step from which the rate stays
-    below ``fraction`` for every step with more interferers; -1 where that never happens. Also
+    below ``fraction`` for every step with more interferers; :data:`NEVER` (-1) where that never
+    happens (attribute ``never``). Also
     ``clean_rate`` (the rate in the first step)."""
     if not 0 < fraction <= degraded_fraction <= 1:
         raise ValueError("need 0 < fraction <= degraded_fraction <= 1")
@@ -84,11 +112,9 @@ def target_degradation(
     n_active = np.asarray(rate["n_active"].values)
 
     def first_below(level: float, stays: bool) -> np.ndarray:
-        below = rate.values < level
-        if stays:  # below from this step on: reverse cumulative AND
-            below = np.flip(np.logical_and.accumulate(np.flip(below, axis=0), axis=0), axis=0)
-        idx = np.argmax(below, axis=0)
-        return np.where(below.any(axis=0), n_active[idx], -1).astype(np.int64)
+        idx = first_below_index(rate.values, level, stays=stays)
+        padded = np.append(n_active, NEVER)
+        return padded[idx].astype(np.int64)
 
     coords = {k: v for k, v in rate.coords.items() if v.dims == (target_dim,)}
     return xr.Dataset(
@@ -96,12 +122,22 @@ def target_degradation(
             "degraded_from_n_active": (
                 target_dim,
                 first_below(degraded_fraction, False),
-                {"units": "1", "threshold_fraction": degraded_fraction},
+                {
+                    "units": "1",
+                    "threshold_fraction": degraded_fraction,
+                    "never": NEVER,
+                    "long_name": f"first step with a detection rate below {degraded_fraction:.0%}",
+                },
             ),
             "lost_from_n_active": (
                 target_dim,
                 first_below(fraction, True),
-                {"units": "1", "threshold_fraction": fraction},
+                {
+                    "units": "1",
+                    "threshold_fraction": fraction,
+                    "never": NEVER,
+                    "long_name": f"first step from which the detection rate stays below {fraction:.0%}",
+                },
             ),
             "clean_rate": (target_dim, rate.values[0], {"units": "1"}),
         },

@@ -34,6 +34,7 @@ __all__ = [
     "chunk_errors",
     "mean_db_statistic",
     "power_mean_db_statistic",
+    "unit_bootstrap_rates",
 ]
 
 #: Bootstrap resamples per step.
@@ -232,3 +233,37 @@ def chunk_errors(
         },
         coords=coords,
     )
+
+
+def unit_bootstrap_rates(
+    flags: np.ndarray,
+    step_index: np.ndarray,
+    unit: np.ndarray,
+    *,
+    n_steps: int,
+    rng: np.random.Generator,
+    n_boot: int = DEFAULT_BOOTSTRAP,
+) -> np.ndarray:
+    """Bootstrap replicas of per-step detection rates, resampling independent *units* within
+    each step: frames for a recording, chunks (frames sharing one draw) for the simulated twin.
+
+    ``flags``: (frame, target) booleans (detected); ``step_index``: (frame,) the step of each
+    frame, 0 .. ``n_steps`` - 1; ``unit``: (frame,) the unit id of each frame. Returns
+    (n_boot, step, target) rates (fractions): per replica, the detections of the drawn units
+    over their frames. A step without frames gives NaN.
+    """
+    flags = np.asarray(flags, dtype=float)
+    if flags.ndim != 2:
+        raise ValueError(f"flags must be (frame, target), got shape {flags.shape}")
+    out = np.full((n_boot, n_steps, flags.shape[1]), np.nan)
+    for s in range(n_steps):
+        rows = np.flatnonzero(np.asarray(step_index) == s)
+        if rows.size == 0:
+            continue
+        ids, inverse = np.unique(np.asarray(unit)[rows], return_inverse=True)
+        hits = np.zeros((ids.size, flags.shape[1]))
+        np.add.at(hits, inverse, flags[rows])
+        frames = np.bincount(inverse, minlength=ids.size).astype(float)
+        draw = rng.integers(0, ids.size, size=(n_boot, ids.size))
+        out[:, s, :] = hits[draw].sum(axis=1) / frames[draw].sum(axis=1)[:, None]
+    return out
