@@ -12,6 +12,7 @@ import xarray as xr
 
 from analyses.report import (
     ReportFigure,
+    detection_rate_figure,
     detector_figure,
     figure_png_base64,
     mitigation_figure,
@@ -41,7 +42,8 @@ def compare_figures(
         figs.append(
             ReportFigure(
                 "fig-noise-floor",
-                "Left: noise-floor rise per activation step, the recording (blue, bars: bootstrap interval "
+                "Left: noise-floor rise per activation step in dB re the clean-step floor, the recording "
+                "(blue, bars: bootstrap interval "
                 "over its frames) against the simulated twin (red, bars: Monte Carlo interval) and the "
                 "simulator's closed-form expectation (black). Right: the recording's floor frame by frame "
                 "with each step's mean (blue) and the twin's (red dashed).",
@@ -52,17 +54,35 @@ def compare_figures(
         figs.append(
             ReportFigure(
                 "fig-snr",
-                "Reference-target SNR loss per activation step against the clean step, the recording "
+                "Reference-target SNR loss per activation step, dB re the clean-step SNR, the recording "
                 "(bootstrap interval) against the twin (Monte Carlo interval).",
                 figure_png_base64(snr_figure(measured, simulated)),
             )
         )
+    if "detection_rate" in measured:
+        figs.append(
+            ReportFigure(
+                "fig-detection-rate",
+                "Detection rate of each reference target per activation step, the recording (hollow blue, "
+                "95 % Wilson interval over its frames) against the twin (red, interval over its chunks); "
+                "dotted: the degraded threshold, dashed: the lost threshold.",
+                figure_png_base64(detection_rate_figure(measured, simulated)),
+            )
+        )
     if "max_range_measured_m" in measured or "max_range_predicted_m" in measured:
+        basis = (
+            measured["max_range_predicted_m"].attrs.get("basis")
+            if "max_range_predicted_m" in measured
+            else None
+        )
         figs.append(
             ReportFigure(
                 "fig-range",
-                "Maximum detection range: radar equation from the loss, and the "
-                "farthest reference target detected in enough frames.",
+                "Maximum detection range, m: the radar equation (lines; "
+                + (f"from the {basis}; " if basis else "")
+                + "band ±1 SE) and the farthest reference target detected in at least half the frames "
+                "(markers, 95 % bootstrap interval; the recording's hollow markers are drawn on top of "
+                "the twin's).",
                 figure_png_base64(range_figure(measured, simulated)),
             )
         )

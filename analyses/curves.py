@@ -193,6 +193,8 @@ def detection_statistics(
         n_units=("step", n_units.astype(np.int64), {"units": "1", "long_name": f"independent {unit_name}s"})
     )
     curves.attrs["detection_units"] = unit_name
+    curves.attrs["detect_fraction"] = float(cfg.detect_fraction)
+    curves.attrs["degraded_fraction"] = float(cfg.degraded_fraction)
     curves["frame_detected"] = xr.DataArray(
         x.astype(np.int8),
         dims=("frame", "target"),
@@ -530,8 +532,12 @@ def _values(da: xr.DataArray) -> Any:
 
 def curves_to_json(curves: xr.Dataset) -> dict[str, Any]:
     """The curves as plain lists: per-step variables as lists over ``n_active``, per-target
-    ones as ``{target: list}``, per-detector ones as ``{detector: ...}``."""
+    ones as ``{target: list}``, per-detector ones as ``{detector: ...}``; ``n_units`` the
+    independent units of every step (``attrs.detection_units``: frames, or the twin's chunks);
+    a degraded / lost step of "never" is null. Per-frame variables are left out."""
     out: dict[str, Any] = {"n_active": _values(curves["n_active"]), "n_frames": _values(curves["n_frames"])}
+    if "n_units" in curves.coords:
+        out["n_units"] = _values(curves["n_units"])
     if "target" in curves.dims:
         out["targets"] = {
             str(t): float(r) for t, r in zip(curves["target"].values, curves["target_range_m"].values)
@@ -546,6 +552,8 @@ def curves_to_json(curves: xr.Dataset) -> dict[str, Any]:
             out[name] = {
                 str(t): _values(var.sel(target=t).expand_dims("x"))[0] for t in curves["target"].values
             }
+            if "never" in var.attrs:  # -1 = never up to the last step: null in JSON
+                out[name] = {t: (None if v == var.attrs["never"] else v) for t, v in out[name].items()}
         elif "detector" in dims:
             sub = {}
             for d in curves["detector"].values:

@@ -32,6 +32,7 @@ from radarlab.jsonsafe import json_safe
 __all__ = [
     "ReportFigure",
     "curve_figure",
+    "detection_rate_figure",
     "detector_figure",
     "figure_png_base64",
     "mitigation_figure",
@@ -152,7 +153,7 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
     curve_figure(
         measured["noise_rise_db"],
         None if sim is None else sim["noise_rise_db"],
-        ylabel="noise-floor rise over the clean step (dB)",
+        ylabel="noise-floor rise (dB re the clean-step floor)",
         title=f"noise-floor rise ({how}-averaged over each step's frames)",
         spread=(_interval(measured, "noise_rise"), _interval(sim, "noise_rise")),
         ax=ax_rise,
@@ -218,7 +219,7 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
             "recording's floor frame by frame (top labels: active interferers)", fontsize=10, pad=14
         )
     ax_frame.set_xlabel("frame (bands: activation steps)")
-    ax_frame.set_ylabel("floor over the clean step (dB)")
+    ax_frame.set_ylabel("floor (dB re the clean-step floor)")
     ax_frame.grid(alpha=0.3)
     if ax_frame.lines:
         ax_frame.legend(loc="upper left", fontsize=8)
@@ -248,8 +249,8 @@ def snr_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
         curve_figure(
             meas,
             sim,
-            ylabel="SNR loss (dB)",
-            title=f"{name} at {rng:.0f} m (clean SNR {clean:.1f} dB{clean_s})",
+            ylabel="SNR loss (dB re the clean-step SNR)",
+            title=f"{name} at {rng:.0f} m (clean SNR {clean:.1f}{clean_s} dB re floor)",
             spread=(
                 _interval(measured, "snr_loss", name),
                 _interval(simulated, "snr_loss", name) if sim is not None else None,
@@ -287,8 +288,8 @@ def mitigation_figure(ev: xr.Dataset) -> Figure:
         label = "no mitigation" if m == "none" else str(m)
         ax_r.plot(n, e["noise_rise_db"].values, color=colour, marker=marker, ls=ls, label=label)
         ax_s.plot(n, e["snr_loss_db"].mean("target").values, color=colour, marker=marker, ls=ls, label=label)
-    ax_r.set_ylabel("noise-floor rise (dB)")
-    ax_s.set_ylabel("SNR loss, mean over reference targets (dB)")
+    ax_r.set_ylabel("noise-floor rise (dB re the unmitigated clean floor)")
+    ax_s.set_ylabel("SNR loss, mean over targets (dB re the clean SNR)")
     for ax, title in ((ax_r, "noise floor with each mitigation"), (ax_s, "reference-target SNR")):
         ax.set_xlabel("active interferers")
         ax.set_xticks(n)
@@ -300,39 +301,123 @@ def mitigation_figure(ev: xr.Dataset) -> Figure:
 
 
 def range_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
-    """Maximum detection range per step: predicted from the radar equation and measured (the
-    farthest target detected often enough), for both sources."""
-    fig = Figure(figsize=(6.8, 4.2), layout="constrained")
+    """Maximum detection range per step, m: predicted from the radar equation (lines, band: ±1
+    SE from the loss's error) and measured (the farthest target detected in enough frames,
+    markers with their 95 % bootstrap interval), for both sources. The twin is drawn first
+    and the recording's hollow markers on top, larger, so neither hides the other."""
+    fig = Figure(figsize=(7.6, 4.4), layout="constrained")
     ax = fig.subplots()
-    for label, curves, style in (("measured", measured, _MEAS), ("simulated", simulated, _SIM)):
+    layers = (
+        ("simulated twin", simulated, _SIM, 2, 6, 0.15),
+        ("measured", measured, _MEAS, 4, 9, 0.15),
+    )
+    for label, curves, style, z, ms, shift in layers:
         if curves is None:
             continue
-        n = curves["n_active"].values
+        n = np.asarray(curves["n_active"].values, dtype=float)
         if "max_range_predicted_m" in curves:
+            pred = np.asarray(curves["max_range_predicted_m"].values, dtype=float)
+            basis = curves["max_range_predicted_m"].attrs.get("basis", "loss")
             ax.plot(
                 n,
-                curves["max_range_predicted_m"].values,
-                label=f"{label}: radar equation",
+                pred,
+                label=f"{label}: radar equation ({basis})",
                 color=style["color"],
                 ls=style["ls"],
                 lw=1.5,
+                zorder=z,
             )
+            if "max_range_predicted_se_m" in curves:
+                se = np.nan_to_num(np.asarray(curves["max_range_predicted_se_m"].values, dtype=float))
+                ax.fill_between(n, pred - se, pred + se, color=style["color"], alpha=0.12, lw=0, zorder=z - 1)
         if "max_range_measured_m" in curves:
-            ax.plot(
-                n,
-                curves["max_range_measured_m"].values,
-                label=f"{label}: farthest target detected",
+            x = n + (shift if label == "measured" else -shift)
+            y = np.asarray(curves["max_range_measured_m"].values, dtype=float)
+            yerr = None
+            if "max_range_measured_lo_m" in curves:
+                lo = np.asarray(curves["max_range_measured_lo_m"].values, dtype=float)
+                hi = np.asarray(curves["max_range_measured_hi_m"].values, dtype=float)
+                yerr = np.nan_to_num(np.vstack([np.clip(y - lo, 0, None), np.clip(hi - y, 0, None)]))
+            hollow = label == "measured"
+            ax.errorbar(
+                x,
+                y,
+                yerr=yerr,
+                label=f"{label}: farthest target detected (95 % interval)",
                 color=style["color"],
                 marker=style["marker"],
-                ls=":",
-                lw=1,
+                ms=ms,
+                mfc="white" if hollow else style["color"],
+                mew=1.8 if hollow else 1.0,
+                ls="none",
+                capsize=2,
+                elinewidth=1,
+                zorder=z + 1,
             )
     _shade_similar(ax, measured)
+    if "target_range_m" in measured.coords:
+        for r in np.asarray(measured["target_range_m"].values, dtype=float):
+            ax.axhline(r, color="0.8", lw=0.6, zorder=0)
     ax.set_xlabel("active interferers")
     ax.set_ylabel("maximum detection range (m)")
-    ax.set_title("maximum detection range")
+    ax.set_title("maximum detection range (grey lines: reference targets)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="best", fontsize=7)
+    return fig
+
+
+def detection_rate_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
+    """Detection rate of every reference target per step (fraction of the step's frames), one
+    panel per target: the recording (95 % Wilson interval over its frames) against the twin
+    (interval over its chunks), with the degraded (dotted) and lost (dashed) thresholds."""
+    targets = list(measured["target"].values)
+    ncol = min(3, len(targets))
+    nrow = int(np.ceil(len(targets) / ncol))
+    fig = Figure(figsize=(4.6 * ncol, 3.3 * nrow), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+    for ax, name in zip(axes, targets):
+        for label, curves, style in (("twin", simulated, _SIM), ("measured", measured, _MEAS)):
+            if curves is None or "detection_rate" not in curves or name not in curves["target"].values:
+                continue
+            rate = curves["detection_rate"].sel(target=name)
+            spread = None
+            if "detection_rate_lo" in curves:
+                spread = (
+                    curves["detection_rate_lo"].sel(target=name),
+                    curves["detection_rate_hi"].sel(target=name),
+                )
+            v = np.asarray(rate.values, dtype=float)
+            yerr = None
+            if spread is not None:
+                lo, hi = (np.asarray(e.values, dtype=float) for e in spread)
+                yerr = np.nan_to_num(np.vstack([np.clip(v - lo, 0, None), np.clip(hi - v, 0, None)]))
+            hollow = label == "measured"
+            ax.errorbar(
+                rate["n_active"].values,
+                100 * v,
+                yerr=None if yerr is None else 100 * yerr,
+                label=label,
+                color=style["color"],
+                marker=style["marker"],
+                ms=6 if hollow else 4,
+                mfc="white" if hollow else style["color"],
+                ls=style["ls"],
+                lw=1,
+                capsize=2,
+                zorder=4 if hollow else 2,
+            )
+        ax.axhline(100 * float(measured.attrs.get("degraded_fraction", 0.9)), color="0.4", ls=":", lw=1)
+        ax.axhline(100 * float(measured.attrs.get("detect_fraction", 0.5)), color="0.4", ls="--", lw=1)
+        rng = float(measured["target_range_m"].sel(target=name))
+        ax.set_title(f"{name} at {rng:g} m", fontsize=10)
+        ax.set_ylim(-5, 105)
+        ax.set_xlabel("active interferers")
+        ax.set_ylabel("detected in % of frames")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left", fontsize=7)
+    for ax in axes[len(targets) :]:
+        ax.set_visible(False)
+    fig.suptitle("reference-target detection rate per step (dotted: degraded below, dashed: lost below)")
     return fig
 
 
@@ -510,6 +595,114 @@ def _mitigation_table(ev: Mapping[str, Any]) -> str:
     return f'<table id="mitigation">{head}{"".join(rows)}</table>'
 
 
+def _findings_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The headline: one named row per finding, its unit, the recording's and the twin's value
+    (± standard error, units counted: frames; twin: chunks) and one sentence."""
+    head = (
+        "<tr><th>quantity</th><th>unit</th><th>recording (± SE, units)</th>"
+        "<th>simulated twin (± SE, units)</th><th>finding</th></tr>"
+    )
+    body = []
+    for i, f in enumerate(rows):
+        k = f"findings.{i}"
+        body.append(
+            "<tr>"
+            + f'<th scope="row" data-key="{k}.quantity">{html.escape(str(f["quantity"]))}</th>'
+            + f'<td data-key="{k}.unit">{html.escape(str(f["unit"]))}</td>'
+            + f'<td class="num" data-key="{k}.measured_text">{html.escape(str(f["measured_text"]))}</td>'
+            + f'<td class="num" data-key="{k}.simulated_text">{html.escape(str(f["simulated_text"]))}</td>'
+            + f'<td data-key="{k}.sentence">{html.escape(str(f["sentence"]))}</td>'
+            + "</tr>"
+        )
+    return f'<table id="headline">{head}{"".join(body)}</table>'
+
+
+def _pct(rate: Any, se: Any) -> str:
+    if rate is None:
+        return "–"
+    return f"{100 * rate:.0f} %" + ("" if se is None else f" ± {100 * se:.0f}")
+
+
+def _step_label(v: Any, top: int) -> str:
+    return f"never (up to {top})" if v is None else str(int(v))
+
+
+def _interval_label(src: Mapping[str, Any], name: str, t: str, top: int) -> str:
+    v = src.get(name, {}).get(t)
+    text = _step_label(v, top)
+    lo, hi = src.get(f"{name}_lo", {}).get(t, v), src.get(f"{name}_hi", {}).get(t, v)
+    if lo != v or hi != v:
+        ends = ["never" if e is None else str(e) for e in (lo, hi)]
+        text += f" [{ends[0]}–{ends[1]}]"
+    return text
+
+
+def _detection_tables(metrics: Mapping[str, Any]) -> str:
+    """Per target: when it degrades and when it is lost, recording against twin; per step and
+    target: the detection rate ± binomial SE with the units behind it."""
+    m = metrics.get("measured") or {}
+    if "detection_rate" not in m:
+        return ""
+    s = metrics.get("simulated") or {}
+    targets = list(m["detection_rate"])
+    top = int(m["n_active"][-1])
+    unit_m = {"chunk": "chunks"}.get(str(m.get("attrs", {}).get("detection_units")), "frames")
+    unit_s = {"chunk": "chunks"}.get(str(s.get("attrs", {}).get("detection_units")), "frames")
+    deg = float(m.get("attrs", {}).get("degraded_fraction", 0.9))
+    lost = float(m.get("attrs", {}).get("detect_fraction", 0.5))
+    rows = []
+    for t in targets:
+        rng = m.get("targets", {}).get(t)
+        cells = [
+            f"<th scope='row'>{html.escape(t)}</th>",
+            f"<td class='num'>{'–' if rng is None else f'{rng:g}'}</td>",
+        ]
+        for name in ("degraded_from_n_active", "lost_from_n_active"):
+            cells.append(f"<td class='num'>{html.escape(_interval_label(m, name, t, top))}</td>")
+            twin = _interval_label(s, name, t, top) if name in s else "–"
+            cells.append(f"<td class='num'>{html.escape(twin)}</td>")
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    summary = (
+        "<p>A target is <em>degraded</em> from the first step in which it is detected in fewer than "
+        f"{deg:.0%} of the frames, and <em>lost</em> from the step after which it stays below {lost:.0%}; "
+        "in brackets the 95 % bootstrap interval over the independent units (the recording's frames, "
+        "the twin's chunks) where it is not a single step.</p>"
+        "<table id='degradation'><tr><th>target</th><th>range (m)</th>"
+        "<th>degraded from, recording (active)</th><th>degraded from, twin (active)</th>"
+        "<th>lost from, recording (active)</th><th>lost from, twin (active)</th></tr>"
+        + "".join(rows)
+        + "</table>"
+    )
+    head = (
+        "<tr><th>active</th>"
+        + "".join(f"<th>{html.escape(t)}: recording</th><th>{html.escape(t)}: twin</th>" for t in targets)
+        + f"<th>units: recording ({unit_m})</th><th>units: twin ({unit_s})</th></tr>"
+    )
+    body = []
+    for j, n in enumerate(m["n_active"]):
+        cells = [f"<td class='num'>{int(n)}</td>"]
+        k_s = s["n_active"].index(n) if n in s.get("n_active", []) else None
+        for t in targets:
+            se = m.get("detection_rate_se", {}).get(t, [None] * (j + 1))[j]
+            cells.append(f"<td class='num'>{_pct(m['detection_rate'][t][j], se)}</td>")
+            if k_s is not None and "detection_rate" in s and t in s["detection_rate"]:
+                se_s = s.get("detection_rate_se", {}).get(t, [None] * (k_s + 1))[k_s]
+                cells.append(f"<td class='num'>{_pct(s['detection_rate'][t][k_s], se_s)}</td>")
+            else:
+                cells.append("<td>–</td>")
+        units = m.get("n_units", m["n_frames"])[j]
+        cells.append(f"<td class='num'>{int(units)}</td>")
+        twin_units = "–" if k_s is None else str(int(s.get("n_units", s.get("n_frames"))[k_s]))
+        cells.append(f"<td class='num'>{twin_units}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    per_step = (
+        "<details><summary>detection rate per step and target (± binomial standard error; the twin's "
+        "over its chunks)</summary>"
+        f"<table id='detection-rate'>{head}{''.join(body)}</table></details>"
+    )
+    return summary + per_step
+
+
 def _kv_table(table_id: str, items: Sequence[tuple[str, Any, str | None]]) -> str:
     rows = "".join(
         f"<tr><th>{html.escape(label)}</th>{_cell(value, key)}</tr>" for label, value, key in items
@@ -559,6 +752,9 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
         )
     for w in metrics.get("warnings", []):
         parts.append(f'<div class="warn">⚠ {html.escape(str(w))}</div>')
+    if metrics.get("findings"):
+        parts.append("<h2>Headline numbers</h2>")
+        parts.append(_findings_table(metrics["findings"]))
     if metrics.get("agreement"):
         parts.append("<h2>Agreement, measured against simulated</h2>")
         parts.append(_agreement_table(metrics["agreement"]))
@@ -570,6 +766,10 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
             f'src="data:image/png;base64,{f.png_base64}"><figcaption>{html.escape(f.caption)}'
             "</figcaption></figure>"
         )
+    detection = _detection_tables(metrics)
+    if detection:
+        parts.append("<h2>Reference-target detection, frame by frame</h2>")
+        parts.append(detection)
     mitig = [f for f in figures if f.id == "fig-mitigation"]
     if metrics.get("mitigation_eval"):
         parts.append("<h2>Mitigation</h2>")
@@ -586,11 +786,6 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
                 "</figcaption></figure>"
             )
         parts.append(_mitigation_table(metrics["mitigation_eval"]))
-    if metrics.get("headline"):
-        parts.append("<h2>Headline numbers</h2>")
-        items: list[tuple[str, Any, str | None]] = []
-        _flatten("headline", metrics["headline"], items)
-        parts.append(_kv_table("headline", [(k.removeprefix("headline."), v, k) for k, v, _ in items]))
     parts.append("<h2>Method</h2><p>" + html.escape(str(metrics.get("method", ""))) + "</p>")
     parts.append(
         "<p>Every number on this page is in <code>metrics.json</code> beside it; the per-step "

@@ -60,12 +60,14 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
         )
     else:
         lines.append("no simulated curve to compare with")
-    head = metrics["headline"]["measured"]
-    if "noise_rise_at_max_db" in head:
-        lines.append(
-            f"measured noise-floor rise with {head['max_n_active']} active: "
-            f"{head['noise_rise_at_max_db']:.2f} dB"
-        )
+    rows = metrics.get("findings") or []
+    if rows:
+        lines.append("headline (recording | twin; ± SE, units: frames, the twin's chunks):")
+        for f in rows:
+            if f["unit"] == "steps":  # the radar equation against the detections: one sentence
+                lines.append(f"  {f['sentence']}")
+                continue
+            lines.append(f"  {f['quantity']} [{f['unit']}]: {f['measured_text']} | {f['simulated_text']}")
     for w in metrics["warnings"]:
         lines.append(f"warning: {w}")
     if out_dir is not None:
