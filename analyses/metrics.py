@@ -446,7 +446,8 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                 def when(v: int | None) -> str:
                     return f"at no step up to {n} active" if v is None else f"from {v} active interferers"
 
-                sentence = f"The {r:g} m reflector ({t}) is {what} (detection rate {level}) {when(mv)} in the recording"
+                sentence = f"The {r:g} m reflector ({t}) is {what} (detection rate {level}) "
+                sentence += f"{when(mv)} in the recording"
                 if simulated is not None and name in simulated:
                     sentence += f" and {when(sv)} in the twin"
                 sentence += "."
