@@ -64,6 +64,8 @@ __all__ = [
     "curves_to_json",
     "detection_curves",
     "detection_statistics",
+    "error_name",
+    "missing_errors",
     "primary_loss",
 ]
 
@@ -303,6 +305,15 @@ def _range_and_similarity(
         curves["n_similar_active"] = marks["n_similar_active"].assign_coords(step=curves["step"])
         extra = extra_loss(loss, curves["n_similar_active"])
         curves["extra_loss_db"] = extra["extra_loss_db"].assign_coords(step=curves["step"])
+        se_db = _loss_se(curves, loss_name or "")
+        if se_db is not None:
+            similar = curves["n_similar_active"] > 0
+            curves["extra_loss_se_db"] = se_db.where(similar).assign_attrs(
+                units="dB", long_name="standard error of the extra loss (the loss's; fit error left out)"
+            )
+            k = int(similar.sum())
+            if k:
+                curves.attrs["mean_extra_loss_se_db"] = float(np.sqrt((se_db.where(similar) ** 2).sum()) / k)
         curves.attrs["first_similar_n_active"] = marks.attrs["first_similar_n_active"]
         curves.attrs["mean_extra_loss_db"] = extra.attrs["mean_extra_loss_db"]
         curves.attrs["similar_interferers"] = ",".join(
@@ -311,20 +322,26 @@ def _range_and_similarity(
     return curves
 
 
+def _loss_se(curves: xr.Dataset, loss_name: str) -> xr.DataArray | None:
+    """The standard error (dB) of the curve ``loss_name`` ("noise_rise_db", "snr_loss_db[t]")."""
+    if loss_name == "noise_rise_db":
+        return curves["noise_rise_se_db"] if "noise_rise_se_db" in curves else None
+    if loss_name.startswith("snr_loss_db[") and "snr_loss_se_db" in curves:
+        return curves["snr_loss_se_db"].sel(target=loss_name[len("snr_loss_db[") : -1], drop=True)
+    return None
+
+
 def _predicted_range(
     curves: xr.Dataset, loss_name: str, loss: xr.DataArray, clean_m: float, cfg: AnalysisConfig
 ) -> xr.Dataset:
     """The radar-equation range from ``loss`` (dB) and the clean range, with its delta-method
     error from the loss's standard error, and attributes saying which average it rests on."""
     pred = predicted_max_range(loss, clean_m)
+    se_db = _loss_se(curves, loss_name)
     if loss_name == "noise_rise_db":
         basis = f"{cfg.noise_averaging}-averaged noise-floor rise"
-        se_name = "noise_rise_se_db"
-        se_db = curves[se_name] if se_name in curves else None
     else:
-        tname = loss_name[len("snr_loss_db[") : -1]
-        basis = f"{cfg.snr_averaging}-averaged SNR loss of {tname}"
-        se_db = curves["snr_loss_se_db"].sel(target=tname, drop=True) if "snr_loss_se_db" in curves else None
+        basis = f"{cfg.snr_averaging}-averaged SNR loss of {loss_name[len('snr_loss_db[') : -1]}"
     averaging = cfg.noise_averaging if loss_name == "noise_rise_db" else cfg.snr_averaging
     curves["max_range_predicted_m"] = pred.assign_attrs(
         units="m",
@@ -436,6 +453,7 @@ def adc_curves(
                 {
                     "detection_rate": det["det_detection_rate"].sel(detector="ca_cfar", drop=True),
                     "false_per_frame": det["det_false_per_frame"].sel(detector="ca_cfar", drop=True),
+                    "false_per_frame_se": det["det_false_per_frame_se"].sel(detector="ca_cfar", drop=True),
                 }
             )
         )
@@ -449,6 +467,7 @@ def adc_curves(
     parts += _errors(cfg, int(attrs["baseline_n_active"]), floor, snr_frames)
     curves = _common(parts)
     curves.attrs = attrs
+    curves["noise_floor_db"].attrs["reference"] = "1 ADC count squared per sample"
     curves.attrs["n_boot"] = int(cfg.n_boot)
     curves.attrs["confidence"] = float(cfg.confidence)
     curves = _range_and_similarity(
@@ -461,7 +480,11 @@ def adc_curves(
             "frame": floor["frame"].values,
             "active_interferers": ("frame", floor["active_interferers"].values),
         },
-        attrs={"units": "dB", "long_name": "noise floor of every frame"},
+        attrs={
+            "units": "dB",
+            "reference": "1 ADC count squared per sample (the chain's noise-scaled maps)",
+            "long_name": "noise floor of every frame",
+        },
     )
     return curves, warnings
 
@@ -486,7 +509,7 @@ def detection_curves(
     parts = [
         snr_steps(snr, how=cfg.snr_averaging, baseline=base),
         xr.Dataset({"detection_rate": detection_rate_steps(detected)}),
-        false_detections_steps(n_false)[["false_per_frame"]],
+        false_detections_steps(n_false)[["false_per_frame", "false_per_frame_se"]],
     ]
     has_noise = noise_db is not None and bool(np.isfinite(noise_db.values).any())
     if has_noise:
@@ -502,6 +525,8 @@ def detection_curves(
         "n_boot": int(cfg.n_boot),
         "confidence": float(cfg.confidence),
     }
+    if "noise_floor_db" in curves:
+        curves["noise_floor_db"].attrs["reference"] = "the radar's logged noise level"
     loss = primary_loss(curves)
     curves = _range_and_similarity(curves, session, n_false, loss, cfg, warnings, detected.astype(bool))
     if noise_db is not None and "noise_rise_db" in curves:
@@ -512,9 +537,43 @@ def detection_curves(
             noise_db.values,
             dims="frame",
             coords=coords,
-            attrs={"units": "dB", "long_name": "logged noise level of every frame"},
+            attrs={
+                "units": "dB",
+                "reference": "the radar's own logged noise level (its reference unstated in the log)",
+                "long_name": "logged noise level of every frame",
+            },
         )
     return curves, warnings
+
+
+#: Per-step variables that are not estimates needing an error: spreads, counts, closed forms and
+#: the errors themselves (see :func:`missing_errors`).
+_NOT_ESTIMATES = ("_std_db", "_min_db", "_max_db", "_recording_sd_db", "_expected_db")
+
+
+def error_name(name: str) -> str:
+    """The name of the standard error of a curve: ``x_db`` -> ``x_se_db``, ``x_m`` -> ``x_se_m``,
+    else ``x_se``."""
+    for unit in ("_db", "_m"):
+        if name.endswith(unit):
+            return f"{name[: -len(unit)]}_se{unit}"
+    return f"{name}_se"
+
+
+def missing_errors(curves: xr.Dataset) -> list[str]:
+    """The per-step estimates of ``curves`` that lack their standard error (:func:`error_name`):
+    empty when every per-step figure carries its error."""
+    out = []
+    for name, var in curves.data_vars.items():
+        if "step" not in var.dims or var.dtype.kind not in "fc":
+            continue
+        if any(t in name for t in ("_se", "_lo", "_hi")) or name.endswith(_NOT_ESTIMATES):
+            continue
+        if name in ("n_seen", "n_similar_active", "predicted_loss_db"):
+            continue
+        if error_name(name) not in curves:
+            out.append(name)
+    return out
 
 
 def _values(da: xr.DataArray) -> Any:

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.special as sps
 import xarray as xr
 
-from analyses.pd import detection_rate_steps, false_detections_steps
+from analyses.pd import binomial_se, detection_rate_steps, false_detections_steps
 from analyses.steps import baseline_step, frame_steps
 from radarlab.chain.cfar import ca_cfar
 from radarlab.chain.peaks import group_peaks
@@ -149,23 +149,33 @@ def detector_outcomes(
 
 
 def detector_steps(outcomes: xr.Dataset) -> xr.Dataset:
-    """Per detector and step: ``det_false_per_frame`` (detector, step) and
-    ``det_detection_rate`` (detector, step, target), from :func:`detector_outcomes`."""
+    """Per detector and step: ``det_false_per_frame`` (detector, step) with its standard error
+    ``det_false_per_frame_se`` and ``det_detection_rate`` (detector, step, target) with its
+    binomial standard error ``det_detection_rate_se``, from :func:`detector_outcomes`."""
     false_rows = []
+    false_se_rows = []
     rate_rows = []
     for det in outcomes["detector"].values:
         n_false = outcomes["n_false"].sel(detector=det, drop=True)
-        false_rows.append(false_detections_steps(n_false)["false_per_frame"])
+        fa = false_detections_steps(n_false)
+        false_rows.append(fa["false_per_frame"])
+        false_se_rows.append(fa["false_per_frame_se"])
         rate_rows.append(detection_rate_steps(outcomes["detected"].sel(detector=det, drop=True)))
     out = xr.Dataset(
         {
             "det_false_per_frame": xr.concat(false_rows, dim="detector").assign_attrs(
                 units="1", long_name="false detections per frame"
             ),
+            "det_false_per_frame_se": xr.concat(false_se_rows, dim="detector").assign_attrs(
+                units="1", long_name="standard error of the false detections per frame"
+            ),
             "det_detection_rate": xr.concat(rate_rows, dim="detector").assign_attrs(
                 units="1", long_name="reference-target detection rate"
             ),
         }
+    )
+    out["det_detection_rate_se"] = binomial_se(out["det_detection_rate"], out["n_frames"]).assign_attrs(
+        units="1", long_name="binomial standard error of the detection rate"
     )
     out = out.assign_coords(detector=list(outcomes["detector"].values))
     out.attrs = dict(outcomes.attrs)

@@ -33,6 +33,21 @@ def average_db(values_db: xr.DataArray, dim: str = "frame", how: str = "power") 
     return 10.0 * np.log10((10.0 ** (values_db / 10.0)).mean(dim, skipna=True))
 
 
+def _mean_se_db(values_db: xr.DataArray, how: str) -> xr.DataArray:
+    """Standard error (dB) of a power mean (delta method) or of a mean of dB values, over frames."""
+    n = np.isfinite(values_db).sum("frame")
+    if how == "db":
+        return values_db.std("frame", ddof=1, skipna=True) / np.sqrt(n.where(n > 1))
+    lin = 10.0 ** (values_db / 10.0)
+    return (
+        10.0
+        / np.log(10.0)
+        * lin.std("frame", ddof=1, skipna=True)
+        / np.sqrt(n.where(n > 1))
+        / lin.mean("frame", skipna=True)
+    )
+
+
 def noise_floor_steps(
     noise_floor_db: xr.DataArray,
     *,
@@ -48,8 +63,9 @@ def noise_floor_steps(
     interference).
 
     Returns a Dataset with dim ``step`` (coords ``n_active``, ``n_frames``) holding
-    ``noise_floor_db`` (averaged as ``how`` says), ``noise_floor_std_db`` (standard deviation of
-    the per-frame dB values), ``noise_floor_min_db``/``noise_floor_max_db`` and
+    ``noise_floor_db`` (averaged as ``how`` says; dB re whatever the per-frame floor is re, its
+    ``reference`` attribute), ``noise_floor_se_db`` (its standard error), ``noise_floor_std_db``
+    (standard deviation of the per-frame dB values), ``noise_floor_min_db``/``noise_floor_max_db`` and
     ``noise_rise_db`` (floor minus the reference step's floor).
     """
     if noise_floor_db.dims != ("frame",):
@@ -70,9 +86,16 @@ def noise_floor_steps(
             ).assign_attrs(units="dB"),
         }
     )
+    out["noise_floor_se_db"] = per_step(noise_floor_db, lambda x: _mean_se_db(x, how)).assign_attrs(
+        units="dB", long_name="standard error of the step's floor (frames independent)"
+    )
     ref_floor = out["noise_floor_db"].where(out["n_active"] == ref, drop=True).item()
     out["noise_rise_db"] = (out["noise_floor_db"] - ref_floor).assign_attrs(
-        units="dB", long_name=f"noise-floor rise over the step with {ref} active"
+        units="dB",
+        reference=f"the floor of the step with {ref} active",
+        long_name=f"noise-floor rise over the step with {ref} active",
     )
+    if "reference" in noise_floor_db.attrs:
+        out["noise_floor_db"].attrs["reference"] = noise_floor_db.attrs["reference"]
     out.attrs = {"averaging": how, "baseline_n_active": int(ref)}
     return out

@@ -69,8 +69,9 @@ def detection_rate_steps(detected: xr.DataArray, *, target_dim: str = "target") 
 
 
 def false_detections_steps(n_false: xr.DataArray) -> xr.Dataset:
-    """Per step: mean false detections per frame, their standard deviation and the fraction
-    of frames with at least one false detection."""
+    """Per step: mean false detections per frame, their standard deviation, its standard error
+    (SD / sqrt(frames), NaN for one frame) and the fraction of frames with at least one false
+    detection."""
     if n_false.dims != ("frame",):
         raise ValueError(f"n_false must have the single dim 'frame', got {n_false.dims}")
     n = n_false.astype(float)
@@ -80,6 +81,9 @@ def false_detections_steps(n_false: xr.DataArray) -> xr.Dataset:
                 units="1", long_name="false detections per frame"
             ),
             "false_per_frame_std": per_step(n, lambda x: x.std("frame")).assign_attrs(units="1"),
+            "false_per_frame_se": per_step(
+                n, lambda x: x.std("frame", ddof=1) / np.sqrt(x.sizes["frame"])
+            ).assign_attrs(units="1", long_name="standard error of the false detections per frame"),
             "frames_with_false": per_step(n, lambda x: (x > 0).mean("frame")).assign_attrs(
                 units="1", long_name="fraction of frames with a false detection"
             ),

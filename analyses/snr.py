@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from analyses.noise_floor import average_db
+from analyses.pd import binomial_se
 from analyses.steps import baseline_step, per_step
 
 __all__ = ["snr_steps", "target_snr_from_log"]
@@ -33,8 +34,9 @@ def snr_steps(
     """Per-step reference-target SNR and its loss, dB.
 
     Returns a Dataset with dims (``step``, ``target``): ``snr_db`` (averaged as ``how``
-    says over the frames where the target was seen), ``snr_std_db``, ``seen_fraction`` (frames
-    with a finite SNR) and ``snr_loss_db`` (reference step minus this step). Coordinates of the
+    says over the frames where the target was seen; dB re the frame's noise floor), ``snr_std_db``,
+    ``snr_se_db`` (its standard error, SD / sqrt(frames seen)), ``seen_fraction`` and ``n_seen``
+    (frames with a finite SNR) and ``snr_loss_db`` (reference step minus this step). Coordinates of the
     target dim (names, ranges) are kept.
     """
     if set(snr_db.dims) != {"frame", target_dim}:
@@ -44,16 +46,32 @@ def snr_steps(
     snr = per_step(snr_db, lambda x: average_db(x, "frame", how))
     out = xr.Dataset(
         {
-            "snr_db": snr.assign_attrs(units="dB", long_name=f"reference-target SNR ({how}-averaged)"),
+            "snr_db": snr.assign_attrs(
+                units="dB",
+                reference="the frame's noise floor",
+                long_name=f"reference-target SNR ({how}-averaged)",
+            ),
             "snr_std_db": per_step(snr_db, lambda x: x.std("frame", skipna=True)).assign_attrs(units="dB"),
             "seen_fraction": per_step(snr_db, lambda x: np.isfinite(x).mean("frame")).assign_attrs(
                 units="1", long_name="fraction of frames with an SNR for the target"
             ),
+            "n_seen": per_step(snr_db, lambda x: np.isfinite(x).sum("frame")).assign_attrs(
+                units="1", long_name="frames with an SNR for the target"
+            ),
         }
     )
+    out["seen_fraction_se"] = binomial_se(out["seen_fraction"], out["n_frames"]).assign_attrs(
+        units="1", long_name="binomial standard error of the seen fraction"
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out["snr_se_db"] = (out["snr_std_db"] / np.sqrt(out["n_seen"].where(out["n_seen"] > 1))).assign_attrs(
+            units="dB", long_name="standard error of the step's mean SNR (SD / sqrt(frames seen))"
+        )
     ref_snr = out["snr_db"].where(out["n_active"] == ref, drop=True).squeeze("step", drop=True)
     out["snr_loss_db"] = (ref_snr - out["snr_db"]).assign_attrs(
-        units="dB", long_name=f"SNR loss against the step with {ref} active"
+        units="dB",
+        reference=f"the SNR of the step with {ref} active",
+        long_name=f"SNR loss against the step with {ref} active",
     )
     out.attrs = {"averaging": how, "baseline_n_active": int(ref)}
     return out

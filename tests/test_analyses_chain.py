@@ -85,3 +85,26 @@ def test_unknown_analysis_keys_are_rejected():
     with pytest.raises(InputError, match="unknown \\[analysis\\] key"):
         AnalysisConfig.from_mapping({"pfa": 1e-3, "threshold": 3})
     assert AnalysisConfig.from_mapping({"guard": [1, 1]}).guard == (1, 1)
+
+
+def test_every_per_step_figure_carries_its_error_and_unit_count(rng):
+    """ADC curves through the chain: every per-step estimate has its standard error, the
+    detection rate its binomial error over the frames, the radar-equation range its basis."""
+    from analyses.curves import missing_errors
+
+    proc, session = _session(6.5, rng)
+    curves, _ = adc_curves(proc, session, AnalysisConfig(n_boot=200))
+    assert missing_errors(curves) == []
+    assert curves["n_units"].values.tolist() == curves["n_frames"].values.tolist() == [10, 10]
+    rate = curves["detection_rate"].sel(target="cr").values
+    se = curves["detection_rate_se"].sel(target="cr").values
+    assert se == pytest.approx(np.sqrt(rate * (1 - rate) / 10))
+    pred = curves["max_range_predicted_m"]
+    assert pred.attrs["basis"] == "power-averaged noise-floor rise" and pred.attrs["averaging"] == "power"
+    # delta method: dR/R = ln(10)/40 * d(rise)
+    assert curves["max_range_predicted_se_m"].values[1] == pytest.approx(
+        pred.values[1] * np.log(10) / 40 * curves["noise_rise_se_db"].values[1]
+    )
+    assert curves["noise_rise_db"].attrs["reference"] == "the floor of the step with 0 active"
+    js = curves_to_json(curves)
+    assert js["n_units"] == [10, 10] and "frame_detected" not in js

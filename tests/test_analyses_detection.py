@@ -60,7 +60,9 @@ def test_detection_rate_has_its_binomial_error_and_frame_count():
     assert out.attrs["detection_units"] == "frame"
     # the Wilson interval holds the rate and is not empty at 100 %
     lo, hi = out["detection_rate_lo"].values, out["detection_rate_hi"].values
-    assert (lo <= out["detection_rate"].values + 1e-12).all() and (out["detection_rate"].values <= hi + 1e-12).all()
+    assert (lo <= out["detection_rate"].values + 1e-12).all() and (
+        out["detection_rate"].values <= hi + 1e-12
+    ).all()
     assert float(out["detection_rate_lo"].sel(target="cr20").isel(step=0)) < 1.0
 
 
@@ -119,3 +121,51 @@ def test_error_helpers():
     lo, hi = wilson_interval(np.array([0.0]), np.array([20]))
     assert lo[0] == 0.0 and hi[0] == pytest.approx(0.161, abs=1e-3)  # the rule of three, roughly
     assert np.isnan(cluster_rate_se(np.array([[3.0]]), np.array([10])))
+
+
+def test_the_radar_equation_is_called_out_where_the_detections_disagree():
+    from analyses.metrics import range_disagreement
+
+    out = _stats(_flags())
+    out["max_range_predicted_m"] = xr.DataArray(
+        [200.0, 150.0, 120.0, 90.0, 69.0], dims="step", attrs={"basis": "power-averaged noise-floor rise"}
+    )
+    dis = range_disagreement(out, 0.5)
+    # 150 and 120 m: the 180 m reflector is still seen; 90 m: the 100 m one (70 %); 69 m: agrees
+    assert dis["steps"] == [3, 7, 12]
+    s = dis["sentence"]
+    assert "power-averaged noise-floor rise" in s and "gives 90 m with 12 active" in s
+    assert "100 m reflector (cr100) is still detected in 70 ± 2 % of 400 frames" in s
+    assert "3 of 5 steps" in s
+    out["max_range_predicted_m"] = xr.DataArray([200.0, 190.0, 190.0, 150.0, 60.0], dims="step")
+    assert range_disagreement(out, 0.5) is None
+
+
+def test_findings_say_never_and_show_no_sentinel():
+    from analyses.metrics import findings
+
+    out = _stats(_flags())
+    out = out.assign_coords(n_active=("step", N_ACTIVE), n_frames=("step", [N_FRAMES] * 5))
+    rows = findings(out, None, AnalysisConfig())
+    deg = next(f for f in rows if f["quantity"].startswith("cr20 (20 m) degraded"))
+    assert deg["measured"] is None and deg["measured_text"] == "never (up to 20)"
+    assert "at no step up to 20 active" in deg["sentence"]
+    lost = next(f for f in rows if f["quantity"].startswith("cr180 (180 m) lost"))
+    assert lost["measured"] == 12.0 and lost["measured_text"] == "12"
+    for f in rows:
+        assert "-1" not in f["measured_text"] + f["simulated_text"] + f["sentence"]
+        assert "[" not in f["quantity"] and "_" not in f["quantity"]  # named rows, no metric keys
+
+
+def test_the_twin_counts_its_chunks_not_its_frames():
+    from analyses.comparison import twin_units
+
+    out = _stats(_flags())
+    out = out.assign_coords(n_active=("step", N_ACTIVE), n_frames=("step", [N_FRAMES] * 5))
+    out.attrs["twin_chunk_frames"] = 40
+    tw = twin_units(out, AnalysisConfig(n_boot=200))
+    assert tw["n_units"].values.tolist() == [10] * 5
+    assert tw.attrs["detection_units"] == "chunk"
+    chunk = tw["frame_detected"]["chunk"].values
+    assert np.unique(chunk).size == 50 and (np.bincount(chunk) == 40).all()
+    assert tw["detection_rate"].values == pytest.approx(out["detection_rate"].values)
