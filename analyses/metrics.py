@@ -77,8 +77,11 @@ class AgreementSummary(TypedDict):
 
 
 class Finding(TypedDict):
-    """One headline finding: a named quantity with its unit, measured and simulated."""
+    """One headline finding: a named quantity with its unit, measured and simulated. ``kind``:
+    "noise", "snr", "range", "range_check" (radar equation against the detections),
+    "degradation" (a target's degraded / lost step) or "false_alarms"."""
 
+    kind: str
     quantity: str
     unit: str
     measured: float | None
@@ -221,6 +224,7 @@ def _step_of(curves: xr.Dataset, n: int) -> int | None:
 
 
 def _pair(
+    kind: str,
     quantity: str,
     unit: str,
     measured: xr.Dataset,
@@ -248,6 +252,7 @@ def _pair(
     if vals[0][0] is None and vals[1][0] is None:
         return None
     return Finding(
+        kind=kind,
         quantity=quantity,
         unit=unit,
         measured=vals[0][0],
@@ -335,19 +340,19 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
     frac = float(getattr(cfg, "detect_fraction", 0.5))
     deg = float(getattr(cfg, "degraded_fraction", 0.9))
 
-    def said(m: tuple, s: tuple, what: str, unit: str, digits: int) -> str:
+    def said(m: tuple, s: tuple, subject: str, verb: str, unit: str, digits: int) -> str:
         def one(v: tuple) -> str:
             err = "" if v[1] is None else f" ± {v[1]:.{digits}f}"
             return f"{v[0]:.{digits}f}{err} {unit}"
 
-        ms = "not available" if m[0] is None else one(m)
-        ss = "" if s[0] is None else f"; the twin gives {one(s)}"
-        return f"{what} the recording gives {ms}{ss}."
+        text = f"{subject} {verb} {'not available' if m[0] is None else one(m)} in the recording"
+        return text + ("" if s[0] is None else f" and {one(s)} in the twin") + "."
 
     if "noise_rise_db" in measured:
         how = str(measured.attrs.get("averaging", "power"))
         out.append(
             _pair(
+                "noise",
                 f"Noise-floor rise with {n} interferers ({how}-averaged over the step's frames)",
                 "dB re the clean-step floor",
                 measured,
@@ -356,7 +361,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                 "noise_rise_se_db",
                 n,
                 2,
-                lambda m, s: said(m, s, f"With {n} interferers on,", "dB above the clean floor", 1),
+                lambda m, s: said(m, s, f"With {n} interferers on, the noise-floor rise", "is", "dB", 1),
             )
         )
     if "snr_loss_db" in measured:
@@ -364,6 +369,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
             r = float(measured["target_range_m"].sel(target=t))
             out.append(
                 _pair(
+                    "snr",
                     f"SNR loss of {t} ({r:g} m) with {n} interferers",
                     "dB re the clean-step SNR",
                     measured,
@@ -372,7 +378,9 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                     "snr_loss_se_db",
                     n,
                     2,
-                    lambda m, s, t=t: said(m, s, f"For {t} with {n} interferers on,", "dB of SNR loss", 1),
+                    lambda m, s, t=t: said(
+                        m, s, f"With {n} interferers on, the SNR loss of {t}", "is", "dB", 1
+                    ),
                     target=str(t),
                 )
             )
@@ -383,6 +391,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
         ):
             out.append(
                 _pair(
+                    "range",
                     f"Farthest reference target detected in ≥ {frac:.0%} of the frames, {k_label}",
                     "m",
                     measured,
@@ -392,7 +401,13 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                     nn,
                     0,
                     lambda m, s, k_label=k_label: said(
-                        m, s, f"The farthest reference target detected in half the frames {k_label}:", "m", 0
+                        m,
+                        s,
+                        f"{k_label.capitalize()}, the farthest reference target detected in at least "
+                        f"{frac:.0%} of the frames",
+                        "lies at",
+                        "m",
+                        0,
                     ),
                 )
             )
@@ -400,6 +415,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
         basis = str(measured["max_range_predicted_m"].attrs.get("basis", ""))
         out.append(
             _pair(
+                "range",
                 f"Maximum range from the radar equation with {n} interferers ({basis})",
                 "m",
                 measured,
@@ -409,7 +425,12 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                 n,
                 0,
                 lambda m, s: said(
-                    m, s, f"Scaling the clean range by the {basis} (R ∝ 10^(−loss/40)),", "m", 0
+                    m,
+                    s,
+                    f"With {n} interferers on, the radar equation (from the {basis})",
+                    "gives",
+                    "m",
+                    0,
                 ),
             )
         )
@@ -418,6 +439,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
             if dis is not None:
                 out.append(
                     Finding(
+                        kind="range_check",
                         quantity=f"Radar-equation range against the detections ({label})",
                         unit="steps",
                         measured=None,
@@ -453,6 +475,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                 sentence += "."
                 out.append(
                     Finding(
+                        kind="degradation",
                         quantity=f"{t} ({r:g} m) {what}: detection rate {level}",
                         unit="active interferers",
                         measured=None if mv is None else float(mv),
@@ -473,6 +496,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
             cnt, units = _units(measured, len(fa) - 1)
             out.append(
                 Finding(
+                    kind="false_alarms",
                     quantity=f"False detections per frame, {label}, with {n} interferers",
                     unit="1/frame",
                     measured=_f(fa[-1]),

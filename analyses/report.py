@@ -32,6 +32,7 @@ from radarlab.jsonsafe import json_safe
 __all__ = [
     "ReportFigure",
     "curve_figure",
+    "curve_label",
     "detection_rate_figure",
     "detector_figure",
     "figure_png_base64",
@@ -305,7 +306,7 @@ def range_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
     SE from the loss's error) and measured (the farthest target detected in enough frames,
     markers with their 95 % bootstrap interval), for both sources. The twin is drawn first
     and the recording's hollow markers on top, larger, so neither hides the other."""
-    fig = Figure(figsize=(7.6, 4.4), layout="constrained")
+    fig = Figure(figsize=(11.5, 4.6), layout="constrained")
     ax = fig.subplots()
     layers = (
         ("simulated twin", simulated, _SIM, 2, 6, 0.15),
@@ -362,7 +363,7 @@ def range_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
     ax.set_ylabel("maximum detection range (m)")
     ax.set_title("maximum detection range (grey lines: reference targets)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=7)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
     return fig
 
 
@@ -458,7 +459,8 @@ body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:1200px;
 padding:0 1em;color:#222;line-height:1.45}
 h1{margin-bottom:.2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.92em} th,td{border:1px solid #bbb;padding:.25em .6em}
-th{background:#f0f0f0} td.num{text-align:right;font-variant-numeric:tabular-nums}
+th{background:#f0f0f0} td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
+th[scope=row]{text-align:left;font-weight:600;background:#f7f7f7}
 .pass{color:#0a6b22;font-weight:bold} .fail{color:#b00020;font-weight:bold}
 .inconclusive{color:#8a5a00;font-weight:bold}
 .warn{background:#fff4d6;border-left:4px solid #e0a000;padding:.5em 1em;margin:.5em 0}
@@ -494,7 +496,7 @@ def _verdict_cell(verdict: str, key: str | None = None) -> str:
 
 def _agreement_table(agreements: Sequence[Mapping[str, Any]]) -> str:
     head = (
-        "<tr><th>curve</th><th>steps</th><th>max |measured − simulated| (dB)</th>"
+        "<tr><th>curve (dB re the clean step)</th><th>steps</th><th>max |measured − simulated| (dB)</th>"
         "<th>mean difference (dB)</th><th>mean |difference| (dB)</th><th>tolerance (dB)</th>"
         "<th>steps pass / inconclusive / fail</th><th>verdict</th></tr>"
     )
@@ -503,7 +505,7 @@ def _agreement_table(agreements: Sequence[Mapping[str, Any]]) -> str:
         k = f"agreement.{i}"
         rows.append(
             "<tr>"
-            + _cell(a["name"])
+            + _cell(curve_label(str(a["name"])))
             + _cell(len(a["steps"]))
             + _cell(a["max_abs_difference_db"], f"{k}.max_abs_difference_db")
             + _cell(a["mean_difference_db"], f"{k}.mean_difference_db")
@@ -557,7 +559,7 @@ def _step_table(agreements: Sequence[Mapping[str, Any]]) -> str:
             + "<th>verdict</th></tr>"
         )
         blocks.append(
-            f"<details{' open' if i == 0 else ''}><summary>{html.escape(a['name'])}: "
+            f"<details{' open' if i == 0 else ''}><summary>{html.escape(curve_label(str(a['name'])))}: "
             "per-step values</summary>"
             f'<table class="steps">{head}{rows}</table></details>'
         )
@@ -604,6 +606,8 @@ def _findings_table(rows: Sequence[Mapping[str, Any]]) -> str:
     )
     body = []
     for i, f in enumerate(rows):
+        if f.get("kind") == "degradation":
+            continue  # one table row per target: _degradation_table
         k = f"findings.{i}"
         body.append(
             "<tr>"
@@ -627,6 +631,15 @@ def _step_label(v: Any, top: int) -> str:
     return f"never (up to {top})" if v is None else str(int(v))
 
 
+def curve_label(name: str) -> str:
+    """A reader's name for a compared curve: "noise-floor rise", "SNR loss of cr60"."""
+    if name == "noise_rise_db":
+        return "noise-floor rise"
+    if name.startswith("snr_loss_db[") and name.endswith("]"):
+        return f"SNR loss of {name[len('snr_loss_db[') : -1]}"
+    return name
+
+
 def _interval_label(src: Mapping[str, Any], name: str, t: str, top: int) -> str:
     v = src.get(name, {}).get(t)
     text = _step_label(v, top)
@@ -638,41 +651,15 @@ def _interval_label(src: Mapping[str, Any], name: str, t: str, top: int) -> str:
 
 
 def _detection_tables(metrics: Mapping[str, Any]) -> str:
-    """Per target: when it degrades and when it is lost, recording against twin; per step and
-    target: the detection rate ± binomial SE with the units behind it."""
+    """Per step and target: the detection rate ± binomial SE, recording against twin, with the
+    units behind it (frames; the twin's chunks)."""
     m = metrics.get("measured") or {}
     if "detection_rate" not in m:
         return ""
     s = metrics.get("simulated") or {}
     targets = list(m["detection_rate"])
-    top = int(m["n_active"][-1])
     unit_m = {"chunk": "chunks"}.get(str(m.get("attrs", {}).get("detection_units")), "frames")
     unit_s = {"chunk": "chunks"}.get(str(s.get("attrs", {}).get("detection_units")), "frames")
-    deg = float(m.get("attrs", {}).get("degraded_fraction", 0.9))
-    lost = float(m.get("attrs", {}).get("detect_fraction", 0.5))
-    rows = []
-    for t in targets:
-        rng = m.get("targets", {}).get(t)
-        cells = [
-            f"<th scope='row'>{html.escape(t)}</th>",
-            f"<td class='num'>{'–' if rng is None else f'{rng:g}'}</td>",
-        ]
-        for name in ("degraded_from_n_active", "lost_from_n_active"):
-            cells.append(f"<td class='num'>{html.escape(_interval_label(m, name, t, top))}</td>")
-            twin = _interval_label(s, name, t, top) if name in s else "–"
-            cells.append(f"<td class='num'>{html.escape(twin)}</td>")
-        rows.append("<tr>" + "".join(cells) + "</tr>")
-    summary = (
-        "<p>A target is <em>degraded</em> from the first step in which it is detected in fewer than "
-        f"{deg:.0%} of the frames, and <em>lost</em> from the step after which it stays below {lost:.0%}; "
-        "in brackets the 95 % bootstrap interval over the independent units (the recording's frames, "
-        "the twin's chunks) where it is not a single step.</p>"
-        "<table id='degradation'><tr><th>target</th><th>range (m)</th>"
-        "<th>degraded from, recording (active)</th><th>degraded from, twin (active)</th>"
-        "<th>lost from, recording (active)</th><th>lost from, twin (active)</th></tr>"
-        + "".join(rows)
-        + "</table>"
-    )
     head = (
         "<tr><th>active</th>"
         + "".join(f"<th>{html.escape(t)}: recording</th><th>{html.escape(t)}: twin</th>" for t in targets)
@@ -700,7 +687,47 @@ def _detection_tables(metrics: Mapping[str, Any]) -> str:
         "over its chunks)</summary>"
         f"<table id='detection-rate'>{head}{''.join(body)}</table></details>"
     )
-    return summary + per_step
+    return per_step
+
+
+def _degradation_table(metrics: Mapping[str, Any]) -> str:
+    """Per reference target: from which step it is degraded and from which it is lost, the
+    recording against the twin, with the sentence of each (the findings of kind "degradation")."""
+    m = metrics.get("measured") or {}
+    if "degraded_from_n_active" not in m:
+        return ""
+    s = metrics.get("simulated") or {}
+    top = int(m["n_active"][-1])
+    deg = float(m.get("attrs", {}).get("degraded_fraction", 0.9))
+    lost = float(m.get("attrs", {}).get("detect_fraction", 0.5))
+    said: dict[str, list[str]] = {}
+    for f in metrics.get("findings", []):
+        if f.get("kind") == "degradation":
+            said.setdefault(str(f["quantity"]).split(" ", 1)[0], []).append(str(f["sentence"]))
+    rows = []
+    for t in m["degraded_from_n_active"]:
+        rng = m.get("targets", {}).get(t)
+        cells = [
+            f"<th scope='row'>{html.escape(t)}</th>",
+            f"<td class='num'>{'–' if rng is None else f'{rng:g}'}</td>",
+        ]
+        for name in ("degraded_from_n_active", "lost_from_n_active"):
+            cells.append(f"<td class='num'>{html.escape(_interval_label(m, name, t, top))}</td>")
+            twin = _interval_label(s, name, t, top) if name in s else "–"
+            cells.append(f"<td class='num'>{html.escape(twin)}</td>")
+        cells.append(f"<td>{html.escape(' '.join(said.get(t, [])))}</td>")
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return (
+        f"<p>A reference target is <em>degraded</em> from the first step in which it is detected in fewer "
+        f"than {deg:.0%} of the frames, and <em>lost</em> from the step after which it stays below "
+        f"{lost:.0%}. In brackets: the 95 % bootstrap interval over the independent units (the "
+        "recording's frames, the twin's chunks) where it spans more than one step.</p>"
+        "<table id='degradation'><tr><th>target</th><th>range (m)</th>"
+        "<th>degraded from, recording (active interferers)</th><th>degraded from, twin</th>"
+        "<th>lost from, recording (active interferers)</th><th>lost from, twin</th><th>finding</th></tr>"
+        + "".join(rows)
+        + "</table>"
+    )
 
 
 def _kv_table(table_id: str, items: Sequence[tuple[str, Any, str | None]]) -> str:
@@ -740,8 +767,9 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
     if verdict is None:
         parts.append("<p>No simulation (run without <code>--no-sim</code> to compare).</p>")
     else:
+        primary = html.escape(curve_label(str(metrics.get("primary_curve"))))
         parts.append(
-            f'<p id="verdict">Agreement on <code>{html.escape(str(metrics.get("primary_curve")))}</code>: '
+            f'<p id="verdict">Agreement on the {primary}: '
             f'<span class="{html.escape(verdict)}" data-key="verdict">{html.escape(verdict)}</span> (largest '
             f"difference {_fmt(metrics.get('max_abs_difference_db'))} dB, tolerance "
             f"{_fmt(metrics.get('tolerance_db'))} dB; twin of "
@@ -755,6 +783,7 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
     if metrics.get("findings"):
         parts.append("<h2>Headline numbers</h2>")
         parts.append(_findings_table(metrics["findings"]))
+        parts.append(_degradation_table(metrics))
     if metrics.get("agreement"):
         parts.append("<h2>Agreement, measured against simulated</h2>")
         parts.append(_agreement_table(metrics["agreement"]))

@@ -30,6 +30,7 @@ __all__ = [
     "claims",
     "default_fixtures_dir",
     "expected_rise_db",
+    "judge",
     "markdown_table",
     "reproduce",
 ]
@@ -133,10 +134,49 @@ def _at(curves: Mapping[str, Any], name: str, n: int, target: str | None = None)
     return float("nan") if v is None else float(v)
 
 
+#: How close a radarlab value must come to the paper's to reproduce it, by unit (besides two
+#: standard errors): the paper's own 1.5 dB agreement criterion for dB, one activation-plan
+#: step of 2 interferers, 20 m (the spacing of the field's reflectors), 5 percentage points of
+#: range loss, 0.1 false detections per frame.
+TOLERANCE = {"dB": 1.5, "interferers": 2.0, "m": 20.0, "%": 5.0, "1/frame": 0.1}
+
+
+def judge(paper: float, value: float, error: float, unit: str, why_missing: str = "") -> tuple[str, str]:
+    """(verdict, reason) of one row: "reproduced" when |radarlab - paper| <= tolerance + 2 SE
+    (:data:`TOLERANCE`), "inconclusive" when that holds only because the error exceeds the
+    tolerance, "not reproduced" otherwise, "no paper value" for qualitative claims; the reason
+    says why a row does not reproduce."""
+    tol = TOLERANCE.get(unit, 0.0)
+    err = float(error) if error is not None and np.isfinite(error) else 0.0
+    if not np.isfinite(paper):
+        return "no paper value", "the paper states this claim in words only"
+    if not np.isfinite(value):
+        return "not reproduced", why_missing or "radarlab has no value for it (step or curve missing)"
+    diff = value - paper
+    if abs(diff) <= tol:
+        return "reproduced", ""
+    if abs(diff) <= tol + 2 * err:
+        return "inconclusive", (
+            f"off by {diff:+.3g} {unit}, beyond the {tol:g} {unit} tolerance but within 2 SE "
+            f"({2 * err:.2g} {unit}): more frames needed"
+        )
+    return "not reproduced", f"off by {diff:+.3g} {unit}, beyond the {tol:g} {unit} tolerance + 2 SE"
+
+
 def _row(
-    claim: str, paper: float, value: float, unit: str, source: str, error: float = float("nan")
+    claim: str,
+    paper: float,
+    value: float,
+    unit: str,
+    source: str,
+    error: float = float("nan"),
+    *,
+    why_missing: str = "",
 ) -> dict[str, Any]:
+    """One table row. ``error``: the value's standard error (0 for a closed form, which has no
+    sampling error; NaN where none is known)."""
     diff = value - paper if np.isfinite(value) and np.isfinite(paper) else float("nan")
+    verdict, reason = judge(paper, value, error, unit, why_missing)
     return {
         "claim": claim,
         "paper": paper,
@@ -144,6 +184,8 @@ def _row(
         "error": error,
         "difference": diff,
         "unit": unit,
+        "verdict": verdict,
+        "reason": reason,
         "source": source,
     }
 
@@ -167,7 +209,7 @@ def claims(
         rows.append(
             _row(claim, paper, rise, "dB", f"simulator preset {preset}, Monte Carlo (± MC error)", se)
         )
-        rows.append(_row(claim, paper, closed, "dB", f"simulator preset {preset}, closed form"))
+        rows.append(_row(claim, paper, closed, "dB", f"simulator preset {preset}, closed form", 0.0))
     fa = results.get("field-radar-a")
     if fa is not None:
         m = fa.metrics["measured"]
@@ -202,16 +244,19 @@ def claims(
                     expected["field-radar-a"][0],
                     "dB",
                     "field-radar-a twin, closed form",
+                    0.0,
                 )
             )
         loss = 100 * (1 - 10 ** (-rise / 40)) if np.isfinite(rise) else float("nan")
+        loss_se = 100 * np.log(10) / 40 * 10 ** (-rise / 40) * rise_se if np.isfinite(rise) else float("nan")
         rows.append(
             _row(
                 "Radar A field: loss of maximum range with 15 interferers",
                 31.0,
                 loss,
                 "%",
-                "field-radar-a, measured rise in the radar equation",
+                "field-radar-a, measured rise in the radar equation (error: delta method)",
+                loss_se,
             )
         )
         if "field-radar-a" in expected:
@@ -223,6 +268,7 @@ def claims(
                     100 * (1 - 10 ** (-closed / 40)),
                     "%",
                     "field-radar-a twin, closed-form rise in the radar equation",
+                    0.0,
                 )
             )
         if fa.metrics.get("max_abs_difference_db") is not None:
@@ -232,7 +278,9 @@ def claims(
                     1.5,
                     float(fa.metrics["max_abs_difference_db"]),
                     "dB",
-                    f"field-radar-a vs its twin (noise-floor rise; verdict {fa.metrics.get('verdict')})",
+                    f"field-radar-a vs its twin (noise-floor rise; verdict {fa.metrics.get('verdict')}; "
+                    "error: the combined SE of the step with the largest difference)",
+                    _largest_difference_se(fa.metrics),
                 )
             )
     an = results.get("anechoic-radar-a")
@@ -271,6 +319,7 @@ def claims(
                         exp[k],
                         "dB",
                         "anechoic-radar-a twin, closed form",
+                        0.0,
                     )
                 )
         det = m.get("det_false_per_frame", {})
@@ -283,6 +332,7 @@ def claims(
                     _at({**det, "n_active": m["n_active"]}, "fixed", 30),
                     "1/frame",
                     "anechoic-radar-a, fixed threshold calibrated on the clean frames",
+                    _at({**m.get("det_false_per_frame_se", {}), "n_active": m["n_active"]}, "fixed", 30),
                 )
             )
             rows.append(
@@ -294,6 +344,7 @@ def claims(
                     "1/frame",
                     f"anechoic-radar-a, CA-CFAR ({_at({**det, 'n_active': m['n_active']}, 'ca_cfar', 0):.2f} "
                     "per frame without interference)",
+                    _at({**m.get("det_false_per_frame_se", {}), "n_active": m["n_active"]}, "ca_cfar", 30),
                 )
             )
     ab = results.get("anechoic-radar-b")
@@ -332,7 +383,8 @@ def claims(
                 19.5,
                 _at(m, "snr_db", 0, "cr60"),
                 "dB",
-                "field-radar-b, measured",
+                "field-radar-b, measured (± SE of the step's mean)",
+                _at(m, "snr_se_db", 0, "cr60"),
             )
         )
         head = fb.metrics["headline"]["measured"]
@@ -343,40 +395,50 @@ def claims(
                 float(head.get("mean_extra_loss_similar_db", float("nan"))),
                 "dB",
                 f"field-radar-b: first similar at n = {head.get('first_similar_n_active')}",
+                float(m.get("attrs", {}).get("mean_extra_loss_se_db", float("nan"))),
             )
         )
-        for label, key, paper, rule in (
-            ("degraded", "degraded_from_n_active[cr180]", 7.0, "detection rate < 90 %"),
-            ("lost", "lost_from_n_active[cr180]", 12.0, "detection rate < 50 % from there on"),
+        top = int(head.get("max_n_active", 30))
+        for label, name, paper, rule in (
+            ("degraded", "degraded_from_n_active", 7.0, "detection rate < 90 %"),
+            ("lost", "lost_from_n_active", 12.0, "detection rate < 50 % from there on"),
         ):
-            n = float(head.get(key, float("nan")))
-            never = n < 0
-            note = " (never, up to 30 active)" if never else ""
-            rows.append(
-                _row(
-                    f"Radar B field: 180 m reflector {label} from n active",
-                    paper,
-                    float("nan") if never else n,
-                    "interferers",
-                    f"field-radar-b, {rule}{note}",
+            for who, src in (("measured", head), ("twin", fb.metrics["headline"].get("simulated") or {})):
+                key = f"{name}[cr180]"
+                if key not in src:
+                    continue
+                v, lo, hi = (src.get(f"{name}{end}[cr180]") for end in ("", "_lo", "_hi"))
+                err = (hi - lo) / (2 * 1.96) if lo is not None and hi is not None else float("nan")
+                interval = f"95 % interval {'never' if lo is None else lo}–{'never' if hi is None else hi}"
+                rows.append(
+                    _row(
+                        f"Radar B field: 180 m reflector {label} from n active",
+                        paper,
+                        float("nan") if v is None else float(v),
+                        "interferers",
+                        f"field-radar-b {who}, {rule} ({interval}; error: its width / 3.92)",
+                        err,
+                        why_missing=f"never {label} up to {top} active (paper: from {paper:g})",
+                    )
                 )
-            )
         rows.append(
             _row(
                 "Radar B field: maximum detection range, no interference",
                 200.0,
-                float(head.get("max_range_clean_m", float("nan"))),
+                _num(head.get("max_range_clean_m")),
                 "m",
-                "field-radar-b, farthest reflector detected in >= 50 % of frames",
+                "field-radar-b, farthest reflector detected in >= 50 % of frames (± bootstrap SE)",
+                _at(m, "max_range_measured_se_m", 0),
             )
         )
         rows.append(
             _row(
                 "Radar B field: maximum detection range, 30 interferers",
                 80.0,
-                float(head.get("max_range_at_max_m", float("nan"))),
+                _num(head.get("max_range_at_max_m")),
                 "m",
-                "field-radar-b, farthest reflector detected in >= 50 % of frames",
+                "field-radar-b, farthest reflector detected in >= 50 % of frames (± bootstrap SE)",
+                _num(head.get("max_range_at_max_se_m")),
             )
         )
         for label, src in (("measured", m), ("twin", fb.metrics.get("simulated") or {})):
@@ -387,10 +449,26 @@ def claims(
                         80.0,
                         _at(src, "max_range_predicted_m", 30),
                         "m",
-                        f"field-radar-b {label}: radar equation, 200 m scaled by the noise-floor rise",
+                        f"field-radar-b {label}: radar equation, the clean range scaled by the "
+                        f"{src.get('attrs', {}).get('max_range_predicted_basis', 'noise-floor rise')}",
+                        _at(src, "max_range_predicted_se_m", 30),
                     )
                 )
     return rows
+
+
+def _num(v: Any) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _largest_difference_se(metrics: Mapping[str, Any]) -> float:
+    """Combined standard error of the step with the largest |measured - simulated| of the primary curve."""
+    steps = (metrics.get("agreement") or [{}])[0].get("steps") or []
+    steps = [s for s in steps if s.get("difference_db") is not None]
+    if not steps:
+        return float("nan")
+    worst = max(steps, key=lambda s: abs(s["difference_db"]))
+    return _num(worst.get("combined_se_db"))
 
 
 def _frames(curves: Mapping[str, Any], n: int) -> int:
@@ -401,7 +479,7 @@ def _frames(curves: Mapping[str, Any], n: int) -> int:
 
 
 def _cell(v: float, unit: str) -> str:
-    if not np.isfinite(v):
+    if v is None or not np.isfinite(v):
         return "–"
     return f"{v:.0f}" if unit in ("interferers", "m", "%") else f"{v:.2f}"
 
@@ -419,22 +497,25 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], *, seed: int | None = None
         "standard error over the frames of the step; and each session's simulated *twin* (its own seed, "
         "independent of the recording's draws, many more frames per step) with its Monte Carlo error.",
         "",
-        "Read the measured rows with their error: an interferer's ramps cross the host's sweep in only about "
-        "one interferer-frame in ten (carriers redrawn every frame), so a step of a few tens of frames "
-        "sees a "
-        "few strong hits and its power average scatters by several dB. The frame bootstrap also assumes the "
-        "frames are independent, while in a recording the interferers' timing relative to the host drifts "
-        "slowly, so frames of one step are correlated and the error shown is, if anything, too small.",
+        "Read the measured rows with their error: a step of a few tens of frames sees few interference "
+        "hits, so its power average scatters; the frame bootstrap treats the frames as independent, while "
+        "in a recording the interferers' timing drifts slowly and frames of one step are correlated, so "
+        "the error shown is, if anything, too small. Closed forms have no sampling error (± 0).",
         "",
-        "| claim | paper | radarlab | ± (1 SE) | difference | unit | source |",
-        "|---|---:|---:|---:|---:|---|---|",
+        "A row *reproduces* when radarlab is within the tolerance of its unit (1.5 dB, 2 interferers, "
+        "20 m, 5 % of range, 0.1 false detections per frame) plus two standard errors of the radarlab "
+        "value; *inconclusive* when only its error lets it; the last column says why a row does not.",
+        "",
+        "| claim | paper | radarlab | ± (1 SE) | difference | unit | reproduced? | why not | source |",
+        "|---|---:|---:|---:|---:|---|---|---|---|",
     ]
     for r in rows:
         err = r.get("error", float("nan"))
         lines.append(
             f"| {r['claim']} | {_cell(r['paper'], r['unit'])} | {_cell(r['radarlab'], r['unit'])} | "
             f"{_cell(err, r['unit']) if err is not None else '–'} | "
-            f"{_cell(r['difference'], r['unit'])} | {r['unit']} | {r['source']} |"
+            f"{_cell(r['difference'], r['unit'])} | {r['unit']} | {r.get('verdict', '')} | "
+            f"{r.get('reason', '') or ''} | {r['source']} |"
         )
     if seed is not None:
         lines += ["", f"Simulated twins drawn with seed {seed}."]
