@@ -452,7 +452,7 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
                         if label == "recording"
                         else "–",
                         simulated_text=f"disagree in {len(dis['steps'])} steps" if label == "twin" else "–",
-                        sentence=f"In the {label}: {dis['sentence']}",
+                        sentence=f"In the {label}, {dis['sentence'][0].lower()}{dis['sentence'][1:]}",
                     )
                 )
     if "degraded_from_n_active" in measured:

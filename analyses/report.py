@@ -690,9 +690,24 @@ def _detection_tables(metrics: Mapping[str, Any]) -> str:
     return per_step
 
 
+def _degradation_sentence(m: Mapping[str, Any], s: Mapping[str, Any], t: str, top: int) -> str:
+    """One sentence per target: "Degraded from 7 active (twin: 23); never lost up to 30 (twin: never)."."""
+
+    def part(name: str, verb: str) -> str:
+        v = m.get(name, {}).get(t)
+        text = f"never {verb} up to {top} active" if v is None else f"{verb} from {v} active"
+        if name in s:
+            tv = s[name].get(t)
+            text += f" (twin: {'never' if tv is None else tv})"
+        return text
+
+    first = part("degraded_from_n_active", "degraded")
+    return f"{first[0].upper()}{first[1:]}; {part('lost_from_n_active', 'lost')}."
+
+
 def _degradation_table(metrics: Mapping[str, Any]) -> str:
     """Per reference target: from which step it is degraded and from which it is lost, the
-    recording against the twin, with the sentence of each (the findings of kind "degradation")."""
+    recording against the twin (the findings of kind "degradation"), in one sentence each."""
     m = metrics.get("measured") or {}
     if "degraded_from_n_active" not in m:
         return ""
@@ -700,10 +715,6 @@ def _degradation_table(metrics: Mapping[str, Any]) -> str:
     top = int(m["n_active"][-1])
     deg = float(m.get("attrs", {}).get("degraded_fraction", 0.9))
     lost = float(m.get("attrs", {}).get("detect_fraction", 0.5))
-    said: dict[str, list[str]] = {}
-    for f in metrics.get("findings", []):
-        if f.get("kind") == "degradation":
-            said.setdefault(str(f["quantity"]).split(" ", 1)[0], []).append(str(f["sentence"]))
     rows = []
     for t in m["degraded_from_n_active"]:
         rng = m.get("targets", {}).get(t)
@@ -715,7 +726,7 @@ def _degradation_table(metrics: Mapping[str, Any]) -> str:
             cells.append(f"<td class='num'>{html.escape(_interval_label(m, name, t, top))}</td>")
             twin = _interval_label(s, name, t, top) if name in s else "–"
             cells.append(f"<td class='num'>{html.escape(twin)}</td>")
-        cells.append(f"<td>{html.escape(' '.join(said.get(t, [])))}</td>")
+        cells.append(f"<td>{html.escape(_degradation_sentence(m, s, t, top))}</td>")
         rows.append("<tr>" + "".join(cells) + "</tr>")
     return (
         f"<p>A reference target is <em>degraded</em> from the first step in which it is detected in fewer "

@@ -9,6 +9,7 @@ import shutil
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -369,3 +370,145 @@ def test_metrics_json_follows_its_schema(reports, tmp_path):
         jsonschema.validate(broken, schema)
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({**metrics, "verdict": "maybe"}, schema)
+
+
+# --- the report as a reader sees it --------------------------------------------------------
+
+_CHROMIUM = next(
+    (p for p in ("chromium", "chromium-browser", "google-chrome", "/usr/bin/chromium") if shutil.which(p)),
+    None,
+)
+
+
+class _Tables(HTMLParser):
+    """Text of the tables with the given ids, and every <img> src of the page."""
+
+    def __init__(self, ids: tuple[str, ...]) -> None:
+        super().__init__()
+        self.ids = ids
+        self.text: dict[str, str] = {i: "" for i in ids}
+        self.images: list[str] = []
+        self._in: str | None = None
+        self._depth = 0
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.images.append(a.get("src", ""))
+        if tag == "table":
+            if self._in is not None:
+                self._depth += 1
+            elif a.get("id") in self.ids:
+                self._in, self._depth = a["id"], 0
+
+    def handle_endtag(self, tag):
+        if tag == "table" and self._in is not None:
+            if self._depth == 0:
+                self._in = None
+            else:
+                self._depth -= 1
+
+    def handle_data(self, data):
+        if self._in is not None:
+            self.text[self._in] += data + " "
+
+
+def _headline_problems(html: str, metrics: dict) -> list[str]:
+    """What a reader must not meet in the headline: a metric key, a -1 for 'never', a missing row."""
+    import re
+
+    page = _Tables(("headline", "degradation"))
+    page.feed(html)
+    text = page.text["headline"] + " " + page.text["degradation"]
+    problems = []
+    if not page.text["headline"].strip():
+        problems.append("no headline table")
+    keys = set()
+    for src in metrics["headline"].values():
+        keys |= {k.split("[", 1)[0] for k in src}
+    keys |= {k for k in metrics["measured"] if k not in ("attrs", "targets")}
+    for key in sorted(keys):
+        if "_" in key and re.search(rf"\b{re.escape(key)}\b", text):
+            problems.append(f"metric key {key!r} in the headline")
+    if re.search(r"\w\[\w+\]", text):
+        problems.append("a key[target] in the headline")
+    if re.search(r"(?<![\w.])[-−]1(?![\d.])", text):
+        problems.append("-1 in the headline")
+    if "degraded_from_n_active" in metrics["measured"] and "never" not in text:
+        if None in metrics["measured"]["degraded_from_n_active"].values():
+            problems.append("a never-degraded target not shown as 'never'")
+    return problems
+
+
+@pytest.mark.parametrize("name", SESSIONS)
+def test_report_headline_is_named_rows_with_units(reports, name):
+    _, _, out = reports
+    folder, _ = out[name]
+    metrics = json.loads((folder / "metrics.json").read_text())
+    html = (folder / "report.html").read_text()
+    assert _headline_problems(html, metrics) == []
+    for f in metrics["findings"]:
+        assert f["unit"] and f["sentence"].endswith(".")
+        assert "-1" not in f["measured_text"] + f["simulated_text"]
+    # every statistic of a finding has its error or says it is a count
+    for f in metrics["findings"]:
+        if f["kind"] in ("noise", "snr", "range") and f["measured"] is not None:
+            assert f["measured_se"] is not None and f["measured_n"], f["quantity"]
+
+
+def test_the_headline_check_catches_a_raw_key_and_a_sentinel():
+    metrics = {"headline": {"measured": {"lost_from_n_active[cr20]": -1}}, "measured": {"n_active": [0]}}
+    bad = '<table id="headline"><tr><td>lost_from_n_active[cr20]</td><td>-1</td></tr></table>'
+    problems = _headline_problems(bad, metrics)
+    assert any("metric key" in p for p in problems) and "-1 in the headline" in problems
+    good = (
+        '<table id="headline"><tr><th>cr20 lost</th><td>never (up to 30)</td><td>-12.5 dB</td></tr></table>'
+    )
+    assert _headline_problems(good, metrics) == []
+
+
+@pytest.mark.skipif(_CHROMIUM is None, reason="headless Chromium is not installed (apt-get install chromium)")
+@pytest.mark.parametrize("name", SESSIONS)
+def test_report_renders_in_headless_chromium(reports, name, tmp_path):
+    """Screenshot of report.html: the page renders (a PNG that is not blank), every figure is a
+    PNG data URI that decodes, and the headline has no metric key and no -1."""
+    import io
+    import subprocess
+
+    from PIL import Image
+
+    _, _, out = reports
+    folder, _ = out[name]
+    html = (folder / "report.html").read_text()
+    shot = tmp_path / "report.png"
+    cmd = [
+        _CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        f"--screenshot={shot}",
+        "--window-size=1200,3000",
+        (folder / "report.html").resolve().as_uri(),
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=180)
+    img = Image.open(shot).convert("L")
+    assert img.size == (1200, 3000)
+    pixels = np.asarray(img)
+    assert (pixels < 200).mean() > 0.02, "the screenshot is blank"  # text, tables and figures drawn
+    assert pixels.std() > 20
+    page = _Tables(())
+    page.feed(html)
+    assert page.images, "no figure in the page"
+    for src in page.images:
+        assert src.startswith("data:image/png;base64,"), src[:40]
+        figure = Image.open(io.BytesIO(base64.b64decode(src.split(",", 1)[1])))
+        figure.verify()
+        assert figure.format == "PNG"
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert _headline_problems(html, metrics) == []

@@ -64,10 +64,21 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     if rows:
         lines.append("headline (recording | twin; ± SE, units: frames, the twin's chunks):")
         for f in rows:
-            if f["unit"] == "steps":  # the radar equation against the detections: one sentence
+            if f["kind"] == "range_check":  # the radar equation against the detections: one sentence
                 lines.append(f"  {f['sentence']}")
-                continue
-            lines.append(f"  {f['quantity']} [{f['unit']}]: {f['measured_text']} | {f['simulated_text']}")
+            elif f["kind"] != "degradation":
+                lines.append(f"  {f['quantity']} [{f['unit']}]: {f['measured_text']} | {f['simulated_text']}")
+        steps = [f for f in rows if f["kind"] == "degradation"]
+        if steps:
+            lines.append(
+                "reference targets, first step degraded / lost (active interferers; recording | twin):"
+            )
+        for deg, lost in zip(steps[::2], steps[1::2]):
+            name = deg["quantity"].split(":", 1)[0].replace(" degraded", "")
+            lines.append(
+                f"  {name}: degraded {deg['measured_text']} | {deg['simulated_text']}; "
+                f"lost {lost['measured_text']} | {lost['simulated_text']}"
+            )
     for w in metrics["warnings"]:
         lines.append(f"warning: {w}")
     if out_dir is not None:
