@@ -447,6 +447,7 @@ def adc_curves(
         frame_det = outcomes["detected"].sel(detector="ca_cfar", drop=True)
         det = detector_steps(outcomes)
         attrs["fixed_level_db"] = float(outcomes.attrs["fixed_level_db"])
+        attrs["fixed_level_reference"] = "dB re 1 ADC count squared per sample, as the range-Doppler map"
         parts.append(det)
         parts.append(
             xr.Dataset(
