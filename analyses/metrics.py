@@ -248,7 +248,8 @@ def _pair(
         v = None if v is None else v * scale
         se = None if se is None else se * scale
         cnt, units = _units(src, k)
-        vals.append((v, se, cnt, _pm(v, se, digits, cnt, units)))
+        d = 1 if unit == "m" and v is not None and abs(v) < 10 else digits
+        vals.append((v, se, cnt, _pm(v, se, d, cnt, units)))
     if vals[0][0] is None and vals[1][0] is None:
         return None
     return Finding(
@@ -281,6 +282,12 @@ def _step_text(curves: xr.Dataset | None, name: str, target: str) -> tuple[int |
             ends = ["never" if e is None else str(e) for e in (lo, hi)]
             text += f" (95 %: {ends[0]}–{ends[1]})"
     return v, text
+
+
+def _m(v: Any) -> str:
+    """A range in metres for a sentence: 3 significant figures below 100 m, else whole metres."""
+    v = float(v)
+    return f"{v:.3g} m" if abs(v) < 100 else f"{v:.0f} m"
 
 
 def range_disagreement(curves: xr.Dataset, fraction: float = 0.5) -> dict[str, Any] | None:
@@ -326,10 +333,20 @@ def range_disagreement(curves: xr.Dataset, fraction: float = 0.5) -> dict[str, A
     else:
         j = min(inside, key=lambda i: ranges[i])
         what = f"the {ranges[j]:g} m reflector ({names[j]}) is detected in only {rate_text(j)}"
+    clean = curves["max_range_predicted_m"].attrs.get("clean_max_range_m")
+    src = f"{basis}, clean range {_m(clean)}" if clean is not None else basis
     sentence = (
-        f"The radar equation ({basis}) gives {r:.0f} m with {n} active, but {what}: "
-        f"the detections disagree with it in {len(steps)} of {int(np.isfinite(pred).sum())} steps."
+        f"The radar equation ({src}) gives {_m(r)} with {n} active, but {what}: "
+        f"the detections disagree with it in {len(steps)} of {int(np.isfinite(pred).sum())} steps"
     )
+    if beyond and clean is not None and r > 0:
+        needed = ranges[j] * float(clean) / r
+        sentence += (
+            f"; either the clean maximum range exceeds {_m(needed)} (the clean range used is the farthest "
+            f"target detected without interference, a lower bound) or the {basis} overstates the loss "
+            "the detections see"
+        )
+    sentence += "."
     return {"steps": steps, "sentence": sentence}
 
 
@@ -342,8 +359,9 @@ def findings(measured: xr.Dataset, simulated: xr.Dataset | None, cfg: Any) -> li
 
     def said(m: tuple, s: tuple, subject: str, verb: str, unit: str, digits: int) -> str:
         def one(v: tuple) -> str:
-            err = "" if v[1] is None else f" ± {v[1]:.{digits}f}"
-            return f"{v[0]:.{digits}f}{err} {unit}"
+            d = 1 if unit == "m" and abs(v[0]) < 10 else digits
+            err = "" if v[1] is None else f" ± {v[1]:.{d}f}"
+            return f"{v[0]:.{d}f}{err} {unit}"
 
         text = f"{subject} {verb} {'not available' if m[0] is None else one(m)} in the recording"
         return text + ("" if s[0] is None else f" and {one(s)} in the twin") + "."

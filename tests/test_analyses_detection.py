@@ -128,7 +128,9 @@ def test_the_radar_equation_is_called_out_where_the_detections_disagree():
 
     out = _stats(_flags())
     out["max_range_predicted_m"] = xr.DataArray(
-        [200.0, 150.0, 120.0, 90.0, 69.0], dims="step", attrs={"basis": "power-averaged noise-floor rise"}
+        [200.0, 150.0, 120.0, 90.0, 69.0],
+        dims="step",
+        attrs={"basis": "power-averaged noise-floor rise", "clean_max_range_m": 200.0},
     )
     dis = range_disagreement(out, 0.5)
     # 150 and 120 m: the 180 m reflector is still seen; 90 m: the 100 m one (70 %); 69 m: agrees
@@ -136,7 +138,9 @@ def test_the_radar_equation_is_called_out_where_the_detections_disagree():
     s = dis["sentence"]
     assert "power-averaged noise-floor rise" in s and "gives 90 m with 12 active" in s
     assert "100 m reflector (cr100) is still detected in 70 ± 2 % of 400 frames" in s
-    assert "3 of 5 steps" in s
+    assert "3 of 5 steps" in s and "clean range 200 m" in s
+    # 100 m still seen where 90 m is predicted from 200 m: the clean range would have to exceed 222 m
+    assert "the clean maximum range exceeds 222 m" in s
     out["max_range_predicted_m"] = xr.DataArray([200.0, 190.0, 190.0, 150.0, 60.0], dims="step")
     assert range_disagreement(out, 0.5) is None
 
