@@ -94,7 +94,9 @@ def twin_units(simulated: xr.Dataset, cfg: AnalysisConfig) -> xr.Dataset:
 
     Frames of one twin chunk share one scene draw (:func:`radarlab.sim.twin.twin_chunks`: each
     step's frames in consecutive chunks of ``twin_chunk_frames``), so a chunk, not a frame, is
-    an independent unit. A ``chunk`` coordinate already on ``frame_detected`` is used as given."""
+    an independent unit. A ``chunk`` coordinate already on ``frame_detected`` is used as given.
+    The errors still taken over frames (they may understate) are listed in the attribute
+    ``frame_based_errors``."""
     size = simulated.attrs.get("twin_chunk_frames")
     if size is None:
         return simulated
@@ -108,6 +110,14 @@ def twin_units(simulated: xr.Dataset, cfg: AnalysisConfig) -> xr.Dataset:
         )
     )
     out.attrs["detection_units"] = "chunk"
+    frame_based = [
+        v
+        for v in ("noise_floor_se_db", "snr_se_db", "seen_fraction_se", "false_per_frame_se")
+        + ("det_false_per_frame_se", "det_detection_rate_se")
+        if v in out
+    ]
+    if frame_based:  # the rises', losses' and detection errors are over chunks; these are not
+        out.attrs["frame_based_errors"] = ",".join(frame_based)
     if "frame_detected" not in out:
         return out
     flags = out["frame_detected"]
