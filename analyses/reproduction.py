@@ -157,8 +157,8 @@ def judge(paper: float, value: float, error: float, unit: str, why_missing: str 
         return "reproduced", ""
     if abs(diff) <= tol + 2 * err:
         return "inconclusive", (
-            f"off by {diff:+.3g} {unit}, beyond the {tol:g} {unit} tolerance but within 2 SE "
-            f"({2 * err:.2g} {unit}): more frames needed"
+            f"off by {diff:+.3g} {unit}: beyond the {tol:g} {unit} tolerance, within it + 2 SE "
+            f"({tol + 2 * err:.3g} {unit}); more frames needed"
         )
     return "not reproduced", f"off by {diff:+.3g} {unit}, beyond the {tol:g} {unit} tolerance + 2 SE"
 
@@ -484,6 +484,14 @@ def _cell(v: float, unit: str) -> str:
     return f"{v:.0f}" if unit in ("interferers", "m", "%") else f"{v:.2f}"
 
 
+def _error_cell(err: float | None, unit: str) -> str:
+    """A standard error: two decimals below 10 whatever the unit (an interval of 4-5 interferers
+    has an SE of 0.26, not 0), else as the value."""
+    if err is None or not np.isfinite(err):
+        return "–"
+    return f"{err:.2f}" if 0 < abs(err) < 10 else _cell(err, unit)
+
+
 def markdown_table(rows: Sequence[Mapping[str, Any]], *, seed: int | None = None) -> str:
     """The rows as a Markdown section for the README."""
     lines = [
@@ -513,7 +521,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], *, seed: int | None = None
         err = r.get("error", float("nan"))
         lines.append(
             f"| {r['claim']} | {_cell(r['paper'], r['unit'])} | {_cell(r['radarlab'], r['unit'])} | "
-            f"{_cell(err, r['unit']) if err is not None else '–'} | "
+            f"{_error_cell(err, r['unit'])} | "
             f"{_cell(r['difference'], r['unit'])} | {r['unit']} | {r.get('verdict', '')} | "
             f"{r.get('reason', '') or ''} | {r['source']} |"
         )
