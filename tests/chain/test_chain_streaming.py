@@ -5,6 +5,7 @@ and gives the same file on a loopback dask cluster."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -118,6 +119,13 @@ sys.exit(rc)
 """
 
 
+def _clean_env() -> dict[str, str]:
+    """The child's environment: only what locates Python and radarlab (variables other tests
+    set, e.g. for dask or rerun, must not change what is measured)."""
+    keep = ("PATH", "HOME", "PYTHONPATH", "LANG", "TMPDIR", "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+    return {k: os.environ[k] for k in keep if k in os.environ}
+
+
 def _process_limited(capture: Path, out: Path) -> tuple[int, str]:
     """``radarlab process`` on ``capture`` in a child under a 600 MiB data limit: (max RSS in
     bytes, stderr)."""
@@ -136,13 +144,13 @@ def _process_limited(capture: Path, out: Path) -> tuple[int, str]:
         capture_output=True,
         text=True,
         timeout=900,
+        env=_clean_env(),
     )
     assert res.returncode == 0, res.stderr[-2000:]
     kib = int(res.stderr.rsplit("MAXRSS_KIB", 1)[1].split()[0])
     return kib * 1024, res.stderr
 
 
-@pytest.mark.slow
 def test_process_keeps_memory_flat_as_the_capture_grows_4x_to_2_gib(tmp_path):
     """0.5 GiB and 2 GiB captures both go through under a hard 600 MiB data limit (the old
     chain needed 0.9 GB + 0.23 GB per GB), and the max RSS does not grow with the capture."""
