@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from radarlab.sim.mitigation import TECHNIQUES
-from radarlab.sim.study import CONFIGS, simulate_batch
-from radarlab.sim.sweep import SweepSpec, expected_tasks, full_spec, quick_spec, run_sweep, task_keys
+from radarlab.sim.highway.mosarim import TECHNIQUES
+from radarlab.sim.highway.study import CONFIGS, simulate_batch
+from radarlab.sim.highway.sweep import SweepSpec, expected_tasks, full_spec, quick_spec, run_sweep, task_keys
 
 
 def serial_rate(spec: SweepSpec, n_tasks: int, seed: int = 1) -> tuple[float, int, float]:
@@ -181,8 +181,8 @@ def main() -> None:
 
 def measure_config(index: int) -> None:
     """One configuration's full study with full-size and with reduced dwells on 2 workers."""
-    from radarlab.sim.study import DwellSize
-    from radarlab.sim.sweep import assemble_dataset
+    from radarlab.sim.highway.study import DwellSize
+    from radarlab.sim.highway.sweep import assemble_dataset
 
     spec = full_spec(0, configs=(index,))
     reduced = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, size=DwellSize(32)))
@@ -208,7 +208,7 @@ def measure_config(index: int) -> None:
 def run_full(directory: Path) -> None:
     """The whole full study on 2 local workers: wall time (a resumed run counts only what it ran)
     and PD without mitigation by scenario and topology at penetration 0, 0.5 and 1."""
-    from radarlab.sim.sweep import assemble_dataset
+    from radarlab.sim.highway.sweep import assemble_dataset
 
     spec = full_spec(0)
     directory.mkdir(parents=True, exist_ok=True)

@@ -14,7 +14,11 @@ import numpy as np
 
 from radarlab.commands.common import emit_json, json_option
 from radarlab.errors import InputError
-from radarlab.sim.mitigation import TECHNIQUES
+from radarlab.sim.highway.mosarim import TECHNIQUES
+from radarlab.sim.highway.study import CONFIGS
+
+#: configurations of the paper's table (indices 0 .. N_CONFIGS - 1)
+N_CONFIGS = len(CONFIGS)
 
 __all__ = ["highway", "highway_misses", "parse_configs", "parse_penetrations", "parse_techniques"]
 
@@ -36,10 +40,10 @@ def parse_configs(text: str | None) -> tuple[int, ...] | None:
         raise InputError(
             f"--configs {text!r} is not a list of indices", fix="write e.g. --configs 0,3,9-11"
         ) from None
-    bad = [c for c in out if not 0 <= c <= 26]
+    bad = [c for c in out if not 0 <= c < len(CONFIGS)]
     if bad or not out:
         raise InputError(
-            f"--configs {text!r}: indices must lie in 0..26 (the paper's table)",
+            f"--configs {text!r}: indices must lie in 0..{len(CONFIGS) - 1} (the paper's table)",
             fix="write e.g. --configs 0-8 for the low-density scenario",
         )
     return tuple(dict.fromkeys(out))
@@ -47,7 +51,7 @@ def parse_configs(text: str | None) -> tuple[int, ...] | None:
 
 def parse_techniques(text: str | None) -> tuple[str, ...] | None:
     """Comma-separated technique names; None or "all" -> None (all five)."""
-    from radarlab.sim.mitigation import TECHNIQUES
+    from radarlab.sim.highway.mosarim import TECHNIQUES
 
     if text is None or text.strip().lower() == "all":
         return None
@@ -130,7 +134,7 @@ def highway(
     config, technique, penetration) and the five-panel figure OUT.png.
     """
     from radarlab.io import write_json, write_netcdf
-    from radarlab.sim.sweep import (
+    from radarlab.sim.highway.sweep import (
         assemble_dataset,
         cache_dir_for,
         expected_tasks,
@@ -184,7 +188,7 @@ def highway(
 
 
 @click.command("highway-misses")
-@click.argument("config", type=click.IntRange(0, 26))
+@click.argument("config", type=click.IntRange(0, N_CONFIGS - 1))
 @click.option(
     "--technique",
     type=click.Choice(TECHNIQUES),
@@ -214,8 +218,8 @@ def highway_misses(
     (index into the paper's table) with the interferer path that put the most power into the
     host's frame -- its mount, radar type, path (direct or wall), length and INR."""
     from radarlab.io import write_netcdf
-    from radarlab.sim.attribution import explain_misses
-    from radarlab.sim.sweep import full_spec, quick_spec
+    from radarlab.sim.highway.attribution import explain_misses
+    from radarlab.sim.highway.sweep import full_spec, quick_spec
 
     spec = (quick_spec if quick else full_spec)(seed, dwells=dwells)
     ds = explain_misses(config, technique, penetration, spec.settings)

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-from radarlab.sim.study import CONFIGS, MISS_FIELDS, StudySettings, simulate_batch
+from radarlab.sim.highway.study import CONFIGS, MISS_FIELDS, StudySettings, simulate_batch
 
 __all__ = ["explain_misses"]
 
@@ -34,7 +34,7 @@ def explain_misses(
 ) -> xr.Dataset:
     """The missed dwells of one (configuration, technique, penetration) over ``batches``
     (default: every batch of ``settings``), each with its dominant interferer path; the dwells
-    are exactly those :func:`radarlab.sim.study.simulate_batch` runs for the sweep."""
+    are exactly those :func:`radarlab.sim.highway.study.simulate_batch` runs for the sweep."""
     cfg = CONFIGS[config_index]
     rows: list[dict[str, object]] = []
     n_dwells = 0

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from radarlab.sim.geometry import Walls, segments_blocked
-from radarlab.sim.topology import TOPOLOGIES, mount_positions
+from radarlab.sim.highway.geometry import Walls, segments_blocked
+from radarlab.sim.highway.topology import TOPOLOGIES, mount_positions
 
 __all__ = [
     "CAR",

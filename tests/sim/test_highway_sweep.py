@@ -12,8 +12,8 @@ from click.testing import CliRunner
 
 from radarlab.cli import cli
 from radarlab.errors import InputError
-from radarlab.sim.study import CONFIGS, DwellSize, StudySettings, simulate_batch
-from radarlab.sim.sweep import SweepSpec, assemble_dataset, cache_dir_for, run_sweep, task_keys
+from radarlab.sim.highway.study import CONFIGS, DwellSize, StudySettings, simulate_batch
+from radarlab.sim.highway.sweep import SweepSpec, assemble_dataset, cache_dir_for, run_sweep, task_keys
 
 TINY = StudySettings(root_seed=11, dwells=3, replicates=2, batch_dwells=2, size=DwellSize(16))
 SPEC = SweepSpec(

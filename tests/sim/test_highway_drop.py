@@ -7,8 +7,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from radarlab.sim.highway import CAR, SCENARIOS, TRUCK, HighwayConfig, count_los, drop_traffic, los_vehicles
-from radarlab.sim.mitigation import (
+from radarlab.sim.highway.drop import (
+    CAR,
+    SCENARIOS,
+    TRUCK,
+    HighwayConfig,
+    count_los,
+    drop_traffic,
+    los_vehicles,
+)
+from radarlab.sim.highway.mosarim import (
     MitigationPlan,
     dither_offsets_s,
     polarization_factor,
@@ -17,7 +25,13 @@ from radarlab.sim.mitigation import (
     tf_resource,
     transform_radars,
 )
-from radarlab.sim.topology import MOUNTS, TOPOLOGIES, antenna_gain_db, draw_mount_waveforms, mount_positions
+from radarlab.sim.highway.topology import (
+    MOUNTS,
+    TOPOLOGIES,
+    antenna_gain_db,
+    draw_mount_waveforms,
+    mount_positions,
+)
 from radarlab.waveform import RADAR_A
 
 

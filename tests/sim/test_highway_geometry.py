@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radarlab.sim.geometry import (
+from radarlab.sim.highway.geometry import (
     PATH_DIRECT,
     PATH_LEFT_WALL,
     PATH_RIGHT_WALL,

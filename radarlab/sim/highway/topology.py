@@ -157,7 +157,7 @@ class RadarSet:
 
     ``kind`` is the index into ``TYPE_NAMES``; ``carrier_lo_hz``/``carrier_hi_hz`` the range
     the ramp start may take (where in it a radar's ramp starts is drawn once per drop,
-    :mod:`radarlab.sim.study`); ``eirp_dbm`` the type's EIRP.
+    :mod:`radarlab.sim.highway.study`); ``eirp_dbm`` the type's EIRP.
     """
 
     kind: np.ndarray

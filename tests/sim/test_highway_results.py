@@ -6,7 +6,7 @@ Two sweeps, shared by the tests: (a) no mitigation, all 27 configurations, penet
 interference, and so the difference between techniques, is largest).
 
 Two of the paper's density results are not reproduced by the model; the tests state what it
-shows instead, and :mod:`radarlab.sim.study` explains why (one-way interference from any radar
+shows instead, and :mod:`radarlab.sim.highway.study` explains why (one-way interference from any radar
 in line of sight is far above the CFAR margin, and blockage leaves a similar number of such
 radars at every density): the low density keeps PD above 95 % only up to half penetration, and
 the medium density is not worse than the high one -- blockage does cut what reaches the host in
@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radarlab.sim.mitigation import TECHNIQUES
-from radarlab.sim.sweep import assemble_dataset, quick_spec, run_sweep
+from radarlab.sim.highway.mosarim import TECHNIQUES
+from radarlab.sim.highway.sweep import assemble_dataset, quick_spec, run_sweep
 
 FULL_TOPOLOGY = (6, 7, 8, 15, 16, 17, 24, 25, 26)
 
@@ -69,7 +69,7 @@ def test_full_topology_falls_most_then_partial_then_front(baseline):
 def test_low_density_keeps_pd_above_95_percent_up_to_half_penetration(baseline):
     """The paper: low density keeps PD above 95 %. The model does up to half penetration;
     at full penetration it does not (about 0.88-0.91, like the other densities; see the
-    module docstring of :mod:`radarlab.sim.study`)."""
+    module docstring of :mod:`radarlab.sim.highway.study`)."""
     assert _mean(baseline, "none", 0.5, scenario="low") > 0.95
     assert _mean(baseline, "none", 0.5, scenario="low", topology="front") > 0.98
     assert _mean(baseline, "none", 1.0, scenario="low") < 0.95

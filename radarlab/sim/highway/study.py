@@ -3,13 +3,13 @@ size, and the simulation of one batch of dwells (what one dask task runs).
 
 One dwell (one host frame):
 
-1. the scene at the dwell's time (vehicles moved, :meth:`radarlab.sim.highway.Traffic.at_time`);
+1. the scene at the dwell's time (vehicles moved, :meth:`radarlab.sim.highway.drop.Traffic.at_time`);
 2. every radar fitted to an equipped vehicle, transformed by the technique
-   (:mod:`radarlab.sim.mitigation`), with this frame's ramp start;
+   (:mod:`radarlab.sim.highway.mosarim`), with this frame's ramp start;
 3. cheap exact pre-filters: the ramps must come within the host's IF support in RF, (for
    time-frequency coding) share the host's time slot, and an upper bound of the received power
    (peak gains, free space, no reflection loss) must reach ``min_power_dbm``;
-4. the survivors' direct and two wall paths (:func:`radarlab.sim.geometry.trace_paths`),
+4. the survivors' direct and two wall paths (:func:`radarlab.sim.highway.geometry.trace_paths`),
    blocked ones dropped; each remaining path is one
    :class:`radarlab.sim.interference.Interferer` with power
    ``EIRP * g_t(AoD) * G_r * g_r(AoA) * (lambda / 4 pi L)^2 * |R|^2 * polarisation factor``
@@ -75,7 +75,7 @@ Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick 
   full study's single drop per density (``reports/highway_full.md``) two high-density
   SRR-host configurations do, from 70 % penetration on -- the drop's nested penetration
   draws equip a near neighbour there, which then masks the target in most dwells.
-* What masks the target (:func:`radarlab.sim.attribution.explain_misses`, quick dwells,
+* What masks the target (:func:`radarlab.sim.highway.attribution.explain_misses`, quick dwells,
   penetration 1, no mitigation, all nine configurations of a density): the dominant path of
   a missed dwell is a direct path from a near neighbour, never a wall image. Median path
   length low 45 m (76 % within 50 m), medium 15 m (68 % within 20 m), high 7 m (92 % within
@@ -120,12 +120,9 @@ from radarlab.chain.cfar import ca_cfar
 from radarlab.chain.fft import scaled_window
 from radarlab.chain.pipeline import map_cell_correlation, range_doppler_block
 from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, undb
-from radarlab.sim.geometry import PATH_DIRECT, test_blockage, trace_paths
-from radarlab.sim.highway import SCENARIOS, HighwayConfig, Traffic, count_los, drop_traffic
-from radarlab.sim.host import Host
-from radarlab.sim.ifsim import compose_frame
-from radarlab.sim.interference import Interferer, synthesize_interference
-from radarlab.sim.mitigation import (
+from radarlab.sim.highway.drop import SCENARIOS, HighwayConfig, Traffic, count_los, drop_traffic
+from radarlab.sim.highway.geometry import PATH_DIRECT, test_blockage, trace_paths
+from radarlab.sim.highway.mosarim import (
     TECHNIQUES,
     MitigationPlan,
     check_technique,
@@ -139,8 +136,7 @@ from radarlab.sim.mitigation import (
     tf_resource,
     transform_radars,
 )
-from radarlab.sim.targets import PointTarget, target_power_w
-from radarlab.sim.topology import (
+from radarlab.sim.highway.topology import (
     ANTENNAS,
     HOST_MOUNT,
     MOUNTS,
@@ -151,6 +147,10 @@ from radarlab.sim.topology import (
     draw_mount_waveforms,
     mount_positions,
 )
+from radarlab.sim.host import Host
+from radarlab.sim.ifsim import compose_frame
+from radarlab.sim.interference import Interferer, synthesize_interference
+from radarlab.sim.targets import PointTarget, target_power_w
 from radarlab.waveform import RADAR_TYPES, Waveform, draw_radar
 
 __all__ = [
@@ -171,7 +171,7 @@ SCENARIO_SECONDS = 10.0
 #: "fixed": every radar's ramp start is drawn once per drop (a property of the radar, like its
 #: slope and PRI); "per_frame": redrawn every host frame (the earlier model, kept to compare)
 CARRIER_MODES = ("fixed", "per_frame")
-#: a missed dwell's record (:func:`radarlab.sim.attribution.explain_misses`) before its
+#: a missed dwell's record (:func:`radarlab.sim.highway.attribution.explain_misses`) before its
 #: dominant path is known -- what a noise miss (no interferer path) keeps
 _NO_MISS_SOURCE: dict[str, object] = dict(
     frame=-1,
@@ -188,7 +188,7 @@ _NO_MISS_SOURCE: dict[str, object] = dict(
 )
 #: the fields of a missed dwell's record
 MISS_FIELDS = tuple(_NO_MISS_SOURCE)
-#: names of the path kinds of :mod:`radarlab.sim.geometry` (PATH_DIRECT, PATH_LEFT_WALL, PATH_RIGHT_WALL)
+#: names of the path kinds of :mod:`radarlab.sim.highway.geometry` (PATH_DIRECT, _LEFT_WALL, _RIGHT_WALL)
 PATH_NAMES = ("direct", "left_wall", "right_wall")
 
 
@@ -463,7 +463,7 @@ def simulate_batch(
 
     ``attribute``: also return ``misses``, one record per missed dwell naming the interferer
     path that put the most power into the host's frame (see
-    :func:`radarlab.sim.attribution.explain_misses`); the
+    :func:`radarlab.sim.highway.attribution.explain_misses`); the
     detections are the same as without it."""
     check_technique(technique)
     if not 0.0 <= penetration <= 1.0:

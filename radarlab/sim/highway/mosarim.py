@@ -71,7 +71,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from radarlab.sim.topology import MOUNTS, RadarSet
+from radarlab.sim.highway.topology import MOUNTS, RadarSet
 from radarlab.waveform import Waveform
 
 __all__ = [

@@ -2,7 +2,7 @@
 the PD dataset.
 
 * One task = one batch of dwells of one (configuration, technique, penetration):
-  :func:`radarlab.sim.study.simulate_batch`. Its randomness comes from the root seed through
+  :func:`radarlab.sim.highway.study.simulate_batch`. Its randomness comes from the root seed through
   :class:`numpy.random.SeedSequence` spawn keys built from the task key (and, for what all
   techniques share, from the scenario and replicate), never from the worker or the order of
   execution: the same root seed gives the same PD on 1 or N workers.
@@ -33,8 +33,8 @@ import numpy as np
 import xarray as xr
 
 from radarlab.io import write_json
-from radarlab.sim.mitigation import TECHNIQUES, check_technique
-from radarlab.sim.study import CONFIGS, TARGETS, StudySettings, clean_snr_db, simulate_batch
+from radarlab.sim.highway.mosarim import TECHNIQUES, check_technique
+from radarlab.sim.highway.study import CONFIGS, TARGETS, StudySettings, clean_snr_db, simulate_batch
 
 __all__ = ["SweepSpec", "TaskKey", "assemble_dataset", "cache_dir_for", "run_sweep", "task_keys"]
 
@@ -328,7 +328,7 @@ def quick_spec(
     so a drop's PD is set by the few radars that sit near the host and share its band
     (per-drop PD of one configuration spans 0.25-1.0) -- the drop-to-drop spread dominates the
     within-drop binomial noise, and more drops estimate the mean PD better at the same cost."""
-    from radarlab.sim.study import DwellSize
+    from radarlab.sim.highway.study import DwellSize
 
     settings = StudySettings(
         root_seed=seed, dwells=dwells or 8, replicates=6, batch_dwells=8, size=DwellSize(32)

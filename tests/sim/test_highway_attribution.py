@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from radarlab.sim.attribution import explain_misses
-from radarlab.sim.study import simulate_batch
-from radarlab.sim.sweep import quick_spec
+from radarlab.sim.highway.attribution import explain_misses
+from radarlab.sim.highway.study import simulate_batch
+from radarlab.sim.highway.sweep import quick_spec
 
 QUICK = quick_spec(0).settings
 LOW_FULL_LRR = 8  # low density, full topology, LRR host
@@ -38,7 +38,7 @@ def test_misses_without_interferers_are_noise_misses():
 
 
 def test_the_targets_are_masked_by_near_neighbours():
-    """What :mod:`radarlab.sim.study` states about the model: missed dwells are caused by
+    """What :mod:`radarlab.sim.highway.study` states about the model: missed dwells are caused by
     radars within a few tens of metres, strong per sample, not by far ones."""
     ds = explain_misses(LOW_FULL_LRR, "none", 1.0, QUICK)
     assert np.median(ds["length_m"].values) < 60.0
@@ -71,7 +71,7 @@ def test_highway_misses_command(tmp_path):
 
 def test_the_command_offers_every_technique():
     from radarlab.commands.highway_cmd import highway_misses
-    from radarlab.sim.mitigation import TECHNIQUES
+    from radarlab.sim.highway.mosarim import TECHNIQUES
 
     (option,) = [p for p in highway_misses.params if p.name == "technique"]
     assert tuple(option.type.choices) == TECHNIQUES
