@@ -14,7 +14,7 @@ import numpy as np
 
 from radarlab.commands.common import emit_json, json_option
 from radarlab.errors import InputError
-from radarlab.sim.highway.mosarim import TECHNIQUES
+from radarlab.sim.highway.mosarim import FREQUENCY_PLANS, TECHNIQUES
 from radarlab.sim.highway.study import CONFIGS
 
 #: configurations of the paper's table (indices 0 .. N_CONFIGS - 1)
@@ -93,7 +93,9 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
 
 @click.command("highway")
 @click.option(
-    "--quick", is_flag=True, help="Reduced dwells (32 chirps), 6 drops x 8 dwells, penetration 0/0.5/1."
+    "--quick",
+    is_flag=True,
+    help="Reduced dwells (32 chirps), 24 drops x 8 dwells, penetration 0/0.5/1.",
 )
 @click.option(
     "--configs", default=None, help="Configuration indices of the paper's table, e.g. 0-8,17 (default all)."
@@ -109,6 +111,27 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
     help="Dwells per drop (default: quick 8, full every frame of the 10-s scenario).",
 )
 @click.option(
+    "--drops",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Independent 3GPP drops per density (default: quick 24, full 1 as in the paper).",
+)
+@click.option(
+    "--target-margin-db",
+    type=float,
+    default=None,
+    help="Clean SNR margin of the reference target over the CFAR threshold, dB, every host type "
+    "(default: the targets as built, about 6-8 dB; see docs/highway.md).",
+)
+@click.option(
+    "--frequency-plan",
+    type=click.Choice(FREQUENCY_PLANS),
+    default="mount",
+    show_default=True,
+    help="Band plan of predefined frequency: by mounting position (the paper), position class, "
+    "or direction of travel and class.",
+)
+@click.option(
     "--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: CPUs)."
 )
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler (tcp://host:port).")
@@ -121,6 +144,9 @@ def highway(
     techniques: str | None,
     penetration: str | None,
     dwells: int | None,
+    drops: int | None,
+    target_margin_db: float | None,
+    frequency_plan: str,
     workers: int | None,
     scheduler: str | None,
     seed: int,
@@ -131,9 +157,11 @@ def highway(
 
     Runs on dask.distributed (a local cluster of processes, or --scheduler ADDR), keeps every
     finished task in OUT.cache/ so an interrupted run resumes, writes OUT.nc (pd with dims
-    config, technique, penetration) and the five-panel figure OUT.png.
+    config, technique, penetration, with pd_se over drops and pd_drop per drop), the five-panel
+    figure OUT.png and the summary figure OUT_summary.png.
     """
     from radarlab.io import write_json, write_netcdf
+    from radarlab.sim.highway.mosarim import MitigationPlan
     from radarlab.sim.highway.sweep import (
         assemble_dataset,
         cache_dir_for,
@@ -142,7 +170,7 @@ def highway(
         quick_spec,
         run_sweep,
     )
-    from radarlab.viz.highway_figure import pd_summary, save_highway_figure
+    from radarlab.viz.highway_figure import pd_summary, save_highway_figure, save_summary_figure
 
     if output.suffix.lower() != ".nc":
         raise InputError(f"output {output} must end in .nc", path=output, fix="write e.g. -o highway.nc")
@@ -153,6 +181,9 @@ def highway(
         techniques=parse_techniques(techniques),
         penetrations=parse_penetrations(penetration),
         dwells=dwells,
+        drops=drops,
+        target_margin_db=target_margin_db,
+        plan=MitigationPlan(frequency_plan=frequency_plan),
     )
     cache = cache_dir_for(output)
     started = time.perf_counter()
@@ -161,13 +192,16 @@ def highway(
     ds.attrs["command"] = "radarlab highway" + (" --quick" if quick else "")
     write_netcdf(ds, output)
     figure = save_highway_figure(ds, output.with_suffix(".png"))
+    compact = save_summary_figure(ds, output.with_name(output.stem + "_summary.png"))
     summary = {
         "output": str(output),
         "figure": str(figure),
+        "summary_figure": str(compact),
         "tasks": expected_tasks(spec),
         "wall_time_s": round(time.perf_counter() - started, 2),
         "seed": seed,
         "quick": quick,
+        "drops": spec.settings.drops,
         "los_count": {
             str(s): [int(v) for v in ds["los_count"].values[list(ds["scenario"].values).index(s)]]
             for s in dict.fromkeys(ds["scenario"].values.tolist())
@@ -179,12 +213,22 @@ def highway(
         emit_json(summary)
     else:
         click.echo(
-            f"wrote {output} and {figure} ({summary['tasks']} tasks, {summary['wall_time_s']} s)", err=True
+            f"wrote {output}, {figure} and {compact} ({summary['tasks']} tasks, {summary['wall_time_s']} s)",
+            err=True,
         )
-        for tech, value in summary["pd_by_technique"].items():
-            click.echo(
-                f"  PD at {100 * summary['penetration']:.0f} % penetration, {tech}: {100 * value:.1f} %"
-            )
+        top = 100 * summary["penetration"]
+        n = spec.settings.drops
+        click.echo(f"PD at {top:.0f} % penetration, mean over configurations ± drop-level SE ({n} drops):")
+        for tech, est in summary["pd_by_technique"].items():
+            click.echo(f"  {tech:24s} {_pct(est)}")
+        for key, label in (("pd_none_by_scenario", "density"), ("pd_none_by_topology", "topology")):
+            for name, est in summary.get(key, {}).items():
+                click.echo(f"  no mitigation, {label} {name:8s} {_pct(est)}")
+
+
+def _pct(est: dict[str, float]) -> str:
+    se = est["se"]
+    return f"{100 * est['mean']:5.1f} %" + ("" if se != se else f" ± {100 * se:.1f}")
 
 
 @click.command("highway-misses")
@@ -199,7 +243,8 @@ def highway(
 @click.option(
     "--penetration", type=click.FloatRange(0.0, 1.0), default=1.0, show_default=True, help="Penetration rate."
 )
-@click.option("--quick", is_flag=True, help="The --quick study's dwells (reduced, 6 drops x 8 dwells).")
+@click.option("--quick", is_flag=True, help="The --quick study's dwells (reduced, 24 drops x 8 dwells).")
+@click.option("--drops", type=click.IntRange(min=1), default=None, help="Drops per density.")
 @click.option("--dwells", type=click.IntRange(min=1), default=None, help="Dwells per drop.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None, help="OUT.nc")
@@ -209,6 +254,7 @@ def highway_misses(
     technique: str,
     penetration: float,
     quick: bool,
+    drops: int | None,
     dwells: int | None,
     seed: int,
     output: Path | None,
@@ -221,7 +267,7 @@ def highway_misses(
     from radarlab.sim.highway.attribution import explain_misses
     from radarlab.sim.highway.sweep import full_spec, quick_spec
 
-    spec = (quick_spec if quick else full_spec)(seed, dwells=dwells)
+    spec = (quick_spec if quick else full_spec)(seed, dwells=dwells, drops=drops)
     ds = explain_misses(config, technique, penetration, spec.settings)
     if output is not None:
         if output.suffix.lower() != ".nc":
@@ -255,11 +301,11 @@ def highway_misses(
     )
     for row in ds.to_dataframe().itertuples():
         if not row.mount:
-            click.echo(f"  drop {row.replicate} frame {row.frame:4d}: no interferer (a noise miss)")
+            click.echo(f"  drop {row.drop} frame {row.frame:4d}: no interferer (a noise miss)")
             continue
         side = "same direction" if row.same_direction else "oncoming"
         click.echo(
-            f"  drop {row.replicate} frame {row.frame:4d}: {row.mount} ({row.radar_type}, {side}) "
+            f"  drop {row.drop} frame {row.frame:4d}: {row.mount} ({row.radar_type}, {side}) "
             f"{row.path} path {row.length_m:6.1f} m, INR {row.inr_db:5.1f} dB of {row.total_inr_db:5.1f} dB "
             f"from {row.n_paths} paths"
         )

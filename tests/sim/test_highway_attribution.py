@@ -8,7 +8,7 @@ from radarlab.sim.highway.attribution import explain_misses
 from radarlab.sim.highway.study import simulate_batch
 from radarlab.sim.highway.sweep import quick_spec
 
-QUICK = quick_spec(0).settings
+QUICK = quick_spec(0, drops=6).settings
 LOW_FULL_LRR = 8  # low density, full topology, LRR host
 
 
@@ -54,14 +54,16 @@ def test_highway_misses_command(tmp_path):
     from radarlab.cli import cli
 
     out = tmp_path / "misses.nc"
-    res = CliRunner().invoke(cli, ["highway-misses", "8", "--quick", "-o", str(out), "--json"])
+    res = CliRunner().invoke(
+        cli, ["highway-misses", "8", "--quick", "--drops", "6", "-o", str(out), "--json"]
+    )
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)
     assert summary["n_dwells"] == 48 and summary["n_missed"] == len(summary["misses"]) > 0
     assert sum(summary["by_mount"].values()) + summary["noise_misses"] == summary["n_missed"]
     with xr.open_dataset(out) as ds:
         assert ds.sizes["miss"] == summary["n_missed"] and ds["length_m"].attrs["units"] == "m"
-    text = CliRunner().invoke(cli, ["highway-misses", "8", "--quick"])
+    text = CliRunner().invoke(cli, ["highway-misses", "8", "--quick", "--drops", "6"])
     assert text.exit_code == 0 and "of 48 dwells missed" in text.output and "direct path" in text.output
     bad = CliRunner().invoke(cli, ["highway-misses", "27", "--quick"])
     assert bad.exit_code != 0 and "27" in bad.output

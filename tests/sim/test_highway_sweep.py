@@ -12,10 +12,10 @@ from click.testing import CliRunner
 
 from radarlab.cli import cli
 from radarlab.errors import InputError
-from radarlab.sim.highway.study import CONFIGS, DwellSize, StudySettings, simulate_batch
+from radarlab.sim.highway.study import CONFIGS, DwellSize, StudySettings, simulate_batch, simulate_dwells
 from radarlab.sim.highway.sweep import SweepSpec, assemble_dataset, cache_dir_for, run_sweep, task_keys
 
-TINY = StudySettings(root_seed=11, dwells=3, replicates=2, batch_dwells=2, size=DwellSize(16))
+TINY = StudySettings(root_seed=11, dwells=3, drops=2, batch_dwells=2, size=DwellSize(16))
 SPEC = SweepSpec(
     configs=(6, 17), techniques=("none", "time_dithering"), penetrations=(0.0, 1.0), settings=TINY
 )
@@ -41,7 +41,7 @@ def test_a_task_is_a_pure_function_of_its_key():
     a = simulate_batch(17, "none", 1.0, 1, TINY)
     b = simulate_batch(17, "none", 1.0, 1, TINY)
     assert a == b
-    assert a["n_dwells"] == 1 and a["replicate"] == 0  # 3 dwells in batches of 2: batch 1 holds one
+    assert a["n_dwells"] == 1 and a["drop"] == 0  # 3 dwells in batches of 2: batch 1 holds one
     c = simulate_batch(17, "none", 1.0, 1, replace(TINY, root_seed=12))
     assert c["rises"] != a["rises"]
 
@@ -54,11 +54,26 @@ def test_same_seed_same_pd_on_one_and_two_workers(tmp_path):
     assert ds1["n_dwells"].sum() == 2 * 2 * 2 * 2 * 3
 
 
+def test_one_rate_alone_gives_what_it_gives_among_others():
+    """Penetrations share a task (nested fitting draws, common noise): a rate run alone has the
+    same detections as in the multi-rate task, and a lower rate never has more paths."""
+    rates = (0.0, 0.3, 0.7, 1.0)
+    for config, technique in ((17, "none"), (24, "predefined_polarization"), (8, "time_dithering")):
+        together = simulate_dwells(config, technique, rates, 0, TINY)
+        for p, rec in zip(rates, together):
+            alone = simulate_batch(config, technique, p, 0, TINY)
+            assert alone["hits"] == rec["hits"]
+            np.testing.assert_allclose(alone["rises"], rec["rises"], rtol=1e-5)
+            assert alone["mean_interferers"] == rec["mean_interferers"]
+        paths = [r["mean_interferers"] for r in together]
+        assert paths == sorted(paths) and paths[0] == 0.0
+
+
 def test_interrupted_run_resumes_from_the_cache(tmp_path):
     cache = tmp_path / "run.cache"
     first = run_sweep(SPEC, cache, workers=1, processes=False, local_directory=tmp_path / "d")
     files = sorted(cache.glob("*.json"))
-    assert len(files) == len(task_keys(SPEC)) == 2 * 2 * 2 * 4
+    assert len(files) == len(task_keys(SPEC)) == 2 * 2 * 4  # configs x techniques x batches
     # "interrupt": lose two finished tasks, corrupt a third; the rerun recomputes only those
     files[0].unlink()
     files[1].unlink()
@@ -73,7 +88,7 @@ def test_interrupted_run_resumes_from_the_cache(tmp_path):
     again = run_sweep(
         SPEC, cache, workers=1, processes=False, progress=progress, local_directory=tmp_path / "d"
     )
-    assert seen == [(32, 29)]
+    assert seen == [(16, 13)]
     assert {p.name: p.stat().st_mtime_ns for p in files[3:]} == kept
     assert again == first
     # other settings do not reuse these results
@@ -83,20 +98,24 @@ def test_interrupted_run_resumes_from_the_cache(tmp_path):
 
 def test_dataset_layout():
     results = {
-        k: simulate_batch(k.config, k.technique, k.penetration, k.batch, TINY) for k in task_keys(SPEC)
+        k: simulate_dwells(k.config, k.technique, SPEC.penetrations, k.batch, TINY) for k in task_keys(SPEC)
     }
-    for r in results.values():
-        r["rise_sum"] = float(np.sum(r.pop("rises")))
-        r.pop("hits")
+    for records in results.values():
+        for r in records:
+            r["rise_sum"] = float(np.sum(r.pop("rises")))
+            r.pop("hits")
     ds = assemble_dataset(SPEC, results)
-    assert ds["pd"].dims == ("config", "technique", "penetration")
-    assert ds["pd_replicate"].dims == ("config", "technique", "penetration", "replicate")
+    assert ds["pd"].dims == ds["pd_se"].dims == ("config", "technique", "penetration")
+    assert ds["pd_drop"].dims == ("config", "technique", "penetration", "drop")
+    # pd is the mean over drops and pd_se its standard error over the two drops
+    np.testing.assert_allclose(ds["pd"], ds["pd_drop"].mean("drop"))
+    np.testing.assert_allclose(ds["pd_se"], ds["pd_drop"].std("drop", ddof=1) / np.sqrt(2))
     assert ds["technique"].values.tolist() == ["none", "time_dithering"]
     assert ds["penetration"].values.tolist() == [0.0, 1.0]
     assert ds["scenario"].values.tolist() == ["low", "medium"]
     assert ds["topology"].values.tolist() == ["full", "full"]
     assert ds["host_radar"].values.tolist() == ["SBZA", "LRR"]
-    assert ds["los_count"].dims == ("config", "replicate")
+    assert ds["los_count"].dims == ds["target_margin_db"].dims == ("config", "drop")
     assert np.all((ds["pd"] >= 0) & (ds["pd"] <= 1))
     # no interferer at penetration 0
     assert float(ds["interferer_paths"].sel(penetration=0.0).max()) == 0.0
@@ -126,6 +145,8 @@ def test_highway_command(tmp_path):
         "0,1",
         "--dwells",
         "2",
+        "--drops",
+        "4",
         "--workers",
         "1",
         "--seed",
@@ -137,10 +158,12 @@ def test_highway_command(tmp_path):
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary["tasks"] == 1 * 2 * 2 * 6  # --quick: 6 drops of one task each
+    assert summary["tasks"] == 1 * 2 * 4  # --quick --drops 4: four drops of one task each
     assert out.exists() and out.with_suffix(".png").exists()
+    assert (tmp_path / "hw_summary.png").exists()
+    assert set(summary["pd_by_technique"]["none"]) == {"mean", "se", "n_drops"}
     with xr.open_dataset(out, engine="h5netcdf") as ds:
-        assert ds["pd"].shape == (1, 2, 2)
+        assert ds["pd"].shape == (1, 2, 2) and ds.sizes["drop"] == 4
         assert ds.attrs["root_seed"] == 3
     bad = CliRunner().invoke(cli, ["highway", "--configs", "30", "-o", str(out)])
     assert isinstance(bad.exception, InputError) and "0..26" in str(bad.exception)

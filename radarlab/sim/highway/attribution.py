@@ -1,7 +1,7 @@
 """Which interferer masked the reference target: for every missed dwell of one highway
 configuration, the interferer path that put the most energy into the host's frame.
 
-A record per missed dwell (dimension ``miss``): the drop (``replicate``) and host ``frame``,
+A record per missed dwell (dimension ``miss``): the ``drop`` and host ``frame``,
 the path's source (``mount`` name, ``radar_type``, ``same_direction`` as the host), the
 ``path`` (direct, left_wall, right_wall), its length ``length_m`` and the source vehicle's
 position ``x_m``, ``y_m`` in the host frame at that dwell (m), the path's interference-to-noise
@@ -41,10 +41,10 @@ def explain_misses(
     for batch in range(settings.n_batches) if batches is None else batches:
         result = simulate_batch(config_index, technique, penetration, int(batch), settings, attribute=True)
         n_dwells += int(result["n_dwells"])
-        rows += [dict(record, replicate=result["replicate"]) for record in result["misses"]]
+        rows += [dict(record, drop=result["drop"]) for record in result["misses"]]
     data = {
         name: ("miss", np.array([r[name] for r in rows]) if rows else np.empty(0))
-        for name in ("replicate", *MISS_FIELDS)
+        for name in ("drop", *MISS_FIELDS)
     }
     ds = xr.Dataset(data)
     for name, unit in _UNITS.items():

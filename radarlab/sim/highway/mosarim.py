@@ -11,23 +11,19 @@ below changes.
     clocks (random phase, clock drift), every radar vertically polarised.
 
 ``predefined_frequency`` (MOSARIM: frequency bands by mounting position)
-    77-81 GHz is split into one sub-band per mounting position (``frequency_plan = "mount"``,
-    default: 7 bands of 571 MHz -- front LRR, front SRR, rear SRR and the four corners each
-    their own) or per position class (``"class"``: front centre, front corners, rear centre,
-    rear corners, 1 GHz each). Every radar, the host included, keeps its ramp start at the
-    same relative place inside its sub-band as it has in 77-81 GHz without mitigation. A
-    sweep wider than the sub-band is shortened to fit (same
-    slope, shorter ramp): that is the bandwidth cost -- the host's range resolution coarsens
-    by the bandwidth ratio and its echo energy (samples per chirp) falls by the same ratio, an
-    SNR cost of 10 log10(ratio) dB. With 571 MHz bands every SBZA (700-975 MHz sweeps) and the
-    widest SRRs pay it. Neighbouring sub-bands are ``subband_guard_hz`` (50 MHz) apart:
-    without a gap of at least the receivers' IF bandwidth (25 MHz complex IF here) a ramp
-    ending at the top of one band beats inside the IF band of a radar starting at the bottom
-    of the next (seen in the study: with contiguous bands the only interferers that still
-    reached an SBZA host under time-frequency coding were the neighbouring band's SBZAs,
-    whose shortened ramps end exactly where the host's begins). A second price is physical:
-    radars of one position now share a seventh of the band, so when they meet they collide
-    more often.
+    77-81 GHz is split into sub-bands by ``frequency_plan`` (:data:`FREQUENCY_PLANS`):
+    ``"mount"`` (default, the paper's "bands based on radar placement": 7 bands of 571 MHz,
+    front LRR, front SRR, rear SRR and the four corners each their own), ``"class"`` (front
+    centre, front corners, rear centre, rear corners, 1 GHz each) or ``"direction"`` (the
+    class bands once per direction of travel, 8 bands of 500 MHz, so oncoming front radars,
+    which face each other, never share a band). Every radar, the host included, keeps its
+    ramp start at the same relative place inside its sub-band as it has in 77-81 GHz without
+    mitigation. A sweep wider than the sub-band is shortened to fit (same slope, shorter
+    ramp): the bandwidth cost -- range resolution coarsens and the echo energy (samples per
+    chirp) falls by the bandwidth ratio, an SNR cost of 10 log10(ratio) dB. Neighbouring
+    sub-bands are ``subband_guard_hz`` (50 MHz) apart, at least the receivers' 25 MHz complex
+    IF bandwidth, so a ramp ending at the top of one band does not beat inside the IF band of
+    a radar starting at the bottom of the next.
 
 ``predefined_polarization``
     Forward-facing radars transmit and receive vertical, backward-facing ones horizontal
@@ -76,6 +72,7 @@ from radarlab.waveform import Waveform
 
 __all__ = [
     "FREQUENCY_CLASSES",
+    "FREQUENCY_PLANS",
     "TECHNIQUES",
     "MitigationPlan",
     "check_technique",
@@ -100,6 +97,11 @@ TECHNIQUES = (
 #: position classes in sub-band order (predefined frequency, time-frequency coding)
 FREQUENCY_CLASSES = ("front", "front_corner", "rear", "rear_corner")
 BAND_HZ = (77e9, 81e9)
+#: predefined-frequency band plans: "mount" one band per mounting position (7, the paper's
+#: "bands based on radar placement"); "class" one per position class (4); "direction" one per
+#: (direction of travel, position class) (8), so radars that face each other across the
+#: carriageways never share a band
+FREQUENCY_PLANS = ("mount", "class", "direction")
 POL_V, POL_H = 0, 1
 
 
@@ -115,7 +117,7 @@ class MitigationPlan:
     """Parameters of the techniques (see the module docstring)."""
 
     frequency_subbands: int = len(FREQUENCY_CLASSES)
-    frequency_plan: str = "mount"  # or "class": one sub-band per position class (4)
+    frequency_plan: str = "mount"  # or "class" (4 bands) or "direction" (8 bands); see FREQUENCY_PLANS
     polarization_isolation_db: float = 15.0
     reflected_isolation_db: float = 5.0
     offaxis_isolation_db: float = 5.0
@@ -131,8 +133,10 @@ class MitigationPlan:
             raise ValueError(
                 f"frequency_subbands must be >= {len(FREQUENCY_CLASSES)} (one per position class)"
             )
-        if self.frequency_plan not in ("class", "mount"):
-            raise ValueError(f"frequency_plan must be 'class' or 'mount', got {self.frequency_plan!r}")
+        if self.frequency_plan not in FREQUENCY_PLANS:
+            raise ValueError(
+                f"frequency_plan must be one of {', '.join(FREQUENCY_PLANS)}, got {self.frequency_plan!r}"
+            )
         if not 0.0 <= self.dither_fraction <= 1.0:
             raise ValueError(f"dither_fraction must lie in [0, 1], got {self.dither_fraction}")
         if self.tf_time_slots < 1 or self.tf_subbands < 1:
@@ -156,13 +160,22 @@ def class_index(mount_ids: np.ndarray) -> np.ndarray:
     return table[np.asarray(mount_ids, dtype=int)]
 
 
-def frequency_band(mount_ids: np.ndarray, plan: MitigationPlan) -> tuple[np.ndarray, np.ndarray]:
-    """Predefined-frequency sub-band edges (lo, hi), Hz, of each mount: by position class
-    (``plan.frequency_plan == "class"``, ``frequency_subbands`` bands) or one band per
-    mounting position (``"mount"``, 7 bands of 571 MHz)."""
+def frequency_band(
+    mount_ids: np.ndarray, plan: MitigationPlan, heading: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Predefined-frequency sub-band edges (lo, hi), Hz, of each mount: one band per mounting
+    position (``plan.frequency_plan == "mount"``, 7 bands of 571 MHz), by position class
+    (``"class"``, ``frequency_subbands`` bands), or by direction of travel and position class
+    (``"direction"``, 8 bands of 500 MHz: the +x carriageway (``heading`` +1) the lower 2 GHz,
+    the -x one the upper; ``heading`` None counts as +1)."""
+    mids = np.asarray(mount_ids, dtype=int)
     if plan.frequency_plan == "mount":
-        return subband_hz(np.asarray(mount_ids, dtype=int), len(MOUNTS), plan.subband_guard_hz)
-    return subband_hz(class_index(mount_ids), plan.frequency_subbands, plan.subband_guard_hz)
+        return subband_hz(mids, len(MOUNTS), plan.subband_guard_hz)
+    if plan.frequency_plan == "direction":
+        back = np.zeros(mids.shape, dtype=int) if heading is None else (np.asarray(heading) < 0).astype(int)
+        n_cls = len(FREQUENCY_CLASSES)
+        return subband_hz(back * n_cls + class_index(mids), 2 * n_cls, plan.subband_guard_hz)
+    return subband_hz(class_index(mids), plan.frequency_subbands, plan.subband_guard_hz)
 
 
 def subband_hz(index: np.ndarray, n_subbands: int, guard_hz: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -194,9 +207,15 @@ def fit_sweep(
 
 
 def transform_radars(
-    technique: str, radars: RadarSet, mount_ids: np.ndarray, lane: np.ndarray, plan: MitigationPlan
+    technique: str,
+    radars: RadarSet,
+    mount_ids: np.ndarray,
+    lane: np.ndarray,
+    plan: MitigationPlan,
+    heading: np.ndarray | None = None,
 ) -> tuple[RadarSet, dict[str, np.ndarray]]:
-    """Apply ``technique`` to the radars' waveforms and timing.
+    """Apply ``technique`` to the radars' waveforms and timing (``heading``: +1 / -1 per
+    radar's vehicle, used by the ``"direction"`` band plan).
 
     Returns the transformed :class:`RadarSet` (carrier band, ramp length, chirps and frame rate
     as the technique sets them) and timing fields: ``synchronized`` (bool: frame starts fixed
@@ -206,7 +225,7 @@ def transform_radars(
     n = len(radars)
     timing = {"synchronized": np.zeros(n, dtype=bool), "slot": np.full(n, -1)}
     if technique == "predefined_frequency":
-        lo, hi = frequency_band(mount_ids, plan)
+        lo, hi = frequency_band(mount_ids, plan, heading)
         tc = fit_sweep(radars.slope_hz_per_s, radars.chirp_duration_s, hi - lo)
         return radars.replace(carrier_lo_hz=lo, carrier_hi_hz=hi, chirp_duration_s=tc), timing
     if technique == "time_frequency_coding":

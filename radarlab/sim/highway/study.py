@@ -1,122 +1,38 @@
 """The highway PD study: its 27 configurations, the host and its reference target, the dwell
-size, and the simulation of one batch of dwells (what one dask task runs).
+size, and the simulation of one task (the dwells of one batch of one drop for one
+configuration and technique, at every penetration rate of the sweep).
 
-One dwell (one host frame):
+One dwell (one host frame), in order: the scene at the dwell's time
+(:meth:`radarlab.sim.highway.drop.Traffic.at_time`); every radar of every equipped vehicle
+transformed by the technique (:mod:`radarlab.sim.highway.mosarim`); exact pre-filters (RF
+overlap with the host's IF support, the time slot, an upper bound of the received power
+against ``min_power_dbm``); the surviving direct and wall paths
+(:func:`radarlab.sim.highway.geometry.trace_paths`), blocked ones dropped; IF synthesis
+(target + interference + thermal noise); Hann windows, range-Doppler FFT and 2-D CA-CFAR; the
+dwell is a detection when the CFAR fires on the target's zero-Doppler cell or a range
+neighbour. The model, its parameters and the measured findings: ``docs/highway.md``.
 
-1. the scene at the dwell's time (vehicles moved, :meth:`radarlab.sim.highway.drop.Traffic.at_time`);
-2. every radar fitted to an equipped vehicle, transformed by the technique
-   (:mod:`radarlab.sim.highway.mosarim`), with this frame's ramp start;
-3. cheap exact pre-filters: the ramps must come within the host's IF support in RF, (for
-   time-frequency coding) share the host's time slot, and an upper bound of the received power
-   (peak gains, free space, no reflection loss) must reach ``min_power_dbm``;
-4. the survivors' direct and two wall paths (:func:`radarlab.sim.highway.geometry.trace_paths`),
-   blocked ones dropped; each remaining path is one
-   :class:`radarlab.sim.interference.Interferer` with power
-   ``EIRP * g_t(AoD) * G_r * g_r(AoA) * (lambda / 4 pi L)^2 * |R|^2 * polarisation factor``
-   and delay ``L / c``;
-5. IF synthesis by the simulator (:func:`radarlab.sim.interference.synthesize_interference`,
-   :func:`radarlab.sim.ifsim.compose_frame`: target + interference + thermal noise);
-6. the chain: Hann windows, range and Doppler FFT (:func:`radarlab.chain.pipeline.range_doppler_block`),
-   2-D CA-CFAR (:func:`radarlab.chain.cfar.ca_cfar`, threshold for the windows' correlated
-   cells, as in the chain); the dwell is a detection when the CFAR
-   fires on the target's zero-Doppler cell or a range neighbour.
+Penetrations share a task: the fitting draws are nested (a vehicle equipped at rate p is
+equipped at every rate above p), so the interferer paths of a lower rate are a subset of those
+at the task's highest rate. A task traces the paths once at the highest rate, synthesises each
+path once, and sums the subsets in order of rate onto one clean frame (target + noise, drawn
+once per dwell: common random numbers across rates). A rate with the same paths as the one
+below it reuses its detection.
 
-Host: the radar under test, drawn with :func:`radarlab.waveform.draw_radar` from its type's
-ranges (one RX; EIRP from the table: P_t + 10 log10 #elements plus the gain), noise figure
-``noise_figure_db`` (14 dB), ideal complex IF band [0, f_s). Reference target: a static point
-reflector on boresight at ``TARGETS[type]`` (range, RCS), which gives a clean post-processing
-SNR of 16-18 dB for every type (LRR: 4 dBsm at 150 m; SRR, SBZA: -6 dBsm at 60 m;
-:func:`clean_snr_db` reports it).
-
-Reduced dwell (``DwellSize.chirps``): the host keeps every D-th chirp of its frame
-(D = n_chirps // chirps, PRI x D, same frame span, same fast time: every chirp kept is one of
-the full frame's chirps with exactly its timing, samples and interference) and its transmit
-power is raised by 10 log10(n_full / n_kept), so the target's post-Doppler-FFT SNR equals the
-full dwell's. Interference and noise are noise-like in the range-Doppler map: their mean
-power per cell is the mean over the kept chirps of the same per-chirp powers, unchanged in
-expectation, and the CFAR's training-cell count is the same. So the per-dwell margin of the
-target over the CFAR threshold -- what decides PD -- has the full dwell's distribution for
-noise-like interference. What it cannot keep is chirp-to-chirp *coherent* interference: a
-Doppler line integrates over n chirps like the target does, so in the reduced dwell it sits
-up to 10 log10(D) dB lower relative to the (compensated) target. Measured with
-``benchmarks/bench_highway.py --measure-config`` on the same drop and frames (55 cells each):
-configuration 17 (medium/full/LRR host) reduced - full PD mean +0.003, mean |.| 0.005, max
-0.034; configuration 24 (high/full/SBZA host, SBZA-on-SBZA interference with similar slopes
-and PRIs is the most coherent) mean +0.057, max 0.154 -- the reduced dwell is optimistic there.
-
-Carriers: every radar's ramp start is drawn once per drop (``StudySettings.carriers =
-"fixed"``), like every other parameter of the paper's waveform table; ``"per_frame"`` redraws
-it every host frame (the earlier model; in effect frequency hopping, itself a mitigation).
-Both give the same mean PD (12 drops x 8 dwells, root seed 0, no mitigation, penetration 1:
-0.880 fixed, 0.876 per frame); with fixed carriers a radar that shares the host's band and
-sits near it stays there for the whole 10 s, so PD varies more from drop to drop.
-
-Why PD is flatter than the paper's (measured with :func:`simulate_batch`, quick dwells):
-
-* Interference that arrives is a kill, whatever the density. One-way interference from a radar
-  in line of sight with either antenna's main lobe on the path is 20-60 dB above the noise per
-  IF sample out to a few hundred metres, while the clean target clears the CA-CFAR threshold
-  by only ~8 dB (LRR host; ~6 dB SBZA). Binned by the strongest path's per-sample INR, dwells
-  below 20 dB were never missed (>300 dwells); above, 16-30 % were. A 10 dB stronger target
-  lifts every PD (0.96 at full penetration) but leaves the densities as flat as before.
-* So PD is the chance that none of the strong radars overlaps the host in RF *and* time.
-  Per radar and dwell that is small: with carriers uniform over 77-81 GHz, a pair's ramps come
-  within the host's IF band with probability about (S_host + S_int) / 4 GHz = 0.1-0.3, and
-  the frames (15-30 % transmit duty at 25-30 FPS, by the paper's own table) overlap in about a
-  third of the dwells -- the 16-30 % above. Time dithering cannot change that, which is why it
-  gives little.
-* Blockage equalises the densities. The count of vehicles in line of sight is about the same
-  (~32 / 29 / 21); the high density cuts the interferer paths per dwell (penetration 1, all
-  configurations: low 16, medium 8.5, high 3.8) but the radars it leaves are the nearest
-  ones, each still a kill. PD at full penetration, no mitigation, 6 drops: low 0.88, medium
-  0.91, high 0.84 (root seed 0). The paper's "low density
-  above 95 %" holds here up to half penetration (0.95-0.97) only, and its "medium worse than
-  high" is not reproduced. Averaged over 6 drops PD never falls near the paper's 20 %; in the
-  full study's single drop per density (``reports/highway_full.md``) two high-density
-  SRR-host configurations do, from 70 % penetration on -- the drop's nested penetration
-  draws equip a near neighbour there, which then masks the target in most dwells.
-* What masks the target (:func:`radarlab.sim.highway.attribution.explain_misses`, quick dwells,
-  penetration 1, no mitigation, all nine configurations of a density): the dominant path of
-  a missed dwell is a direct path from a near neighbour, never a wall image. Median path
-  length low 45 m (76 % within 50 m), medium 15 m (68 % within 20 m), high 7 m (92 % within
-  20 m, all from the host's own carriageway). Such a neighbour exists at every density --
-  the 3GPP gaps are exponential, so even the low density puts a vehicle within 20 m of the
-  host in some drops -- while the far radars that blockage hides in dense traffic mask
-  nothing. That is why blockage does not make the high density better than the medium one.
-* Parameters the paper does not state move the level, not the ordering (quick dwells, no
-  mitigation, mean PD at penetration 1 for low / medium / high, measured with the textbook
-  CFAR factor, before the window correction that lowers PD by about 0.005): as built
-  0.88 / 0.91 / 0.85;
-  reference target 6 dB weaker 0.49 / 0.62 / 0.54, 3 dB weaker 0.78 / 0.85 / 0.75, 6 dB
-  stronger 0.94 / 0.97 / 0.91; antenna floor 35 or 45 dB instead of 25 dB unchanged (the
-  masking paths are main-lobe paths); trucks 30 % 0.89 / 0.89 / 0.82, none 0.88 / 0.85 /
-  0.74; carriers redrawn every frame (``carriers="per_frame"``) 0.92 / 0.85 / 0.87 -- medium
-  below high, but by 0.02, about one binomial standard error of these 432 dwells per
-  density, so not a robust reproduction. No setting gives "low above 95 %".
-* The drop matters more than the density: same-direction vehicles keep their places, and the
-  per-drop PD of one configuration spans 0.25-1.0 (typical drops are clean, a few are hit in
-  most dwells). The paper simulates one drop per density, so its density ordering may well
-  lie within this spread; the quick study averages 6 drops.
-
-Randomness (all from one root seed, :class:`numpy.random.SeedSequence` spawn keys):
-``(0, scenario, replicate)`` the drop, the fitting numbers and every mount's waveform and
-clock; ``(1, scenario, host type, replicate)`` the host; ``(2, scenario, replicate, frame)``
-the frame's ramp starts; ``(3, config, technique, penetration ppm, batch)`` the task's own
-noise and dither. The first three are common to all techniques, penetrations and topologies
-(common random numbers: differences between techniques are not drop-to-drop noise); the
-fourth is the task's seed.
+Units: ranges and lengths m, powers W (``_dbm``: dBm), angles rad, times s, frequencies Hz.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.fft
 
-from radarlab.chain.cfar import ca_cfar
+from radarlab.chain.cfar import cfar_threshold_factor, training_counts, training_variance_factor
 from radarlab.chain.fft import scaled_window
 from radarlab.chain.pipeline import map_cell_correlation, range_doppler_block
 from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, undb
@@ -160,7 +76,8 @@ __all__ = [
     "StudyConfig",
     "StudySettings",
     "clean_snr_db",
-    "config_table",
+    "clean_margin_db",
+    "simulate_dwells",
     "simulate_batch",
 ]
 
@@ -210,16 +127,8 @@ CONFIGS: tuple[StudyConfig, ...] = tuple(
     )
 )
 
-#: reference target per host type: (range_m, rcs_dbsm), on boresight, static
+#: reference target per host type as built: (range_m, rcs_dbsm), on boresight, static
 TARGETS: dict[str, tuple[float, float]] = {"LRR": (150.0, 4.0), "SRR": (60.0, -6.0), "SBZA": (60.0, -6.0)}
-
-
-def config_table() -> list[dict[str, object]]:
-    """The configurations as rows (index, scenario, topology, host_radar)."""
-    return [
-        dict(index=c.index, scenario=c.scenario, topology=c.topology, host_radar=c.host_radar)
-        for c in CONFIGS
-    ]
 
 
 @dataclass(frozen=True)
@@ -231,13 +140,20 @@ class DwellSize:
 
 @dataclass(frozen=True)
 class StudySettings:
-    """Everything a task needs besides its key. ``dwells``: dwells per replicate spread
-    evenly over the 10-s scenario (None: every host frame of it); ``replicates``: independent
-    drops; ``batch_dwells``: dwells per task."""
+    """Everything a task needs besides its key (``docs/highway.md`` states every default).
+
+    ``dwells``: dwells per drop spread evenly over the 10-s scenario (None: every host frame);
+    ``drops``: independent 3GPP drops per density (the nine configurations of a density share
+    them); ``batch_dwells``: dwells per task. ``target_margin_db``: the reference target's clean
+    post-processing SNR over the interior CA-CFAR threshold, dB, the same for every host type
+    and drop (the target's RCS is set per drop to give it); None keeps :data:`TARGETS` as built
+    (their margins are reported, about 6-8 dB). ``truck_fraction``, ``lateral_jitter_m`` and
+    ``los_rule`` override the drop's calibrations (:class:`radarlab.sim.highway.drop.HighwayConfig`).
+    """
 
     root_seed: int = 0
     dwells: int | None = None
-    replicates: int = 1
+    drops: int = 1
     batch_dwells: int = 16
     size: DwellSize = DwellSize()
     plan: MitigationPlan = MitigationPlan()
@@ -246,45 +162,50 @@ class StudySettings:
     guard: tuple[int, int] = (1, 2)
     train: tuple[int, int] = (4, 8)
     min_power_dbm: float = -105.0
-    target_rcs_offset_db: float = 0.0
+    target_margin_db: float | None = None
     truck_fraction: float | None = None
     lateral_jitter_m: float | None = None
+    los_rule: str | None = None
     carriers: str = "fixed"
 
     def __post_init__(self) -> None:
         if self.carriers not in CARRIER_MODES:
             raise ValueError(f"carriers must be one of {CARRIER_MODES}, got {self.carriers!r}")
+        if self.drops < 1 or self.batch_dwells < 1:
+            raise ValueError(f"drops and batch_dwells must be >= 1, got {self.drops}, {self.batch_dwells}")
 
     def scenario(self, name: str) -> HighwayConfig:
         """The scenario preset with this study's drop overrides."""
         cfg = SCENARIOS[name]
-        changes = {}
+        changes: dict[str, object] = {}
         if self.truck_fraction is not None:
             changes["truck_fraction"] = self.truck_fraction
         if self.lateral_jitter_m is not None:
             changes["lateral_jitter_m"] = self.lateral_jitter_m
+        if self.los_rule is not None:
+            changes["los_rule"] = self.los_rule
         return replace(cfg, **changes) if changes else cfg
 
-    def dwells_per_replicate(self, host_frame_rate_hz: float | None = None) -> int:
-        """Dwells per replicate (the 10-s scenario's frame count when ``dwells`` is None; the
+    def dwells_per_drop(self, host_frame_rate_hz: float | None = None) -> int:
+        """Dwells per drop (the 10-s scenario's frame count when ``dwells`` is None; the
         free-running frame rate is at most 30 FPS)."""
         if self.dwells is not None:
             return int(self.dwells)
         return int(SCENARIO_SECONDS * (host_frame_rate_hz or 30.0))
 
     @property
-    def batches_per_replicate(self) -> int:
-        return math.ceil(self.dwells_per_replicate() / self.batch_dwells)
+    def batches_per_drop(self) -> int:
+        return math.ceil(self.dwells_per_drop() / self.batch_dwells)
 
     @property
     def n_batches(self) -> int:
-        return self.replicates * self.batches_per_replicate
+        return self.drops * self.batches_per_drop
 
 
 # --- scene (cached per worker process) -------------------------------------------------------
 @dataclass(frozen=True)
 class SceneDraw:
-    """One replicate's drop with the radars of every mount of every vehicle."""
+    """One drop with the radars of every mount of every vehicle."""
 
     traffic: Traffic
     fit_u: np.ndarray  # (N,) uniform per vehicle: equipped when < penetration
@@ -299,10 +220,11 @@ def _seed(root: int, *key: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(int(root), spawn_key=tuple(int(k) for k in key)))
 
 
-@functools.lru_cache(maxsize=16)
-def scene_draw(root_seed: int, scenario: str, replicate: int, cfg: HighwayConfig) -> SceneDraw:
-    """The drop of ``scenario`` for ``replicate`` (cached: every task of a worker reuses it)."""
-    rng = _seed(root_seed, 0, SCENARIO_NAMES.index(scenario), replicate)
+@functools.lru_cache(maxsize=128)
+def scene_draw(root_seed: int, scenario: str, drop: int, cfg: HighwayConfig) -> SceneDraw:
+    """Drop ``drop`` of ``scenario`` (cached: every task of a worker reuses it; the sweep
+    submits tasks drop by drop, so a worker holds a few drops at a time)."""
+    rng = _seed(root_seed, 0, SCENARIO_NAMES.index(scenario), drop)
     traffic = drop_traffic(cfg, rng)
     fit_u = rng.random(len(traffic))
     radars = draw_mount_waveforms(len(traffic), rng)
@@ -312,18 +234,16 @@ def scene_draw(root_seed: int, scenario: str, replicate: int, cfg: HighwayConfig
     return SceneDraw(traffic, fit_u, radars, phase, drift, count_los(traffic), carrier_u)
 
 
-@functools.lru_cache(maxsize=64)
-def host_draw(root_seed: int, scenario: str, host_type: str, replicate: int) -> tuple[Waveform, float]:
-    """The host radar's full-size waveform and clock drift (ppm) for ``replicate``."""
-    return _host_draw(root_seed, scenario, host_type, replicate)[:2]
+@functools.lru_cache(maxsize=1024)
+def host_draw(root_seed: int, scenario: str, host_type: str, drop: int) -> tuple[Waveform, float]:
+    """The host radar's full-size waveform and clock drift (ppm) in drop ``drop``."""
+    return _host_draw(root_seed, scenario, host_type, drop)[:2]
 
 
-@functools.lru_cache(maxsize=64)
-def _host_draw(
-    root_seed: int, scenario: str, host_type: str, replicate: int
-) -> tuple[Waveform, float, float]:
+@functools.lru_cache(maxsize=1024)
+def _host_draw(root_seed: int, scenario: str, host_type: str, drop: int) -> tuple[Waveform, float, float]:
     """:func:`host_draw` plus where in its band the host's ramp starts, [0, 1)."""
-    rng = _seed(root_seed, 1, SCENARIO_NAMES.index(scenario), HOST_TYPES.index(host_type), replicate)
+    rng = _seed(root_seed, 1, SCENARIO_NAMES.index(scenario), HOST_TYPES.index(host_type), drop)
     waveform, _ = draw_radar(host_type, rng)
     drift = float(rng.normal(0.0, 20.0))
     return waveform, drift, float(rng.random())
@@ -403,17 +323,109 @@ def make_host(
     )
 
 
-def clean_snr_db(host_type: str, waveform: Waveform | None = None, noise_figure_db: float = 14.0) -> float:
-    """Post-processing SNR of the reference target in a clean full dwell (Hann windows), dB."""
+def _window_gain(n_samples: int, n_chirps: int) -> float:
+    """Coherent processing gain of the Hann range and Doppler windows (noise-normalised)."""
+    wr = scaled_window("hann", n_samples, scale="none").astype(float)
+    wd = scaled_window("hann", n_chirps, scale="none").astype(float)
+    return float(wr.sum() ** 2 / (wr**2).sum() * wd.sum() ** 2 / (wd**2).sum())
+
+
+def clean_snr_db(
+    host_type: str,
+    waveform: Waveform | None = None,
+    noise_figure_db: float = 14.0,
+    rcs_dbsm: float | None = None,
+) -> float:
+    """Post-processing SNR of the reference target (``rcs_dbsm``, default :data:`TARGETS`) in a
+    clean full dwell of ``waveform`` (default: drop 0's low-density host), on its range bin,
+    Hann windows, dB."""
     if waveform is None:
         waveform = host_draw(0, "low", host_type, 0)[0]
     host = make_host(waveform, host_type, noise_figure_db=noise_figure_db)
     rng_m, rcs = TARGETS[host_type]
-    p = target_power_w(host, PointTarget(rng_m, rcs))
-    wr = scaled_window("hann", waveform.n_samples, scale="none").astype(float)
-    wd = scaled_window("hann", waveform.n_chirps, scale="none").astype(float)
-    gain = wr.sum() ** 2 / (wr**2).sum() * wd.sum() ** 2 / (wd**2).sum()
+    p = target_power_w(host, PointTarget(rng_m, rcs if rcs_dbsm is None else rcs_dbsm))
+    gain = _window_gain(waveform.n_samples, waveform.n_chirps)
     return float(10 * math.log10(p * gain / host.noise_power_w))
+
+
+@functools.lru_cache(maxsize=64)
+def _cfar_constants(
+    n_chirps: int, n_samples: int, guard: tuple[int, int], train: tuple[int, int], pfa: float
+) -> tuple[np.ndarray, np.ndarray, int, int, float]:
+    """Per-shape CA-CFAR constants of a dwell (computed once per shape and worker, not every
+    dwell): the Hann windows, the FFT lengths, and the threshold factor of the interior window
+    for the windows' correlated cells (``alpha`` of :func:`radarlab.chain.cfar.ca_cfar`)."""
+    w_r = scaled_window("hann", n_samples)
+    w_d = scaled_window("hann", n_chirps)
+    n_range_fft = scipy.fft.next_fast_len(n_samples)
+    n_doppler_fft = scipy.fft.next_fast_len(n_chirps)
+    correlation = map_cell_correlation(w_d, w_r, n_doppler_fft, n_range_fft, guard, train)
+    return w_r, w_d, n_range_fft, n_doppler_fft, training_variance_factor(guard, train, correlation)
+
+
+@functools.lru_cache(maxsize=64)
+def _cell_alpha(
+    n_doppler: int, n_range: int, guard: tuple[int, int], train: tuple[int, int], pfa: float, factor: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Training-cell count and ``alpha / count`` of every range cell of a (Doppler, range) map
+    (Doppler wraps, so they do not depend on the Doppler cell)."""
+    counts = training_counts((n_doppler, n_range), (0, 1), guard, train, (True, False))[0]
+    alpha = np.asarray(cfar_threshold_factor(counts / factor, pfa), dtype=float)
+    return counts, alpha / counts
+
+
+def cfar_hits(
+    power: np.ndarray,
+    doppler: int,
+    range_bins: np.ndarray,
+    guard: tuple[int, int],
+    train: tuple[int, int],
+    pfa: float,
+    factor: float,
+) -> np.ndarray:
+    """bool per cell ``(doppler, range_bins[k])`` of a (Doppler, range) power map: does the 2-D
+    CA-CFAR fire there? The same decision as :func:`radarlab.chain.cfar.ca_cfar` with
+    ``axes=(-2, -1)`` (Doppler wraps, range shrinks at the edges) and training-variance factor
+    ``factor``, evaluated at these cells only (the study needs three cells, not the map)."""
+    n_d, n_r = power.shape
+    _, scale = _cell_alpha(n_d, n_r, guard, train, pfa, factor)
+    gd, gr = guard
+    td, tr_ = train
+    out = np.zeros(len(range_bins), dtype=bool)
+    rows_outer = np.arange(doppler - gd - td, doppler + gd + td + 1) % n_d
+    rows_inner = np.arange(doppler - gd, doppler + gd + 1) % n_d
+    p64 = power.astype(np.float64, copy=False)
+    for k, r in enumerate(np.asarray(range_bins, dtype=int)):
+        lo_o, hi_o = max(r - gr - tr_, 0), min(r + gr + tr_, n_r - 1) + 1
+        lo_i, hi_i = max(r - gr, 0), min(r + gr, n_r - 1) + 1
+        total = p64[rows_outer, lo_o:hi_o].sum() - p64[rows_inner, lo_i:hi_i].sum()
+        out[k] = p64[doppler, r] > max(total, 0.0) * scale[r]
+    return out
+
+
+def clean_margin_db(
+    settings: StudySettings, scenario: str, host_type: str, drop: int, rcs_dbsm: float
+) -> float:
+    """The reference target's clean margin in drop ``drop``: its post-processing SNR in a full
+    dwell of the host without mitigation minus the interior CA-CFAR threshold
+    ``10 log10 alpha`` (training cells correlated by the windows), dB."""
+    wf = host_draw(settings.root_seed, scenario, host_type, drop)[0]
+    snr = clean_snr_db(host_type, wf, settings.noise_figure_db, rcs_dbsm)
+    *_, factor = _cfar_constants(wf.n_chirps, wf.n_samples, settings.guard, settings.train, settings.pfa)
+    n_train = float(np.prod([2 * (g + t) + 1 for g, t in zip(settings.guard, settings.train)]))
+    n_train -= float(np.prod([2 * g + 1 for g in settings.guard]))
+    alpha = float(cfar_threshold_factor(n_train / factor, settings.pfa))
+    return snr - 10 * math.log10(alpha)
+
+
+def target_rcs_dbsm(settings: StudySettings, scenario: str, host_type: str, drop: int) -> tuple[float, float]:
+    """(RCS in dBsm, clean margin in dB) of the reference target in drop ``drop``: the RCS of
+    :data:`TARGETS`, or the RCS that gives ``settings.target_margin_db``."""
+    built = TARGETS[host_type][1]
+    margin = clean_margin_db(settings, scenario, host_type, drop, built)
+    if settings.target_margin_db is None:
+        return built, margin
+    return built + settings.target_margin_db - margin, float(settings.target_margin_db)
 
 
 # --- one task ------------------------------------------------------------------------------------
@@ -457,31 +469,54 @@ def simulate_batch(
     *,
     attribute: bool = False,
 ) -> dict[str, object]:
-    """Run one task: the dwells of batch ``batch`` for one (configuration, technique,
-    penetration). Returns ``n_dwells``, ``n_detected``, ``replicate``, ``los_count`` and
-    ``mean_interferers`` (paths reaching the host per dwell).
+    """One penetration of :func:`simulate_dwells` (the same dwells, noise and detections)."""
+    return simulate_dwells(config_index, technique, (penetration,), batch, settings, attribute=attribute)[0]
 
-    ``attribute``: also return ``misses``, one record per missed dwell naming the interferer
-    path that put the most power into the host's frame (see
-    :func:`radarlab.sim.highway.attribution.explain_misses`); the
-    detections are the same as without it."""
+
+def simulate_dwells(
+    config_index: int,
+    technique: str,
+    penetrations: Sequence[float],
+    batch: int,
+    settings: StudySettings,
+    *,
+    attribute: bool = False,
+) -> list[dict[str, object]]:
+    """Run one task: the dwells of batch ``batch`` (drop ``batch // batches_per_drop``) for one
+    configuration and technique at every rate of ``penetrations``. Returns one record per rate
+    (in the order given): ``n_dwells``, ``n_detected``, ``drop``, ``hits`` and ``rises`` per
+    dwell (rise = mean range-Doppler power / noise power, linear), ``noise_rise_db``,
+    ``los_count``, ``n_vehicles``, ``n_radars``, ``mean_interferers`` (paths reaching the host
+    per dwell), ``target_rcs_dbsm`` and ``target_margin_db``.
+
+    ``attribute``: also ``misses``, one record per missed dwell naming the interferer path that
+    put the most power into the host's frame (see
+    :func:`radarlab.sim.highway.attribution.explain_misses`); the detections are the same."""
     check_technique(technique)
-    if not 0.0 <= penetration <= 1.0:
-        raise ValueError(f"penetration must lie in [0, 1], got {penetration}")
+    pens = [float(p) for p in penetrations]
+    if not pens or any(not 0.0 <= p <= 1.0 for p in pens):
+        raise ValueError(f"penetrations must be a non-empty list of rates in [0, 1], got {penetrations}")
     cfg = CONFIGS[config_index]
     plan = settings.plan
     hw = settings.scenario(cfg.scenario)
-    replicate, chunk = divmod(int(batch), settings.batches_per_replicate)
-    scene = scene_draw(settings.root_seed, cfg.scenario, replicate, hw)
+    drop, chunk = divmod(int(batch), settings.batches_per_drop)
+    scene = scene_draw(settings.root_seed, cfg.scenario, drop, hw)
     traffic = scene.traffic
 
-    # interferers fitted to this penetration and topology, transformed by the technique
-    equipped = np.flatnonzero(scene.fit_u < penetration)
+    # interferers fitted at the highest rate, transformed by the technique; lower rates are subsets
+    equipped = np.flatnonzero(scene.fit_u < max(pens))
     mounts = np.array(TOPOLOGIES[cfg.topology])
     vehicle = np.repeat(equipped, len(mounts))
     mount = np.tile(mounts, len(equipped))
     rows = vehicle * len(MOUNTS) + mount
-    radars, timing = transform_radars(technique, scene.radars.take(rows), mount, traffic.lane[vehicle], plan)
+    radars, timing = transform_radars(
+        technique,
+        scene.radars.take(rows),
+        mount,
+        traffic.lane[vehicle],
+        plan,
+        heading=traffic.heading[vehicle],
+    )
     tr = _TaskRadars(
         rows,
         vehicle,
@@ -492,11 +527,12 @@ def simulate_batch(
         radar_polarization(technique, mount),
         {},
     )
+    radar_u = scene.fit_u[vehicle]
 
     # the host
     host_mount = HOST_MOUNT[cfg.host_radar]
     host_lane = hw.host_lane
-    full_wf, host_drift, host_u = _host_draw(settings.root_seed, cfg.scenario, cfg.host_radar, replicate)
+    full_wf, host_drift, host_u = _host_draw(settings.root_seed, cfg.scenario, cfg.host_radar, drop)
     wf, band, chirp_factor, idle = _host_waveform(
         full_wf, technique, host_mount, host_lane, plan, settings.size
     )
@@ -521,42 +557,59 @@ def simulate_batch(
     )
     host_kind = TYPE_NAMES.index(cfg.host_radar)
     host_pol = host_polarization(technique, host_mount)
-    t_range, t_rcs = TARGETS[cfg.host_radar]
-    target = PointTarget(t_range, t_rcs + settings.target_rcs_offset_db)
+    t_range = TARGETS[cfg.host_radar][0]
+    t_rcs, t_margin = target_rcs_dbsm(settings, cfg.scenario, cfg.host_radar, drop)
+    target = PointTarget(t_range, t_rcs)
     beat = wf.slope_hz_per_s * 2 * target.range_m / SPEED_OF_LIGHT_M_PER_S
-    n_range_fft = scipy.fft.next_fast_len(wf.n_samples)
-    n_doppler_fft = scipy.fft.next_fast_len(wf.n_chirps)
+    w_r, w_d, n_range_fft, n_doppler_fft, factor = _cfar_constants(
+        wf.n_chirps, wf.n_samples, settings.guard, settings.train, settings.pfa
+    )
     target_bin = int(round(beat / wf.sample_rate_hz * n_range_fft))
-    w_r = scaled_window("hann", wf.n_samples)
-    w_d = scaled_window("hann", wf.n_chirps)
-    correlation = map_cell_correlation(w_d, w_r, n_doppler_fft, n_range_fft, settings.guard, settings.train)
+    test_bins = np.arange(max(target_bin - 1, 0), min(target_bin + 2, n_range_fft))
+    d0 = n_doppler_fft // 2
 
     # which frames of the 10-s scenario this batch simulates
     period = plan.tf_frame_period_s if synchronized_host else full_wf.frame_period_s
     n_total = int(SCENARIO_SECONDS / period)
-    n_dwells = settings.dwells_per_replicate(1.0 / period)
+    n_dwells = settings.dwells_per_drop(1.0 / period)
     frames_all = (np.arange(n_dwells) * n_total) // n_dwells
     frames = frames_all[chunk * settings.batch_dwells : (chunk + 1) * settings.batch_dwells]
 
-    task_rng = _seed(
-        settings.root_seed, 3, config_index, _tech_id(technique), round(penetration * 1e6), batch
-    )
+    task_rng = _seed(settings.root_seed, 3, config_index, _tech_id(technique), batch)
     noise_rngs = task_rng.spawn(len(frames))
     sup_lo, sup_hi = host.if_filter.support_hz()
     floor_w = 1e-3 * undb(settings.min_power_dbm)
     g_r_peak = undb(ANTENNAS[cfg.host_radar].gain_dbi)
-    detected = 0
-    n_paths_total = 0
-    rises: list[float] = []
-    hits: list[bool] = []
-    misses: list[dict[str, object]] = []
+    order = np.argsort(pens, kind="stable")
+    n_pen = len(pens)
+    detected = [0] * n_pen
+    n_paths_total = [0] * n_pen
+    rises: list[list[float]] = [[] for _ in pens]
+    hits: list[list[bool]] = [[] for _ in pens]
+    misses: list[list[dict[str, object]]] = [[] for _ in pens]
+
+    def detect(cube: np.ndarray) -> tuple[bool, float]:
+        _, power = range_doppler_block(
+            cube[None],
+            w_r,
+            w_d,
+            range_n_fft=n_range_fft,
+            doppler_n_fft=n_doppler_fft,
+            n_range=n_range_fft,
+            workers=1,
+        )
+        hit = bool(
+            cfar_hits(power[0], d0, test_bins, settings.guard, settings.train, settings.pfa, factor).any()
+        )
+        return hit, float(np.mean(power[0], dtype=np.float64) / hst.noise_power_w)
+
     for frame, nrng in zip(frames, noise_rngs):
         if synchronized_host:
             t0 = host_slot * plan.tf_slot_s + frame * plan.tf_frame_period_s
         else:
             t0 = frame * full_wf.frame_period_s * host.clock_scale
         if settings.carriers == "per_frame":
-            frng = _seed(settings.root_seed, 2, SCENARIO_NAMES.index(cfg.scenario), replicate, int(frame))
+            frng = _seed(settings.root_seed, 2, SCENARIO_NAMES.index(cfg.scenario), drop, int(frame))
             u_all = frng.random(len(scene.radars) + 1)
         else:
             u_all = np.append(scene.carrier_u, host_u)
@@ -583,50 +636,64 @@ def simulate_batch(
             sup_hi,
             plan,
         )
-        n_paths_total += len(itfs)
-        itf = synthesize_interference(hst, itfs, frame_start_s=t0, carriers_hz=carriers) if itfs else None
-        cube = compose_frame(
-            hst, targets=[target], interference=itf, frame_start_s=t0, rng=nrng, digitise=False
-        )
-        _, power = range_doppler_block(
-            cube[None],
-            w_r,
-            w_d,
-            range_n_fft=n_range_fft,
-            doppler_n_fft=n_doppler_fft,
-            n_range=n_range_fft,
-            workers=1,
-        )
-        mask, _ = ca_cfar(
-            power[0],
-            guard=settings.guard,
-            train=settings.train,
-            pfa=settings.pfa,
-            axes=(-2, -1),
-            cell_correlation=correlation,
-        )
-        d0 = n_doppler_fft // 2
-        lo_bin, hi_bin = max(target_bin - 1, 0), min(target_bin + 2, n_range_fft)
-        hit = bool(mask[d0, lo_bin:hi_bin].any())
-        detected += hit
-        hits.append(hit)
-        if attribute and not hit:
-            misses.append(_dominant(hst, itfs, carriers, sources, tr, scene_now, t0, int(frame)))
-        rises.append(float(np.mean(power[0]) / hst.noise_power_w))
-    out: dict[str, object] = {
-        "n_dwells": len(frames),
-        "n_detected": detected,
-        "replicate": replicate,
-        "noise_rise_db": float(10 * np.log10(np.mean(rises))) if rises else 0.0,
-        "rises": rises,
-        "hits": hits,
-        "los_count": scene.los_count,
-        "n_vehicles": len(traffic),
-        "n_radars": len(rows),
-        "mean_interferers": n_paths_total / max(len(frames), 1),
-    }
-    if attribute:
-        out["misses"] = misses
+        clean = compose_frame(hst, targets=[target], frame_start_s=t0, rng=nrng, digitise=False)
+        # paths in order of their vehicle's fitting number: rate p keeps the first n(p)
+        path_u = np.array([radar_u[s[0]] for s in sources])
+        by_u = np.argsort(path_u, kind="stable")
+        sorted_u = path_u[by_u]
+        acc: np.ndarray | None = None
+        n_done = 0
+        result = detect(clean)
+        for k in order:
+            n_in = int(np.searchsorted(sorted_u, pens[k], side="left"))
+            if n_in > n_done:
+                new = by_u[n_done:n_in]
+                if acc is None:
+                    w = hst.waveform
+                    acc = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex128)
+                synthesize_interference(
+                    hst, [itfs[i] for i in new], frame_start_s=t0, carriers_hz=carriers[new], out=acc
+                )
+                n_done = n_in
+                result = detect((clean + hst.to_dataset_layout(acc)).astype(np.complex64))
+            hit, rise = result
+            detected[k] += hit
+            hits[k].append(hit)
+            rises[k].append(rise)
+            n_paths_total[k] += n_in
+            if attribute and not hit:
+                sel = np.sort(by_u[:n_in])
+                misses[k].append(
+                    _dominant(
+                        hst,
+                        [itfs[i] for i in sel],
+                        carriers[sel] if len(sel) else np.empty(0),
+                        [sources[i] for i in sel],
+                        tr,
+                        scene_now,
+                        t0,
+                        int(frame),
+                    )
+                )
+    out: list[dict[str, object]] = []
+    for k, p in enumerate(pens):
+        record: dict[str, object] = {
+            "n_dwells": len(frames),
+            "n_detected": detected[k],
+            "drop": drop,
+            "noise_rise_db": float(10 * np.log10(np.mean(rises[k]))) if rises[k] else 0.0,
+            "rises": rises[k],
+            "hits": hits[k],
+            "los_count": scene.los_count,
+            "n_vehicles": len(traffic),
+            "n_radars": int((radar_u < p).sum()),
+            "mean_interferers": n_paths_total[k] / max(len(frames), 1),
+            "target_rcs_dbsm": float(t_rcs),
+            "target_margin_db": float(t_margin),
+        }
+        if attribute:
+            record["misses"] = misses[k]
+        out.append(record)
     return out
 
 

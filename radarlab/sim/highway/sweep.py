@@ -1,21 +1,24 @@
 """The highway Monte Carlo on dask.distributed: tasks, seeds, a resumable on-disk cache, and
 the PD dataset.
 
-* One task = one batch of dwells of one (configuration, technique, penetration):
-  :func:`radarlab.sim.highway.study.simulate_batch`. Its randomness comes from the root seed through
-  :class:`numpy.random.SeedSequence` spawn keys built from the task key (and, for what all
-  techniques share, from the scenario and replicate), never from the worker or the order of
-  execution: the same root seed gives the same PD on 1 or N workers.
+* One task = one batch of dwells of one drop for one (configuration, technique), at every
+  penetration rate of the sweep: :func:`radarlab.sim.highway.study.simulate_dwells`. Its
+  randomness comes from the root seed through :class:`numpy.random.SeedSequence` spawn keys
+  built from the task key (and, for what all techniques share, from the scenario and drop),
+  never from the worker or the order of execution: the same root seed gives the same PD on 1 or N workers.
 * Cluster: a :class:`dask.distributed.LocalCluster` of ``workers`` single-threaded processes by
   default (``processes=False`` for an in-process one), or an existing cluster when
-  ``scheduler`` gives its address.
+  ``scheduler`` gives its address. The dashboard is off; the cluster's logs are silenced below
+  errors, so a successful run prints no shutdown chatter.
 * Cache: every finished task is written at once, atomically, as ``<cache>/<key>.json`` with the
   fingerprint of the settings and of the code; a run that is interrupted and started again with the same
   settings loads those files and submits only the missing tasks. Files with another
   fingerprint are ignored (and overwritten when that task is run again).
-* Output: :func:`assemble_dataset` -- ``pd`` (config, technique, penetration) plus
-  ``pd_replicate`` (..., replicate), counts, the mean noise-floor rise, interferer paths per
-  dwell, and per scenario replicate the vehicle and LOS counts.
+* Output: :func:`assemble_dataset` -- ``pd`` (config, technique, penetration), the mean over
+  drops, with ``pd_se`` its drop-level standard error, ``pd_drop`` (..., drop), counts, the
+  mean noise-floor rise, interferer paths per dwell, and per configuration and drop the
+  vehicle and LOS counts and the target's RCS and clean margin. Drops are the independent
+  unit (:mod:`radarlab.sim.highway.stats` aggregates over configurations per drop first).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import os
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -34,24 +38,46 @@ import xarray as xr
 
 from radarlab.io import write_json
 from radarlab.sim.highway.mosarim import TECHNIQUES, check_technique
-from radarlab.sim.highway.study import CONFIGS, TARGETS, StudySettings, clean_snr_db, simulate_batch
+from radarlab.sim.highway.study import (
+    CONFIGS,
+    TARGETS,
+    DwellSize,
+    StudySettings,
+    clean_snr_db,
+    simulate_dwells,
+)
 
-__all__ = ["SweepSpec", "TaskKey", "assemble_dataset", "cache_dir_for", "run_sweep", "task_keys"]
+__all__ = [
+    "QUICK_DROPS",
+    "SweepSpec",
+    "TaskKey",
+    "assemble_dataset",
+    "cache_dir_for",
+    "expected_tasks",
+    "full_spec",
+    "quick_spec",
+    "run_sweep",
+    "task_keys",
+]
+
+#: drops per density of ``--quick``: with 8 dwells per drop the drop-level standard error of a
+#: density's PD (mean of its nine configurations) is about 0.014-0.018, so a difference of
+#: 0.05 between two densities is about 2 standard errors (``docs/highway.md``)
+QUICK_DROPS = 24
 
 
 @dataclass(frozen=True)
 class TaskKey:
-    """(configuration index, technique, penetration, batch)."""
+    """(configuration index, technique, batch); a task runs every penetration of its spec."""
 
     config: int
     technique: str
-    penetration: float
     batch: int
 
     @property
     def name(self) -> str:
         """File-name-safe identifier."""
-        return f"c{self.config:02d}_{self.technique}_p{round(self.penetration * 1e6):07d}_b{self.batch:04d}"
+        return f"c{self.config:02d}_{self.technique}_b{self.batch:05d}"
 
 
 @dataclass(frozen=True)
@@ -80,24 +106,27 @@ class SweepSpec:
             raise ValueError("configs, techniques and penetrations must not repeat")
 
     def fingerprint(self) -> str:
-        """Hash of the settings that decide a task's result (not of what is selected) and of
-        radarlab's code, so a cache left by other code is never reused."""
+        """Hash of the settings and penetrations that decide a task's result (not of the
+        configurations and techniques selected) and of radarlab's code, so a cache left by
+        other code is never reused."""
         from radarlab.provenance import code_fingerprint
 
-        settings = {**dataclasses.asdict(self.settings), "code": code_fingerprint()}
+        settings = {
+            **dataclasses.asdict(self.settings),
+            "penetrations": [float(p) for p in self.penetrations],
+            "code": code_fingerprint(),
+        }
         text = json.dumps(settings, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def task_keys(spec: SweepSpec) -> list[TaskKey]:
-    """Every task of ``spec``, grouped so tasks that share a drop are neighbours."""
-    n_batches = spec.settings.n_batches
+    """Every task of ``spec``, drop by drop (tasks that share a drop are neighbours)."""
     return [
-        TaskKey(int(c), t, float(p), b)
-        for b in range(n_batches)
+        TaskKey(int(c), t, b)
+        for b in range(spec.settings.n_batches)
         for c in spec.configs
         for t in spec.techniques
-        for p in spec.penetrations
     ]
 
 
@@ -107,12 +136,14 @@ def cache_dir_for(output: str | Path) -> Path:
     return out.with_name(out.name + ".cache") if out.suffix == "" else out.with_suffix(".cache")
 
 
-def _run_task(key: TaskKey, settings: StudySettings) -> dict[str, Any]:
-    result = simulate_batch(key.config, key.technique, key.penetration, key.batch, settings)
-    rises = np.asarray(result.pop("rises"), dtype=float)
-    result.pop("hits")
-    result["rise_sum"] = float(rises.sum())
-    return result
+def _run_task(key: TaskKey, settings: StudySettings, penetrations: tuple[float, ...]) -> list[dict[str, Any]]:
+    """The task's records, one per penetration (per-dwell lists reduced to their sums)."""
+    records = simulate_dwells(key.config, key.technique, penetrations, key.batch, settings)
+    for record in records:
+        rises = np.asarray(record.pop("rises"), dtype=float)
+        record.pop("hits")
+        record["rise_sum"] = float(rises.sum())
+    return records
 
 
 _TOPOLOGY_RADARS = {"front": 1, "partial": 3, "full": 7}
@@ -120,13 +151,15 @@ _SCENARIO_VEHICLES = {"low": 49, "medium": 143, "high": 334}
 
 
 def _expected_cost(key: TaskKey) -> float:
-    """A rough relative cost of a task (for ordering only): radars on the road."""
+    """A rough relative cost of a task (for ordering within a drop only): radars on the road."""
     cfg = CONFIGS[key.config]
-    return 1.0 + key.penetration * _TOPOLOGY_RADARS[cfg.topology] * _SCENARIO_VEHICLES[cfg.scenario]
+    return 1.0 + _TOPOLOGY_RADARS[cfg.topology] * _SCENARIO_VEHICLES[cfg.scenario]
 
 
-def _load_cached(cache: Path, keys: Iterable[TaskKey], fingerprint: str) -> dict[TaskKey, dict[str, Any]]:
-    done: dict[TaskKey, dict[str, Any]] = {}
+def _load_cached(
+    cache: Path, keys: Iterable[TaskKey], fingerprint: str
+) -> dict[TaskKey, list[dict[str, Any]]]:
+    done: dict[TaskKey, list[dict[str, Any]]] = {}
     for key in keys:
         path = cache / f"{key.name}.json"
         try:
@@ -147,8 +180,9 @@ def run_sweep(
     processes: bool = True,
     progress: Callable[[Iterable[Any], int, int], Iterable[Any]] | None = None,
     local_directory: str | Path | None = None,
-) -> dict[TaskKey, dict[str, Any]]:
-    """Run every task of ``spec`` not already in ``cache`` on dask and return all results.
+) -> dict[TaskKey, list[dict[str, Any]]]:
+    """Run every task of ``spec`` not already in ``cache`` on dask and return all results
+    (per task one record per penetration of ``spec``).
 
     ``workers``: processes of the local cluster (default: the CPU count, at most 2 per core
     available); ``scheduler``: address of an existing cluster (then ``workers`` is ignored);
@@ -164,9 +198,9 @@ def run_sweep(
     fingerprint = spec.fingerprint()
     keys = task_keys(spec)
     results = _load_cached(cache, keys, fingerprint)
-    # longest tasks first (more radars: higher penetration, fuller topology, denser traffic), so
-    # the workers do not wait on one long task at the end
-    todo = sorted((k for k in keys if k not in results), key=_expected_cost, reverse=True)
+    # drop by drop (a worker builds each drop once and keeps a few in its cache), longest tasks
+    # of a drop first (fuller topology, denser traffic), so workers do not wait on one at the end
+    todo = sorted((k for k in keys if k not in results), key=lambda k: (k.batch, -_expected_cost(k)))
     if not todo:
         return results
     cluster = None
@@ -190,14 +224,18 @@ def run_sweep(
                 n_workers=n,
                 threads_per_worker=1,
                 processes=processes,
-                dashboard_address=":0",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
                 local_directory=str(local_directory or cache / "dask"),
             )
         client = Client(cluster)
     try:
         settings_future = client.scatter(spec.settings, broadcast=True)
+        pens = tuple(float(p) for p in spec.penetrations)
         futures = {
-            client.submit(_run_task, k, settings_future, key=f"highway-{fingerprint}-{k.name}", pure=False): k
+            client.submit(
+                _run_task, k, settings_future, pens, key=f"highway-{fingerprint}-{k.name}", pure=False
+            ): k
             for k in todo
         }
         stream: Iterable[Any] = as_completed(futures)
@@ -212,60 +250,91 @@ def run_sweep(
             )
             results[key] = result
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        _close_quietly(client, cluster)
     return results
 
 
-def assemble_dataset(spec: SweepSpec, results: dict[TaskKey, dict[str, Any]]) -> xr.Dataset:
+def _close_quietly(client: Any, cluster: Any) -> None:
+    """Close the client, then the local cluster, with the distributed loggers of this process
+    raised to CRITICAL meanwhile: workers that lose the scheduler while it shuts down log
+    heartbeat tracebacks that say nothing about the run."""
+    names = ("distributed", "distributed.worker", "distributed.nanny", "distributed.core", "tornado")
+    levels = {name: logging.getLogger(name).level for name in names}
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    try:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+
+
+def assemble_dataset(spec: SweepSpec, results: dict[TaskKey, list[dict[str, Any]]]) -> xr.Dataset:
     """The PD dataset from task results (every task of ``spec`` must be present)."""
     s = spec.settings
     configs = list(spec.configs)
     techs = list(spec.techniques)
     pens = [float(p) for p in spec.penetrations]
-    n_rep = s.replicates
-    shape = (len(configs), len(techs), len(pens), n_rep)
+    n_drops = s.drops
+    shape = (len(configs), len(techs), len(pens), n_drops)
     n_dwells = np.zeros(shape, dtype=np.int64)
     n_det = np.zeros(shape, dtype=np.int64)
     rise = np.zeros(shape)
     paths = np.zeros(shape)
-    los = np.zeros((len(configs), n_rep), dtype=np.int64)
-    n_veh = np.zeros((len(configs), n_rep), dtype=np.int64)
+    per_drop = {
+        name: np.zeros((len(configs), n_drops), dtype=dtype)
+        for name, dtype in (
+            ("los_count", np.int64),
+            ("n_vehicles", np.int64),
+            ("target_rcs_dbsm", float),
+            ("target_margin_db", float),
+        )
+    }
     missing = [k.name for k in task_keys(spec) if k not in results]
     if missing:
         raise ValueError(f"{len(missing)} task(s) have no result, e.g. {missing[0]}")
     for key in task_keys(spec):
-        r = results[key]
-        idx = (
-            configs.index(key.config),
-            techs.index(key.technique),
-            pens.index(key.penetration),
-            r["replicate"],
-        )
-        n_dwells[idx] += r["n_dwells"]
-        n_det[idx] += r["n_detected"]
-        rise[idx] += r["rise_sum"]
-        paths[idx] += r["mean_interferers"] * r["n_dwells"]
-        los[idx[0], idx[3]] = r["los_count"]
-        n_veh[idx[0], idx[3]] = r["n_vehicles"]
+        records = results[key]
+        if len(records) != len(pens):
+            raise ValueError(f"task {key.name} has {len(records)} penetrations, the spec {len(pens)}")
+        c, t = configs.index(key.config), techs.index(key.technique)
+        for k, r in enumerate(records):
+            idx = (c, t, k, int(r["drop"]))
+            n_dwells[idx] += r["n_dwells"]
+            n_det[idx] += r["n_detected"]
+            rise[idx] += r["rise_sum"]
+            paths[idx] += r["mean_interferers"] * r["n_dwells"]
+            for name, values in per_drop.items():
+                values[c, idx[3]] = r[name]
     with np.errstate(invalid="ignore", divide="ignore"):
-        pd_rep = n_det / n_dwells
-        pd = n_det.sum(-1) / n_dwells.sum(-1)
+        pd_drop = n_det / n_dwells
+        pd = pd_drop.mean(-1)
+        pd_se = pd_drop.std(-1, ddof=1) / np.sqrt(n_drops) if n_drops > 1 else np.full(pd.shape, np.nan)
         rise_db = 10 * np.log10(rise.sum(-1) / n_dwells.sum(-1))
         per_dwell = paths.sum(-1) / n_dwells.sum(-1)
     cfg = [CONFIGS[c] for c in configs]
     dims3 = ("config", "technique", "penetration")
+    one = {"units": "1"}
     ds = xr.Dataset(
         {
             "pd": (
                 dims3,
                 pd,
-                {"units": "1", "long_name": "probability of detection of the reference target"},
+                {
+                    "units": "1",
+                    "long_name": "probability of detection of the reference target, mean over drops",
+                },
             ),
-            "pd_replicate": (dims3 + ("replicate",), pd_rep, {"units": "1", "long_name": "PD per drop"}),
-            "n_dwells": (dims3 + ("replicate",), n_dwells, {"units": "1"}),
-            "n_detected": (dims3 + ("replicate",), n_det, {"units": "1"}),
+            "pd_se": (
+                dims3,
+                pd_se,
+                {"units": "1", "long_name": "drop-level standard error of pd (NaN with one drop)"},
+            ),
+            "pd_drop": (dims3 + ("drop",), pd_drop, {"units": "1", "long_name": "PD per drop"}),
+            "n_dwells": (dims3 + ("drop",), n_dwells, one),
+            "n_detected": (dims3 + ("drop",), n_det, one),
             "noise_rise_db": (
                 dims3,
                 rise_db,
@@ -280,28 +349,39 @@ def assemble_dataset(spec: SweepSpec, results: dict[TaskKey, dict[str, Any]]) ->
                 {"units": "1", "long_name": "interferer paths reaching the host per dwell"},
             ),
             "los_count": (
-                ("config", "replicate"),
-                los,
+                ("config", "drop"),
+                per_drop["los_count"],
                 {"units": "1", "long_name": "vehicles with LOS to the host"},
             ),
-            "n_vehicles": (("config", "replicate"), n_veh, {"units": "1"}),
+            "n_vehicles": (("config", "drop"), per_drop["n_vehicles"], one),
+            "target_rcs_dbsm": (
+                ("config", "drop"),
+                per_drop["target_rcs_dbsm"],
+                {"units": "dBsm", "long_name": "RCS of the reference target"},
+            ),
+            "target_margin_db": (
+                ("config", "drop"),
+                per_drop["target_margin_db"],
+                {"units": "dB", "long_name": "clean SNR of the target over the CA-CFAR threshold"},
+            ),
         },
         coords={
-            "config": ("config", np.array(configs), {"units": "1"}),
-            "scenario": ("config", np.array([c.scenario for c in cfg]), {"units": "1"}),
-            "topology": ("config", np.array([c.topology for c in cfg]), {"units": "1"}),
-            "host_radar": ("config", np.array([c.host_radar for c in cfg]), {"units": "1"}),
-            "technique": ("technique", np.array(techs), {"units": "1"}),
+            "config": ("config", np.array(configs), one),
+            "scenario": ("config", np.array([c.scenario for c in cfg]), one),
+            "topology": ("config", np.array([c.topology for c in cfg]), one),
+            "host_radar": ("config", np.array([c.host_radar for c in cfg]), one),
+            "technique": ("technique", np.array(techs), one),
             "penetration": (
                 "penetration",
                 np.array(pens),
                 {"units": "1", "long_name": "share of vehicles with radars"},
             ),
-            "replicate": ("replicate", np.arange(n_rep), {"units": "1"}),
+            "drop": ("drop", np.arange(n_drops), one),
         },
         attrs={
             "title": "highway study: PD of the host radar vs radar penetration",
             "root_seed": int(s.root_seed),
+            "n_drops": int(n_drops),
             "settings": json.dumps(dataclasses.asdict(s), default=str),
             "fingerprint": spec.fingerprint(),
             "dwell_chirps": -1 if s.size.chirps is None else int(s.size.chirps),
@@ -320,24 +400,27 @@ def quick_spec(
     techniques: Sequence[str] | None = None,
     penetrations: Sequence[float] | None = None,
     dwells: int | None = None,
+    drops: int | None = None,
+    **settings: Any,
 ) -> SweepSpec:
-    """The ``--quick`` study: reduced dwells (32 chirps), 6 drops x 8 dwells, penetration 0, 0.5, 1.
-
-    Six drops of eight dwells rather than three of sixteen (the same 48 dwells): vehicles of the
-    host's carriageway keep their places for the whole 10 s and every radar keeps its carrier,
-    so a drop's PD is set by the few radars that sit near the host and share its band
-    (per-drop PD of one configuration spans 0.25-1.0) -- the drop-to-drop spread dominates the
-    within-drop binomial noise, and more drops estimate the mean PD better at the same cost."""
-    from radarlab.sim.highway.study import DwellSize
-
-    settings = StudySettings(
-        root_seed=seed, dwells=dwells or 8, replicates=6, batch_dwells=8, size=DwellSize(32)
+    """The ``--quick`` study: reduced dwells (32 chirps), :data:`QUICK_DROPS` drops x 8 dwells,
+    penetration 0, 0.5, 1. Many short drops rather than few long ones: a drop's PD is set by
+    the few radars that sit near the host and share its band for the whole 10 s, so the
+    drop-to-drop spread dominates the binomial noise within a drop. ``settings``: further
+    :class:`StudySettings` fields (e.g. ``target_margin_db``, ``plan``)."""
+    study = StudySettings(
+        root_seed=seed,
+        dwells=dwells or 8,
+        drops=drops or QUICK_DROPS,
+        batch_dwells=dwells or 8,
+        size=DwellSize(32),
+        **settings,
     )
     return SweepSpec(
         tuple(configs) if configs is not None else tuple(range(len(CONFIGS))),
         tuple(techniques) if techniques is not None else TECHNIQUES,
         tuple(penetrations) if penetrations is not None else (0.0, 0.5, 1.0),
-        settings,
+        study,
     )
 
 
@@ -348,19 +431,22 @@ def full_spec(
     techniques: Sequence[str] | None = None,
     penetrations: Sequence[float] | None = None,
     dwells: int | None = None,
+    drops: int | None = None,
+    **settings: Any,
 ) -> SweepSpec:
-    """The full study: full-size dwells, one drop per scenario, every host frame of the 10-s
-    scenario (``dwells`` to override), penetration 0, 0.1, ..., 1."""
-    settings = StudySettings(root_seed=seed, dwells=dwells, replicates=1, batch_dwells=25)
+    """The full study: full-size dwells, ``drops`` drops per density (default one, as in the
+    paper), every host frame of the 10-s scenario (``dwells`` to override), penetration 0,
+    0.1, ..., 1, 50 dwells per task."""
+    study = StudySettings(root_seed=seed, dwells=dwells, drops=drops or 1, batch_dwells=50, **settings)
     pens = tuple(penetrations) if penetrations is not None else tuple(np.round(np.linspace(0, 1, 11), 6))
     return SweepSpec(
         tuple(configs) if configs is not None else tuple(range(len(CONFIGS))),
         tuple(techniques) if techniques is not None else TECHNIQUES,
         pens,
-        settings,
+        study,
     )
 
 
 def expected_tasks(spec: SweepSpec) -> int:
     """How many tasks ``spec`` runs."""
-    return len(spec.configs) * len(spec.techniques) * len(spec.penetrations) * spec.settings.n_batches
+    return len(spec.configs) * len(spec.techniques) * spec.settings.n_batches
