@@ -1,11 +1,10 @@
-"""Highway study benchmark: dwells per second per worker (reduced and full-size dwells), the
-speed-up from 1 to 2 dask workers on the same tasks, and the wall time of the full study
-(estimated from a measured sample when running it would take more than ~10 minutes).
+"""Highway study benchmark: the cost of the full study's tasks, the speed-up from 1 to 2 dask
+workers on the same tasks (against the same tasks run in one process), and the full study's
+wall time (estimated from a measured sample; ``--run-full`` runs it).
 
-Run: ``python benchmarks/bench_highway.py [--full-sample N] [--tasks N] [--run-full DIR]``.
-Ratios are against baselines measured in the same run (1 worker; the reduced dwell).
-``--run-full DIR`` runs the whole full study on 2 local workers (resumable: tasks finished in
-``DIR`` are kept) and reports its wall time and the PD it gives.
+Run: ``python benchmarks/bench_highway.py [--sample N] [--tasks N] [--repeat K] [--run-full DIR]``.
+Ratios are against baselines measured in the same run. A task is one batch of 50 full-size
+dwells of one drop for one (configuration, technique) at all 11 penetrations.
 """
 
 from __future__ import annotations
@@ -19,47 +18,34 @@ from pathlib import Path
 
 import numpy as np
 
-from radarlab.sim.highway.mosarim import TECHNIQUES
-from radarlab.sim.highway.study import CONFIGS, simulate_batch
+from radarlab.sim.highway.study import simulate_dwells
 from radarlab.sim.highway.sweep import SweepSpec, expected_tasks, full_spec, quick_spec, run_sweep, task_keys
 
 
-def serial_rate(spec: SweepSpec, n_tasks: int, seed: int = 1) -> tuple[float, int, float]:
-    """Dwells per second of one process on a spread sample of ``spec``'s tasks (after a warm-up
-    task per scenario so drops are cached, as they are on a worker)."""
-    keys = task_keys(spec)
-    rng = np.random.default_rng(seed)
-    sample = [keys[i] for i in rng.choice(len(keys), size=min(n_tasks, len(keys)), replace=False)]
-    for key in sample[:3]:
-        simulate_batch(key.config, key.technique, key.penetration, key.batch, spec.settings)
-    dwells = 0
-    start = time.perf_counter()
-    for key in sample:
-        dwells += simulate_batch(key.config, key.technique, key.penetration, key.batch, spec.settings)[
-            "n_dwells"
-        ]
-    elapsed = time.perf_counter() - start
-    return dwells / elapsed, dwells, elapsed
-
-
-def _run_keys(keys: list, settings) -> int:
+def _run_keys(keys: list, spec: SweepSpec) -> int:
+    pens = tuple(spec.penetrations)
     return sum(
-        simulate_batch(k.config, k.technique, k.penetration, k.batch, settings)["n_dwells"] for k in keys
+        sum(r["n_dwells"] for r in simulate_dwells(k.config, k.technique, pens, k.batch, spec.settings))
+        for k in keys
     )
 
 
-def two_process_time(spec: SweepSpec) -> float:
-    """Wall time of the sweep's tasks split in two halves run at once by two plain processes
-    (no dask): what two cores of this machine give at best, s."""
-    from concurrent.futures import ProcessPoolExecutor
+def sample_keys(spec: SweepSpec, n: int, seed: int = 1) -> list:
+    """A spread random sample of ``spec``'s tasks that hold dwells (the batches past the host's
+    frame count are empty)."""
+    keys = [k for k in task_keys(spec) if k.batch % spec.settings.batches_per_drop < 5]
+    rng = np.random.default_rng(seed)
+    return [keys[i] for i in sorted(rng.choice(len(keys), size=min(n, len(keys)), replace=False))]
 
-    keys = task_keys(spec)
-    halves = [keys[0::2], keys[1::2]]
-    with ProcessPoolExecutor(2) as pool:
-        list(pool.map(_run_keys, [[] for _ in halves], [spec.settings] * 2))  # start both processes
-        t0 = time.perf_counter()
-        list(pool.map(_run_keys, halves, [spec.settings] * 2))
-        return time.perf_counter() - t0
+
+def serial_time(spec: SweepSpec, keys: list) -> tuple[float, int]:
+    """In-process wall time of ``keys`` (after one warm-up task per scenario, as on a worker
+    that has built its drops), s, and the dwells they ran (per penetration)."""
+    for scen_first in {k.config // 9: k for k in keys}.values():
+        _run_keys([scen_first], spec)
+    t0 = time.perf_counter()
+    dwells = _run_keys(keys, spec)
+    return time.perf_counter() - t0, dwells
 
 
 def cluster_time(spec: SweepSpec, workers: int) -> float:
@@ -70,110 +56,62 @@ def cluster_time(spec: SweepSpec, workers: int) -> float:
         return time.perf_counter() - t1
 
 
-def startup_time(workers: int) -> float:
-    """Start and stop of an idle local cluster of ``workers`` processes, s."""
-    from dask.distributed import LocalCluster
-
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        with LocalCluster(
-            n_workers=workers, threads_per_worker=1, dashboard_address=":0", local_directory=tmp
-        ):
-            return time.perf_counter() - t0
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--sample", type=int, default=16, help="full-study tasks timed in-process")
+    parser.add_argument("--tasks", type=int, default=24, help="full-study tasks in the 1-vs-2-worker run")
+    parser.add_argument("--repeat", type=int, default=1, help="repeat the 1-vs-2-worker comparison")
     parser.add_argument(
-        "--tasks", type=int, default=144, help="about this many tasks in the 1-vs-2-worker comparison"
+        "--run-full", type=Path, default=None, metavar="DIR", help="run and time the whole full study"
     )
-    parser.add_argument(
-        "--full-dwells",
-        action="store_true",
-        help="compare 1 and 2 workers on full-size dwells (the full study's tasks) instead of reduced ones",
-    )
-    parser.add_argument("--full-sample", type=int, default=12, help="full-size tasks timed for the estimate")
-    parser.add_argument(
-        "--measure-config",
-        type=int,
-        default=None,
-        metavar="INDEX",
-        help="also run one configuration's full study (full-size and reduced dwells, every "
-        "frame of the 10 s, 5 techniques x 11 rates) on 2 workers: its wall time, and the "
-        "PD difference reduced - full on the same drop and frames",
-    )
-    parser.add_argument(
-        "--run-full",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="run and time the whole full study on 2 workers, cache in DIR (about 50 min on 2 cores)",
-    )
+    parser.add_argument("--measure-config", type=int, default=None, metavar="INDEX")
     args = parser.parse_args()
     if args.run_full is not None:
         run_full(args.run_full)
         return
-
-    quick = quick_spec(5)
     full = full_spec(5)
-    print(f"quick study: {expected_tasks(quick)} tasks; full study: {expected_tasks(full)} tasks")
+    quick = quick_spec(5)
+    n_full = expected_tasks(full)
+    print(f"full study: {n_full} tasks; quick study: {expected_tasks(quick)} tasks")
 
-    rate_q, dw_q, t_q = serial_rate(quick, 40)
-    print(f"reduced dwell (32 chirps): {rate_q:8.1f} dwells/s per worker ({dw_q} dwells in {t_q:.1f} s)")
-    small_full = dataclasses.replace(
-        full, settings=dataclasses.replace(full.settings, dwells=25, batch_dwells=25)
-    )
-    rate_f, dw_f, t_f = serial_rate(small_full, args.full_sample)
+    keys = sample_keys(full, args.sample)
+    t_serial, dwells = serial_time(full, keys)
+    per_task = t_serial / len(keys)
+    n_pen = len(full.penetrations)
     print(
-        f"full-size dwell:           {rate_f:8.1f} dwells/s per worker ({dw_f} dwells in {t_f:.1f} s)"
-        f"  -> {rate_q / rate_f:.1f}x the reduced dwell's cost"
+        f"full-size tasks in-process: {per_task:.2f} s per task ({dwells} dwells x {n_pen} rates "
+        f"in {t_serial:.1f} s: {dwells * n_pen / t_serial:.0f} dwell-rates/s)"
     )
+    # the full study: its tasks that hold dwells (host frame rates 25-30 FPS: 250-300 of the
+    # 300 dwell slots; the sixth batch of a 25-FPS host is empty)
+    busy = sum(1 for k in task_keys(full) if k.batch % full.settings.batches_per_drop < 5) + 0.5 * (
+        n_full // full.settings.batches_per_drop
+    )
+    serial_full = busy * per_task
+    print(f"full study estimate: {serial_full / 60:.1f} min of in-process compute")
 
-    # 1 vs 2 workers on the same tasks (reduced dwells, or the full study's full-size ones);
-    # the machine's load says how many cores were really free
-    base = small_full.settings if args.full_dwells else quick.settings
-    configs, techniques, pens = (6, 15, 24, 8, 17, 26), TECHNIQUES[:2], (0.5, 1.0)
-    per_replicate = len(configs) * len(techniques) * len(pens) * base.batches_per_replicate
-    sub = SweepSpec(
-        configs=configs,
-        techniques=techniques,
-        penetrations=pens,
-        settings=dataclasses.replace(base, root_seed=9, replicates=max(1, round(args.tasks / per_replicate))),
-    )
-    n = expected_tasks(sub)
-    start = time.perf_counter()
-    for key in task_keys(sub):
-        simulate_batch(key.config, key.technique, key.penetration, key.batch, sub.settings)
-    t0 = time.perf_counter() - start
-    load = os.getloadavg()[0]
-    t_two = two_process_time(sub)
-    t1 = cluster_time(sub, 1)
-    t2 = cluster_time(sub, 2)
-    s1, s2 = startup_time(1), startup_time(2)
-    print(
-        f"{n} tasks ({'full-size' if args.full_dwells else 'reduced'} dwells): in-process {t0:.1f} s, "
-        f"1 worker {t1:.1f} s, 2 workers {t2:.1f} s (start included) "
-        f"-> speed-up {t1 / t2:.2f}x, {(t1 - s1) / (t2 - s2):.2f}x without the start ({s1:.1f}/{s2:.1f} s); "
-        f"target >= 1.7x; two plain processes (no dask) on the same tasks: {t0 / t_two:.2f}x the "
-        f"in-process time, the machine's own ceiling; load average {load:.1f} / "
-        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after"
-    )
-
-    # full study estimate: every host frame of 10 s (25-30 FPS) x 27 configs x 5 techniques x 11 rates
-    frames = 275.0  # mean over host frame rates of 25-30 FPS (time-frequency coding: 25 FPS)
-    n_dwells = len(full.configs) * len(full.techniques) * len(full.penetrations) * frames
-    serial = n_dwells / rate_f
-    print(
-        f"full study: about {n_dwells:,.0f} full-size dwells -> {serial / 3600:.1f} h of in-process compute; "
-        f"scaled by the measured cluster/in-process times: {serial * t1 / t0 / 3600:.1f} h on 1 worker, "
-        f"{serial * t2 / t0 / 3600:.1f} h on 2 workers (estimated from the measured rates, not run)"
-    )
-    qs = quick.settings
-    print(
-        f"quick study estimate: {expected_tasks(quick) * qs.dwells / rate_q * t2 / t0:.0f} s on 2 workers "
-        f"(+ cluster start), {len(CONFIGS)} configs x {len(quick.techniques)} techniques x "
-        f"{len(quick.penetrations)} rates x {qs.replicates} drops x {qs.dwells} dwells"
-    )
+    sub_keys = sample_keys(full, args.tasks, seed=9)
+    configs = tuple(sorted({k.config for k in sub_keys}))[:6]
+    for r in range(args.repeat):
+        # the same tasks on 1 and on 2 workers, and in one process
+        sub = dataclasses.replace(full, configs=configs, techniques=("none", "predefined_polarization"))
+        sub = dataclasses.replace(sub, settings=dataclasses.replace(sub.settings, dwells=100))
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        _run_keys(task_keys(sub), sub)
+        t_in = time.perf_counter() - t0
+        t1 = cluster_time(sub, 1)
+        t2 = cluster_time(sub, 2)
+        print(
+            f"run {r + 1}: {expected_tasks(sub)} tasks: in-process {t_in:.1f} s, 1 worker {t1:.1f} s "
+            f"({t_in / t1:.2f}x in-process), 2 workers {t2:.1f} s ({t_in / t2:.2f}x in-process) -> "
+            f"1->2 speed-up {t1 / t2:.2f}x (target >= 1.7x); load average {load0:.1f} / "
+            f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after"
+        )
+        print(
+            f"  full study on 2 workers at this efficiency: {serial_full * t2 / t_in / 60:.1f} min "
+            "(estimated from the measured sample, not run)"
+        )
 
     if args.measure_config is not None:
         measure_config(args.measure_config)

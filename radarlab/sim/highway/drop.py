@@ -13,19 +13,15 @@ alternative ``placement="poisson"`` is a Poisson point process along the lane (u
 centres, Poisson count of mean road_length / spacing) with overlapping vehicles removed.
 A small uniform lateral jitter ``+-lateral_jitter_m`` moves vehicles off the lane centre.
 
-Densities: all vehicles drive at the scenario speed (3GPP), which sets the spacing; with the
-default road of 800 m the three speeds give on average 49, 143 and 334 vehicles:
-low 141.1 km/h (the TR's 140 km/h), medium 48.3 km/h, high 20.7 km/h.
+Densities: all vehicles drive at the scenario speed (3GPP), which sets the spacing; the
+speeds are chosen so that the 800-m road holds on average 49, 143 and 334 vehicles.
 
-Line of sight (the parameters that drive the paper's 31 / 33 / 23): the road length (how many
-far vehicles exist at all), the truck share (trucks hide what is behind them), the lateral
-jitter (aligned vehicles in a lane hide each other completely; jitter opens gaps) and the LOS
-rule. ``los_rule="any_radar"`` (default) counts a vehicle when any mount point of the full
-topology on it has an unblocked straight segment to any mount point of the host (the notes'
-rule); ``"centre"`` uses the body centres only (it saturates lower). See :func:`count_los`.
-The defaults -- 800 m, 70 % trucks, +-0.8 m jitter, the any-radar rule -- give on average
-about 32 / 29 / 21 LOS vehicles (6 drops; drop-to-drop spread +-4 to +-8); 40 % trucks and
-+-0.5 m give 31 / 44 / 39, no jitter 33 / 52 / 56, the centre rule 14 / 16 / 14.
+Units: m, m/s, s.
+
+Line of sight: ``los_rule="any_radar"`` (default) counts a vehicle when any mount point of
+the full topology on it has an unblocked straight segment to any mount point of the host;
+``"centre"`` uses the body centres only. See :func:`count_los`. The calibrated defaults (road
+length, truck share, jitter, LOS rule) and why: ``docs/highway.md`` ("The drop").
 
 Motion: the host frame moves with the host. Vehicles of the host's carriageway drive at the
 host's speed and keep their relative places; the opposite carriageway passes at twice the

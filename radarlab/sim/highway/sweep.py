@@ -8,8 +8,9 @@ the PD dataset.
   never from the worker or the order of execution: the same root seed gives the same PD on 1 or N workers.
 * Cluster: a :class:`dask.distributed.LocalCluster` of ``workers`` single-threaded processes by
   default (``processes=False`` for an in-process one), or an existing cluster when
-  ``scheduler`` gives its address. The dashboard is off; the cluster's logs are silenced below
-  errors, so a successful run prints no shutdown chatter.
+  ``scheduler`` gives its address. The local cluster and its dashboard listen on 127.0.0.1 only
+  (a free port); its workers are stopped before the scheduler and log only critical errors,
+  so a successful run prints no shutdown tracebacks.
 * Cache: every finished task is written at once, atomically, as ``<cache>/<key>.json`` with the
   fingerprint of the settings and of the code; a run that is interrupted and started again with the same
   settings loads those files and submits only the missing tasks. Files with another
@@ -28,6 +29,7 @@ import hashlib
 import json
 import logging
 import os
+import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -217,6 +219,9 @@ def run_sweep(
             for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
             if k != "MALLOC_TRIM_THRESHOLD_"
         }
+        # workers log only what breaks a run: a worker whose heartbeat meets the scheduler
+        # already closed at shutdown logs a traceback at ERROR level that says nothing
+        environ["DASK_LOGGING__DISTRIBUTED"] = "critical"
         with dask.config.set(
             {"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}
         ):
@@ -224,7 +229,8 @@ def run_sweep(
                 n_workers=n,
                 threads_per_worker=1,
                 processes=processes,
-                dashboard_address=None,
+                host="127.0.0.1",
+                dashboard_address="127.0.0.1:0",
                 silence_logs=logging.ERROR,
                 local_directory=str(local_directory or cache / "dask"),
             )
@@ -263,6 +269,12 @@ def _close_quietly(client: Any, cluster: Any) -> None:
     for name in names:
         logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
+        if cluster is not None:
+            # stop the workers before the scheduler, so no heartbeat meets a closed scheduler
+            cluster.scale(0)
+            deadline = time.monotonic() + 10.0
+            while cluster.workers and time.monotonic() < deadline:
+                time.sleep(0.05)
         client.close()
         if cluster is not None:
             cluster.close()
