@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarlab.sim.highway.study import simulate_dwells
+from radarlab.sim.highway.dwell import simulate_dwells
 from radarlab.sim.highway.sweep import SweepSpec, expected_tasks, full_spec, quick_spec, run_sweep, task_keys
 
 

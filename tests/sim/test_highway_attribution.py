@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from radarlab.sim.highway.attribution import explain_misses
-from radarlab.sim.highway.study import simulate_batch
+from radarlab.sim.highway.dwell import simulate_batch
 from radarlab.sim.highway.sweep import quick_spec
 
 QUICK = quick_spec(0, drops=6).settings
@@ -38,7 +38,7 @@ def test_misses_without_interferers_are_noise_misses():
 
 
 def test_the_targets_are_masked_by_near_neighbours():
-    """What :mod:`radarlab.sim.highway.study` states about the model: missed dwells are caused by
+    """What docs/highway.md states about the model: missed dwells are caused by
     radars within a few tens of metres, strong per sample, not by far ones."""
     ds = explain_misses(LOW_FULL_LRR, "none", 1.0, QUICK)
     assert np.median(ds["length_m"].values) < 60.0

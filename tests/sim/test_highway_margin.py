@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from radarlab.sim.highway.detection import clean_margin_db, target_rcs_dbsm
+from radarlab.sim.highway.dwell import simulate_dwells
 from radarlab.sim.highway.stats import drop_mean
-from radarlab.sim.highway.study import CONFIGS, clean_margin_db, simulate_dwells, target_rcs_dbsm
+from radarlab.sim.highway.study import CONFIGS
 from radarlab.sim.highway.sweep import SweepSpec, assemble_dataset, quick_spec, run_sweep, task_keys
 
 DROPS = 12

@@ -12,7 +12,8 @@ from click.testing import CliRunner
 
 from radarlab.cli import cli
 from radarlab.errors import InputError
-from radarlab.sim.highway.study import CONFIGS, DwellSize, StudySettings, simulate_batch, simulate_dwells
+from radarlab.sim.highway.dwell import simulate_batch, simulate_dwells
+from radarlab.sim.highway.study import CONFIGS, DwellSize, StudySettings
 from radarlab.sim.highway.sweep import SweepSpec, assemble_dataset, cache_dir_for, run_sweep, task_keys
 
 TINY = StudySettings(root_seed=11, dwells=3, drops=2, batch_dwells=2, size=DwellSize(16))

@@ -17,7 +17,8 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-from radarlab.sim.highway.study import CONFIGS, MISS_FIELDS, StudySettings, simulate_batch
+from radarlab.sim.highway.dwell import MISS_FIELDS, simulate_batch
+from radarlab.sim.highway.study import CONFIGS, StudySettings
 
 __all__ = ["explain_misses"]
 
@@ -34,7 +35,7 @@ def explain_misses(
 ) -> xr.Dataset:
     """The missed dwells of one (configuration, technique, penetration) over ``batches``
     (default: every batch of ``settings``), each with its dominant interferer path; the dwells
-    are exactly those :func:`radarlab.sim.highway.study.simulate_batch` runs for the sweep."""
+    are exactly those :func:`radarlab.sim.highway.dwell.simulate_batch` runs for the sweep."""
     cfg = CONFIGS[config_index]
     rows: list[dict[str, object]] = []
     n_dwells = 0

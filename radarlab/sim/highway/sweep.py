@@ -2,7 +2,7 @@
 the PD dataset.
 
 * One task = one batch of dwells of one drop for one (configuration, technique), at every
-  penetration rate of the sweep: :func:`radarlab.sim.highway.study.simulate_dwells`. Its
+  penetration rate of the sweep: :func:`radarlab.sim.highway.dwell.simulate_dwells`. Its
   randomness comes from the root seed through :class:`numpy.random.SeedSequence` spawn keys
   built from the task key (and, for what all techniques share, from the scenario and drop),
   never from the worker or the order of execution: the same root seed gives the same PD on 1 or N workers.
@@ -39,15 +39,10 @@ import numpy as np
 import xarray as xr
 
 from radarlab.io import write_json
+from radarlab.sim.highway.detection import clean_snr_db
+from radarlab.sim.highway.dwell import simulate_dwells
 from radarlab.sim.highway.mosarim import TECHNIQUES, check_technique
-from radarlab.sim.highway.study import (
-    CONFIGS,
-    TARGETS,
-    DwellSize,
-    StudySettings,
-    clean_snr_db,
-    simulate_dwells,
-)
+from radarlab.sim.highway.study import CONFIGS, TARGETS, DwellSize, StudySettings
 
 __all__ = [
     "QUICK_DROPS",
@@ -229,7 +224,8 @@ def run_sweep(
                 n_workers=n,
                 threads_per_worker=1,
                 processes=processes,
-                host="127.0.0.1",
+                # localhost only (an in-process cluster talks inproc:// and takes no host)
+                **({"host": "127.0.0.1"} if processes else {}),
                 dashboard_address="127.0.0.1:0",
                 silence_logs=logging.ERROR,
                 local_directory=str(local_directory or cache / "dask"),
