@@ -170,3 +170,27 @@ def test_highway_command(tmp_path):
     assert isinstance(bad.exception, InputError) and "0..26" in str(bad.exception)
     bad = CliRunner().invoke(cli, ["highway", "--penetration", "0,2000", "-o", str(out)])
     assert isinstance(bad.exception, InputError) and "fractions" in str(bad.exception)
+
+
+def test_the_power_map_is_the_chains_range_doppler_map():
+    """The dwell's one-channel map equals :func:`radarlab.chain.pipeline.range_doppler_block`'s
+    (which fft-shifts along Doppler: zero Doppler at row n // 2 there, row 0 here)."""
+    import scipy.fft
+
+    from radarlab.chain.fft import scaled_window
+    from radarlab.chain.pipeline import range_doppler_block
+    from radarlab.sim.highway.dwell import power_map
+
+    rng = np.random.default_rng(4)
+    for n_chirps, n_samples in ((32, 200), (25, 128)):
+        cube = rng.standard_normal((n_chirps, 1, n_samples)) + 1j * rng.standard_normal(
+            (n_chirps, 1, n_samples)
+        )
+        cube = cube.astype(np.complex64)
+        w_r, w_d = scaled_window("hann", n_samples), scaled_window("hann", n_chirps)
+        n_r, n_d = scipy.fft.next_fast_len(n_samples), scipy.fft.next_fast_len(n_chirps)
+        _, ref = range_doppler_block(
+            cube[None], w_r, w_d, range_n_fft=n_r, doppler_n_fft=n_d, n_range=n_r, workers=1
+        )
+        mine = power_map(cube, (w_d[:, None] * w_r[None, :]).astype(np.float32), n_d, n_r)
+        np.testing.assert_allclose(scipy.fft.fftshift(mine, axes=0), ref[0], rtol=2e-5, atol=1e-6 * ref.max())

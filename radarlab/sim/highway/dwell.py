@@ -29,8 +29,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.fft
 
-from radarlab.chain.pipeline import range_doppler_block
 from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, undb
 from radarlab.sim.highway.detection import cfar_constants, cfar_hits, target_rcs_dbsm
 from radarlab.sim.highway.drop import Traffic
@@ -76,7 +76,7 @@ from radarlab.sim.interference import Interferer, synthesize_interference
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import Waveform
 
-__all__ = ["MISS_FIELDS", "PATH_NAMES", "simulate_batch", "simulate_dwells"]
+__all__ = ["MISS_FIELDS", "PATH_NAMES", "power_map", "simulate_batch", "simulate_dwells"]
 
 #: a missed dwell's record (:func:`radarlab.sim.highway.attribution.explain_misses`) before its
 #: dominant path is known -- what a noise miss (no interferer path) keeps
@@ -129,6 +129,20 @@ def _waveform_of(tr: _TaskRadars, j: int) -> Waveform:
         )
         tr.waveforms[j] = wf
     return wf
+
+
+def power_map(cube: np.ndarray, w2: np.ndarray, n_doppler_fft: int, n_range_fft: int) -> np.ndarray:
+    """(Doppler, range) power map of a one-channel dwell ``cube`` (chirp, 1, sample), complex64,
+    windowed by ``w2`` (chirp, sample), in FFT order along Doppler (zero Doppler is row 0): the
+    map :func:`radarlab.chain.pipeline.range_doppler_block` gives for one channel, before its
+    Doppler shift (the CA-CFAR wraps along Doppler, so the shift changes no decision), float32.
+    One channel needs no channel sum, which is most of that function's cost on this map."""
+    if cube.ndim != 3 or cube.shape[1] != 1:
+        raise ValueError(f"power_map takes one channel (chirp, 1, sample), got shape {cube.shape}")
+    spec = np.multiply(cube[:, 0, :], w2, dtype=np.complex64)
+    spec = scipy.fft.fft(spec, n=n_range_fft, axis=-1, workers=1, overwrite_x=True)
+    spec = scipy.fft.fft(spec, n=n_doppler_fft, axis=0, workers=1, overwrite_x=True)
+    return spec.real**2 + spec.imag**2
 
 
 def simulate_batch(
@@ -237,7 +251,6 @@ def simulate_dwells(
     )
     target_bin = int(round(beat / wf.sample_rate_hz * n_range_fft))
     test_bins = np.arange(max(target_bin - 1, 0), min(target_bin + 2, n_range_fft))
-    d0 = n_doppler_fft // 2
 
     # which frames of the 10-s scenario this batch simulates
     period = plan.tf_frame_period_s if synchronized_host else full_wf.frame_period_s
@@ -259,20 +272,12 @@ def simulate_dwells(
     hits: list[list[bool]] = [[] for _ in pens]
     misses: list[list[dict[str, object]]] = [[] for _ in pens]
 
+    w2 = (w_d[:, None] * w_r[None, :]).astype(np.float32)
+
     def detect(cube: np.ndarray) -> tuple[bool, float]:
-        _, power = range_doppler_block(
-            cube[None],
-            w_r,
-            w_d,
-            range_n_fft=n_range_fft,
-            doppler_n_fft=n_doppler_fft,
-            n_range=n_range_fft,
-            workers=1,
-        )
-        hit = bool(
-            cfar_hits(power[0], d0, test_bins, settings.guard, settings.train, settings.pfa, factor).any()
-        )
-        return hit, float(np.mean(power[0], dtype=np.float64) / hst.noise_power_w)
+        power = power_map(cube, w2, n_doppler_fft, n_range_fft)
+        hit = bool(cfar_hits(power, 0, test_bins, settings.guard, settings.train, settings.pfa, factor).any())
+        return hit, float(np.mean(power, dtype=np.float64) / hst.noise_power_w)
 
     for frame, nrng in zip(frames, noise_rngs):
         if synchronized_host:
@@ -321,12 +326,12 @@ def simulate_dwells(
                 new = by_u[n_done:n_in]
                 if acc is None:
                     w = hst.waveform
-                    acc = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex128)
+                    acc = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex64)
                 synthesize_interference(
                     hst, [itfs[i] for i in new], frame_start_s=t0, carriers_hz=carriers[new], out=acc
                 )
                 n_done = n_in
-                result = detect((clean + hst.to_dataset_layout(acc)).astype(np.complex64))
+                result = detect(clean + hst.to_dataset_layout(acc))
             hit, rise = result
             detected[k] += hit
             hits[k].append(hit)
