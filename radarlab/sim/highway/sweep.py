@@ -58,8 +58,8 @@ __all__ = [
 ]
 
 #: drops per density of ``--quick``: with 8 dwells per drop the drop-level standard error of a
-#: density's PD (mean of its nine configurations) is about 0.014-0.018, so a difference of
-#: 0.05 between two densities is about 2 standard errors (``docs/highway.md``)
+#: density's PD (mean of its nine configurations) is 0.013-0.016 and that of the difference of
+#: two densities 0.02-0.024, so a difference of 0.05 is about 2 standard errors (docs/highway.md)
 QUICK_DROPS = 24
 
 
