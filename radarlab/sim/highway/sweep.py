@@ -424,12 +424,7 @@ def quick_spec(
         size=DwellSize(32),
         **settings,
     )
-    return SweepSpec(
-        tuple(configs) if configs is not None else tuple(range(len(CONFIGS))),
-        tuple(techniques) if techniques is not None else TECHNIQUES,
-        tuple(penetrations) if penetrations is not None else (0.0, 0.5, 1.0),
-        study,
-    )
+    return _spec(study, configs, techniques, penetrations, (0.0, 0.5, 1.0))
 
 
 def full_spec(
@@ -446,11 +441,21 @@ def full_spec(
     paper), every host frame of the 10-s scenario (``dwells`` to override), penetration 0,
     0.1, ..., 1, 50 dwells per task."""
     study = StudySettings(root_seed=seed, dwells=dwells, drops=drops or 1, batch_dwells=50, **settings)
-    pens = tuple(penetrations) if penetrations is not None else tuple(np.round(np.linspace(0, 1, 11), 6))
+    return _spec(study, configs, techniques, penetrations, tuple(np.round(np.linspace(0, 1, 11), 6)))
+
+
+def _spec(
+    study: StudySettings,
+    configs: Sequence[int] | None,
+    techniques: Sequence[str] | None,
+    penetrations: Sequence[float] | None,
+    default_penetrations: tuple[float, ...],
+) -> SweepSpec:
+    """A spec of ``study``: the selections given, else every configuration and technique."""
     return SweepSpec(
         tuple(configs) if configs is not None else tuple(range(len(CONFIGS))),
         tuple(techniques) if techniques is not None else TECHNIQUES,
-        pens,
+        tuple(penetrations) if penetrations is not None else default_penetrations,
         study,
     )
 
