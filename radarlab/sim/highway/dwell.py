@@ -72,7 +72,7 @@ from radarlab.sim.highway.topology import (
 )
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import compose_frame
-from radarlab.sim.interference import Interferer, synthesize_interference
+from radarlab.sim.interference import Interferer, interference_bursts, synthesize_interference
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import Waveform
 
@@ -319,19 +319,22 @@ def simulate_dwells(
         sorted_u = path_u[by_u]
         acc: np.ndarray | None = None
         n_done = 0
-        result = detect(clean)
+        result: tuple[bool, float] | None = None
         for k in order:
             n_in = int(np.searchsorted(sorted_u, pens[k], side="left"))
             if n_in > n_done:
                 new = by_u[n_done:n_in]
-                if acc is None:
-                    w = hst.waveform
-                    acc = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex64)
-                synthesize_interference(
-                    hst, [itfs[i] for i in new], frame_start_s=t0, carriers_hz=carriers[new], out=acc
-                )
                 n_done = n_in
-                result = detect(clean + hst.to_dataset_layout(acc))
+                new_itfs = [itfs[i] for i in new]
+                bursts = interference_bursts(hst, new_itfs, frame_start_s=t0, carriers_hz=carriers[new])
+                if len(bursts):  # paths whose ramps never cross the host's IF band change nothing
+                    if acc is None:
+                        w = hst.waveform
+                        acc = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex64)
+                    synthesize_interference(hst, new_itfs, frame_start_s=t0, bursts=bursts, out=acc)
+                    result = None
+            if result is None:
+                result = detect(clean if acc is None else clean + hst.to_dataset_layout(acc))
             hit, rise = result
             detected[k] += hit
             hits[k].append(hit)
