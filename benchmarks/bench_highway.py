@@ -91,7 +91,7 @@ def main() -> None:
     print(f"full study estimate: {serial_full / 60:.1f} min of in-process compute")
 
     sub_keys = sample_keys(full, args.tasks, seed=9)
-    configs = tuple(sorted({k.config for k in sub_keys}))[:6]
+    configs = tuple(sorted({k.config for k in sub_keys}))[:4]
     for r in range(args.repeat):
         # the same tasks on 1 and on 2 workers, and in one process
         sub = dataclasses.replace(full, configs=configs, techniques=("none", "predefined_polarization"))
