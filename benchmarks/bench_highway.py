@@ -23,10 +23,10 @@ from radarlab.sim.highway.sweep import SweepSpec, expected_tasks, full_spec, qui
 
 
 def _run_keys(keys: list, spec: SweepSpec) -> int:
+    """Run the tasks in this process; the dwells they simulated (each at every rate)."""
     pens = tuple(spec.penetrations)
     return sum(
-        sum(r["n_dwells"] for r in simulate_dwells(k.config, k.technique, pens, k.batch, spec.settings))
-        for k in keys
+        simulate_dwells(k.config, k.technique, pens, k.batch, spec.settings)[0]["n_dwells"] for k in keys
     )
 
 
@@ -48,12 +48,39 @@ def serial_time(spec: SweepSpec, keys: list) -> tuple[float, int]:
     return time.perf_counter() - t0, dwells
 
 
-def cluster_time(spec: SweepSpec, workers: int) -> float:
-    """Wall time of the whole sweep on a fresh local cluster, cluster start included, s."""
+def _build_drops(spec: SweepSpec) -> int:
+    """Build (and cache in this process) every drop and host the spec's tasks use."""
+    from radarlab.sim.highway.detection import target_rcs_dbsm
+    from radarlab.sim.highway.study import CONFIGS, scene_draw
+
+    s = spec.settings
+    for c in spec.configs:
+        cfg = CONFIGS[c]
+        for d in range(s.drops):
+            scene_draw(s.root_seed, cfg.scenario, d, s.scenario(cfg.scenario))
+            target_rcs_dbsm(s, cfg.scenario, cfg.host_radar, d)
+    return 0
+
+
+def cluster_time(spec: SweepSpec, workers: int) -> tuple[float, float]:
+    """Wall time of the sweep on a local cluster of ``workers``: (from cluster start, s; on the
+    started cluster whose workers have built the drops, s)."""
+    from dask.distributed import Client
+
+    from radarlab.sim.highway.sweep import close_quietly, start_local_cluster
+
     with tempfile.TemporaryDirectory() as tmp:
-        t1 = time.perf_counter()
-        run_sweep(spec, Path(tmp) / "cache", workers=workers, local_directory=tmp)
-        return time.perf_counter() - t1
+        t0 = time.perf_counter()
+        cluster = start_local_cluster(workers, local_directory=tmp)
+        client = Client(cluster)
+        try:
+            client.run(_build_drops, spec)
+            t1 = time.perf_counter()
+            run_sweep(spec, Path(tmp) / "cache", scheduler=cluster.scheduler_address)
+            t2 = time.perf_counter()
+        finally:
+            close_quietly(client, cluster)
+        return t2 - t0, t2 - t1
 
 
 def main() -> None:
@@ -95,18 +122,19 @@ def main() -> None:
     for r in range(args.repeat):
         # the same tasks on 1 and on 2 workers, and in one process
         sub = dataclasses.replace(full, configs=configs, techniques=("none", "predefined_polarization"))
-        sub = dataclasses.replace(sub, settings=dataclasses.replace(sub.settings, dwells=100))
+        sub = dataclasses.replace(sub, settings=dataclasses.replace(sub.settings, dwells=150))
         load0 = os.getloadavg()[0]
+        _build_drops(sub)
         t0 = time.perf_counter()
         _run_keys(task_keys(sub), sub)
         t_in = time.perf_counter() - t0
-        t1 = cluster_time(sub, 1)
-        t2 = cluster_time(sub, 2)
+        (s1, t1), (s2, t2) = cluster_time(sub, 1), cluster_time(sub, 2)
         print(
-            f"run {r + 1}: {expected_tasks(sub)} tasks: in-process {t_in:.1f} s, 1 worker {t1:.1f} s "
-            f"({t_in / t1:.2f}x in-process), 2 workers {t2:.1f} s ({t_in / t2:.2f}x in-process) -> "
-            f"1->2 speed-up {t1 / t2:.2f}x (target >= 1.7x); load average {load0:.1f} / "
-            f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after"
+            f"run {r + 1}: {expected_tasks(sub)} tasks (drops built): in-process {t_in:.1f} s, "
+            f"1 worker {t1:.1f} s ({t_in / t1:.2f}x in-process), 2 workers {t2:.1f} s "
+            f"({t_in / t2:.2f}x in-process) -> 1->2 speed-up {t1 / t2:.2f}x (target >= 1.7x); with "
+            f"cluster start and drop building {s1:.1f} / {s2:.1f} s ({s1 / s2:.2f}x); load average "
+            f"{load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after"
         )
         print(
             f"  full study on 2 workers at this efficiency: {serial_full * t2 / t_in / 60:.1f} min "

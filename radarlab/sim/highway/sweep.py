@@ -50,10 +50,12 @@ __all__ = [
     "TaskKey",
     "assemble_dataset",
     "cache_dir_for",
+    "close_quietly",
     "expected_tasks",
     "full_spec",
     "quick_spec",
     "run_sweep",
+    "start_local_cluster",
     "task_keys",
 ]
 
@@ -187,8 +189,7 @@ def run_sweep(
     progress bar). Each finished task is written to ``cache`` atomically before the next is
     awaited, so an interruption loses at most the tasks that were running.
     """
-    import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
     cache = Path(cache)
     cache.mkdir(parents=True, exist_ok=True)
@@ -204,32 +205,11 @@ def run_sweep(
     if scheduler:
         client = Client(scheduler)
     else:
-        n = int(workers or os.cpu_count() or 1)
-        # Two dask defaults made a dwell ~2x slower in a worker than in-process: the nannies'
-        # MALLOC_TRIM_THRESHOLD_ (it switches off glibc's dynamic mmap threshold, so every large
-        # numpy temporary is mmap'd and unmapped again) and the workers' statistical profiler
-        # (a stack sample every 10 ms). Start the workers without either.
-        environ = {
-            k: v
-            for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
-            if k != "MALLOC_TRIM_THRESHOLD_"
-        }
-        # workers log only what breaks a run: a worker whose heartbeat meets the scheduler
-        # already closed at shutdown logs a traceback at ERROR level that says nothing
-        environ["DASK_LOGGING__DISTRIBUTED"] = "critical"
-        with dask.config.set(
-            {"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}
-        ):
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=processes,
-                # localhost only (an in-process cluster talks inproc:// and takes no host)
-                **({"host": "127.0.0.1"} if processes else {}),
-                dashboard_address="127.0.0.1:0",
-                silence_logs=logging.ERROR,
-                local_directory=str(local_directory or cache / "dask"),
-            )
+        cluster = start_local_cluster(
+            int(workers or os.cpu_count() or 1),
+            processes=processes,
+            local_directory=local_directory or cache / "dask",
+        )
         client = Client(cluster)
     try:
         settings_future = client.scatter(spec.settings, broadcast=True)
@@ -252,11 +232,47 @@ def run_sweep(
             )
             results[key] = result
     finally:
-        _close_quietly(client, cluster)
+        close_quietly(client, cluster)
     return results
 
 
-def _close_quietly(client: Any, cluster: Any) -> None:
+def start_local_cluster(
+    workers: int, *, processes: bool = True, local_directory: str | Path | None = None
+) -> Any:
+    """A :class:`dask.distributed.LocalCluster` of ``workers`` single-threaded processes (or
+    threads, ``processes=False``), listening on 127.0.0.1 only, set up as :func:`run_sweep`
+    uses it; close it with :func:`close_quietly`."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    # Two dask defaults made a dwell ~2x slower in a worker than in-process: the nannies'
+    # MALLOC_TRIM_THRESHOLD_ (it switches off glibc's dynamic mmap threshold, so every large
+    # numpy temporary is mmap'd and unmapped again) and the workers' statistical profiler
+    # (a stack sample every 10 ms). Start the workers without either.
+    environ = {
+        k: v
+        for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+        if k != "MALLOC_TRIM_THRESHOLD_"
+    }
+    # workers log only what breaks a run: a worker whose heartbeat meets the scheduler
+    # already closed at shutdown logs a traceback at ERROR level that says nothing
+    environ["DASK_LOGGING__DISTRIBUTED"] = "critical"
+    with dask.config.set(
+        {"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}
+    ):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=processes,
+            # localhost only (an in-process cluster talks inproc:// and takes no host)
+            **({"host": "127.0.0.1"} if processes else {}),
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+            local_directory=None if local_directory is None else str(local_directory),
+        )
+
+
+def close_quietly(client: Any, cluster: Any) -> None:
     """Close the client, then the local cluster, with the distributed loggers of this process
     raised to CRITICAL meanwhile: workers that lose the scheduler while it shuts down log
     heartbeat tracebacks that say nothing about the run."""
