@@ -48,6 +48,20 @@ def serial_time(spec: SweepSpec, keys: list) -> tuple[float, int]:
     return time.perf_counter() - t0, dwells
 
 
+def two_process_time(spec: SweepSpec) -> float:
+    """Wall time of the spec's tasks split in two halves run at once by two plain processes
+    (no dask, drops built first): what two cores of this machine give at best right now, s."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    keys = task_keys(spec)
+    halves = [keys[0::2], keys[1::2]]
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_build_drops, [spec, spec]))
+        t0 = time.perf_counter()
+        list(pool.map(_run_keys, halves, [spec, spec]))
+        return time.perf_counter() - t0
+
+
 def _build_drops(spec: SweepSpec) -> int:
     """Build (and cache in this process) every drop and host the spec's tasks use."""
     from radarlab.sim.highway.detection import target_rcs_dbsm
@@ -129,11 +143,13 @@ def main() -> None:
         _run_keys(task_keys(sub), sub)
         t_in = time.perf_counter() - t0
         (s1, t1), (s2, t2) = cluster_time(sub, 1), cluster_time(sub, 2)
+        t_two = two_process_time(sub)
         print(
             f"run {r + 1}: {expected_tasks(sub)} tasks (drops built): in-process {t_in:.1f} s, "
             f"1 worker {t1:.1f} s ({t_in / t1:.2f}x in-process), 2 workers {t2:.1f} s "
             f"({t_in / t2:.2f}x in-process) -> 1->2 speed-up {t1 / t2:.2f}x (target >= 1.7x); with "
-            f"cluster start and drop building {s1:.1f} / {s2:.1f} s ({s1 / s2:.2f}x); load average "
+            f"cluster start and drop building {s1:.1f} / {s2:.1f} s ({s1 / s2:.2f}x); two plain "
+            f"processes (no dask) {t_in / t_two:.2f}x in-process (the machine's ceiling now); load average "
             f"{load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs before / after"
         )
         print(

@@ -3,8 +3,10 @@ drop-level standard errors, the share of drops that show each of the paper's ord
 LOS counts over drops, PD against the target's clean margin, and the two predefined-frequency
 band plans.
 
-Run: ``python reports/highway_report.py [--drops N] [--workers 2] [--cache DIR]`` (about 10 min
-on 2 free cores; finished tasks are kept in ``--cache`` so a rerun resumes).
+Run: ``python reports/highway_report.py [--drops N] [--workers 2] [--cache DIR]`` (28 min on
+the shared 2-core machine at load 8-15; finished tasks are kept in ``--cache`` so a rerun
+resumes). ``--full NC --wall-s S`` instead writes ``reports/highway_full.md`` from the full
+study's dataset (``radarlab highway -o reports/highway_full.nc``, which took S seconds).
 """
 
 from __future__ import annotations
@@ -90,7 +92,12 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--cache", type=Path, default=Path("/tmp/radarlab-highway-report"))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--full", type=Path, default=None, help="write highway_full.md from this dataset")
+    parser.add_argument("--wall-s", type=float, default=float("nan"), help="the full run's wall time, s")
     args = parser.parse_args()
+    if args.full is not None:
+        full_report(args.full, args.wall_s)
+        return
     cache = args.cache
     t0 = time.perf_counter()
 
@@ -252,6 +259,44 @@ def main() -> None:
     ]
     (HERE / "highway.md").write_text("\n".join(L))
     print(f"wrote {HERE / 'highway.md'} in {wall / 60:.1f} min")
+
+
+def full_report(path: Path, wall_s: float) -> None:
+    """``highway_full.md``: the full study's PD (mean over configurations) by technique and
+    penetration, by density / topology / host without mitigation, and its LOS counts."""
+    with xr.open_dataset(path) as opened:
+        ds = opened.load()
+    pens = [float(p) for p in ds["penetration"].values]
+    n = int(ds.sizes["drop"])
+    head = "| group | " + " | ".join(f"{100 * p:.0f} %" for p in pens) + " |"
+    rule = "|---" * (len(pens) + 1) + "|"
+    L = [
+        "# Highway study: the full run",
+        "",
+        f"`{ds.attrs.get('command', 'radarlab highway')} -o reports/highway_full.nc` (root seed "
+        f"{ds.attrs['root_seed']}): {ds.attrs['n_tasks']} tasks, {int(ds['n_dwells'].sum()):,} full-size "
+        f"dwells at {len(pens)} rates, **{wall_s / 60:.1f} min** wall time on 2 local workers of the shared "
+        f"2-core machine. {n} drop(s) per density with every host frame of the 10-s scenario, as in the "
+        "paper; with one drop the PDs carry no drop-level error, and their density differences are "
+        "single-drop outcomes (how often each ordering appears over drops: [`highway.md`](highway.md)).",
+        "",
+        "![PD vs penetration](highway_full.png) ![summary](highway_full_summary.png)",
+        "",
+        "## PD averaged over the 27 configurations",
+        "",
+        head.replace("group", "technique"),
+        rule,
+    ]
+    for t in ds["technique"].values:
+        L.append(f"| {t} | " + " | ".join(f"{drop_mean(ds, str(t), p).mean:.2f}" for p in pens) + " |")
+    L += ["", "## PD without mitigation by density, topology and host type", "", head, rule]
+    for coord in ("scenario", "topology", "host_radar"):
+        for v in dict.fromkeys(ds[coord].values.tolist()):
+            cells = " | ".join(f"{drop_mean(ds, 'none', p, **{coord: v}).mean:.2f}" for p in pens)
+            L.append(f"| {coord} {v} | {cells} |")
+    L += ["", "## LOS counts of the drop", "", *los_table(ds), ""]
+    (HERE / "highway_full.md").write_text("\n".join(L))
+    print(f"wrote {HERE / 'highway_full.md'}")
 
 
 def json_settings(spec: SweepSpec) -> str:
