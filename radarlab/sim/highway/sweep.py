@@ -212,11 +212,12 @@ def run_sweep(
         )
         client = Client(cluster)
     try:
-        settings_future = client.scatter(spec.settings, broadcast=True)
+        # the settings go with every task by value (a small dataclass): tasks without
+        # dependencies are root tasks, which the scheduler queues and hands out as workers free up
         pens = tuple(float(p) for p in spec.penetrations)
         futures = {
             client.submit(
-                _run_task, k, settings_future, pens, key=f"highway-{fingerprint}-{k.name}", pure=False
+                _run_task, k, spec.settings, pens, key=f"highway-{fingerprint}-{k.name}", pure=False
             ): k
             for k in todo
         }
