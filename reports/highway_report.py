@@ -274,11 +274,13 @@ def full_report(path: Path, wall_s: float) -> None:
         "# Highway study: the full run",
         "",
         f"`{ds.attrs.get('command', 'radarlab highway')} -o reports/highway_full.nc` (root seed "
-        f"{ds.attrs['root_seed']}): {ds.attrs['n_tasks']} tasks, {int(ds['n_dwells'].sum()) // len(pens):,} "
-        f"full-size host frames, each at {len(pens)} rates, **{wall_s / 60:.1f} min** wall time on 2 "
-        f"local workers of the shared 2-core machine. {n} drop(s) per density with every host frame of the 10-s scenario, as in the "
-        "paper; with one drop the PDs carry no drop-level error, and their density differences are "
-        "single-drop outcomes (how often each ordering appears over drops: [`highway.md`](highway.md)).",
+        f"{ds.attrs['root_seed']}): {ds.attrs['n_tasks']} tasks, "
+        f"{int(ds['n_dwells'].sum()) // len(pens):,} full-size host frames, each at {len(pens)} "
+        f"rates, **{wall_s / 60:.1f} min** wall time on 2 local workers of the shared 2-core "
+        f"machine. {n} drop(s) per density with every host frame of the 10-s scenario, as in the "
+        "paper; with one drop the PDs carry no drop-level error, and their density differences "
+        "are single-drop outcomes (how often each ordering appears over drops: "
+        "[`highway.md`](highway.md)).",
         "",
         "![PD vs penetration](highway_full.png) ![summary](highway_full_summary.png)",
         "",
