@@ -381,8 +381,8 @@ def draw_waveform(
     """Draw one waveform of radar type ``kind`` ("LRR", "SRR", "SBZA", "USRR") uniformly within
     the paper's ranges.
 
-    The sweep (carrier + slope * T_c) is kept inside the carrier range (77-81 GHz). The ADC of a
-    drawn radar samples the whole ramp at ``sample_rate_hz`` (``n_samples = floor(T_c * f_s)``).
+    The ramp start is drawn uniformly on the type's carrier range (77-81 GHz), as the paper's
+    table states it (the sweep may end above 81 GHz). The ADC of a drawn radar samples the whole ramp at ``sample_rate_hz`` (``n_samples = floor(T_c * f_s)``).
     ``carrier_hz`` fixes the ramp start instead of drawing it.
     """
     try:
@@ -398,8 +398,7 @@ def draw_waveform(
     fps_hi = min(spec.frame_rate_range_hz[1], 1.0 / (n_chirps * pri))
     fps = rng.uniform(min(spec.frame_rate_range_hz[0], fps_hi), fps_hi)
     f_lo, f_hi = spec.carrier_range_hz
-    f_top = max(f_lo, f_hi - slope * t_c)
-    fc = rng.uniform(f_lo, f_top) if carrier_hz is None else float(carrier_hz)
+    fc = rng.uniform(f_lo, f_hi) if carrier_hz is None else float(carrier_hz)
     n_samples = max(1, int(math.floor(t_c * sample_rate_hz * (1 - 1e-9))))
     return Waveform(
         carrier_hz=fc,

@@ -322,12 +322,31 @@ def test_simulate_command(tmp_path):
     out = tmp_path / "a.nc"
     res = CliRunner().invoke(
         cli,
-        ["simulate", "field-a", "-o", str(out), "--frames", "8", "--chirps", "8", "--seed", "3", "--json"],
+        [
+            "simulate",
+            "field-a",
+            "-o",
+            str(out),
+            "--frames",
+            "8",
+            "--chirps",
+            "8",
+            "--seed",
+            "3",
+            "--realisations",
+            "2",
+            "--frames-per-step",
+            "1",
+            "--compress",
+            "--json",
+        ],
     )
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout.strip().splitlines()[-1])
-    assert [s["n_active"] for s in report["steps"]] == [0, 1]
-    assert report["steps"][0]["rise_db"] == 0.0
+    # the rise estimate covers every step of the plan, with its Monte Carlo error
+    assert [s["n_active"] for s in report["steps"]] == list(range(16))
+    assert report["steps"][0]["rise_db"] == 0.0 and report["realisations"] == 2
+    assert all(np.isfinite(s["se_db"]) for s in report["steps"])
     ds = read_netcdf(out)
     validate_adc(ds)
     assert ds.sizes["frame"] == 8 and ds.attrs["seed"] == 3 and ds.attrs["layout"] == "field-a"
@@ -372,7 +391,18 @@ def test_simulate_command_on_a_session(tmp_path):
     session = _session(tmp_path)
     out = tmp_path / "twin.nc"
     res = CliRunner().invoke(
-        cli, ["simulate", str(session.parent), "-o", str(out), "--carriers", "fixed", "--json"]
+        cli,
+        [
+            "simulate",
+            str(session.parent),
+            "-o",
+            str(out),
+            "--carriers",
+            "fixed",
+            "--realisations",
+            "2",
+            "--json",
+        ],
     )
     assert res.exit_code == 0, res.output
     report = json.loads(res.stdout.strip().splitlines()[-1])
@@ -381,7 +411,9 @@ def test_simulate_command_on_a_session(tmp_path):
     assert ds.attrs["carrier_policy"] == "fixed" and ds.attrs["session"] == "twin"
     assert ds["active_interferers"].values.tolist() == [0, 0, 2, 2, 2]
     again = tmp_path / "twin2.nc"
-    CliRunner().invoke(cli, ["simulate", str(session), "-o", str(again), "--carriers", "fixed"])
+    CliRunner().invoke(
+        cli, ["simulate", str(session), "-o", str(again), "--carriers", "fixed", "--realisations", "2"]
+    )
     assert np.array_equal(read_netcdf(again)["adc"].values, ds["adc"].values)  # same seed, same samples
 
 
@@ -406,7 +438,19 @@ def test_simulate_command_lazy_run_equals_eager(tmp_path, monkeypatch):
     from radarlab.cli import cli
     from radarlab.commands import simulate_cmd
 
-    args = ["simulate", "anechoic", "--frames", "3", "--chirps", "8", "--seed", "5", "-o"]
+    args = [
+        "simulate",
+        "anechoic",
+        "--frames",
+        "3",
+        "--chirps",
+        "8",
+        "--seed",
+        "5",
+        "--realisations",
+        "2",
+        "-o",
+    ]
     assert CliRunner().invoke(cli, [*args, str(tmp_path / "eager.nc")]).exit_code == 0
     monkeypatch.setattr(simulate_cmd, "LAZY_BYTES", 1)
     res = CliRunner().invoke(cli, [*args, str(tmp_path / "lazy.nc")])

@@ -47,13 +47,15 @@ def test_seeded_draws_are_reproducible_and_within_ranges(kind):
     rng = np.random.default_rng(99)
     draws = [draw_radar(kind, rng) for _ in range(200)]
     assert len({w.carrier_hz for w, _ in draws}) == 200  # a fresh draw each time
+    # the start is uniform on the whole 77-81 GHz: some ramps end above 81 GHz
+    assert any(w.carrier_hz + w.sweep_bandwidth_hz > 81e9 for w, _ in draws)
     for w, eirp in draws:
         assert eirp == spec.eirp_dbm
         assert spec.pri_range_s[0] <= w.pri_s <= spec.pri_range_s[1]
         assert spec.slope_range_hz_per_s[0] <= w.slope_hz_per_s <= spec.slope_range_hz_per_s[1]
         assert spec.chirp_duration_range_s[0] <= w.chirp_duration_s <= spec.chirp_duration_range_s[1]
         assert spec.n_chirps_range[0] <= w.n_chirps <= spec.n_chirps_range[1]
-        assert 77e9 <= w.carrier_hz and w.carrier_hz + w.sweep_bandwidth_hz <= 81e9 + 1.0
+        assert 77e9 <= w.carrier_hz <= 81e9  # the ramp start on 77-81 GHz, as the table states
         assert w.frame_duration_s <= w.frame_period_s * (1 + 1e-9)
         assert w.n_samples == int(np.floor(w.chirp_duration_s * w.sample_rate_hz * (1 - 1e-9)))
 

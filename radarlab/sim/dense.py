@@ -54,7 +54,7 @@ def synthesize_interference_dense(
         v = u - tau
         ramping = valid & (v >= 0.0) & (v < wi.chirp_duration_s)
         alpha_m = w.slope_hz_per_s - wi.slope_hz_per_s
-        f_m = (w.carrier_hz - carriers[j]) + wi.slope_hz_per_s * tau
+        f_m = (host.chirp_carriers_hz()[:, None] - carriers[j]) + wi.slope_hz_per_s * tau
         beat = f_m + alpha_m * u
         h = np.where(ramping, host.if_filter.response(beat), 0.0)
         uu = np.broadcast_to(u, t.shape)

@@ -19,6 +19,10 @@ Units and conventions (``docs/physics.md``):
   ``x sin(theta) / c``, which in ``tx * conj(rx)`` is the phase ``exp(-j 2 pi x sin(theta) / lambda)``.
 * Antenna patterns are optional callables ``azimuth_deg -> gain relative to the peak, dB``
   (:func:`gaussian_pattern` builds one); without a pattern the gain is the peak gain everywhere.
+* Stepped FM: ``carrier_step_hz`` (0: a plain chirp sequence) moves the carrier of chirp ``k``
+  (time order) to ``carrier_hz + (k mod n_carrier_steps) * carrier_step_hz``
+  (``n_carrier_steps = 0``: every chirp of the frame its own step) (:meth:`Host.chirp_carriers_hz`).
+  The slope, sampling and timing are those of the waveform.
 * ADC: ``adc_bits`` (None: no quantisation) and ``adc_full_scale`` (amplitude per rail, same
   units as the samples; None: no clipping). Clipping happens where I or Q exceeds full scale.
 """
@@ -169,6 +173,8 @@ class Host:
     rx_pattern: Pattern | None = field(default=None, compare=False)
     drift_ppm: float = 0.0
     radar: str = "A"
+    carrier_step_hz: float = 0.0
+    n_carrier_steps: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.waveform, Waveform):
@@ -180,6 +186,7 @@ class Host:
             "noise_figure_db",
             "receive_gain_db",
             "drift_ppm",
+            "carrier_step_hz",
         ):
             value = getattr(self, key)
             if not isinstance(value, int | float | np.floating) or not math.isfinite(value):
@@ -189,6 +196,9 @@ class Host:
                 "host waveform slope_hz_per_s must be positive (an up-chirp: echoes beat inside the "
                 "complex IF band [0, f_s))"
             )
+        steps = self.n_carrier_steps
+        if isinstance(steps, bool) or int(steps) != steps or steps < 0:
+            raise ValueError(f"host n_carrier_steps must be an integer >= 0, got {steps!r}")
         if self.noise_figure_db < 0:
             raise ValueError(f"host noise_figure_db must be >= 0, got {self.noise_figure_db!r}")
         if self.if_filter is None:
@@ -282,6 +292,18 @@ class Host:
         w = self.waveform
         return frame_start_s + np.arange(w.n_chirps) * (w.pri_s * self.clock_scale)
 
+    @property
+    def stepped(self) -> bool:
+        """True for a stepped-FM host (the carrier changes from chirp to chirp)."""
+        return self.carrier_step_hz != 0.0
+
+    def chirp_carriers_hz(self) -> np.ndarray:
+        """Ramp start of every chirp of a frame (time order), Hz: (n_chirps,)."""
+        w = self.waveform
+        k = np.arange(w.n_chirps)
+        period = int(self.n_carrier_steps) or w.n_chirps
+        return w.carrier_hz + (k % period) * float(self.carrier_step_hz)
+
     def fast_time_s(self) -> np.ndarray:
         """Sample times within a chirp, measured from the ramp start, s: (n_samples,)."""
         w = self.waveform
@@ -330,6 +352,8 @@ _RECEIVER_EXTRA_KEYS = set(_RECEIVER_FILTER_KEYS) | {
     "tx_beamwidth_deg",
     "rx_positions_m",
     "tx_positions_m",
+    "carrier_step_hz",
+    "n_carrier_steps",
 }
 
 
@@ -338,7 +362,8 @@ def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A", m
     ``radarlab.session.Receiver``) and waveform. Extra keys (``receiver.extra``):
     ``if_band_low_hz``, ``if_band_high_hz``, ``lpf_shape`` ("ideal" | "butterworth"),
     ``lpf_order``, ``lpf_floor_db``, ``receive_gain_db``, ``adc_bits``, ``adc_full_scale``,
-    ``drift_ppm``, ``rx_beamwidth_deg``, ``tx_beamwidth_deg``, ``rx_positions_m``, ``tx_positions_m``.
+    ``drift_ppm``, ``rx_beamwidth_deg``, ``tx_beamwidth_deg``, ``rx_positions_m``, ``tx_positions_m``,
+    ``carrier_step_hz`` and ``n_carrier_steps`` (a stepped-FM host, see :class:`Host`).
     Raises :class:`InputError` naming the ``receiver.<key>`` that is wrong."""
     extra: Mapping[str, Any] = dict(getattr(receiver, "extra", {}) or {})
     unknown = sorted(set(extra) - _RECEIVER_EXTRA_KEYS)
@@ -385,6 +410,8 @@ def host_from_receiver(waveform: Waveform, receiver: Any, *, radar: str = "A", m
             adc_full_scale=None if extra.get("adc_full_scale") is None else float(extra["adc_full_scale"]),
             drift_ppm=float(extra.get("drift_ppm", 0.0)),
             radar=str(radar),
+            carrier_step_hz=float(extra.get("carrier_step_hz", 0.0)),
+            n_carrier_steps=int(extra.get("n_carrier_steps", 0)),
             **kwargs,
         )
     except (TypeError, ValueError) as err:

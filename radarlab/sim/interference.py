@@ -18,9 +18,12 @@ Per RX channel the burst carries the one-way steering phase of the interferer's 
 Timing: interferer ``i`` has its own PRI, chirps per frame and frame period, all stretched by
 ``1 + drift_ppm * 1e-6`` (clock drift), and ``start_s``: the arrival time at the host of its
 frame-0 chirp-0 (random frame phase plus propagation delay). The host's periods are stretched by
-its own drift (:attr:`Host.clock_scale`). Carriers: ``carrier_policy = "fixed"`` keeps the
-waveform's ``carrier_hz`` (one hardware realisation); ``"per_frame"`` redraws the ramp start
-uniformly inside ``carrier_band_hz`` for every host frame (:func:`frame_carriers_hz`).
+its own drift (:attr:`Host.clock_scale`). Carriers: ``carrier_policy = "fixed"`` (the default:
+a radar keeps its carrier for the whole recording) uses the waveform's ``carrier_hz``;
+``"hopping"`` is frequency hopping, a mitigation technique: the ramp start is redrawn uniformly
+on ``carrier_band_hz`` for every host frame (:func:`frame_carriers_hz`). ``"per_frame"`` is
+accepted as another name for ``"hopping"``. A stepped-FM host (:meth:`Host.chirp_carriers_hz`)
+dechirps chirp ``k`` against its own carrier ``f_v,k``.
 
 Public API (stable; the highway study builds on it):
 
@@ -70,6 +73,7 @@ __all__ = [
     "Bursts",
     "Interferer",
     "burst_values",
+    "carrier_policy_name",
     "draw_timing",
     "expected_inr",
     "expected_noise_rise_db",
@@ -79,9 +83,19 @@ __all__ = [
     "synthesize_interference",
 ]
 
-CARRIER_POLICIES = ("fixed", "per_frame")
-#: The paper's interferer band: ramps start and end inside 77-81 GHz.
+CARRIER_POLICIES = ("fixed", "hopping")
+#: Other names accepted for a carrier policy.
+CARRIER_POLICY_ALIASES = {"per_frame": "hopping"}
+#: The paper's interferer band: ramp starts are drawn uniformly on 77-81 GHz (Hz).
 DEFAULT_CARRIER_BAND_HZ = (77e9, 81e9)
+
+
+def carrier_policy_name(policy: str) -> str:
+    """The canonical name of a carrier policy ("per_frame" -> "hopping"); ValueError if unknown."""
+    name = CARRIER_POLICY_ALIASES.get(str(policy), str(policy))
+    if name not in CARRIER_POLICIES:
+        raise ValueError(f"carrier_policy must be one of {CARRIER_POLICIES}, got {policy!r}")
+    return name
 
 
 @dataclass(frozen=True)
@@ -90,9 +104,10 @@ class Interferer:
 
     ``power_w``: received power at the host antenna port, W (one-way Friis with both antenna
     patterns and the polarisation loss already applied). ``start_s``: host-clock time at which
-    its frame-0 chirp-0 arrives. ``drift_ppm``: its clock rate error. ``carrier_band_hz``:
-    where ``per_frame`` redraws put the ramp (start, end), Hz. ``azimuth_deg``: direction of
-    arrival at the host (per-channel phase).
+    its frame-0 chirp-0 arrives. ``drift_ppm``: its clock rate error. ``carrier_policy``:
+    "fixed" (its carrier for the whole recording) or "hopping" (redrawn every host frame).
+    ``carrier_band_hz``: (low, high) of the ramp starts that hopping draws uniformly, Hz.
+    ``azimuth_deg``: direction of arrival at the host (per-channel phase).
     """
 
     waveform: Waveform
@@ -112,17 +127,16 @@ class Interferer:
         for key in ("start_s", "drift_ppm", "azimuth_deg"):
             if not math.isfinite(getattr(self, key)):
                 raise ValueError(f"interferer {self.id}: {key} must be finite")
-        if self.carrier_policy not in CARRIER_POLICIES:
+        try:
+            object.__setattr__(self, "carrier_policy", carrier_policy_name(self.carrier_policy))
+        except ValueError as err:
+            raise ValueError(f"interferer {self.id}: {err}") from None
+        lo, hi = (float(v) for v in self.carrier_band_hz)
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
             raise ValueError(
-                f"interferer {self.id}: carrier_policy must be one of {CARRIER_POLICIES}, "
-                f"got {self.carrier_policy!r}"
+                f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} must be (low, high) with high >= low"
             )
-        lo, hi = self.carrier_band_hz
-        if not hi - lo >= self.waveform.sweep_bandwidth_hz * (1 - 1e-9):
-            raise ValueError(
-                f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} is narrower than "
-                f"its sweep ({self.waveform.sweep_bandwidth_hz / 1e6:.1f} MHz)"
-            )
+        object.__setattr__(self, "carrier_band_hz", (lo, hi))
 
     @property
     def clock_scale(self) -> float:
@@ -149,16 +163,13 @@ def draw_timing(
 
 
 def frame_carriers_hz(interferers: Sequence[Interferer], rng: np.random.Generator) -> np.ndarray:
-    """Ramp start of every interferer for one host frame: the waveform's carrier for
-    ``fixed``, a uniform draw with the whole sweep inside ``carrier_band_hz`` for ``per_frame``
-    (a down-chirp starts at the top of its sweep)."""
+    """Ramp start of every interferer for one host frame, Hz: the waveform's carrier for
+    ``fixed`` (no draw), a uniform draw on ``carrier_band_hz`` for ``hopping``."""
     out = np.empty(len(interferers))
     for j, itf in enumerate(interferers):
-        if itf.carrier_policy == "per_frame":
+        if itf.carrier_policy == "hopping":
             lo, hi = itf.carrier_band_hz
-            sweep = itf.waveform.sweep_bandwidth_hz
-            low_end = rng.uniform(lo, max(lo, hi - sweep))
-            out[j] = low_end if itf.waveform.slope_hz_per_s > 0 else low_end + sweep
+            out[j] = rng.uniform(lo, hi) if hi > lo else lo
         else:
             out[j] = itf.waveform.carrier_hz
     return out
@@ -300,7 +311,7 @@ def interference_bursts(
     alpha_i = alpha[j]
     tc_i = tc[j]
     alpha_m = w.slope_hz_per_s - alpha_i
-    f_m = (w.carrier_hz - carriers[j]) + alpha_i * tau
+    f_m = (host.chirp_carriers_hz()[k] - carriers[j]) + alpha_i * tau
     # fast-time interval where both ramp and the beat is inside the filter support
     lo = np.maximum(u_first, tau)
     hi = np.minimum(u_last, tau + tc_i)
@@ -427,24 +438,30 @@ def synthesize_interference(
 
 
 # --- closed form -----------------------------------------------------------------------------
-def _overlap_power(host: Host, carrier_hz: np.ndarray, sweep_hz: float, weights: np.ndarray) -> np.ndarray:
-    """Weighted mean over the host samples of integral_{sweep_i} |H(f_host(u) - f)|^2 df, Hz,
-    for every low end ``carrier_hz`` of the interferer's sweep."""
+def _host_sweeps_hz(host: Host) -> np.ndarray:
+    """RF frequency of every host sample of every distinct chirp carrier, Hz: (n_carriers, N)."""
     w = host.waveform
-    f_host = w.carrier_hz + w.slope_hz_per_s * host.fast_time_s()  # (N,)
-    x = f_host[None, :] - np.asarray(carrier_hz, dtype=np.float64)[:, None]
+    carriers = np.unique(host.chirp_carriers_hz())
+    return carriers[:, None] + w.slope_hz_per_s * host.fast_time_s()[None, :]
+
+
+def _overlap_power(host: Host, carrier_hz: np.ndarray, sweep_hz: float, weights: np.ndarray) -> np.ndarray:
+    """Weighted mean over the host samples (and its chirp carriers) of
+    integral_{sweep_i} |H(f_host(u) - f)|^2 df, Hz, for every low end ``carrier_hz`` of the
+    interferer's sweep."""
+    f_host = _host_sweeps_hz(host)  # (C, N)
+    x = f_host[None, :, :] - np.asarray(carrier_hz, dtype=np.float64)[:, None, None]
     g = host.if_filter.power_integral
-    s = g(x) - g(x - sweep_hz)
+    s = (g(x) - g(x - sweep_hz)).mean(axis=1)
     return s @ weights / weights.sum()
 
 
 def _overlap_power_uniform(
     host: Host, lo_hz: float, hi_hz: float, sweep_hz: float, weights: np.ndarray
 ) -> float:
-    """:func:`_overlap_power` averaged over ramp starts uniform in [lo_hz, hi_hz], in closed
+    """:func:`_overlap_power` averaged over sweep low ends uniform in [lo_hz, hi_hz], in closed
     form through the second antiderivative of |H|^2."""
-    w = host.waveform
-    f_host = w.carrier_hz + w.slope_hz_per_s * host.fast_time_s()
+    f_host = _host_sweeps_hz(host)
     gg = host.if_filter.power_integral2
     span = hi_hz - lo_hz
     s = (
@@ -452,7 +469,7 @@ def _overlap_power_uniform(
         - gg(f_host - hi_hz)
         - gg(f_host - lo_hz - sweep_hz)
         + gg(f_host - hi_hz - sweep_hz)
-    ) / span
+    ).mean(axis=0) / span
     return float(s @ weights / weights.sum())
 
 
@@ -462,14 +479,17 @@ def expected_inr(
     *,
     random_carrier: bool | None = None,
     range_window: np.ndarray | None = None,
+    carrier_hz: float | None = None,
 ) -> float:
     """Expected interference-to-noise ratio of one interferer in the range-Doppler map (linear).
 
     ``INR = P_r * eta_i * S / (k T0 F * f_s * B_i)``, with ``S`` the mean over the host's samples
-    (weighted by ``range_window**2``) of the interferer sweep's overlap with the filter, which is
-    ``f_s * B_ov / B_v`` for the ideal filter: the physics notes' ``P_r eta B_ov / (k T0 F B_i B_v)``.
-    ``random_carrier`` (default: the interferer's policy is ``per_frame``) averages ``S`` over
-    ramp starts uniform in ``carrier_band_hz``; otherwise the waveform's carrier is used.
+    (weighted by ``range_window**2``; for a stepped-FM host also over its chirp carriers) of the
+    interferer sweep's overlap with the filter, which is ``f_s * B_ov / B_v`` for the ideal
+    filter: the physics notes' ``P_r eta B_ov / (k T0 F B_i B_v)``. The expectation is over the
+    interferer's timing. ``random_carrier`` (default: the interferer hops) also averages over
+    ramp starts uniform on ``carrier_band_hz``; otherwise the ramp start is ``carrier_hz``
+    (default the waveform's).
     """
     wi = interferer.waveform
     n = host.waveform.n_samples
@@ -477,16 +497,16 @@ def expected_inr(
     if weights.shape != (host.waveform.n_samples,):
         raise ValueError(f"range_window must have {host.waveform.n_samples} entries")
     if random_carrier is None:
-        random_carrier = interferer.carrier_policy == "per_frame"
+        random_carrier = interferer.carrier_policy == "hopping"
     sweep = wi.sweep_bandwidth_hz
+    # the closed form integrates over the sweep's low end: a down-chirp starts at its top
+    below = 0.0 if wi.slope_hz_per_s > 0 else sweep
     lo, hi = interferer.carrier_band_hz
-    top = max(lo, hi - sweep)
-    if random_carrier and top > lo:
-        s = _overlap_power_uniform(host, lo, top, sweep, weights)
+    if random_carrier and hi > lo:
+        s = _overlap_power_uniform(host, lo - below, hi - below, sweep, weights)
     else:
-        # the closed form integrates over the sweep's low end: a down-chirp starts at its top
-        low_end = wi.carrier_hz if wi.slope_hz_per_s > 0 else wi.carrier_hz - sweep
-        s = float(_overlap_power(host, np.array([lo if random_carrier else low_end]), sweep, weights)[0])
+        start = (lo if random_carrier else wi.carrier_hz) if carrier_hz is None else float(carrier_hz)
+        s = float(_overlap_power(host, np.array([start - below]), sweep, weights)[0])
     noise_in = host.noise_density_w_per_hz * host.waveform.sample_rate_hz
     return interferer.power_w * interferer.duty_cycle * s / (noise_in * sweep)
 

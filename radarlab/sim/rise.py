@@ -12,7 +12,8 @@ is reported beside it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ from radarlab.sim.host import Host
 from radarlab.sim.ifsim import FrameStreams, Scene, frame_pair
 from radarlab.sim.interference import expected_noise_rise_db
 
-__all__ = ["activation_steps", "noise_floors_db", "rise_by_step"]
+__all__ = ["activation_steps", "noise_floors_db", "realisation_rises", "rise_by_step"]
 
 
 def _floors(host: Any, blocks: list[np.ndarray], frames: list[int], config: Any) -> np.ndarray:
@@ -124,3 +125,100 @@ def rise_by_step(
             }
         )
     return out
+
+
+def _se(values: np.ndarray) -> float:
+    """Standard error of the mean of independent values (NaN for fewer than two)."""
+    return float(np.std(values, ddof=1) / np.sqrt(values.size)) if values.size > 1 else float("nan")
+
+
+def realisation_rises(
+    host: Host,
+    scenes: Sequence[Scene],
+    plan: Sequence[frozenset[int]],
+    *,
+    frames_per_step: int,
+    seed: int | np.random.SeedSequence,
+    config: Any = None,
+    range_window: str | np.ndarray | None = "hann",
+    block_frames: int = 16,
+    progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+) -> dict[str, Any]:
+    """The noise-floor rise of every activation step as an expectation over hardware.
+
+    ``scenes`` are independent hardware realisations (:func:`radarlab.sim.scenes.draw_realisations`),
+    ``plan`` the active ids of each step in order. Every realisation runs every step for
+    ``frames_per_step`` frames (frame noise from the ``r``-th child of
+    ``numpy.random.SeedSequence(seed)``), streamed block by block: only the per-frame floors are
+    kept. Per step: ``rise_db`` = mean over realisations of each realisation's power-averaged
+    rise (dB re its same-noise interference-free twin), ``spread_db`` their standard deviation,
+    ``se_db`` the Monte Carlo standard error of the mean (``spread_db / sqrt(R)``),
+    ``closed_form_db`` the closed form (:func:`expected_noise_rise_db`, the realisation's own
+    carriers) averaged over the same realisations, and ``difference_se_db`` the standard error
+    of the paired difference simulated - closed form. Returns ``{"steps": [...],
+    "floor_db": (R, frames), "baseline_db": (R, frames), "step_of_frame": (frames,)}`` (frames
+    of the steps with something on only: a step with nothing on is not simulated, its rise is 0)."""
+    if isinstance(range_window, str):
+        from radarlab.chain.windows import get_window
+
+        range_window = get_window(range_window, host.waveform.n_samples)
+    fps = int(frames_per_step)
+    busy = [j for j, ids in enumerate(plan) if ids]  # a step with nothing on has a rise of exactly 0
+    n_steps = len(busy)
+    schedule = tuple((k * fps, frozenset(plan[j])) for k, j in enumerate(busy))
+    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
+    children = root.spawn(len(scenes))
+    n = n_steps * fps
+    floors = np.empty((len(scenes), n))
+    bases = np.empty((len(scenes), n))
+    closed = np.zeros((len(scenes), len(plan)))
+    items: Iterable[Any] = list(enumerate(zip(scenes, children)))
+    if progress is not None:
+        items = progress(items)
+    for r, (scene, child) in items:
+        if n:
+            run = replace(scene, activation=schedule)
+            floors[r], bases[r], _ = noise_floors_db(
+                host,
+                run,
+                n_frames=n,
+                rng=np.random.default_rng(child),
+                config=config,
+                block_frames=block_frames,
+            )
+        by_id = {itf.id: itf for itf in scene.interferers}
+        for j, ids in enumerate(plan):
+            active = [by_id[i] for i in sorted(ids) if i in by_id]
+            closed[r, j] = expected_noise_rise_db(host, active, range_window=range_window) if active else 0.0
+    step_of = np.repeat(np.asarray(busy, dtype=np.int64), fps)
+    steps = []
+    for j, ids in enumerate(plan):
+        if j in busy:
+            k = busy.index(j)
+            sl = slice(k * fps, (k + 1) * fps)
+            rise = np.array(
+                [power_mean_db(floors[r, sl]) - power_mean_db(bases[r, sl]) for r in range(len(scenes))]
+            )
+        else:
+            rise = np.zeros(len(scenes))
+        diff = rise - closed[:, j]
+        steps.append(
+            {
+                "step": j,
+                "n_active": len(ids),
+                "active": sorted(int(i) for i in ids),
+                "realisations": len(scenes),
+                "frames_per_realisation": fps,
+                "rise_db": float(np.mean(rise)),
+                "spread_db": float(np.std(rise, ddof=1)) if rise.size > 1 else float("nan"),
+                "se_db": _se(rise),
+                "closed_form_db": float(np.mean(closed[:, j])),
+                "closed_form_spread_db": float(np.std(closed[:, j], ddof=1))
+                if rise.size > 1
+                else float("nan"),
+                "difference_db": float(np.mean(diff)),
+                "difference_se_db": _se(diff),
+                "rise_by_realisation_db": rise.tolist(),
+            }
+        )
+    return {"steps": steps, "floor_db": floors, "baseline_db": bases, "step_of_frame": step_of}

@@ -4,9 +4,16 @@ W), every interferer's waveform, frame phase and clock drift.
 
 The simulator's settings come from the session's ``[simulation]`` table (``docs/manifest.md``):
 ``n_frames``, ``placement`` ("emulated": an interferer with ``emulates`` stands at the far range
-and power it stands for; "field": where it physically stood), ``carrier_policy``,
-``drift_ppm_std`` and ``carrier_band_hz``. The defaults below are the one parameter set every
+and power it stands for; "field": where it physically stood), ``carrier_policy`` ("fixed", the
+default: every radar keeps its carrier for the recording; "hopping": frequency hopping, the
+carrier redrawn every frame), ``drift_ppm_std``, ``carrier_band_hz`` (where drawn ramp starts
+lie), ``realisations`` and ``frames_per_step`` (how many hardware draws, and frames of each
+step per draw, estimate the expectation). The defaults below are the one parameter set every
 experiment uses; ``docs/physics.md`` gives their reasons.
+
+A scene is one hardware realisation: every interferer's waveform (the stated one, or one drawn
+from its type's ranges), carrier (stated carriers are always used as stated), frame phase and
+clock drift. :func:`draw_realisations` draws several from one root seed.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, dbm_to_w, friis_received_po
 from radarlab.session import ActivationStep, Interferer, Session, Step
 from radarlab.sim.host import Host, gaussian_pattern, host_from_receiver
 from radarlab.sim.ifsim import Scene
-from radarlab.sim.interference import CARRIER_POLICIES, DEFAULT_CARRIER_BAND_HZ, draw_timing
+from radarlab.sim.interference import DEFAULT_CARRIER_BAND_HZ, carrier_policy_name, draw_timing
 from radarlab.sim.interference import Interferer as SceneInterferer
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import RADAR_TYPES, Waveform, draw_waveform
@@ -34,9 +41,15 @@ __all__ = [
     "MIN_INTERFERER_RANGE_M",
     "PLACEMENTS",
     "POLARIZATION_ISOLATION_DB",
+    "DEFAULT_FRAMES_PER_STEP",
+    "DEFAULT_REALISATIONS",
     "build_scene",
+    "carrier_policy_of",
+    "draw_realisations",
+    "frames_per_step_of",
     "host_of",
     "interferer_waveform",
+    "realisations_of",
     "received_power_w",
     "scene_activation",
     "simulation_frames",
@@ -46,8 +59,13 @@ __all__ = [
     "with_frames",
 ]
 
-CARRIER_POLICY = "per_frame"
+CARRIER_POLICY = "fixed"
 DRIFT_PPM_STD = 20.0
+#: Hardware realisations and frames of every step per realisation, when ``[simulation]`` does
+#: not say: 32 draws put the standard error of a step's mean rise near 0.5 dB even at 5
+#: interferers, where most draws hit nothing (``docs/physics.md``).
+DEFAULT_REALISATIONS = 32
+DEFAULT_FRAMES_PER_STEP = 4
 POLARIZATION_ISOLATION_DB = 15.0
 PLACEMENTS = ("emulated", "field")
 #: An interferer closer than this would sit inside the host's housing (and outside Friis' far field).
@@ -74,6 +92,35 @@ def placement_of(session: Session) -> str:
             "simulation.placement", f"must be 'emulated' or 'field', got {placement!r}", session.manifest
         )
     return placement
+
+
+def carrier_policy_of(session: Session) -> str:
+    """The session's ``[simulation] carrier_policy`` ("fixed" unless it asks for "hopping")."""
+    try:
+        return carrier_policy_name(str(_setting(session, "carrier_policy", CARRIER_POLICY)))
+    except ValueError as err:
+        raise _fail(
+            "simulation.carrier_policy", str(err), session.manifest, "use 'fixed' or 'hopping'"
+        ) from None
+
+
+def _positive_int(session: Session, key: str, default: int) -> int:
+    n = _setting(session, key, default)
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or int(n) < 1:
+        raise _fail(f"simulation.{key}", f"must be a positive integer, got {n!r}", session.manifest)
+    return int(n)
+
+
+def realisations_of(session: Session) -> int:
+    """Hardware realisations to simulate: ``[simulation] realisations`` (default
+    :data:`DEFAULT_REALISATIONS`)."""
+    return _positive_int(session, "realisations", DEFAULT_REALISATIONS)
+
+
+def frames_per_step_of(session: Session) -> int:
+    """Frames of every activation step per realisation: ``[simulation] frames_per_step``
+    (default :data:`DEFAULT_FRAMES_PER_STEP`)."""
+    return _positive_int(session, "frames_per_step", DEFAULT_FRAMES_PER_STEP)
 
 
 def simulation_frames(session: Session, recording_frames: int | None = None) -> int:
@@ -171,9 +218,9 @@ def validate_for_simulation(session: Session) -> Session:
     first field that is wrong."""
     path = session.manifest
     host_of(session)
-    policy = _setting(session, "carrier_policy", CARRIER_POLICY)
-    if policy not in CARRIER_POLICIES:
-        raise _fail("simulation.carrier_policy", f"must be one of {CARRIER_POLICIES}, got {policy!r}", path)
+    carrier_policy_of(session)
+    realisations_of(session)
+    frames_per_step_of(session)
     placement_of(session)
     for j, tgt in enumerate(session.targets):
         if not tgt.range_m > 0:
@@ -249,18 +296,34 @@ def received_power_w(host: Host, itf: Interferer, kind: str = "", *, placement: 
     return float(friis_received_power_w(eirp, g_r, host.waveform.wavelength_m, range_m))
 
 
+def draw_realisations(session: Session, seed: int | np.random.SeedSequence, n: int) -> list[Scene]:
+    """``n`` independent hardware realisations of the experiment, realisation ``r`` drawn from
+    the ``r``-th child of ``numpy.random.SeedSequence(seed)`` (the same ``seed``, the same
+    scenes; realisation ``r`` does not depend on ``n``)."""
+    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
+    out = []
+    for r, child in enumerate(root.spawn(int(n))):
+        scene = build_scene(session, np.random.default_rng(child))
+        out.append(replace(scene, attrs={**scene.attrs, "realisation": r}))
+    return out
+
+
 def build_scene(session: Session, rng: np.random.Generator) -> Scene:
-    """Turn an experiment into a scene: draw the waveforms named by type, every interferer's
-    frame phase and clock drift, and compute its received power. Same rng state, same scene."""
+    """Turn an experiment into one hardware realisation: draw the waveforms named by type (a
+    stated ``carrier_hz`` is kept), every interferer's frame phase and clock drift, and compute
+    its received power. Same rng state, same scene."""
     validate_for_simulation(session)
     host = host_of(session)
     placement = placement_of(session)
-    policy = str(_setting(session, "carrier_policy", CARRIER_POLICY))
+    policy = carrier_policy_of(session)
     drift_std = float(_setting(session, "drift_ppm_std", DRIFT_PPM_STD))
     default_band = tuple(float(v) for v in _setting(session, "carrier_band_hz", DEFAULT_CARRIER_BAND_HZ))
+    if len(default_band) != 2 or not default_band[1] >= default_band[0]:
+        raise _fail("simulation.carrier_band_hz", "must be [low, high] in Hz", session.manifest)
     interferers = []
     for p in session.interferers:
         spec = interferer_waveform(p.waveform, host.waveform, manifest=session.manifest)
+        drawn = not isinstance(spec, Waveform)
         if isinstance(spec, Waveform):
             wf, kind = spec, spec.name or ""
         else:
@@ -270,8 +333,11 @@ def build_scene(session: Session, rng: np.random.Generator) -> Scene:
         start, drift = draw_timing(
             wf, rng, drift_ppm_std=drift_std, propagation_delay_s=range_m / SPEED_OF_LIGHT_M_PER_S
         )
-        band = p.carrier_band_hz or default_band
-        band = (min(band[0], wf.carrier_hz), max(band[1], wf.carrier_hz + wf.sweep_bandwidth_hz))
+        band = tuple(float(v) for v in (p.carrier_band_hz or default_band))
+        if drawn and band != DEFAULT_CARRIER_BAND_HZ:
+            # a drawn radar whose ramp start the manifest bounds: drawn once, inside that band
+            wf = wf.replace(carrier_hz=float(rng.uniform(*band)))
+        band = (min(band[0], wf.carrier_hz), max(band[1], wf.carrier_hz))
         interferers.append(
             SceneInterferer(
                 waveform=wf,

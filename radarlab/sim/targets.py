@@ -13,6 +13,8 @@ IF-limited range) and a phase ``f_v tau`` that advances by ``2 f_v v T_loop / c`
 (:func:`radarlab.physics.radar_received_power_w`) with the host's TX and RX gains toward the
 target's azimuth. The virtual-channel phase is ``exp(-j 2 pi (x_tx + x_rx) sin(az) / lambda)``
 (:meth:`radarlab.sim.host.Host.virtual_steering`), the TX being the one that fired the chirp.
+A stepped-FM host uses each chirp's own carrier for ``f_v`` (:meth:`Host.chirp_carriers_hz`):
+the beat, hence the range bin, is unchanged; the phase steps by ``Delta f * tau`` per chirp.
 """
 
 from __future__ import annotations
@@ -77,16 +79,17 @@ def synthesize_targets(
     u = host.fast_time_s()[None, :]  # (1, N)
     tx = host.chirp_tx()
     c = SPEED_OF_LIGHT_M_PER_S
+    f_v = host.chirp_carriers_hz()[:, None] if host.stepped else w.carrier_hz  # (K, 1) or scalar
     for tgt in targets:
         amp = math.sqrt(target_power_w(host, tgt) * host.receive_gain)
-        if tgt.velocity_mps == 0.0:
+        if tgt.velocity_mps == 0.0 and not host.stepped:
             # a static reflector: the same fast-time tone in every chirp
             tau = 2.0 * tgt.range_m / c
             cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)  # (1, N)
         else:
-            r = tgt.range_m + tgt.velocity_mps * (chirp_t + u)  # (K, N)
+            r = tgt.range_m + tgt.velocity_mps * (chirp_t + u) * np.ones_like(u)  # (K, N)
             tau = 2.0 * r / c
-            cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
+            cycles = f_v * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
         x = amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))
         steer = host.virtual_steering(tgt.azimuth_deg)[tx]  # (K, n_rx)
         out += x[:, None, :] * steer[:, :, None]
