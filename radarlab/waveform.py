@@ -382,7 +382,8 @@ def draw_waveform(
     the paper's ranges.
 
     The ramp start is drawn uniformly on the type's carrier range (77-81 GHz), as the paper's
-    table states it (the sweep may end above 81 GHz). The ADC of a drawn radar samples the whole ramp at ``sample_rate_hz`` (``n_samples = floor(T_c * f_s)``).
+    table states it (the sweep may end above 81 GHz). The ADC of a drawn radar samples the whole
+    ramp at ``sample_rate_hz`` (``n_samples = floor(T_c * f_s)``).
     ``carrier_hz`` fixes the ramp start instead of drawing it.
     """
     try:

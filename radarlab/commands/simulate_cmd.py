@@ -157,7 +157,8 @@ def simulate(
         return
     if written:
         click.echo(
-            f"wrote {written['output']} ({written['kind']}, {written['n_frames']} frames, layout {session.name})",
+            f"wrote {written['output']} ({written['kind']}, {written['n_frames']} frames, "
+            f"layout {session.name})",
             err=True,
         )
     click.echo(

@@ -134,7 +134,8 @@ class Interferer:
         lo, hi = (float(v) for v in self.carrier_band_hz)
         if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
             raise ValueError(
-                f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} must be (low, high) with high >= low"
+                f"interferer {self.id}: carrier_band_hz {self.carrier_band_hz} must be (low, high), "
+                "high >= low"
             )
         object.__setattr__(self, "carrier_band_hz", (lo, hi))
 
