@@ -115,7 +115,7 @@ def _anechoic() -> Session:
         targets=(Target("cr", 10.0, 3.5),),
         interferers=itfs,
         activation=_stepwise([p.id for p in itfs], (0, 5, 15, 30), 4),
-        simulation={"n_frames": 16, "realisations": 32, "frames_per_step": 4},
+        simulation={"n_frames": 16, "realisations": 96, "frames_per_step": 4},
         description="Anechoic chamber: 30 USRRs in 6 arrays of 5 at 7 m, one 10 dBsm corner reflector",
     )
 

@@ -12,8 +12,8 @@ is reported beside it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,8 +22,14 @@ from radarlab.datasets import adc_dataset
 from radarlab.physics import power_mean_db
 from radarlab.session import plan_steps
 from radarlab.sim.host import Host
-from radarlab.sim.ifsim import FrameStreams, Scene, frame_pair
-from radarlab.sim.interference import expected_noise_rise_db
+from radarlab.sim.ifsim import FrameStreams, Scene, compose_frame, frame_pair
+from radarlab.sim.interference import (
+    expected_inr,
+    expected_noise_rise_db,
+    frame_carriers_hz,
+    interference_bursts,
+    synthesize_interference,
+)
 
 __all__ = ["activation_steps", "noise_floors_db", "realisation_rises", "rise_by_step"]
 
@@ -132,6 +138,12 @@ def _se(values: np.ndarray) -> float:
     return float(np.std(values, ddof=1) / np.sqrt(values.size)) if values.size > 1 else float("nan")
 
 
+def _can_interfere(host: Host, interferers: Sequence[Any]) -> bool:
+    """False when no interferer's sweep (or hopping band) can reach the host's IF band in any
+    chirp: then no burst exists and the floor equals the interference-free one exactly."""
+    return any(expected_inr(host, itf) > 0.0 for itf in interferers if itf.power_w > 0)
+
+
 def realisation_rises(
     host: Host,
     scenes: Sequence[Scene],
@@ -141,67 +153,119 @@ def realisation_rises(
     seed: int | np.random.SeedSequence,
     config: Any = None,
     range_window: str | np.ndarray | None = "hann",
-    block_frames: int = 16,
+    block_frames: int = 8,
     progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
 ) -> dict[str, Any]:
     """The noise-floor rise of every activation step as an expectation over hardware.
 
     ``scenes`` are independent hardware realisations (:func:`radarlab.sim.scenes.draw_realisations`),
     ``plan`` the active ids of each step in order. Every realisation runs every step for
-    ``frames_per_step`` frames (frame noise from the ``r``-th child of
-    ``numpy.random.SeedSequence(seed)``), streamed block by block: only the per-frame floors are
-    kept. Per step: ``rise_db`` = mean over realisations of each realisation's power-averaged
-    rise (dB re its same-noise interference-free twin), ``spread_db`` their standard deviation,
-    ``se_db`` the Monte Carlo standard error of the mean (``spread_db / sqrt(R)``),
-    ``closed_form_db`` the closed form (:func:`expected_noise_rise_db`, the realisation's own
-    carriers) averaged over the same realisations, and ``difference_se_db`` the standard error
-    of the paired difference simulated - closed form. Returns ``{"steps": [...],
-    "floor_db": (R, frames), "baseline_db": (R, frames), "step_of_frame": (frames,)}`` (frames
-    of the steps with something on only: a step with nothing on is not simulated, its rise is 0)."""
+    ``frames_per_step`` frames. The thermal noise and targets of frame ``f`` of the schedule are
+    the same in every realisation (from ``numpy.random.SeedSequence(seed)``'s first child), so
+    each interference-free floor is computed once; each realisation's interference (hopping
+    carriers) draws from its own child. Frames go through the chain in blocks and only their
+    floors are kept; a frame without any burst, and a realisation whose interferers cannot reach
+    the host's band, equal the interference-free floor exactly and are not processed.
+
+    Per step: ``rise_db`` = mean over realisations of each realisation's rise (its frames'
+    power-averaged floor, dB re the same frames without interference: what a recording of
+    ``frames_per_step`` frames of that hardware shows), ``spread_db`` their standard
+    deviation, ``se_db`` the Monte Carlo standard error of the mean (``spread_db / sqrt(R)``),
+    ``closed_form_db`` the closed form (:func:`expected_noise_rise_db`, each realisation's own
+    carriers, the limit of a long recording) averaged over the same realisations, and
+    ``difference_se_db`` the standard error of the paired difference simulated - closed form.
+    ``pooled_rise_db`` (``pooled_se_db``) is the power mean over every realisation's frames and
+    ``pooled_closed_form_db`` its closed form, 10 log10 of the mean of (1 + INR) over the same
+    realisations: free of the small-sample bias that a short realisation's dB value carries, it
+    is the long-recording rise when the realisations share their carriers (a manifest that
+    states them) and the expectation of the power over hardware otherwise.
+    Returns ``{"steps": [...], "floor_db": (R, frames), "baseline_db": (frames,),
+    "step_of_frame": (frames,)}`` (frames of the steps with something on only: a step with
+    nothing on is not simulated, its rise is 0)."""
+    from radarlab.chain.pipeline import ChainConfig
+
     if isinstance(range_window, str):
         from radarlab.chain.windows import get_window
 
         range_window = get_window(range_window, host.waveform.n_samples)
+    targets = scenes[0].targets if scenes else ()
+    cfg = config or ChainConfig(detector="none", exclude_range_m=tuple(t.range_m for t in targets))
     fps = int(frames_per_step)
     busy = [j for j, ids in enumerate(plan) if ids]  # a step with nothing on has a rise of exactly 0
-    n_steps = len(busy)
-    schedule = tuple((k * fps, frozenset(plan[j])) for k, j in enumerate(busy))
+    n = len(busy) * fps
+    step_of = np.repeat(np.asarray(busy, dtype=np.int64), fps)
     root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
-    children = root.spawn(len(scenes))
-    n = n_steps * fps
-    floors = np.empty((len(scenes), n))
-    bases = np.empty((len(scenes), n))
+    noise_seq, itf_seq = root.spawn(2)
+    noise = FrameStreams(np.random.default_rng(noise_seq))
+    itf_streams = [FrameStreams(np.random.default_rng(c)) for c in itf_seq.spawn(len(scenes))]
+    w = host.waveform
+    clean_cache: dict[int, np.ndarray] = {}
+
+    def clean_frame(f: int) -> np.ndarray:
+        if f not in clean_cache:
+            clean_cache[f] = compose_frame(
+                host, targets=targets, frame_start_s=host.frame_start_s(f), rng=noise.noise(f), digitise=False
+            )
+        return clean_cache[f]
+
+    # the interference-free floor of every frame, once
+    baseline = np.empty(n)
+    for b0 in range(0, n, block_frames):
+        frames = list(range(b0, min(n, b0 + block_frames)))
+        blocks = [host.digitise(clean_frame(f)) for f in frames]
+        baseline[frames] = _floors(host, blocks, frames, cfg) if frames else []
+    floors = np.tile(baseline, (len(scenes), 1))
     closed = np.zeros((len(scenes), len(plan)))
-    items: Iterable[Any] = list(enumerate(zip(scenes, children)))
+    pending: list[tuple[int, int, np.ndarray]] = []
+
+    def flush() -> None:
+        if pending:
+            vals = _floors(host, [c for _, _, c in pending], list(range(len(pending))), cfg)
+            for (r, f, _), v in zip(pending, vals):
+                floors[r, f] = v
+            pending.clear()
+
+    items: Iterable[Any] = list(enumerate(scenes))
     if progress is not None:
         items = progress(items)
-    for r, (scene, child) in items:
-        if n:
-            run = replace(scene, activation=schedule)
-            floors[r], bases[r], _ = noise_floors_db(
-                host,
-                run,
-                n_frames=n,
-                rng=np.random.default_rng(child),
-                config=config,
-                block_frames=block_frames,
-            )
+    for r, scene in items:
         by_id = {itf.id: itf for itf in scene.interferers}
         for j, ids in enumerate(plan):
             active = [by_id[i] for i in sorted(ids) if i in by_id]
             closed[r, j] = expected_noise_rise_db(host, active, range_window=range_window) if active else 0.0
-    step_of = np.repeat(np.asarray(busy, dtype=np.int64), fps)
+            if j not in busy or not _can_interfere(host, active):
+                continue
+            for f in range(busy.index(j) * fps, (busy.index(j) + 1) * fps):
+                start = host.frame_start_s(f)
+                carriers = frame_carriers_hz(active, itf_streams[r].interference(f))
+                bursts = interference_bursts(host, active, frame_start_s=start, carriers_hz=carriers)
+                if len(bursts) == 0:
+                    continue
+                cube = clean_frame(f).copy()
+                synthesize_interference(
+                    host, active, bursts=bursts, out=cube.reshape(w.n_chirps, w.n_rx, w.n_samples)
+                )
+                pending.append((r, f, host.digitise(cube)))
+                if len(pending) >= block_frames:
+                    flush()
+    flush()
     steps = []
     for j, ids in enumerate(plan):
         if j in busy:
-            k = busy.index(j)
-            sl = slice(k * fps, (k + 1) * fps)
-            rise = np.array(
-                [power_mean_db(floors[r, sl]) - power_mean_db(bases[r, sl]) for r in range(len(scenes))]
-            )
+            sl = slice(busy.index(j) * fps, (busy.index(j) + 1) * fps)
+            base = power_mean_db(baseline[sl])
+            rise = np.array([power_mean_db(floors[r, sl]) - base for r in range(len(scenes))])
         else:
             rise = np.zeros(len(scenes))
         diff = rise - closed[:, j]
+        # pooled: the power mean over every realisation and frame (delta-method SE over realisations)
+        ratio = 10.0 ** (rise / 10.0)
+        inr = 10.0 ** (closed[:, j] / 10.0)
+        pooled_se = (
+            10.0 / math.log(10.0) * float(np.std(ratio, ddof=1) / math.sqrt(ratio.size) / np.mean(ratio))
+            if ratio.size > 1
+            else float("nan")
+        )
         steps.append(
             {
                 "step": j,
@@ -218,7 +282,10 @@ def realisation_rises(
                 else float("nan"),
                 "difference_db": float(np.mean(diff)),
                 "difference_se_db": _se(diff),
+                "pooled_rise_db": float(10.0 * np.log10(np.mean(ratio))),
+                "pooled_se_db": pooled_se,
+                "pooled_closed_form_db": float(10.0 * np.log10(np.mean(inr))),
                 "rise_by_realisation_db": rise.tolist(),
             }
         )
-    return {"steps": steps, "floor_db": floors, "baseline_db": bases, "step_of_frame": step_of}
+    return {"steps": steps, "floor_db": floors, "baseline_db": baseline, "step_of_frame": step_of}

@@ -5,9 +5,13 @@ activation plan, drawn from its own seed, long enough to estimate each step's ex
   manifest is never used (it may be the one the recording was made with, and replaying it would
   make measurement and twin agree by construction).
 * Length: ``frames_per_step`` frames in every activation step
-  (:func:`default_twin_frames_per_step`), simulated in chunks of the recording's step length,
-  each chunk with its own scene (interferer timing, drift, drawn waveforms) and frames from
-  ``numpy.random.default_rng([seed, step, chunk])``: a chunk is a pseudo-recording of the step.
+  (:func:`default_twin_frames_per_step`), split into hardware realisations of the recording's
+  step length: realisation ``r`` is one scene (drawn waveforms and carriers where the manifest
+  does not state them, frame phases, clock drifts) used in every step, and its chunk of a step
+  is a pseudo-recording of that step. Every draw comes from ``numpy.random.SeedSequence(seed)``:
+  its first child spawns the realisations' scenes
+  (:func:`radarlab.sim.scenes.draw_realisations`), its second the frames of every (step,
+  realisation) chunk.
 * Detector of a detection-level radar: the session's ``[analysis.chain]``, else
   :data:`DETECTION_RADARS` by radar letter.
 """
@@ -24,7 +28,15 @@ import xarray as xr
 from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.sim.ifsim import Scene, simulate_adc, simulate_detections
-from radarlab.sim.scenes import build_scene, host_of, scene_activation, simulation_frames, with_activation
+from radarlab.sim.scenes import (
+    build_scene,
+    draw_realisations,
+    host_of,
+    realisations_of,
+    scene_activation,
+    simulation_frames,
+    with_activation,
+)
 
 __all__ = [
     "DEFAULT_TWIN_SEED",
@@ -146,8 +158,9 @@ def simulate_twin(
 @dataclass(frozen=True)
 class TwinChunk:
     """One pseudo-recording of the twin: activation step ``step`` (position in the plan) with
-    ``ids`` on, ``n_frames`` frames at twin frame positions ``first_frame`` on, its scene and
-    the generator its frames are drawn from."""
+    ``ids`` on, hardware realisation ``realisation``, ``n_frames`` frames at twin frame
+    positions ``first_frame`` on, its scene (that realisation's, with ``ids`` on) and the
+    generator its frames are drawn from."""
 
     index: int
     step: int
@@ -156,50 +169,68 @@ class TwinChunk:
     n_frames: int
     scene: Scene
     rng: np.random.Generator
+    realisation: int = 0
+
+
+def _seed_sequences(seed: int) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """(hardware, frames) children of the twin's root ``SeedSequence(seed)``."""
+    hardware, frames = np.random.SeedSequence(int(seed)).spawn(2)
+    return hardware, frames
 
 
 def twin_chunks(
     session: Session, *, seed: int, frames_per_step: int, chunk_frames: int | None = None
 ) -> Iterator[TwinChunk]:
-    """The twin's chunks in order: every activation step as ``frames_per_step`` frames, in
-    chunks of ``chunk_frames`` (at most :data:`TWIN_CHUNK_FRAMES`), each with its own scene and
-    frames from ``numpy.random.default_rng([seed, step, chunk_start])``."""
+    """The twin's chunks in order: every activation step as ``frames_per_step`` frames, split
+    into chunks of ``chunk_frames`` (at most :data:`TWIN_CHUNK_FRAMES`), chunk ``r`` of every
+    step being hardware realisation ``r`` (one scene for all steps); seeds as in the module
+    docstring."""
     twin = twin_session(session, frames_per_step)
     plan = scene_activation(twin) or ((0, frozenset(p.id for p in twin.interferers)),)
     n = int(frames_per_step)
     size = max(1, min(TWIN_CHUNK_FRAMES, int(chunk_frames or TWIN_CHUNK_FRAMES), n))
+    starts = list(range(0, n, size))
+    hardware_seq, frames_seq = _seed_sequences(seed)
+    hardware = draw_realisations(twin, hardware_seq, len(starts))
+    frame_seqs = frames_seq.spawn(len(plan) * len(starts))
     offset = 0
     k = 0
     for j, (_, ids) in enumerate(plan):
-        for c0 in range(0, n, size):
+        for r, c0 in enumerate(starts):
             m = min(size, n - c0)
-            rng = np.random.default_rng([int(seed), j, c0])
-            scene = replace(build_scene(twin, rng), activation=((0, frozenset(ids)),))
-            yield TwinChunk(k, j, frozenset(ids), offset, m, scene, rng)
+            rng = np.random.default_rng(frame_seqs[j * len(starts) + r])
+            scene = replace(hardware[r], activation=((0, frozenset(ids)),))
+            yield TwinChunk(k, j, frozenset(ids), offset, m, scene, rng, realisation=r)
             offset += m
             k += 1
 
 
-def expected_rise_db(session: Session, counts: Sequence[int], *, seed: int) -> list[float]:
+def expected_rise_db(
+    session: Session, counts: Sequence[int], *, seed: int, realisations: int | None = None
+) -> list[float]:
     """Closed-form expected noise-floor rise (dB re the interference-free floor) of a session's
-    twin (:func:`radarlab.sim.interference.expected_noise_rise_db`: the expectation over
-    interferer timing and carriers that a long recording averages to) with the interferers of
-    the activation step that has ``n`` on, for each ``n`` in ``counts`` (NaN where no step has
-    that many)."""
+    twin with the interferers of the activation step that has ``n`` on, for each ``n`` in
+    ``counts`` (NaN where no step has that many): the mean over the twin's first
+    ``realisations`` hardware realisations (default ``[simulation] realisations``) of each
+    realisation's closed form (:func:`radarlab.sim.interference.expected_noise_rise_db`, the
+    expectation over interferer timing that a long recording of that hardware averages to)."""
     from radarlab.sim.interference import expected_noise_rise_db
 
-    scene = build_scene(session, np.random.default_rng(int(seed)))
+    n_real = int(realisations or realisations_of(session))
+    hardware = draw_realisations(session, _seed_sequences(seed)[0], n_real)
     host = host_of(session)
-    by_id = {itf.id: itf for itf in scene.interferers}
     sets: dict[int, frozenset[int]] = {}
     for step in session.activation:
         sets.setdefault(len(step.active), frozenset(step.active))
     out = []
     for n in counts:
         ids = sets.get(int(n))
-        out.append(
-            float("nan")
-            if ids is None
-            else expected_noise_rise_db(host, [by_id[i] for i in ids if i in by_id])
-        )
+        if ids is None:
+            out.append(float("nan"))
+            continue
+        values = [
+            expected_noise_rise_db(host, [itf for itf in scene.interferers if itf.id in ids])
+            for scene in hardware
+        ]
+        out.append(float(np.mean(values)))
     return out
