@@ -40,8 +40,8 @@ CLAIMS_SESSIONS = ("field-radar-a", "anechoic-radar-a", "field-radar-b", "anecho
 SIMULATOR_CLAIMS = {("anechoic", 5): 2.5, ("anechoic", 15): 5.0, ("anechoic", 30): 8.0, ("field-a", 15): 6.5}
 #: Interferer counts whose closed-form rise is tabled, by bundled session.
 CLOSED_FORM_COUNTS = {"field-radar-a": [15], "anechoic-radar-a": [5, 15, 30]}
-#: Frames per step of the simulator's Monte Carlo in ``radarlab reproduce`` (MC error ~0.6 dB;
-#: ``tests/test_sim_paper.py`` runs 2400 for ~0.35 dB).
+#: Frames of every step, in all realisations, of the simulator presets' Monte Carlo in
+#: ``radarlab reproduce`` (200 anechoic hardware realisations of 4 frames: MC error ~0.35 dB).
 DEFAULT_MC_FRAMES = 800
 
 
@@ -66,19 +66,18 @@ def expected_rise_db(
 def simulator_rises(
     frames_per_step: int = DEFAULT_MC_FRAMES, *, seed: int = 7, scene_seed: int = 2026
 ) -> dict[tuple[str, int], tuple[float, float, float]]:
-    """The simulator presets' noise-floor rise at the claims' interferer counts, as
-    ``tests/test_sim_paper.py`` measures it: ``{(preset, n): (rise_db, mc_se_db, closed_form_db)}``.
+    """The simulator presets' noise-floor rise at the claims' interferer counts as an
+    expectation over hardware: ``{(preset, n): (rise_db, mc_se_db, closed_form_db)}``.
 
-    8-chirp, 1-RX host frames (the rise is a mean power ratio; the Monte Carlo variable is the
-    per-frame carrier redraw, so frames count, not chirps), ``frames_per_step`` frames per step,
-    each against its same-noise interference-free twin frame (:func:`radarlab.sim.rise.noise_floors_db`),
-    power-averaged; the standard error is the delta-method error of that mean ratio."""
-    import math
-    from dataclasses import replace
-
+    ``frames_per_step`` frames of every step in all, split into hardware realisations of the
+    preset's ``[simulation] frames_per_step`` full frames each
+    (:func:`radarlab.sim.rise.realisation_rises`: realisations from
+    ``SeedSequence(scene_seed)``, frame noise from ``seed``); the rise is the mean over the
+    realisations, its error their spread over sqrt(R), the closed form the mean of each
+    realisation's own."""
     from radarlab.sim.presets import preset_session
-    from radarlab.sim.rise import noise_floors_db, rise_by_step
-    from radarlab.sim.scenes import build_scene, host_of
+    from radarlab.sim.rise import realisation_rises
+    from radarlab.sim.scenes import draw_realisations, frames_per_step_of, host_of
 
     counts: dict[str, list[int]] = {}
     for preset, n in SIMULATOR_CLAIMS:
@@ -86,25 +85,17 @@ def simulator_rises(
     out: dict[tuple[str, int], tuple[float, float, float]] = {}
     for preset, ns in counts.items():
         session = preset_session(preset)
-        scene = build_scene(session, np.random.default_rng(scene_seed))
-        full = host_of(session)
-        host = replace(
-            full, waveform=full.waveform.replace(n_chirps=8, n_rx=1), rx_positions_m=None, tx_positions_m=None
-        )
+        fps = frames_per_step_of(session)
+        n_real = max(2, int(frames_per_step) // fps)
         order = [p.id for p in session.interferers]
-        plan = tuple((j * frames_per_step, frozenset(order[:c])) for j, c in enumerate(ns))
-        scene = replace(scene, activation=plan)
-        floor, base, _ = noise_floors_db(
-            host, scene, n_frames=frames_per_step * len(ns), rng=np.random.default_rng(seed), block_frames=250
-        )
-        for st in rise_by_step(host, scene, floor, base):
-            sl = slice(st["start_frame"], st["stop_frame"])
-            ratio = 10 ** ((floor[sl] - base[sl]) / 10)
-            se = 10 / math.log(10) * ratio.std(ddof=1) / math.sqrt(ratio.size) / ratio.mean()
+        plan = [frozenset(order[:c]) for c in ns]
+        scenes = draw_realisations(session, scene_seed, n_real)
+        est = realisation_rises(host_of(session), scenes, plan, frames_per_step=fps, seed=seed)
+        for st in est["steps"]:
             out[(preset, int(st["n_active"]))] = (
                 float(st["rise_db"]),
-                float(se),
-                float(st["closed_form_rise_db"]),
+                float(st["se_db"]),
+                float(st["closed_form_db"]),
             )
     return out
 
@@ -468,5 +459,8 @@ def reproduce(
         each("simulator presets")
     rows = claims(results, expected, simulator_rises(mc_frames))
     table = markdown_table(rows, seed=twin_seed(seed))
-    table += f"\nSimulator presets: {mc_frames} frames per step (scene seed 2026, frame seed 7).\n"
+    table += (
+        f"\nSimulator presets: {mc_frames} frames per step in all, as hardware realisations of the "
+        "preset's frames per step (realisation seed 2026, frame seed 7).\n"
+    )
     return rows, table

@@ -147,7 +147,7 @@ def _field_a() -> Session:
         ),
         interferers=tuple(itfs),
         activation=_stepwise([p.id for p in itfs], range(16), 2),
-        simulation={"n_frames": 32, "placement": "field", "realisations": 24, "frames_per_step": 2},
+        simulation={"n_frames": 32, "placement": "field", "realisations": 96, "frames_per_step": 2},
         description="Field, Radar A: 15 interferers at 5/10/15 m emulating 35 dBm LRRs at 55/110/165 m",
     )
 
@@ -190,7 +190,7 @@ def _field_b() -> Session:
         targets=tuple(Target(f"cr{int(r)}", 10.0, r) for r in (20.0, 60.0, 100.0, 140.0, 180.0, 200.0)),
         interferers=tuple(itfs),
         activation=_stepwise([p.id for p in itfs], range(31), 1),
-        simulation={"n_frames": 31, "realisations": 16, "frames_per_step": 1},
+        simulation={"n_frames": 31, "realisations": 32, "frames_per_step": 1},
         description="Field, Radar B (stepped FM): 30 interferers, last 10 like Radar B; reflectors to 200 m",
     )
 

@@ -31,6 +31,7 @@ from radarlab.sim.ifsim import Scene, simulate_adc, simulate_detections
 from radarlab.sim.scenes import (
     build_scene,
     draw_realisations,
+    frames_per_step_of,
     host_of,
     realisations_of,
     scene_activation,
@@ -49,6 +50,7 @@ __all__ = [
     "simulate_twin",
     "twin_chain_config",
     "twin_chunks",
+    "twin_detection_rates",
     "twin_seed",
     "twin_session",
 ]
@@ -234,3 +236,67 @@ def expected_rise_db(
         ]
         out.append(float(np.mean(values)))
     return out
+
+
+def twin_detection_rates(
+    session: Session,
+    *,
+    seed: int,
+    realisations: int | None = None,
+    frames_per_step: int | None = None,
+    counts: Sequence[int] | None = None,
+    gate_m: float | None = None,
+    chain_config: Any = None,
+    progress: Any = None,
+) -> dict[str, Any]:
+    """Per activation step and reference target, the fraction of the twin's frames in which
+    the chain's detector reports a detection within ``gate_m`` of the target's range (default
+    two range cells), over ``realisations`` hardware realisations x ``frames_per_step`` frames
+    (defaults: ``[simulation]``), streamed realisation by realisation: only the counts are kept.
+
+    ``counts`` restricts the steps to those with that many interferers on. Returns
+    ``{"n_active": (S,), "targets": names, "range_m": (T,), "rate": (S, T), "se": (S, T),
+    "rate_by_realisation": (R, S, T)}``; ``se`` is the standard error of the rate from the
+    spread over realisations."""
+    from radarlab.sim.ifsim import simulate_detections
+
+    host = host_of(session)
+    n_real = int(realisations or realisations_of(session))
+    fps = int(frames_per_step or frames_per_step_of(session))
+    plan = [
+        ids for _, ids in (scene_activation(session) or ((0, frozenset(p.id for p in session.interferers)),))
+    ]
+    if counts is not None:
+        wanted = {int(c) for c in counts}
+        plan = [ids for ids in plan if len(ids) in wanted]
+    cfg = chain_config if chain_config is not None else twin_chain_config(session)
+    gate = float(gate_m if gate_m is not None else 2.0 * host.waveform.range_resolution_m)
+    ranges = np.array([t.range_m for t in session.targets], dtype=float)
+    hardware_seq, frames_seq = _seed_sequences(seed)
+    hardware = draw_realisations(session, hardware_seq, n_real)
+    frame_seqs = frames_seq.spawn(n_real * len(plan))
+    hits = np.zeros((n_real, len(plan), ranges.size))
+    items: Any = list(enumerate(hardware))
+    if progress is not None:
+        items = progress(items)
+    for r, scene in items:
+        for j, ids in enumerate(plan):
+            run = replace(scene, activation=((0, frozenset(ids)),))
+            rng = np.random.default_rng(frame_seqs[r * len(plan) + j])
+            det = simulate_detections(host, run, n_frames=fps, rng=rng, config=cfg)
+            frame_of = np.asarray(det["detection_frame"].values)
+            rng_m = np.asarray(det["range_m"].values)
+            for f in range(fps):
+                seen = rng_m[frame_of == det["frame"].values[f]]
+                hits[r, j] += (np.abs(seen[None, :] - ranges[:, None]) <= gate).any(axis=1)
+    per = hits / fps
+    rate = per.mean(axis=0)
+    se = per.std(axis=0, ddof=1) / np.sqrt(n_real) if n_real > 1 else np.full_like(rate, np.nan)
+    return {
+        "n_active": np.array([len(ids) for ids in plan]),
+        "targets": [t.name for t in session.targets],
+        "range_m": ranges,
+        "rate": rate,
+        "se": se,
+        "rate_by_realisation": per,
+    }
