@@ -1,9 +1,11 @@
 """Simulator benchmark: one Radar A frame (512 chirps x 472 samples x 4 RX) with 30 interferers,
-sparse synthesis against the dense reference in the same run (target: >= 10x), and simulated
-frames per second for each preset (targets + noise + interference, dataset layout).
+sparse synthesis against the dense reference in the same run (target: >= 10x); a whole
+anechoic frame (targets + noise + 30 interferers, dataset layout) against the frame period
+(real time, 66.7 ms; target >= 3x) and against a baseline in the same run (the earlier
+complex128 echoes and two-pass noise); and simulated frames per second for each preset.
 
 Run: ``python benchmarks/bench_sim.py [--repeats N]``. Timings are the best of N (the machine
-is shared); the sparse/dense ratio is the headline.
+is shared); the ratios measured in one run are the headline.
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ def radar_a_frame(repeats: int) -> None:
                 1e-9,
                 start - 0.5 * wf.frame_period_s * rng.random(),
                 drift,
-                "per_frame",
-                (76.8e9, 77.8e9),
+                "hopping",
+                (76.8e9, 77.3e9),
                 azimuth_deg=float(rng.uniform(-30, 30)),
                 id=i,
             )
@@ -116,6 +118,42 @@ def radar_a_frame_all_hit(repeats: int) -> None:
     )
 
 
+def _baseline_frame(host: Host, scene, frame: int, streams: FrameStreams) -> np.ndarray:
+    """The earlier frame path: complex128 echoes, noise drawn as two separate I and Q passes."""
+    from radarlab.sim.targets import synthesize_targets
+
+    start = host.frame_start_s(frame)
+    active = scene.active_interferers(frame)
+    signal = synthesize_targets(host, scene.targets, frame_start_s=start)
+    synthesize_interference(host, active, frame_start_s=start, out=signal)
+    out = host.to_dataset_layout(signal).astype(np.complex64)
+    rng = streams.noise(frame)
+    sigma = np.float32(np.sqrt(host.noise_power_w / 2.0))
+    noise = np.empty(out.shape, dtype=np.complex64)
+    noise.real = rng.standard_normal(out.shape, dtype=np.float32) * sigma
+    noise.imag = rng.standard_normal(out.shape, dtype=np.float32) * sigma
+    return out + noise
+
+
+def anechoic_frame(repeats: int) -> None:
+    """A whole anechoic frame with all 30 interferers on, against real time and the baseline."""
+    from radarlab.sim.ifsim import _frame
+
+    lay = preset_session("anechoic")
+    host = host_of(lay)
+    scene = build_scene(lay, np.random.default_rng(0))
+    scene = type(scene)(targets=scene.targets, interferers=scene.interferers, activation=None)
+    streams = FrameStreams(np.random.default_rng(2))
+    t_new = best_of(lambda: _frame(host, scene, 1, streams, noise=True, interference=True), repeats)
+    t_old = best_of(lambda: _baseline_frame(host, scene, 1, streams), repeats)
+    period = host.waveform.frame_period_s
+    print("Anechoic frame, 512 chirps x 4 RX x 472 samples, 30 interferers on")
+    print(
+        f"  frame {t_new * 1e3:6.1f} ms ({period / t_new:4.1f}x real time)   baseline {t_old * 1e3:6.1f} ms "
+        f"({period / t_old:4.1f}x real time)   speed-up {t_old / t_new:4.2f}x"
+    )
+
+
 def presets(repeats: int, n_frames: int) -> None:
     print(f"Simulated frames per second (full waveforms, {n_frames} frames with all interferers on)")
     for name in PRESETS:
@@ -146,6 +184,7 @@ def main() -> None:
     args = parser.parse_args()
     radar_a_frame(args.repeats)
     radar_a_frame_all_hit(args.repeats)
+    anechoic_frame(args.repeats)
     presets(args.repeats, args.frames)
 
 

@@ -117,8 +117,9 @@ def thermal_noise(host: Host, rng: np.random.Generator, shape: Sequence[int] | N
         shape = (w.n_loops, w.n_virtual, w.n_samples) if w.n_tx > 1 else (w.n_chirps, w.n_rx, w.n_samples)
     sigma = np.float32(np.sqrt(host.noise_power_w / 2.0))
     out = np.empty(tuple(shape), dtype=np.complex64)
-    out.real = rng.standard_normal(out.shape, dtype=np.float32) * sigma
-    out.imag = rng.standard_normal(out.shape, dtype=np.float32) * sigma
+    flat = out.reshape(-1).view(np.float32)  # I and Q interleaved, drawn in one pass in place
+    rng.standard_normal(dtype=np.float32, out=flat)
+    flat *= sigma
     return out
 
 
@@ -153,7 +154,7 @@ def compose_frame(
 
 
 def _finish(host: Host, cube: np.ndarray, rng: np.random.Generator | None, digitise: bool) -> np.ndarray:
-    out = cube.astype(np.complex64)
+    out = cube.astype(np.complex64, copy=cube.dtype != np.complex64)
     if rng is not None:
         out += thermal_noise(host, rng, out.shape)
     if digitise and host.adc_full_scale is not None:
@@ -166,7 +167,7 @@ def _frame(
 ) -> tuple[np.ndarray, int]:
     start = host.frame_start_s(frame)
     active = scene.active_interferers(frame)
-    signal = synthesize_targets(host, scene.targets, frame_start_s=start)
+    signal = synthesize_targets(host, scene.targets, frame_start_s=start, dtype=np.complex64)
     if interference and active:
         carriers = frame_carriers_hz(active, streams.interference(frame))
         synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers, out=signal)

@@ -67,12 +67,17 @@ def target_power_w(host: Host, target: PointTarget, range_m: float | None = None
 
 
 def synthesize_targets(
-    host: Host, targets: Sequence[PointTarget], *, frame_start_s: float = 0.0
+    host: Host,
+    targets: Sequence[PointTarget],
+    *,
+    frame_start_s: float = 0.0,
+    dtype: type[np.complexfloating] = np.complex128,
 ) -> np.ndarray:
-    """Echoes of ``targets`` for one host frame: ``(n_chirps, n_rx, n_samples)`` complex128 in
-    chirp time order (``Host.to_dataset_layout`` gives the dataset's (chirp, channel, sample))."""
+    """Echoes of ``targets`` for one host frame: ``(n_chirps, n_rx, n_samples)`` of ``dtype``
+    (complex128 unless asked) in chirp time order (``Host.to_dataset_layout`` gives the
+    dataset's (chirp, channel, sample)). Phases are computed in float64 either way."""
     w = host.waveform
-    out = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex128)
+    out = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=dtype)
     if not targets:
         return out
     chirp_t = host.chirp_starts_s(frame_start_s)[:, None]  # (K, 1)
@@ -80,7 +85,7 @@ def synthesize_targets(
     tx = host.chirp_tx()
     c = SPEED_OF_LIGHT_M_PER_S
     f_v = host.chirp_carriers_hz()[:, None] if host.stepped else w.carrier_hz  # (K, 1) or scalar
-    for tgt in targets:
+    for k, tgt in enumerate(targets):
         amp = math.sqrt(target_power_w(host, tgt) * host.receive_gain)
         if tgt.velocity_mps == 0.0 and not host.stepped:
             # a static reflector: the same fast-time tone in every chirp
@@ -90,7 +95,10 @@ def synthesize_targets(
             r = tgt.range_m + tgt.velocity_mps * (chirp_t + u) * np.ones_like(u)  # (K, N)
             tau = 2.0 * r / c
             cycles = f_v * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
-        x = amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))
-        steer = host.virtual_steering(tgt.azimuth_deg)[tx]  # (K, n_rx)
-        out += x[:, None, :] * steer[:, :, None]
+        x = (amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))).astype(dtype)
+        steer = host.virtual_steering(tgt.azimuth_deg)[tx].astype(dtype)  # (K, n_rx)
+        if k == 0:
+            np.multiply(x[:, None, :], steer[:, :, None], out=out)
+        else:
+            out += x[:, None, :] * steer[:, :, None]
     return out

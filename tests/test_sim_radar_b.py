@@ -1,0 +1,36 @@
+"""The Radar B field twin (the bundled ``field-radar-b`` session: stepped FM, the paper's 30
+interferers, reflectors from 20 to 200 m): as interferers are switched on, the far, faint
+reflectors lose detection before the near ones, as the paper's field experiment shows."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ingest.manifest import load_session
+from radarlab.sim.scenes import host_of
+from radarlab.sim.twin import twin_detection_rates
+
+SESSION = Path(__file__).resolve().parents[1] / "fixtures" / "field-radar-b"
+
+
+def test_radar_b_is_stepped_fm():
+    host = host_of(load_session(SESSION))
+    carriers = host.chirp_carriers_hz()
+    assert host.stepped and np.allclose(np.diff(carriers), 0.5e6)
+
+
+def test_far_targets_lose_detection_before_near_ones():
+    session = load_session(SESSION)
+    out = twin_detection_rates(session, seed=3, realisations=8, frames_per_step=2, counts=(0, 30))
+    names = out["targets"]
+    rate, se = out["rate"], out["se"]
+    near, far = names.index("cr20"), names.index("cr180")
+    print({n: dict(zip(names, np.round(r, 2))) for n, r in zip(out["n_active"], rate)})
+    # without interference every reflector is detected in (nearly) every frame
+    assert np.all(rate[0] >= 0.9)
+    # with all 30 on the near reflector still is, the 180 m one is lost in most frames
+    gap = rate[1, near] - rate[1, far]
+    assert gap > 3 * max(np.hypot(se[1, near], se[1, far]), 0.05), (gap, se[1])
+    assert rate[1, near] >= 0.9
