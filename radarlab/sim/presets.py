@@ -12,8 +12,8 @@
 * ``field-b`` - Radar B (:data:`RADAR_B`, stepped FM: :data:`RADAR_B_CARRIER_STEP_HZ`); 30
   interferers at 5-30 m, the first 20 with the paper's waveforms (LRR / SRR / SBZA draws), the
   last 10 with waveforms like Radar B's without the stepping (slope within 3 %, ramp start
-  within 20 MHz of its first chirp's); reflectors at 20, 60, 100, 140, 180 and 200 m;
-  activated one by one.
+  within 20 MHz of its first chirp's, at the interferer hardware's 25-30 FPS); reflectors at
+  20, 60, 100, 140, 180 and 200 m; activated one by one.
 
 Every preset states ``[simulation] realisations`` and ``frames_per_step``: hardware draws and
 frames of every step per draw, enough for a standard error of about 0.5 dB per step.
@@ -46,6 +46,7 @@ __all__ = [
     "RADAR_B_RECEIVER_EXTRA",
     "USRR_EIRP_DBM",
     "preset_session",
+    "radar_b_like_frame_rate_hz",
 ]
 
 NOISE_FIGURE_DB = 14.0
@@ -75,6 +76,13 @@ RADAR_B = Waveform(
 RADAR_B_CARRIER_STEP_HZ = 0.5e6
 #: The ``[receiver]`` keys that make a host Radar B's stepped FM (every chirp its own step).
 RADAR_B_RECEIVER_EXTRA = {"carrier_step_hz": RADAR_B_CARRIER_STEP_HZ, "n_carrier_steps": 0}
+
+
+def radar_b_like_frame_rate_hz(index: int) -> float:
+    """Frame rate of the field-b experiment's interferer ``index`` (0-based, 20-29) with a ramp
+    like Radar B's, Hz: the interferer hardware's own rate, spread over the paper's 25-30 FPS
+    (its ramp is Radar B's; its frame timing is not, so it does not lock to the host's frames)."""
+    return 25.0 + 5.0 * (int(index) - 20) / 9.0
 
 
 def _receiver(extra: dict | None = None, **kwargs: float) -> Receiver:
@@ -168,6 +176,7 @@ def _field_b() -> Session:
                 slope_hz_per_s=host_wf.slope_hz_per_s * f,
                 carrier_hz=host_wf.carrier_hz + 4e6 * (j - 25),
                 pri_s=host_wf.pri_s * (1.0 + 0.001 * (j - 25)),
+                frame_rate_hz=radar_b_like_frame_rate_hz(j),
                 n_rx=1,
                 name="radar-b-like",
             )
