@@ -91,7 +91,7 @@ def reports(tmp_path_factory):
 def test_every_bundled_session_is_there():
     assert {"field-radar-a", "anechoic-radar-a", "field-radar-b"} <= set(SESSIONS)
     size = sum(f.stat().st_size for f in FIXTURES.rglob("*") if f.is_file())
-    assert size < 8e6  # a few MB in all
+    assert size < 30e6  # under 30 MB in all (issue 14: enough frames per step for a verdict)
 
 
 @pytest.mark.parametrize("name", SESSIONS)
