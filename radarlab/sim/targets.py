@@ -13,6 +13,8 @@ IF-limited range) and a phase ``f_v tau`` that advances by ``2 f_v v T_loop / c`
 (:func:`radarlab.physics.radar_received_power_w`) with the host's TX and RX gains toward the
 target's azimuth. The virtual-channel phase is ``exp(-j 2 pi (x_tx + x_rx) sin(az) / lambda)``
 (:meth:`radarlab.sim.host.Host.virtual_steering`), the TX being the one that fired the chirp.
+A stepped-FM host uses each chirp's own carrier for ``f_v`` (:meth:`Host.chirp_carriers_hz`):
+the beat, hence the range bin, is unchanged; the phase steps by ``Delta f * tau`` per chirp.
 """
 
 from __future__ import annotations
@@ -65,29 +67,38 @@ def target_power_w(host: Host, target: PointTarget, range_m: float | None = None
 
 
 def synthesize_targets(
-    host: Host, targets: Sequence[PointTarget], *, frame_start_s: float = 0.0
+    host: Host,
+    targets: Sequence[PointTarget],
+    *,
+    frame_start_s: float = 0.0,
+    dtype: type[np.complexfloating] = np.complex128,
 ) -> np.ndarray:
-    """Echoes of ``targets`` for one host frame: ``(n_chirps, n_rx, n_samples)`` complex128 in
-    chirp time order (``Host.to_dataset_layout`` gives the dataset's (chirp, channel, sample))."""
+    """Echoes of ``targets`` for one host frame: ``(n_chirps, n_rx, n_samples)`` of ``dtype``
+    (complex128 unless asked) in chirp time order (``Host.to_dataset_layout`` gives the
+    dataset's (chirp, channel, sample)). Phases are computed in float64 either way."""
     w = host.waveform
-    out = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=np.complex128)
+    out = np.zeros((w.n_chirps, w.n_rx, w.n_samples), dtype=dtype)
     if not targets:
         return out
     chirp_t = host.chirp_starts_s(frame_start_s)[:, None]  # (K, 1)
     u = host.fast_time_s()[None, :]  # (1, N)
     tx = host.chirp_tx()
     c = SPEED_OF_LIGHT_M_PER_S
-    for tgt in targets:
+    f_v = host.chirp_carriers_hz()[:, None] if host.stepped else w.carrier_hz  # (K, 1) or scalar
+    for k, tgt in enumerate(targets):
         amp = math.sqrt(target_power_w(host, tgt) * host.receive_gain)
-        if tgt.velocity_mps == 0.0:
+        if tgt.velocity_mps == 0.0 and not host.stepped:
             # a static reflector: the same fast-time tone in every chirp
             tau = 2.0 * tgt.range_m / c
             cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)  # (1, N)
         else:
-            r = tgt.range_m + tgt.velocity_mps * (chirp_t + u)  # (K, N)
+            r = tgt.range_m + tgt.velocity_mps * (chirp_t + u) * np.ones_like(u)  # (K, N)
             tau = 2.0 * r / c
-            cycles = w.carrier_hz * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
-        x = amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))
-        steer = host.virtual_steering(tgt.azimuth_deg)[tx]  # (K, n_rx)
-        out += x[:, None, :] * steer[:, :, None]
+            cycles = f_v * tau + w.slope_hz_per_s * tau * (u - 0.5 * tau)
+        x = (amp * np.exp(2j * np.pi * (cycles - np.floor(cycles)))).astype(dtype)
+        steer = host.virtual_steering(tgt.azimuth_deg)[tx].astype(dtype)  # (K, n_rx)
+        if k == 0:
+            np.multiply(x[:, None, :], steer[:, :, None], out=out)
+        else:
+            out += x[:, None, :] * steer[:, :, None]
     return out
