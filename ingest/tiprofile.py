@@ -310,7 +310,7 @@ def _lua_value(expr: str, env: Mapping[str, Any]) -> Any:
             raise _Unreadable
         if not math.isfinite(v) or abs(v) > 1e300:
             raise _Unreadable
-        return v
+        return float(v) if isinstance(v, int) and abs(v) > 2**53 else v  # numpy takes no huge ints
 
     def ev(n: ast.AST, depth: int = 0) -> Any:
         if depth > 50:

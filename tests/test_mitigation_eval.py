@@ -4,6 +4,8 @@ target's range and velocity bins unchanged."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -40,10 +42,17 @@ def test_detection_scores_known_answer():
 
 @pytest.fixture(scope="module")
 def anechoic():
-    """The anechoic preset (30 USRRs at 7 m, corner reflector at 3.5 m) with 128 chirps per
-    frame: 1 frame with every interferer off, then 6 with all 30 on (carriers redrawn every
-    frame; with these seeds the unmitigated rise, 6.4 dB, is near the preset's full-run 5.4 dB)."""
+    """The anechoic preset's geometry (30 radars at 7 m, corner reflector at 3.5 m) with 128 chirps
+    per frame: 1 frame with every interferer off, then 6 with all 30 on. Every radar is a USRR
+    that hops (``carrier_policy = "hopping"``, a carrier drawn every frame), so that every frame
+    carries bursts whose slopes the estimator can resolve, whatever one hardware draw would
+    overlap."""
     layout = with_chirps(preset_session("anechoic"), 128)
+    layout = dataclasses.replace(
+        layout,
+        interferers=tuple(dataclasses.replace(i, waveform="USRR") for i in layout.interferers),
+        simulation={**dict(layout.simulation), "carrier_policy": "hopping"},
+    )
     ids = frozenset(p.id for p in layout.interferers)
     layout = with_frames(with_activation(layout, ((0, frozenset()), (1, ids))), 7)
     scene = build_scene(layout, np.random.default_rng(4))

@@ -225,7 +225,7 @@ def test_select_frames_bounds_and_decimation():
 def test_simulator_layout_as_setup(tmp_path):
     from radarlab.sim.presets import preset_session
 
-    layout = preset_session("field-a")  # 15 interferers at 5/10/15 m; interferer 1 on from frame 4
+    layout = preset_session("field-a")  # 15 interferers at 5/10/15 m; one more on every 2 frames
     ds = detection_dataset(
         [0, 5],
         time_s=[0.0, 5 / 15],
@@ -242,9 +242,9 @@ def test_simulator_layout_as_setup(tmp_path):
     targets = points(table(store, "/top_view/targets", static=True))[0]
     np.testing.assert_allclose(sorted(np.hypot(targets[:, 0], targets[:, 1])), [20.0, 40.0, 60.0], rtol=1e-6)
     itf = table(store, "/top_view/interferers")
-    assert itf.column("frame").to_pylist() == [0, 4]
+    assert itf.column("frame").to_pylist() == [0, 2, 4]  # the preset's plan: interferer 1 from 2, 2 from 4
     on = [sum(c == 0xE62828FF for c in row) for row in itf.column("Points2D:colors").to_pylist()]
-    assert on == [0, 1]
+    assert on == [0, 1, 2]
     np.testing.assert_array_equal(
         scalars(table(store, "/series/db/snr/" + layout.targets[0].name)),
         [30.0, np.nan, np.nan, np.nan, np.nan, np.nan],

@@ -35,9 +35,12 @@ def test_known_answer_one_db_steps(rng):
     assert all(abs(s.delta_db - 1.0) < 0.15 for s in found)
 
 
-@pytest.mark.parametrize(("name", "n_frames"), [("field-radar-a", 114), ("anechoic-radar-a", 68)])
-def test_bundled_plans_on_a_one_db_floor_are_recovered_within_one_frame(name, n_frames, rng):
+@pytest.mark.parametrize("name", ["field-radar-a", "anechoic-radar-a"])
+def test_bundled_plans_on_a_one_db_floor_are_recovered_within_one_frame(name, rng):
+    from ingest.recording import recording_frames
+
     s = load_session(ROOT / "fixtures" / name)
+    n_frames = recording_frames(s)
     starts = [st.start_frame for st in s.activation if st.active]
     x = _floor(n_frames, starts, rng)
     found = [st.start_frame for st in detect_steps(x)]

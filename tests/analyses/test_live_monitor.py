@@ -33,6 +33,16 @@ FIELD = ROOT / "fixtures" / "field-radar-a"
 LAYOUT = {"scheme": "two_lane", "iq_order": "IQ"}
 
 
+def _fixture_facts() -> tuple[int, int, int, list[int]]:
+    """(packets, lost packets, frames, first frames of the interfered steps) of the bundled
+    capture, read from the capture and its manifest."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = open_recording(FIELD)
+    starts = [st.start_frame for st in load_session(FIELD).activation if st.active]
+    return int(ds.attrs["packets"]), int(ds.attrs["lost_packets"]), int(ds.sizes["frame"]), starts
+
+
 def _feed(mon: LiveMonitor, address, *, stop_after: int | None = None):
     source = load_replay_source(FIELD)
     rx = mon.receiver
@@ -97,7 +107,8 @@ def test_live_session_is_complete_and_opens_like_the_source(live_run):
         "activation.json",
     }
     assert summary.stopped_by == "idle" and not summary.partial
-    assert summary.packets == 2363 and summary.lost_packets == 3
+    packets, lost, _, starts = _fixture_facts()
+    assert summary.packets == packets and summary.lost_packets == lost and lost > 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         src = open_recording(FIELD)
@@ -108,17 +119,20 @@ def test_live_session_is_complete_and_opens_like_the_source(live_run):
     np.testing.assert_array_equal(got["valid"].values, src["valid"].values)
     assert not got["valid"].values.all()
     doc = json.loads((out / "activation.json").read_text())
-    assert [s["source"] for s in doc["steps"]] == ["marked"] * 5
-    assert [s["start_frame"] for s in doc["steps"]] == [19, 38, 57, 76, 95]
+    assert [s["source"] for s in doc["steps"]] == ["marked"] * len(starts)
+    assert [s["start_frame"] for s in doc["steps"]] == starts
     s = load_session(out)
     assert s.name == "field-live" and len(s.interferers) == 15 and len(s.targets) == 3
     # session.toml says how each step is known: the five marked ones after the clean start
-    assert [st.source for st in s.activation] == ["planned"] + ["marked"] * 5
+    assert [st.source for st in s.activation] == ["planned"] + ["marked"] * len(starts)
 
 
 def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
     mon, summary, tmp = live_run
-    assert summary.frames_processed == summary.frames_received == 114 and summary.frames_skipped == 0
+    assert (
+        summary.frames_processed == summary.frames_received == _fixture_facts()[2]
+        and summary.frames_skipped == 0
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         src = open_recording(FIELD)

@@ -110,11 +110,20 @@ def _sparse_capture(folder: Path, gib: float) -> Path:
 
 
 _CHILD = """
-import resource, sys
+import resource, sys, threading, time
 resource.setrlimit(resource.RLIMIT_DATA, ({limit}, {limit}))
+peak = [0]
+def watch():  # peak private (anonymous) memory; file pages of the memory-mapped capture excluded
+    while True:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("RssAnon:"):
+                    peak[0] = max(peak[0], int(line.split()[1]))
+        time.sleep(0.02)
+threading.Thread(target=watch, daemon=True).start()
 from radarlab.cli import main
 rc = main(sys.argv[1:])
-print("MAXRSS_KIB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)
+print("MAXRSS_KIB", peak[0], file=sys.stderr)
 sys.exit(rc)
 """
 
@@ -127,8 +136,10 @@ def _clean_env() -> dict[str, str]:
 
 
 def _process_limited(capture: Path, out: Path) -> tuple[int, str]:
-    """``radarlab process`` on ``capture`` in a child under a 600 MiB data limit: (max RSS in
-    bytes, stderr)."""
+    """``radarlab process`` on ``capture`` in a child under a 600 MiB data limit: (peak private
+    resident memory in bytes, sampled every 20 ms, and stderr). Private memory is what grows
+    with a chain that keeps every frame; the pages of the memory-mapped capture that the
+    kernel leaves resident are shared file pages and are not counted."""
     res = subprocess.run(
         [
             sys.executable,

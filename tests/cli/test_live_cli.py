@@ -26,6 +26,20 @@ ROOT = Path(__file__).resolve().parents[2]
 FIELD = ROOT / "fixtures" / "field-radar-a"
 
 
+def _fixture_facts() -> tuple[int, int, int, list[int]]:
+    """(packets, lost packets, frames, plan start frames) of the bundled capture."""
+    import warnings
+
+    from ingest.manifest import load_session
+    from ingest.recording import open_recording
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = open_recording(FIELD)
+    starts = [st.start_frame for st in load_session(FIELD).activation]
+    return int(ds.attrs["packets"]), int(ds.attrs["lost_packets"]), int(ds.sizes["frame"]), starts
+
+
 def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -72,9 +86,10 @@ def test_live_command_receives_a_replay_into_a_session(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert rep.sent == 2363
-    assert result["packets"] == 2363 and result["lost_packets"] == 3  # the fixture's own losses
-    assert result["frames_received"] == 114 and result["stopped_by"] == "idle"
+    packets, lost, frames, _ = _fixture_facts()
+    assert rep.sent == packets
+    assert result["packets"] == packets and result["lost_packets"] == lost  # the fixture's own losses
+    assert result["frames_received"] == frames and result["stopped_by"] == "idle"
     assert (tmp_path / "s" / "session.toml").is_file()
 
 
@@ -112,6 +127,7 @@ def test_replay_rate_must_be_a_factor_or_max(capsys, rate):
 def test_steps_prints_proposals_beside_the_plan(capsys):
     assert main(["steps", str(FIELD), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert [p["start_frame"] for p in doc["plan"]] == [0, 19, 38, 57, 76, 95]
-    # every proposal is a frame where interference already is on (none in the clean first 19)
-    assert all(p["start_frame"] >= 19 for p in doc["detected"])
+    starts = _fixture_facts()[3]
+    assert [p["start_frame"] for p in doc["plan"]] == starts
+    # every proposal is a frame where interference already is on (none in the clean first step)
+    assert all(p["start_frame"] >= starts[1] for p in doc["detected"])

@@ -70,7 +70,7 @@ def test_bundled_capture_round_trip_is_byte_identical(field_source, tmp_path):
     src = field_source.payload_stream()  # the fixture keeps packet headers: its payload, reassembled
     got = (tmp_path / "adc_data_Raw_0.bin").read_bytes()
     assert got == src
-    assert rep.sent == field_source.n_packets == rx.ledger.packets == 2363
+    assert rep.sent == field_source.n_packets == rx.ledger.packets > 0
     side = read_sidecar(tmp_path / "adc_data_Raw_0.bin")
     # the fixture lost three packets when it was recorded; the replay carries those losses
     assert side["lost_packets"] == 3 and side["complete"] is True
@@ -91,7 +91,8 @@ def test_bundled_capture_round_trip_is_byte_identical(field_source, tmp_path):
 def test_rollover_files_join_to_the_same_stream(field_source, tmp_path):
     round_trip(field_source, tmp_path, rollover_bytes=1 << 20)
     parts = sorted(tmp_path.glob("adc_data_Raw_*.bin"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
-    assert len(parts) == 4 and all(p.stat().st_size == 1 << 20 for p in parts[:-1])
+    n_parts = -(-len(field_source.payload_stream()) // (1 << 20))
+    assert len(parts) == n_parts > 1 and all(p.stat().st_size == 1 << 20 for p in parts[:-1])
     assert b"".join(p.read_bytes() for p in parts) == field_source.payload_stream()
 
 

@@ -46,7 +46,7 @@ def test_simulation_keys_come_from_the_simulator():
 
     data = _data()
     data["simulation"] = {
-        k: v for k, v in zip(SIMULATION_KEYS, (68, "field", "fixed", 20.0, [77e9, 81e9], 1))
+        k: v for k, v in zip(SIMULATION_KEYS, (68, "field", "fixed", 20.0, [77e9, 81e9], 1, 8, 4))
     }
     assert set(data["simulation"]) == set(SIMULATION_KEYS)
     parse_session(data, RADAR_A / "session.toml")

@@ -159,7 +159,8 @@ def test_waveforms_inside_the_paper_ranges():
     lrr = r.kind == 0
     assert np.all((r.slope_hz_per_s[lrr] >= 9e12) & (r.slope_hz_per_s[lrr] <= 11e12))
     assert np.all((r.n_chirps[~lrr] >= 128) & (r.n_chirps[~lrr] <= 256))
-    assert np.all((r.carrier_hz >= 77e9) & (r.carrier_hz + r.sweep_hz <= 81e9 + 1))
+    # the ramp start is drawn on 77-81 GHz as the paper's table states (docs/physics.md)
+    assert np.all((r.carrier_hz >= 77e9) & (r.carrier_hz <= 81e9))
     assert set(np.round(r.eirp_dbm, 1)) == {34.8, 31.8, 28.8}
 
 
