@@ -18,6 +18,9 @@ the data allow them: ``noise_floor_db``, ``noise_floor_std_db``, ``noise_rise_db
 
 Problems that still let the analysis proceed (no interference-free step, a reference target
 never seen when clean) are returned as warnings, not raised.
+
+Over 500 lines because every per-step curve of one source is built from the same steps,
+baseline and bootstrap.
 """
 
 from __future__ import annotations

@@ -32,6 +32,9 @@ waveform file, layout, the set-up copied from ``setup`` and the activation plan:
 or the detected steps where nothing was marked), the waveform file, the capture
 ``adc_data_Raw_0.bin`` with ``adc_data_Raw_0.lost.json``, and ``activation.json`` with every
 step's source (``marked`` / ``detected``), the detector's proposals and the run's numbers.
+
+Over 500 lines because the live loop, marks, rerun logging and session finalisation share the
+monitor's state.
 """
 
 from __future__ import annotations

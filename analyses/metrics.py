@@ -15,6 +15,9 @@ logged noise levels as the radar logs them.
 its unit, the measured and the twin's value with standard error and unit count (frames; for
 the twin: chunks, its independent scene draws), the same as text ("never" for never) and one
 sentence. The report's headline table shows these rows, never a metric key.
+
+Over 500 lines because the whole metrics contract (types, headline, findings sentences) in one
+place.
 """
 
 from __future__ import annotations

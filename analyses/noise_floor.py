@@ -17,6 +17,7 @@ import numpy as np
 import xarray as xr
 
 from analyses.steps import baseline_step, per_step
+from radarlab.physics import power_mean_db
 
 __all__ = ["average_db", "noise_floor_steps"]
 
@@ -30,7 +31,9 @@ def average_db(values_db: xr.DataArray, dim: str = "frame", how: str = "power") 
         raise ValueError(f"how must be one of {AVERAGING}, got {how!r}")
     if how == "db":
         return values_db.mean(dim, skipna=True)
-    return 10.0 * np.log10((10.0 ** (values_db / 10.0)).mean(dim, skipna=True))
+    return xr.apply_ufunc(
+        power_mean_db, values_db, input_core_dims=[[dim]], kwargs={"axis": -1, "skipna": True}
+    )
 
 
 def _mean_se_db(values_db: xr.DataArray, how: str) -> xr.DataArray:

@@ -10,6 +10,9 @@ written as ``metrics.json``, and every table cell that shows one carries its JSO
 
 Curves are the per-step datasets of :mod:`analyses.curves` (dim ``step`` with coordinate
 ``n_active``; ``target`` and ``detector`` dims where they apply).
+
+Over 500 lines because the report's figures and its HTML are kept together so labels and
+numbers agree.
 """
 
 from __future__ import annotations

@@ -9,6 +9,8 @@ timing and carriers that a long recording would average to). The bundled session
 simulated recordings (see ``fixtures/make_fixtures.py``), so the table checks that radarlab's
 chain, analyses and simulator reproduce the paper's *kind* of result; it is not an independent
 measurement.
+
+Over 500 lines because one row builder per claim of the paper, each with its error and reason.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from analyses.cache import Cache
 from analyses.comparison import ComparisonResult, run_comparison
+from radarlab.physics import range_loss_fraction
 
 __all__ = [
     "CLAIMS_SESSIONS",
@@ -238,7 +241,7 @@ def claims(
                     0.0,
                 )
             )
-        loss = 100 * (1 - 10 ** (-rise / 40)) if np.isfinite(rise) else float("nan")
+        loss = 100 * float(range_loss_fraction(rise)) if np.isfinite(rise) else float("nan")
         loss_se = 100 * np.log(10) / 40 * 10 ** (-rise / 40) * rise_se if np.isfinite(rise) else float("nan")
         rows.append(
             _row(
@@ -256,7 +259,7 @@ def claims(
                 _row(
                     "Radar A field: loss of maximum range with 15 interferers",
                     31.0,
-                    100 * (1 - 10 ** (-closed / 40)),
+                    100 * float(range_loss_fraction(closed)),
                     "%",
                     "field-radar-a twin, closed-form rise in the radar equation",
                     0.0,

@@ -56,6 +56,9 @@ Cleaning and order
     are entirely empty counted separately). Time (per detection, or per container frame) that goes
     backwards is an :class:`~radarlab.errors.InputError` naming the row, unless ``sort = true``;
     so are frame numbers that go backwards.
+
+Over 500 lines because it is the one place where every detection log's columns, units, cleaning
+and frames are decided.
 """
 
 from __future__ import annotations

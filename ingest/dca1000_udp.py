@@ -31,6 +31,9 @@ payloads with one ``os.pwritev``. A large ``SO_RCVBUF`` absorbs the pauses when 
 the viewer holds the interpreter. ``recvmmsg`` would cut the system calls further but is not in
 Python's standard library; the loopback benchmark (``benchmarks/bench_live.py``) shows the
 thread keeps up with the card's rates.
+
+Over 500 lines because the receiver, the capture writer and the loss ledger share the packet
+bookkeeping.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ radar's own detector, which the simulated twin then runs -- e.g. ``cfar_correlat
 for a CA-CFAR with the textbook factor for independent cells.
 
 :func:`load_session` validates everything and reports every problem at once with its key path.
+
+Over 500 lines because one validating parser for every table of session.toml, reporting all
+problems at once.
 """
 
 from __future__ import annotations

@@ -26,6 +26,9 @@ Argument orders (TI mmWave SDK user guide, mmWave Studio Lua API):
 
 The PRI is idle + ramp end time; the chirp duration the ramp end time; ``n_tx`` the number of
 chirps in a loop (TDM-MIMO), ``n_chirps`` that times the loop count.
+
+Over 500 lines because three configuration formats (.cfg, .lua, .json) are read into one
+waveform with one set of TI limits.
 """
 
 from __future__ import annotations

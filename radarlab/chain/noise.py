@@ -19,6 +19,8 @@ import numpy as np
 import scipy.special as sps
 import xarray as xr
 
+from radarlab.physics import power_mean_db
+
 __all__ = [
     "NOISE_METHODS",
     "average_noise_floor_db",
@@ -204,13 +206,13 @@ def average_noise_floor_db(per_frame_db: Any, how: str = "power", dim: str = "fr
         if how == "db":
             out = per_frame_db.mean(dim)
         else:
-            out = 10.0 * np.log10((10.0 ** (per_frame_db / 10.0)).mean(dim))
+            out = xr.apply_ufunc(power_mean_db, per_frame_db, input_core_dims=[[dim]], kwargs={"axis": -1})
         out.attrs = {"units": "dB", "long_name": f"noise floor averaged over {dim} ({how})"}
         return out
     arr = np.asarray(per_frame_db, dtype=np.float64)
     if how == "db":
         return float(arr.mean())
-    return float(10.0 * np.log10(np.mean(10.0 ** (arr / 10.0))))
+    return float(power_mean_db(arr))
 
 
 def reference_snr_db(

@@ -14,6 +14,9 @@ costly parts are cached across calls.
 :func:`process` keeps the blocks in memory and returns the tree; :func:`process_to_netcdf`
 streams them to a file as they go (memory: about one block, whatever the capture length),
 locally or on a dask.distributed cluster.
+
+Over 500 lines because the chain's plan, block function and its local and cluster runs share
+the plan.
 """
 
 from __future__ import annotations

@@ -128,7 +128,7 @@ def cache_options(fn: Any) -> Any:
 )
 @click.option(
     "--seed",
-    type=int,
+    type=click.IntRange(min=0),
     default=None,
     help="Seed of the simulated twin's interference timing, carriers and noise (default 20261214, a "
     "fixed constant; a [simulation] seed in the manifest is not used, so the twin never replays the "
@@ -228,7 +228,10 @@ def compare(
     help="Folder of the bundled sessions (default: the repository's fixtures/).",
 )
 @click.option(
-    "--seed", type=int, default=None, help="Seed of the simulated twins (default 20261214, as for compare)."
+    "--seed",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Seed of the simulated twins (default 20261214, as for compare).",
 )
 @click.option(
     "--mc-frames",

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -13,6 +12,7 @@ import click
 import numpy as np
 
 from radarlab.commands.common import emit_json, json_option, output_path
+from radarlab.commands.progress import Bar
 from radarlab.errors import InputError
 from radarlab.sim.highway.mosarim import FREQUENCY_PLANS, TECHNIQUES
 from radarlab.sim.highway.study import CONFIGS
@@ -84,8 +84,8 @@ def parse_penetrations(text: str | None) -> tuple[float, ...] | None:
 
 
 def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
-    with click.progressbar(length=total, label="highway tasks", file=sys.stderr, show_pos=True) as bar:
-        bar.update(done)
+    """The highway tasks under the commands' one progress bar, starting at ``done`` (resumed)."""
+    with Bar(total, "highway tasks", done=done) as bar:
         for item in stream:
             yield item
             bar.update(1)
@@ -135,7 +135,9 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
     "--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: CPUs)."
 )
 @click.option("--scheduler", default=None, help="Address of an existing dask scheduler (tcp://host:port).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
+@click.option(
+    "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of every random draw."
+)
 @click.option(
     "-o",
     "--output",
@@ -253,7 +255,9 @@ def _pct(est: dict[str, float]) -> str:
 @click.option("--quick", is_flag=True, help="The --quick study's dwells (reduced, 24 drops x 8 dwells).")
 @click.option("--drops", type=click.IntRange(min=1), default=None, help="Drops per density.")
 @click.option("--dwells", type=click.IntRange(min=1), default=None, help="Dwells per drop.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
+@click.option(
+    "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of every random draw."
+)
 @click.option(
     "-o",
     "--output",

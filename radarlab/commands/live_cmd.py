@@ -185,7 +185,7 @@ def _parse_rate(text: str) -> float | None:
     "--rate", "rate_text", default="x1", show_default=True, help="x<factor> of the real rate, or max."
 )
 @click.option("--drop", "drop_p", type=float, default=0.0, show_default=True, help="Lose each packet with P.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the losses.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the losses.")
 @click.option(
     "--config",
     "config_path",

@@ -38,7 +38,9 @@ LAZY_BYTES = 512 * 2**20
     callback=output_path,
     help="netCDF file to write one realisation to (default: write nothing, print the rises).",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Root seed of every random draw.")
+@click.option(
+    "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of every random draw."
+)
 @click.option(
     "--frames",
     type=click.IntRange(min=1),

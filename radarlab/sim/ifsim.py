@@ -47,7 +47,7 @@ __all__ = [
 @dataclass(frozen=True)
 class Scene:
     """What the host sees: targets, interferers (with received powers already computed, see
-    :mod:`radarlab.sim.layouts`) and the activation plan ``((start_frame, active ids), ...)``
+    :mod:`radarlab.sim.scenes`) and the activation plan ``((start_frame, active ids), ...)``
     (sorted by start frame; before the first step nothing is on). ``activation=None`` means
     every interferer is on in every frame."""
 

@@ -54,6 +54,9 @@ Typical use for one dwell (the highway study)::
 
 :mod:`radarlab.sim.dense` evaluates the same model at every sample of every interferer; tests
 check that this module reproduces it.
+
+Over 500 lines because the burst synthesis and its closed-form expectation share the burst
+geometry and are tested against each other.
 """
 
 from __future__ import annotations

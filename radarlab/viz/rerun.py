@@ -36,6 +36,9 @@ bounded by one block whatever the length of the session.
 
 Colour limits are fixed once per recording (:func:`radarlab.viz.maps.map_scales`) from the
 first interference-free frame with every chirp received.
+
+Over 500 lines because every entity of the viewer is logged in one bounded pass over the
+frames.
 """
 
 from __future__ import annotations

@@ -20,6 +20,9 @@ once per dwell: common random numbers across rates). A rate with the same paths 
 below it reuses its detection.
 
 Units: ranges and lengths m, powers W (``_dbm``: dBm), angles rad, times s, frequencies Hz.
+
+Over 500 lines because one dwell of the highway study runs synthesis, detection and attribution
+in one pass over shared arrays.
 """
 
 from __future__ import annotations
