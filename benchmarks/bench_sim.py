@@ -19,7 +19,7 @@ from radarlab.sim.dense import synthesize_interference_dense
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import FrameStreams, iter_frames
 from radarlab.sim.interference import (
-    Interferer,
+    ReceivedInterferer,
     draw_timing,
     frame_carriers_hz,
     interference_bursts,
@@ -48,7 +48,7 @@ def radar_a_frame(repeats: int) -> None:
         start, drift = draw_timing(wf, rng)
         # carriers redrawn near the host's sweep so that every interferer hits this frame
         itfs.append(
-            Interferer(
+            ReceivedInterferer(
                 wf,
                 1e-9,
                 start - 0.5 * wf.frame_period_s * rng.random(),
@@ -101,7 +101,7 @@ def radar_a_frame_all_hit(repeats: int) -> None:
             carrier_hz=RADAR_A.carrier_hz + rng.uniform(-20e6, 20e6),
         )
         itfs.append(
-            Interferer(wf, 1e-9, -rng.uniform(0, 1e-3), rng.normal(0, 20), azimuth_deg=float(i), id=i)
+            ReceivedInterferer(wf, 1e-9, -rng.uniform(0, 1e-3), rng.normal(0, 20), azimuth_deg=float(i), id=i)
         )
     bursts = interference_bursts(host, itfs)
     t_sparse = best_of(lambda: synthesize_interference(host, itfs), repeats)

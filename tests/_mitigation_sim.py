@@ -11,7 +11,7 @@ import xarray as xr
 from analyses.mitigation_eval import simulated_truth_mask
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import Scene, simulate_adc
-from radarlab.sim.interference import Interferer, draw_timing
+from radarlab.sim.interference import ReceivedInterferer, draw_timing
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import RADAR_A, draw_waveform
 
@@ -31,7 +31,7 @@ def usrr_interferers(
     seed: int = 7,
     carrier_hz: float = 77.0e9,
     carrier_step_hz: float = 40e6,
-) -> tuple[Interferer, ...]:
+) -> tuple[ReceivedInterferer, ...]:
     """USRR interferers with the given slopes, ramps starting at ``carrier_hz`` (+ a step per
     interferer), each received ``inr_db`` above the noise per sample."""
     rng = np.random.default_rng(seed)
@@ -43,7 +43,9 @@ def usrr_interferers(
         start, drift = draw_timing(w, rng)
         power = 10.0 ** (inr_db / 10.0) * host.noise_power_w / host.receive_gain
         out.append(
-            Interferer(w, power_w=power, start_s=start, drift_ppm=drift, id=i + 1, azimuth_deg=5.0 * i)
+            ReceivedInterferer(
+                w, power_w=power, start_s=start, drift_ppm=drift, id=i + 1, azimuth_deg=5.0 * i
+            )
         )
     return tuple(out)
 

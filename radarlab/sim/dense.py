@@ -15,14 +15,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from radarlab.sim.host import Host
-from radarlab.sim.interference import Interferer, burst_values, interferer_chirp_starts_s
+from radarlab.sim.interference import ReceivedInterferer, burst_values, interferer_chirp_starts_s
 
 __all__ = ["synthesize_interference_dense"]
 
 
 def synthesize_interference_dense(
     host: Host,
-    interferers: Sequence[Interferer],
+    interferers: Sequence[ReceivedInterferer],
     *,
     frame_start_s: float = 0.0,
     carriers_hz: Sequence[float] | None = None,

@@ -29,7 +29,7 @@ import xarray as xr
 from radarlab.datasets import adc_dataset
 from radarlab.physics import w_to_dbm
 from radarlab.sim.host import Host
-from radarlab.sim.interference import Interferer, frame_carriers_hz, synthesize_interference
+from radarlab.sim.interference import ReceivedInterferer, frame_carriers_hz, synthesize_interference
 from radarlab.sim.targets import PointTarget, synthesize_targets
 
 __all__ = [
@@ -52,7 +52,7 @@ class Scene:
     every interferer is on in every frame."""
 
     targets: tuple[PointTarget, ...] = ()
-    interferers: tuple[Interferer, ...] = ()
+    interferers: tuple[ReceivedInterferer, ...] = ()
     activation: tuple[tuple[int, frozenset[int]], ...] | None = None
     name: str = "scene"
     attrs: dict[str, Any] = field(default_factory=dict)
@@ -85,7 +85,7 @@ class Scene:
                 break
         return current
 
-    def active_interferers(self, frame: int) -> list[Interferer]:
+    def active_interferers(self, frame: int) -> list[ReceivedInterferer]:
         ids = self.active_ids(frame)
         return [itf for itf in self.interferers if itf.id in ids]
 

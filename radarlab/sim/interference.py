@@ -27,7 +27,7 @@ dechirps chirp ``k`` against its own carrier ``f_v,k``.
 
 Public API (stable; the highway study builds on it):
 
-* :class:`Interferer` — waveform, received power at the host (W, after path loss, both antenna
+* :class:`ReceivedInterferer` — waveform, received power at the host (W, after path loss, both antenna
   patterns and polarisation), ``start_s``, ``drift_ppm``, ``carrier_policy``,
   ``carrier_band_hz``, ``azimuth_deg`` (for per-channel phase), ``id``.
 * :func:`draw_timing` — a random frame phase and clock drift for one interferer.
@@ -74,7 +74,7 @@ __all__ = [
     "CARRIER_POLICIES",
     "DEFAULT_CARRIER_BAND_HZ",
     "Bursts",
-    "Interferer",
+    "ReceivedInterferer",
     "burst_values",
     "carrier_policy_name",
     "draw_timing",
@@ -102,7 +102,7 @@ def carrier_policy_name(policy: str) -> str:
 
 
 @dataclass(frozen=True)
-class Interferer:
+class ReceivedInterferer:
     """One interfering radar as the host receives it.
 
     ``power_w``: received power at the host antenna port, W (one-way Friis with both antenna
@@ -166,7 +166,7 @@ def draw_timing(
     return float(start), float(drift)
 
 
-def frame_carriers_hz(interferers: Sequence[Interferer], rng: np.random.Generator) -> np.ndarray:
+def frame_carriers_hz(interferers: Sequence[ReceivedInterferer], rng: np.random.Generator) -> np.ndarray:
     """Ramp start of every interferer for one host frame, Hz: the waveform's carrier for
     ``fixed`` (no draw), a uniform draw on ``carrier_band_hz`` for ``hopping``."""
     out = np.empty(len(interferers))
@@ -179,7 +179,7 @@ def frame_carriers_hz(interferers: Sequence[Interferer], rng: np.random.Generato
     return out
 
 
-def interferer_chirp_starts_s(itf: Interferer, t0_s: float, t1_s: float) -> np.ndarray:
+def interferer_chirp_starts_s(itf: ReceivedInterferer, t0_s: float, t1_s: float) -> np.ndarray:
     """Arrival times (host clock) of every chirp of ``itf`` whose ramp overlaps [t0_s, t1_s), s."""
     w = itf.waveform
     period = w.frame_period_s * itf.clock_scale
@@ -248,7 +248,7 @@ def _empty_bursts() -> Bursts:
     return Bursts(zi, zi, zi, zi, z, z, z, z, z)
 
 
-def _carriers(interferers: Sequence[Interferer], carriers_hz: Sequence[float] | None) -> np.ndarray:
+def _carriers(interferers: Sequence[ReceivedInterferer], carriers_hz: Sequence[float] | None) -> np.ndarray:
     if carriers_hz is None:
         return np.array([itf.waveform.carrier_hz for itf in interferers], dtype=np.float64)
     arr = np.asarray(carriers_hz, dtype=np.float64)
@@ -261,7 +261,7 @@ def _carriers(interferers: Sequence[Interferer], carriers_hz: Sequence[float] | 
 
 def interference_bursts(
     host: Host,
-    interferers: Sequence[Interferer],
+    interferers: Sequence[ReceivedInterferer],
     *,
     frame_start_s: float = 0.0,
     carriers_hz: Sequence[float] | None = None,
@@ -390,7 +390,7 @@ def _refine(
 
 def synthesize_interference(
     host: Host,
-    interferers: Sequence[Interferer],
+    interferers: Sequence[ReceivedInterferer],
     *,
     frame_start_s: float = 0.0,
     carriers_hz: Sequence[float] | None = None,
@@ -479,7 +479,7 @@ def _overlap_power_uniform(
 
 def expected_inr(
     host: Host,
-    interferer: Interferer,
+    interferer: ReceivedInterferer,
     *,
     random_carrier: bool | None = None,
     range_window: np.ndarray | None = None,
@@ -515,7 +515,7 @@ def expected_inr(
     return interferer.power_w * interferer.duty_cycle * s / (noise_in * sweep)
 
 
-def expected_noise_rise_db(host: Host, interferers: Sequence[Interferer], **kwargs) -> float:
+def expected_noise_rise_db(host: Host, interferers: Sequence[ReceivedInterferer], **kwargs) -> float:
     """Closed-form expected noise-floor rise, dB: 10 log10(1 + sum_i INR_i)."""
     total = sum(expected_inr(host, itf, **kwargs) for itf in interferers)
     return 10.0 * math.log10(1.0 + total)

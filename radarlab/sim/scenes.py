@@ -30,8 +30,12 @@ from radarlab.physics import SPEED_OF_LIGHT_M_PER_S, dbm_to_w, friis_received_po
 from radarlab.session import ActivationStep, Interferer, Session, Step
 from radarlab.sim.host import Host, gaussian_pattern, host_from_receiver
 from radarlab.sim.ifsim import Scene
-from radarlab.sim.interference import DEFAULT_CARRIER_BAND_HZ, carrier_policy_name, draw_timing
-from radarlab.sim.interference import Interferer as SceneInterferer
+from radarlab.sim.interference import (
+    DEFAULT_CARRIER_BAND_HZ,
+    ReceivedInterferer,
+    carrier_policy_name,
+    draw_timing,
+)
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import RADAR_TYPES, Waveform, draw_waveform
 
@@ -352,7 +356,7 @@ def build_scene(session: Session, rng: np.random.Generator) -> Scene:
             wf = wf.replace(carrier_hz=float(rng.uniform(*band)))
         band = (min(band[0], wf.carrier_hz), max(band[1], wf.carrier_hz))
         interferers.append(
-            SceneInterferer(
+            ReceivedInterferer(
                 waveform=wf,
                 power_w=received_power_w(host, p, kind, placement=placement),
                 start_s=start,

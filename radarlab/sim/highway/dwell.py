@@ -75,7 +75,7 @@ from radarlab.sim.highway.topology import (
 )
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import compose_frame
-from radarlab.sim.interference import Interferer, interference_bursts, synthesize_interference
+from radarlab.sim.interference import ReceivedInterferer, interference_bursts, synthesize_interference
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import Waveform
 
@@ -381,7 +381,7 @@ def simulate_dwells(
 
 def _dominant(
     host: Host,
-    itfs: list[Interferer],
+    itfs: list[ReceivedInterferer],
     carriers: np.ndarray,
     sources: list[tuple[int, int, float]],
     tr: _TaskRadars,
@@ -441,7 +441,7 @@ def _frame_interferers(
     sup_lo: float,
     sup_hi: float,
     plan: MitigationPlan,
-) -> tuple[list[Interferer], np.ndarray, list[tuple[int, int, float]]]:
+) -> tuple[list[ReceivedInterferer], np.ndarray, list[tuple[int, int, float]]]:
     """The interferer paths that reach the host in one frame, their ramp starts, and per path
     its source: (row into ``tr``, path kind, path length in m)."""
     r = tr.radars
@@ -508,7 +508,7 @@ def _frame_interferers(
     power = power[strong]
     j = paths.tx
     ok = ~paths.blocked
-    itfs: list[Interferer] = []
+    itfs: list[ReceivedInterferer] = []
     carrier_list = []
     sources: list[tuple[int, int, float]] = []
     for p in np.flatnonzero(ok):
@@ -520,7 +520,7 @@ def _frame_interferers(
         else:
             start, drift = scene.phase[tr.rows[jj]] * period, scene.drift_ppm[tr.rows[jj]]
         itfs.append(
-            Interferer(
+            ReceivedInterferer(
                 waveform=wf,
                 power_w=float(power[p]),
                 start_s=float(start + paths.length_m[p] / SPEED_OF_LIGHT_M_PER_S),

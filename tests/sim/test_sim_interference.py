@@ -8,7 +8,7 @@ import pytest
 from radarlab.sim.dense import synthesize_interference_dense
 from radarlab.sim.host import Host, IFFilter
 from radarlab.sim.interference import (
-    Interferer,
+    ReceivedInterferer,
     draw_timing,
     expected_inr,
     frame_carriers_hz,
@@ -29,7 +29,7 @@ def _random_layout(rng, n, *, band=(76.6e9, 77.8e9)):
         # start inside the host frame so that every interferer has chirps in it
         start = rng.uniform(-wf.frame_duration_s * 0.5, HOST_WF.frame_duration_s * 0.5)
         out.append(
-            Interferer(
+            ReceivedInterferer(
                 wf,
                 float(10 ** rng.uniform(-9, -7)),
                 start,
@@ -78,7 +78,7 @@ def test_bursts_at_chirp_and_band_edges():
             wf = w.replace(
                 slope_hz_per_s=20e12, carrier_hz=w.carrier_hz + f_off, n_chirps=64, pri_s=w.pri_s * 1.001
             )
-            cases.append(Interferer(wf, 1e-8, tau, 0.0, azimuth_deg=10.0))
+            cases.append(ReceivedInterferer(wf, 1e-8, tau, 0.0, azimuth_deg=10.0))
     for itf in cases:
         sparse = synthesize_interference(host, [itf])
         dense = synthesize_interference_dense(host, [itf])
@@ -94,7 +94,7 @@ def test_burst_duration_and_position():
     host = Host(w)
     alpha_m = -4e12  # host 26 MHz/us, interferer 30 MHz/us
     wf = w.replace(slope_hz_per_s=w.slope_hz_per_s - alpha_m, n_chirps=4, carrier_hz=w.carrier_hz - 40e6)
-    x = synthesize_interference(host, [Interferer(wf, 1e-8, 0.0)], channels=False)
+    x = synthesize_interference(host, [ReceivedInterferer(wf, 1e-8, 0.0)], channels=False)
     nz = np.flatnonzero(np.abs(x[0]) > 0)
     f_m = 40e6  # tau = 0: f_v - f_i
     u_enter = (25e6 - f_m) / alpha_m  # the beat falls through f_s at 3.75 us
@@ -106,7 +106,9 @@ def test_burst_duration_and_position():
     assert np.all(np.abs(x[0, nz[0] : nz[-1] + 1]) > 0)  # one contiguous burst
     # 20 MHz above the host the beat starts at -20 MHz and falls: never in band, nothing synthesised
     wf_above = wf.replace(carrier_hz=w.carrier_hz + 20e6)
-    assert not np.any(synthesize_interference(host, [Interferer(wf_above, 1e-8, 0.0)], channels=False))
+    assert not np.any(
+        synthesize_interference(host, [ReceivedInterferer(wf_above, 1e-8, 0.0)], channels=False)
+    )
 
 
 def test_expected_inr_matches_physics_notes_form():
@@ -121,7 +123,7 @@ def test_expected_inr_matches_physics_notes_form():
         n_samples=375,
         carrier_hz=RADAR_A.carrier_hz + 100e6,
     )
-    itf = Interferer(wf, 1e-9)
+    itf = ReceivedInterferer(wf, 1e-9)
     b_i = wf.sweep_bandwidth_hz
     b_v = RADAR_A.sweep_bandwidth_hz
     kt0f = host.noise_density_w_per_hz
@@ -138,7 +140,7 @@ def test_clock_drift_walks_tau_and_channels_carry_the_steering_phase():
     # f_m = -10 MHz + 30 MHz/us * 2 us = 50 MHz, falling at 4 MHz/us through the band
     wf = w.replace(slope_hz_per_s=30e12, carrier_hz=w.carrier_hz + 10e6, n_chirps=64)
     for drift in (50.0, -50.0):
-        itf = Interferer(wf, 1e-8, 2e-6, drift, azimuth_deg=25.0)
+        itf = ReceivedInterferer(wf, 1e-8, 2e-6, drift, azimuth_deg=25.0)
         b = interference_bursts(host, [itf])
         assert len(b) == w.n_chirps
         order = np.argsort(b.chirp)
@@ -165,10 +167,10 @@ def test_down_chirp_interferer_closed_form_and_sparse():
         carrier_hz=77.0e9,
     )
     down = up.replace(slope_hz_per_s=-10e12, carrier_hz=77.0e9 + up.sweep_bandwidth_hz)  # same RF span
-    inr_up = expected_inr(host, Interferer(up, 1e-9))
-    inr_down = expected_inr(host, Interferer(down, 1e-9))
+    inr_up = expected_inr(host, ReceivedInterferer(up, 1e-9))
+    inr_down = expected_inr(host, ReceivedInterferer(down, 1e-9))
     assert inr_up > 0 and inr_down == pytest.approx(inr_up, rel=1e-9)
-    itf = Interferer(down, 1e-8, 1e-6, 10.0)
+    itf = ReceivedInterferer(down, 1e-8, 1e-6, 10.0)
     sparse = synthesize_interference(host, [itf])
     dense = synthesize_interference_dense(host, [itf])
     assert np.any(dense) and _rel_err(sparse, dense) < 1e-5

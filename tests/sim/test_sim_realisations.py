@@ -16,8 +16,7 @@ import pytest
 
 from radarlab.session import ActivationStep, Interferer, Receiver, Session, Target
 from radarlab.sim.host import Host
-from radarlab.sim.interference import Interferer as SceneInterferer
-from radarlab.sim.interference import frame_carriers_hz, interference_bursts
+from radarlab.sim.interference import ReceivedInterferer, frame_carriers_hz, interference_bursts
 from radarlab.sim.rise import realisation_rises
 from radarlab.sim.scenes import build_scene, draw_realisations, host_of
 from radarlab.sim.targets import PointTarget, synthesize_targets
@@ -42,7 +41,7 @@ def _cw_like(host_wf: Waveform, carrier_hz: float, n_chirps: int) -> Waveform:
     )
 
 
-def _hit_chirps(host: Host, itf: SceneInterferer, frame: int) -> np.ndarray:
+def _hit_chirps(host: Host, itf: ReceivedInterferer, frame: int) -> np.ndarray:
     bursts = interference_bursts(host, [itf], frame_start_s=host.frame_start_s(frame))
     return np.unique(bursts.chirp)
 
@@ -50,7 +49,7 @@ def _hit_chirps(host: Host, itf: SceneInterferer, frame: int) -> np.ndarray:
 def test_fixed_carrier_without_drift_hits_the_same_chirps_every_frame():
     host = Host(HOST_WF)
     wf = _cw_like(HOST_WF, HOST_WF.carrier_hz + 200e6, n_chirps=16)
-    itf = SceneInterferer(wf, 1e-9, start_s=10.3 * HOST_WF.pri_s, drift_ppm=0.0)
+    itf = ReceivedInterferer(wf, 1e-9, start_s=10.3 * HOST_WF.pri_s, drift_ppm=0.0)
     hits = [_hit_chirps(host, itf, f) for f in range(12)]
     assert hits[0].size >= 12  # the 16-chirp block overlaps the host frame
     for h in hits[1:]:
@@ -63,7 +62,7 @@ def test_clock_drift_slides_the_hit_chirps_at_the_drift_rate():
     host = Host(HOST_WF)
     wf = _cw_like(HOST_WF, HOST_WF.carrier_hz + 200e6, n_chirps=16)
     drift_ppm = 200.0
-    itf = SceneInterferer(wf, 1e-9, start_s=10.3 * HOST_WF.pri_s, drift_ppm=drift_ppm)
+    itf = ReceivedInterferer(wf, 1e-9, start_s=10.3 * HOST_WF.pri_s, drift_ppm=drift_ppm)
     # the interferer's frame lasts drift * T_frame longer than the host's: its chirps arrive
     # that much later every frame, i.e. drift * T_frame / PRI host chirps later
     chirps_per_frame = drift_ppm * 1e-6 * HOST_WF.frame_period_s / HOST_WF.pri_s
@@ -93,7 +92,7 @@ def test_stepped_fm_interference_follows_each_chirps_carrier():
     host = Host(HOST_WF, carrier_step_hz=step_hz)
     f_x = HOST_WF.carrier_hz + 700e6
     wf = _cw_like(HOST_WF, f_x, n_chirps=80)
-    itf = SceneInterferer(wf, 1e-9, start_s=-2e-6)  # ramping over every host ADC window
+    itf = ReceivedInterferer(wf, 1e-9, start_s=-2e-6)  # ramping over every host ADC window
     hits = set(_hit_chirps(host, itf, 0).tolist())
     # predicted from each chirp's own sweep: some sample's beat f_k + alpha u - f_x in [0, f_s)
     u = host.fast_time_s()

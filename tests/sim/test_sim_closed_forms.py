@@ -13,7 +13,7 @@ from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.physics import BOLTZMANN_J_PER_K, T0_K, radar_received_power_w
 from radarlab.sim.host import Host
 from radarlab.sim.ifsim import Scene, simulate_adc
-from radarlab.sim.interference import Interferer, draw_timing
+from radarlab.sim.interference import ReceivedInterferer, draw_timing
 from radarlab.sim.rise import noise_floors_db, rise_by_step
 from radarlab.sim.targets import PointTarget
 from radarlab.waveform import RADAR_A, draw_waveform
@@ -63,7 +63,7 @@ def _random_layout(rng: np.random.Generator, n: int, host: Host) -> Scene:
         start, drift = draw_timing(wf, rng, drift_ppm_std=30.0)
         sweep = wf.sweep_bandwidth_hz
         itfs.append(
-            Interferer(
+            ReceivedInterferer(
                 wf,
                 float(10 ** rng.uniform(-10.0, -9.0)) / n,
                 start,

@@ -12,7 +12,7 @@ from ingest.manifest import load_session
 from radarlab.sim.scenes import host_of
 from radarlab.sim.twin import twin_detection_rates
 
-SESSION = Path(__file__).resolve().parents[1] / "fixtures" / "field-radar-b"
+SESSION = Path(__file__).resolve().parents[2] / "fixtures" / "field-radar-b"
 
 
 def test_radar_b_is_stepped_fm():

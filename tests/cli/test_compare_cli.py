@@ -15,7 +15,7 @@ from click.testing import CliRunner
 
 from radarlab.cli import cli, main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "fixtures"
 SESSIONS = sorted(p.name for p in FIXTURES.iterdir() if (p / "session.toml").is_file())
 ADC_FIGURES = {"fig-noise-floor", "fig-snr", "fig-range", "fig-detectors", "fig-signal-maps", "fig-setup"}

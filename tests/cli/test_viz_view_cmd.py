@@ -190,7 +190,7 @@ def test_view_serve_command_is_bounded(session_dir, monkeypatch):
     assert "127.0.0.1 only" in res.stderr
 
 
-FIXTURES = __import__("pathlib").Path(__file__).resolve().parents[1] / "fixtures"
+FIXTURES = __import__("pathlib").Path(__file__).resolve().parents[2] / "fixtures"
 
 
 @pytest.mark.parametrize("name", ["anechoic-radar-a", "field-radar-b"])

@@ -15,7 +15,7 @@ from analyses.mitigation_eval import mitigation_frames, mitigation_steps
 from radarlab.chain import bursts
 from radarlab.chain.mitigation import MITIGATIONS
 
-FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "anechoic-radar-a"
+FIXTURE = Path(__file__).resolve().parents[2] / "fixtures" / "anechoic-radar-a"
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ jupytext = pytest.importorskip("jupytext")
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "processing_chain.py"
+NOTEBOOK = Path(__file__).resolve().parents[2] / "notebooks" / "processing_chain.py"
 
 
 def run_notebook(path: Path, params: dict, timeout_s: int = 120):
