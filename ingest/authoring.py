@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 import tomllib
 import warnings
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -155,6 +155,7 @@ def session_skeleton(
     config: str | Path | None = None,
     format: str | None = None,
     partial: bool = False,
+    propose_steps: Callable[[xr.Dataset], Sequence[Mapping[str, float]]] | None = None,
 ) -> tuple[str, xr.Dataset]:
     """Inspect ``capture`` (and its waveform ``config``) and return the text of a commented
     ``session.toml`` for a session in ``session_dir`` with the dataset it opens to.
@@ -162,7 +163,9 @@ def session_skeleton(
     The capture is opened through :func:`ingest.recording.open_recording` (so a configuration
     that disagrees with the data is refused here, with the fix). Paths outside
     ``session_dir`` are written absolute with ``allow_outside_paths = true``; nothing is copied
-    or modified."""
+    or modified. ``propose_steps(ds)`` (an ADC recording only) gives the activation steps the
+    noise floor suggests (``start_frame``, ``delta_db`` dB), written as comments beside the
+    stub plan."""
     from ingest.formats import FORMATS, guess_format
     from ingest.recording import open_recording
     from radarlab.datasets import is_adc
@@ -272,6 +275,13 @@ def session_skeleton(
     ]
     first = int(ds["frame"].values[0]) if "frame" in ds.coords and ds.sizes.get("frame", 0) else 0
     n_frames = int(ds.sizes.get("frame", 0))
+    proposed_steps = propose_steps(ds) if propose_steps is not None and adc else None
+    if proposed_steps:
+        found = ", ".join(f"{int(p['start_frame'])} ({float(p['delta_db']):+.1f} dB)" for p in proposed_steps)
+        lines += [
+            "# radarlab steps (noise-floor change points) proposes steps starting at frames",
+            f'# {found}: add an [[activation]] table at each with its active ids and source = "detected"',
+        ]
     lines += [
         f"# TODO: the activation plan ({n_frames} frames from frame {first}); a stub of one",
         "# interference-free step. Add a step wherever the set of active interferers changes:",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -38,7 +39,8 @@ def init(
 ) -> None:
     """Inspect CAPTURE (and its waveform configuration) and write a commented session.toml
     skeleton into SESSION_DIR: the waveform as read, the device the configuration names, the
-    receiver, targets and interferers marked TODO and a stub activation plan."""
+    receiver, targets and interferers marked TODO, a stub activation plan and, for ADC data,
+    the steps the noise floor proposes (radarlab steps)."""
     from ingest.authoring import session_skeleton
     from ingest.manifest import MANIFEST_NAME
     from radarlab.io import atomic_path
@@ -48,7 +50,9 @@ def init(
         raise InputError(
             "already exists", path=manifest, fix="edit it, or choose another -o for a new session"
         )
-    text, ds = session_skeleton(capture, session_dir, config=config, format=fmt, partial=partial)
+    text, ds = session_skeleton(
+        capture, session_dir, config=config, format=fmt, partial=partial, propose_steps=_proposed_steps
+    )
     session_dir.mkdir(exist_ok=True)
     with atomic_path(manifest, suffix=".toml.part") as tmp:
         tmp.write_text(text, encoding="utf-8")
@@ -59,6 +63,14 @@ def init(
         click.echo(
             f"wrote {manifest} ({todo} TODO lines); fill them in, then: radarlab validate {session_dir}"
         )
+
+
+def _proposed_steps(ds: Any) -> list[dict[str, float | int]]:
+    """The activation steps ``radarlab steps`` finds on the recording's noise floor."""
+    from analyses.changepoints import steps_of_recording
+    from radarlab.chain.pipeline import process
+
+    return steps_of_recording(process(ds)["maps"]["noise_floor_db"])
 
 
 def _analysis_keys(session: Path) -> set[str] | None:

@@ -166,3 +166,23 @@ def test_view_and_info_open_a_process_output(tmp_path, capsys):
     assert (tmp_path / "v.rrd").stat().st_size > 0
     rc, out_text, err = _run(capsys, "info", out)
     assert rc == 0 and "detections" in out_text, err
+
+
+def test_init_writes_the_steps_the_noise_floor_proposes(tmp_path, capsys):
+    """A recording whose floor rises 6 dB from frame 12 on: init's skeleton names that frame
+    as a proposed activation step (the change-point detector of ``radarlab steps``)."""
+    import numpy as np
+
+    from radarlab.datasets import adc_dataset
+    from radarlab.io import write_netcdf
+    from radarlab.waveform import RADAR_A
+
+    wf = RADAR_A.replace(n_chirps=16, n_rx=1, n_samples=128, chirp_duration_s=128 / RADAR_A.sample_rate_hz)
+    rng = np.random.default_rng(3)
+    cube = (rng.normal(size=(24, 16, 1, 128)) + 1j * rng.normal(size=(24, 16, 1, 128))).astype(np.complex64)
+    cube[12:] *= 2.0  # +6.02 dB
+    write_netcdf(adc_dataset(cube, wf), tmp_path / "rec.nc")
+    rc, _, err = _run(capsys, "init", tmp_path / "rec.nc", "-o", tmp_path / "s")
+    assert rc == 0, err
+    text = (tmp_path / "s" / "session.toml").read_text()
+    assert "proposes steps starting at frames\n# 12 (+6.0 dB)" in text
