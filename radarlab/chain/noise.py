@@ -1,5 +1,5 @@
 """Noise-floor and reference-SNR estimators on range-Doppler power maps
-(``../shared/notes/physics.md``, "Noise floor convention").
+(``docs/physics.md``, "Noise floor").
 
 Within a frame the floor is the mean power of the channel-integrated range-Doppler map over
 cells away from targets, zero Doppler and the range band edges. ``"median"`` and ``"trimmed"``
