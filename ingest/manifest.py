@@ -81,6 +81,16 @@ _FORMAT_OPTION_KEYS: dict[str, frozenset[str]] = {
     "pcap": frozenset({"data_port"}),
 }
 _RECEIVER_KEYS = ("tx_power_dbm", "tx_gain_dbi", "rx_gain_dbi", "noise_figure_db")
+#: Physically possible values (a radar's transmit power dBm, antenna gains dBi, noise figure
+#: dB, EIRP dBm, RCS dBsm): outside them a value is a typo, refused before any arithmetic.
+_LIMITS = {
+    "tx_power_dbm": (-50.0, 60.0),
+    "tx_gain_dbi": (-20.0, 60.0),
+    "rx_gain_dbi": (-20.0, 60.0),
+    "noise_figure_db": (0.0, 40.0),
+    "erp_dbm": (-50.0, 80.0),
+    "rcs_dbsm": (-60.0, 60.0),
+}
 _TARGET_KEYS = {"name", "rcs_dbsm", "range_m", "azimuth_deg", "velocity_mps", "elevation_deg"}
 _INTERFERER_KEYS = {
     "id",
@@ -184,6 +194,7 @@ class _Problems:
         default: float | None = None,
         positive: bool = False,
         minimum: float | None = None,
+        limits: tuple[float, float] | None = None,
     ) -> float | None:
         if key not in table:
             if required:
@@ -198,6 +209,9 @@ class _Problems:
             return default
         if minimum is not None and value < minimum:
             self.add(f"{path}.{key}", f"must be >= {minimum}, got {value!r}")
+            return default
+        if limits is not None and not limits[0] <= value <= limits[1]:
+            self.add(f"{path}.{key}", f"must lie in [{limits[0]:g}, {limits[1]:g}], got {value!r}")
             return default
         return float(value)
 
@@ -369,7 +383,9 @@ def parse_session(
         p.add("receiver", "must be a table")
     else:
         values = {
-            k: p.number(rx_table, k, "receiver", required=False, default=getattr(receiver, k))
+            k: p.number(
+                rx_table, k, "receiver", required=False, default=getattr(receiver, k), limits=_LIMITS[k]
+            )
             for k in _RECEIVER_KEYS
         }
         extra = {k: v for k, v in rx_table.items() if k not in _RECEIVER_KEYS}
@@ -383,7 +399,7 @@ def parse_session(
             continue
         p.unknown(t, _TARGET_KEYS, key)
         rng_m = p.number(t, "range_m", key, positive=True)
-        rcs = p.number(t, "rcs_dbsm", key, required=False, default=10.0)
+        rcs = p.number(t, "rcs_dbsm", key, required=False, default=10.0, limits=_LIMITS["rcs_dbsm"])
         az = p.number(t, "azimuth_deg", key, required=False, default=0.0)
         vel = p.number(t, "velocity_mps", key, required=False, default=0.0)
         el = p.number(t, "elevation_deg", key, required=False, default=0.0)
@@ -406,7 +422,7 @@ def parse_session(
             continue
         rng_m = p.number(it, "range_m", key, positive=True)
         az = p.number(it, "azimuth_deg", key, required=False, default=0.0)
-        erp = p.number(it, "erp_dbm", key)
+        erp = p.number(it, "erp_dbm", key, limits=_LIMITS["erp_dbm"])
         wf = it.get("waveform", "LRR")
         if isinstance(wf, str):
             if wf.upper() not in RADAR_TYPES:
@@ -427,7 +443,7 @@ def parse_session(
             else:
                 p.unknown(em, {"range_m", "erp_dbm"}, f"{key}.emulates")
                 er = p.number(em, "range_m", f"{key}.emulates", positive=True)
-                ep = p.number(em, "erp_dbm", f"{key}.emulates")
+                ep = p.number(em, "erp_dbm", f"{key}.emulates", limits=_LIMITS["erp_dbm"])
                 if er is not None and ep is not None:
                     emulates = Emulation(er, ep)
         array = it.get("array", 0)

@@ -190,16 +190,28 @@ def _write_run(
     seed: int,
 ) -> dict[str, Any]:
     """Simulate realisation 0 of ``session`` for its ``[simulation] n_frames`` and write it."""
+    import shutil
+
+    from radarlab.errors import InputError
     from radarlab.io import write_netcdf
     from radarlab.sim import scenes
     from radarlab.sim.ifsim import simulate_adc, simulate_detections
     from radarlab.sim.twin import is_detection_radar, twin_chain_config
 
     n_frames = scenes.simulation_frames(session)
+    w = host.waveform
+    n_bytes = n_frames * w.n_chirps * w.n_rx * w.n_samples * 8
+    free = shutil.disk_usage(Path(output).absolute().parent).free
+    if n_bytes > free:
+        raise InputError(
+            f"{n_frames} frames of {w.n_chirps} x {w.n_rx} x {w.n_samples} samples need "
+            f"{n_bytes / 2**30:.1f} GiB, the disk has {free / 2**30:.1f} GiB free",
+            path=output,
+            fix="simulate fewer frames (--frames), or leave -o out to print the rises only",
+        )
     scene = scenes.draw_realisations(session, scene_seq, 1)[0]
     run_rng = np.random.default_rng(run_seq)
-    w = host.waveform
-    lazy = n_frames * w.n_chirps * w.n_rx * w.n_samples * 8 > LAZY_BYTES
+    lazy = n_bytes > LAZY_BYTES
     ds = simulate_adc(
         host,
         scene,

@@ -94,3 +94,20 @@ def test_outside_paths_refused_unless_allowed(tmp_path):
 def test_bundled_sessions_still_load():
     for manifest in sorted((ROOT / "fixtures").glob("*/session.toml")):
         assert outside_paths(load_session(manifest)) == []
+
+
+@pytest.mark.parametrize(
+    ("table", "key", "value"),
+    [
+        ("receiver", "tx_power_dbm", 1e308),
+        ("receiver", "noise_figure_db", -3.0),
+        ("receiver", "rx_gain_dbi", 99.0),
+    ],
+)
+def test_impossible_receiver_values_are_refused_before_any_arithmetic(table, key, value):
+    """1e308 dBm once overflowed to inf deep in the simulator (an internal error); now the
+    manifest names the key and its physical range."""
+    data = _data()
+    data.setdefault(table, {})[key] = value
+    with pytest.raises(ManifestError, match=rf"{table}\.{key}: must lie in \["):
+        parse_session(data, RADAR_A / "session.toml")

@@ -457,3 +457,13 @@ def test_simulate_command_lazy_run_equals_eager(tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     eager, lazy = read_netcdf(tmp_path / "eager.nc"), read_netcdf(tmp_path / "lazy.nc")
     assert np.array_equal(eager["adc"].values, lazy["adc"].values)
+
+
+def test_simulate_refuses_a_run_the_disk_cannot_hold(tmp_path, capsys):
+    """10^9 frames once grew the output without end; now the size is checked first, in one line."""
+    from radarlab.cli import main
+
+    assert main(["simulate", "anechoic", "--frames", "1000000000", "-o", str(tmp_path / "x.nc")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GiB" in err and "--frames" in err
+    assert not any(tmp_path.iterdir())
