@@ -58,6 +58,7 @@ __all__ = [
     "DETECTORS",
     "ChainConfig",
     "ChainPlan",
+    "doppler_gain_correction",
     "map_cell_correlation",
     "open_processed",
     "plan_chain",
@@ -83,6 +84,10 @@ class ChainConfig:
     ``cfar_correlation``: the CA-CFAR threshold accounts for the correlation that the range and
     Doppler windows put between neighbouring cells, so the design ``pfa`` holds with tapering
     windows (:mod:`radarlab.chain.cfar`); False gives the textbook factor for independent cells.
+    ``min_valid_chirp_fraction``: frames whose share of valid chirps (the ADC's ``valid``
+    coordinate) is below this keep their maps and floor but emit no detections (withheld,
+    counted in the result); lost chirps are zeroed before the Doppler FFT and the frame's power
+    is scaled back by the window's lost noise gain (:func:`doppler_gain_correction`).
     """
 
     range_window: str = "hann"
@@ -110,6 +115,7 @@ class ChainConfig:
     spacing_wavelengths: float = 0.5
     mitigation: str | None = None
     block_frames: int | None = None
+    min_valid_chirp_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         if self.detector not in DETECTORS:
@@ -129,6 +135,10 @@ class ChainConfig:
         object.__setattr__(
             self, "exclude_range_m", tuple(float(r) for r in np.atleast_1d(self.exclude_range_m))
         )
+        if not 0.0 <= float(self.min_valid_chirp_fraction) <= 1.0:
+            raise ValueError(
+                f"min_valid_chirp_fraction must be in [0, 1], got {self.min_valid_chirp_fraction!r}"
+            )
         if self.block_frames is not None and int(self.block_frames) < 1:
             raise ValueError(f"block_frames must be >= 1, got {self.block_frames!r}")
 
@@ -183,6 +193,31 @@ def range_doppler_block(
     power = np.einsum("fdcr,fdcr->fdr", flat, flat)
     power = power.reshape(*power.shape[:-1], -1, 2).sum(axis=-1) / np.float32(spec.shape[2])
     return spec, scipy.fft.fftshift(power, axes=1)
+
+
+#: what the per-frame power correction for lost chirps is (root attribute ``doppler_gain_correction``)
+GAIN_CORRECTION = (
+    "frames with invalid chirps: those chirps zeroed before the Doppler FFT and the frame's power "
+    "multiplied by sum(w_doppler^2) / sum(w_doppler^2 over valid chirps) (= n_chirps / n_valid for a "
+    "rectangular window), so the noise floor stays calibrated; a target's coherent gain still drops "
+    "with the lost chirps"
+)
+WITHHELD_REASON = (
+    "detections withheld in frames with fewer than min_valid_chirp_fraction of their chirps valid "
+    "(partial frames: Doppler processing over lost chirps smears targets across the Doppler bins)"
+)
+
+
+def doppler_gain_correction(valid: np.ndarray, w_doppler: np.ndarray) -> np.ndarray:
+    """Per frame of a (frame, chirp) ``valid`` mask, the factor that restores the noise power of
+    a Doppler map whose invalid chirps are zeroed: sum(w^2) / sum(w^2 over the valid chirps);
+    exactly 1.0 for complete frames and for frames with no valid chirp (nothing to restore)."""
+    w2 = np.square(np.asarray(w_doppler, dtype=np.float64))
+    kept = np.asarray(valid, dtype=bool) @ w2
+    gain = np.ones(kept.shape, dtype=np.float64)
+    partial = ~np.asarray(valid, dtype=bool).all(axis=1) & (kept > 0)
+    gain[partial] = w2.sum() / kept[partial]
+    return gain
 
 
 def _window_2d(w_doppler: np.ndarray, w_range: np.ndarray) -> np.ndarray:
@@ -434,15 +469,27 @@ def process_block(
     start: int = 0,
     fixed_level_db: float | None = None,
     frame_numbers: Sequence[int] | None = None,
+    valid: np.ndarray | None = None,
 ) -> BlockResult:
     """The chain on one (frame, chirp, channel, sample) complex64 block: maps (dB), noise floor
     per frame (dB), reference SNR (dB over the floor), detections (SNR over the frame's floor;
     the CFAR uses ``n_looks`` = channels integrated). ``start``: the block's output position;
     ``fixed_level_db``: the fixed detector's level once known (else set here, see
-    :class:`ChainConfig`); ``frame_numbers`` name bad frames in errors."""
+    :class:`ChainConfig`); ``frame_numbers`` name bad frames in errors; ``valid``: the block's
+    (frame, chirp) bool mask of received chirps (None: all valid). Invalid chirps are zeroed, the
+    power of partial frames is scaled by :func:`doppler_gain_correction`, and frames below
+    ``min_valid_chirp_fraction`` emit no detections. Complete frames: the same numbers as without
+    ``valid``."""
     cfg = plan.config
     x = np.ascontiguousarray(x, dtype=np.complex64)
     n = x.shape[0]
+    gain = withheld = None
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool).reshape(n, plan.n_chirp)
+        if not valid.all():
+            x = np.where(valid[:, :, None, None], x, np.complex64(0)).astype(np.complex64)
+            gain = doppler_gain_correction(valid, plan.window_doppler)
+            withheld = valid.sum(axis=1) < cfg.min_valid_chirp_fraction * plan.n_chirp
     profile = None
     if plan.keep_range_profile:
         profile = apply_fft(
@@ -470,6 +517,9 @@ def process_block(
         raise ValueError(
             f"adc frame {name} contains NaN or infinite samples (repair or drop those frames with frames=)"
         )
+    if gain is not None:
+        for f in np.flatnonzero(gain != 1.0):
+            power[f] *= np.float32(gain[f])
     power_db = np.maximum(power, np.finfo(np.float32).tiny)
     np.log10(power_db, out=power_db)
     power_db *= np.float32(10.0)
@@ -489,6 +539,8 @@ def process_block(
         else:
             level = calibrate_fixed_threshold(floor[0], cfg.fixed_margin_db)
     mask = _detect(power, power_db, cfg, plan.n_looks, level, plan.correlation)
+    if withheld is not None and withheld.any():
+        mask[withheld] = False
     if cfg.group_peaks and mask.any():
         mask = group_peaks(mask, power)
     cols = detection_columns(
@@ -520,8 +572,23 @@ def process_block(
     )
 
 
+def _valid_mask(ds: xr.Dataset) -> np.ndarray | None:
+    """The (frame, chirp) ``valid`` mask of an ADC dataset, None when it has none or all is valid."""
+    if "valid" not in ds.variables:
+        return None
+    valid = np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)
+    return None if valid.all() else valid
+
+
 def _header(ds: xr.Dataset, plan: ChainPlan, positions: np.ndarray, wf: Waveform) -> ProcessedHeader:
     cfg = plan.config
+    valid = _valid_mask(ds)
+    n_valid = (
+        np.full(positions.size, plan.n_chirp, dtype=np.int32)
+        if valid is None
+        else valid[positions].sum(axis=1).astype(np.int32)
+    )
+    withheld = n_valid < cfg.min_valid_chirp_fraction * plan.n_chirp
     attrs = {
         **wf.to_attrs(),
         "radar": ds.attrs.get("radar", "A"),
@@ -533,7 +600,14 @@ def _header(ds: xr.Dataset, plan: ChainPlan, positions: np.ndarray, wf: Waveform
         "pfa": float(cfg.pfa),
         "noise_method": cfg.noise_method,
         "n_looks_count": int(plan.n_looks),
+        "min_valid_chirp_fraction": float(cfg.min_valid_chirp_fraction),
+        "invalid_chirps": int(positions.size * plan.n_chirp - int(n_valid.sum())),
+        "partial_frames": int(np.count_nonzero(n_valid < plan.n_chirp)),
+        "withheld_frames": int(np.count_nonzero(withheld)),
+        "doppler_gain_correction": GAIN_CORRECTION,
     }
+    if withheld.any():
+        attrs["withheld_reason"] = WITHHELD_REASON
     if cfg.fixed_level_db is not None:
         attrs["fixed_level_db"] = float(cfg.fixed_level_db)
     profile_coords = None
@@ -557,6 +631,8 @@ def _header(ds: xr.Dataset, plan: ChainPlan, positions: np.ndarray, wf: Waveform
         profile_coords=profile_coords,
         n_chirp=plan.n_chirp,
         n_channel=plan.n_channel,
+        valid_chirps=n_valid,
+        detections_withheld=withheld,
     )
 
 
@@ -603,10 +679,18 @@ def _prepare_run(
 def _local_results(ds: xr.Dataset, run: _Run) -> Iterator[BlockResult]:
     adc = ds["adc"]
     frame_numbers = np.asarray(ds["frame"].values)
+    valid = _valid_mask(ds)
     level = None
     for a, b, start in run.specs:
         x = _read_block(adc, a, b, run.plan.config.mitigation)
-        res = process_block(x, run.plan, start=start, fixed_level_db=level, frame_numbers=frame_numbers[a:b])
+        res = process_block(
+            x,
+            run.plan,
+            start=start,
+            fixed_level_db=level,
+            frame_numbers=frame_numbers[a:b],
+            valid=None if valid is None else valid[a:b],
+        )
         del x
         level = res.fixed_level_db
         yield res
@@ -652,11 +736,18 @@ def _opened(opener: bytes) -> xr.Dataset:
 
 
 def _remote_block(
-    opener: bytes, a: int, b: int, start: int, plan: ChainPlan, level: float | None, frame_numbers: np.ndarray
+    opener: bytes,
+    a: int,
+    b: int,
+    start: int,
+    plan: ChainPlan,
+    level: float | None,
+    frame_numbers: np.ndarray,
+    valid: np.ndarray | None = None,
 ) -> BlockResult:
     ds = _opened(opener)
     x = _read_block(ds["adc"], a, b, plan.config.mitigation)
-    return process_block(x, plan, start=start, fixed_level_db=level, frame_numbers=frame_numbers)
+    return process_block(x, plan, start=start, fixed_level_db=level, frame_numbers=frame_numbers, valid=valid)
 
 
 def _cluster_results(
@@ -669,6 +760,7 @@ def _cluster_results(
     limit = max(1, int(max_in_flight or 2 * n_workers))
     (plan_future,) = client.scatter([run.plan], broadcast=True)
     frame_numbers = np.asarray(ds["frame"].values)
+    valid = _valid_mask(ds)
     level = None
     pending: deque[Any] = deque()
     specs = iter(run.specs)
@@ -677,7 +769,16 @@ def _cluster_results(
         a, b, start = spec
         pending.append(
             client.submit(
-                _remote_block, payload, a, b, start, plan_future, level, frame_numbers[a:b], pure=False
+                _remote_block,
+                payload,
+                a,
+                b,
+                start,
+                plan_future,
+                level,
+                frame_numbers[a:b],
+                None if valid is None else valid[a:b],
+                pure=False,
             )
         )
 

@@ -8,7 +8,10 @@ and read back with :func:`open_processed`.
     were given; ``range_profile`` complex64 (frame, chirp, channel, range) when asked for.
     Coords ``frame``, ``frame_time_s``, ``active_interferers`` (frame), ``doppler`` (bin,
     0 = zero velocity), ``velocity_mps`` (doppler), ``range`` (bin), ``range_m`` (range),
-    ``target`` / ``target_range_m``. Passes :func:`radarlab.datasets.validate_maps`.
+    ``target`` / ``target_range_m``, ``valid_chirps`` (frame) and ``detections_withheld``
+    (frame, bool: too few valid chirps, no detections emitted; root attributes
+    ``withheld_frames``, ``invalid_chirps``, ``withheld_reason``, ``doppler_gain_correction``).
+    Passes :func:`radarlab.datasets.validate_maps`.
 ``/detections``
     exactly the design's detection dataset (:func:`radarlab.datasets.detection_dataset`):
     ``detection_frame``, ``time_s``, ``range_m``, ``azimuth_deg``, ``velocity_mps``,
@@ -123,6 +126,8 @@ class ProcessedHeader:
     profile_coords: dict[str, xr.Variable] | None = None
     n_chirp: int = 0
     n_channel: int = 0
+    valid_chirps: np.ndarray | None = None
+    detections_withheld: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -158,6 +163,22 @@ def _map_coords(h: ProcessedHeader) -> dict[str, Any]:
         "range": ("range", np.arange(h.range_m.size), {"units": "1", "long_name": "range bin"}),
         "range_m": ("range", h.range_m, {"units": "m", "long_name": "range"}),
     }
+    if h.valid_chirps is not None:
+        coords["valid_chirps"] = (
+            "frame",
+            np.asarray(h.valid_chirps, dtype=np.int32),
+            {"units": "1", "long_name": "chirps of the frame holding received data"},
+        )
+    if h.detections_withheld is not None:
+        coords["detections_withheld"] = (
+            "frame",
+            np.asarray(h.detections_withheld, dtype=bool),
+            {
+                "units": "1",
+                "long_name": "frame's detections withheld: too few valid chirps",
+                "comment": "below the root attribute min_valid_chirp_fraction",
+            },
+        )
     if h.target_ranges_m is not None:
         coords["target"] = ("target", np.arange(len(h.target_ranges_m)), {"units": "1"})
         coords["target_range_m"] = (
@@ -294,6 +315,18 @@ def open_processed(path: str | Path) -> xr.DataTree:
             path=p,
             fix="write it with 'radarlab process' (files from before the data-model change: re-run it)",
         )
+    maps = tree["maps"].to_dataset()
+    flags = [n for n in maps.variables if maps[n].attrs.get("radarlab_dtype") == "bool"]
+    if flags:
+        fixed = maps.assign_coords(
+            {
+                n: maps[n]
+                .astype(bool)
+                .assign_attrs({k: v for k, v in maps[n].attrs.items() if k != "radarlab_dtype"})
+                for n in flags
+            }
+        )
+        tree["maps"] = xr.DataTree(fixed)
     tree.attrs = _restore_attrs(dict(tree.attrs))
     tree["detections"].attrs = _restore_attrs(dict(tree["detections"].attrs))
     return tree
@@ -327,6 +360,8 @@ class ProcessedWriter:
 
     def _put(self, group: Any, name: str, dims: tuple[str, ...], data: Any, attrs: Mapping[str, Any]) -> Any:
         arr = np.asarray(data)
+        if arr.dtype == bool:  # netCDF has no bool: uint8, restored by open_processed
+            arr, attrs = arr.astype(np.uint8), {**attrs, "radarlab_dtype": "bool"}
         var = group.create_variable(name, dims, arr.dtype, data=arr if arr.size else None)
         _write_attrs(var, attrs)
         return var

@@ -205,6 +205,23 @@ def process(
     n_frames = result["maps"].sizes["frame"]
     n_det = result["detections"].sizes["detection"]
     click.echo(f"process: {n_frames} frames, {n_det} detections -> {out_path}", err=True)
+    withheld = int(result.attrs.get("withheld_frames", 0))
+    invalid = int(result.attrs.get("invalid_chirps", 0))
+    partial_frames = int(result.attrs.get("partial_frames", 0))
+    fraction = float(result.attrs.get("min_valid_chirp_fraction", cfg.min_valid_chirp_fraction))
+    warnings = []
+    if withheld:
+        warnings.append(
+            f"detections withheld in {withheld} of {n_frames} frames: fewer than {fraction:.0%} of their "
+            f"chirps valid ({invalid} invalid chirps in {partial_frames} frames; lost packets)"
+        )
+    elif invalid:
+        warnings.append(
+            f"{invalid} invalid chirps in {partial_frames} frames: zeroed, their power corrected for the "
+            "lost Doppler gain"
+        )
+    for text in warnings:
+        click.echo(f"Warning: {text}", err=True)
     if as_json:
         emit_json(
             {
@@ -215,6 +232,12 @@ def process(
                 "pfa": pfa,
                 "noise_method": noise_method,
                 "mitigation": mitigate,
+                "invalid_chirps": invalid,
+                "partial_frames": partial_frames,
+                "withheld_frames": withheld,
+                "min_valid_chirp_fraction": fraction,
+                "withheld_reason": result.attrs.get("withheld_reason") if withheld else None,
+                "warnings": warnings,
                 "steps": step_summary(
                     result["maps"].to_dataset(), result["detections"]["n_detections"].values
                 ),

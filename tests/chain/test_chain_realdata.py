@@ -32,7 +32,9 @@ def test_iwr1843_capture_range_peak_and_image_rejection(realdata):
     p2 = (np.abs(two.values[0][valid]) ** 2).mean(axis=(0, 1))
     mirror = int(np.argmin(np.abs(two.range_m.values + float(one.range_m[k]))))
     assert 10 * np.log10(p2.max() / p2[mirror]) > 25  # Q/I order right: the image is far weaker
-    tree = process(ds, ChainConfig(pfa=1e-3))
+    # 2 of 16 chirps: the chain withholds such a frame's detections (test_chain_valid_chirps);
+    # opted out here to check the range decode through the whole chain
+    tree = process(ds, ChainConfig(pfa=1e-3, min_valid_chirp_fraction=0.0))
     out = validate_maps(tree["maps"].to_dataset())
     det = tree["detections"].to_dataset()
     assert np.isfinite(out["noise_floor_db"].values).all()
