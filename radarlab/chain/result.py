@@ -318,15 +318,12 @@ def open_processed(path: str | Path) -> xr.DataTree:
     maps = tree["maps"].to_dataset()
     flags = [n for n in maps.variables if maps[n].attrs.get("radarlab_dtype") == "bool"]
     if flags:
-        fixed = maps.assign_coords(
-            {
-                n: maps[n]
-                .astype(bool)
-                .assign_attrs({k: v for k, v in maps[n].attrs.items() if k != "radarlab_dtype"})
-                for n in flags
-            }
-        )
-        tree["maps"] = xr.DataTree(fixed)
+        restored = {}
+        for n in flags:
+            var = maps[n].variable.astype(bool)
+            var.attrs = {k: v for k, v in maps[n].attrs.items() if k != "radarlab_dtype"}
+            restored[n] = var
+        tree["maps"] = xr.DataTree(maps.assign_coords(restored))
     tree.attrs = _restore_attrs(dict(tree.attrs))
     tree["detections"].attrs = _restore_attrs(dict(tree["detections"].attrs))
     return tree
@@ -382,7 +379,8 @@ class ProcessedWriter:
         for name, (dim, data, attrs) in _map_coords_tuples(h).items():
             self._put(maps, name, (dim,), data, attrs)
         va = _map_var_attrs(h)
-        coord_attr = " ".join(_MAP_COORD_NAMES)
+        frame_flags = [n for n in ("valid_chirps", "detections_withheld") if getattr(h, n) is not None]
+        coord_attr = " ".join((*_MAP_COORD_NAMES, *frame_flags))
         self._rd = maps.create_variable(
             "range_doppler",
             ("frame", "doppler", "range"),
@@ -391,7 +389,13 @@ class ProcessedWriter:
         )
         _write_attrs(self._rd, {**va["range_doppler"], "coordinates": coord_attr})
         self._floor = maps.create_variable("noise_floor_db", ("frame",), np.float64)
-        _write_attrs(self._floor, {**va["noise_floor_db"], "coordinates": "frame_time_s active_interferers"})
+        _write_attrs(
+            self._floor,
+            {
+                **va["noise_floor_db"],
+                "coordinates": " ".join(("frame_time_s active_interferers", *frame_flags)),
+            },
+        )
         self._snr = None
         if h.target_ranges_m is not None:
             self._snr = maps.create_variable("reference_snr_db", ("frame", "target"), np.float64)

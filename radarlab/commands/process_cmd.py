@@ -6,7 +6,10 @@ for a session's ``[[targets]]``) and ``/detections`` (the detection dataset); re
 :func:`radarlab.chain.result.open_processed`. ``--scheduler ADDR`` runs the frame blocks on an
 existing dask.distributed cluster. ``--json`` prints the noise floor per activation step
 (frames with the same number of active interferers in a row), power-averaged, with its rise
-over the first interferer-free step.
+over the first interferer-free step, and ``invalid_chirps`` / ``partial_frames`` /
+``withheld_frames``: frames with lost chirps (the recording's ``valid`` mask) are processed with
+those chirps zeroed and the Doppler gain corrected, and frames with fewer than half their chirps
+valid emit no detections (one ``Warning:`` line on stderr says so).
 """
 
 from __future__ import annotations
