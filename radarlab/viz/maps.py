@@ -98,6 +98,7 @@ class FrameMaps:
     range_doppler_db: xr.DataArray  # (doppler, range), dB, the chain's output
     noise_floor_db: float
     detections: xr.Dataset | None = None  # the chain's detections of this frame (dim "detection")
+    valid_chirps: np.ndarray | None = None  # (chirp,) bool: received chirps (None: all)
 
     def stage(self, name: str) -> xr.DataArray:
         """The map of stage ``name`` (one of :data:`STAGES`)."""
@@ -192,6 +193,11 @@ def maps_of_result(
     rp = proc["range_profile"].isel(channel=channel, frame=idx)
     rc_db = (10.0 * np.log10(np.maximum(abs2(rp.values), np.float32(1e-30)))).astype(np.float32)
     mag = np.abs(ds["adc"].isel(channel=channel, frame=idx).values).astype(np.float32)
+    valid = (
+        np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)
+        if "valid" in ds.variables
+        else None
+    )
     out = []
     for k, i in enumerate(idx):
         frame = int(ds["frame"].values[i])
@@ -229,6 +235,7 @@ def maps_of_result(
                 range_doppler_db=rd,
                 noise_floor_db=float(proc["noise_floor_db"].values[i]),
                 detections=_frame_detections(det, frame),
+                valid_chirps=None if valid is None else valid[i],
             )
         )
     return out
@@ -246,15 +253,21 @@ def map_scales(
     range–Doppler: [noise floor - ``below_floor_db``, noise floor + ``dynamic_range_db``];
     range–chirp: the same span about the map's median (its noise level, dB);
     time–chirp: [0, ``magnitude_factor`` x the RMS magnitude], so noise and targets sit in the
-    lower part and an interference burst saturates.
+    lower part and an interference burst saturates. Only the reference's valid chirps
+    (``valid_chirps``) count: zero-filled lost chirps would pull the limits to -300 dB.
     """
     if not np.isfinite(dynamic_range_db) or dynamic_range_db <= 0:
         raise ValueError(f"dynamic_range_db must be positive, got {dynamic_range_db!r}")
     nf = reference.noise_floor_db
     if not np.isfinite(nf):
         nf = float(np.median(reference.range_doppler_db.values))
-    rc_level = float(np.median(reference.range_chirp_db.values))
-    rms = float(np.sqrt(np.mean(np.square(reference.time_chirp.values, dtype=np.float64))))
+    rc = np.asarray(reference.range_chirp_db.values)
+    tc = np.asarray(reference.time_chirp.values)
+    keep = reference.valid_chirps
+    if keep is not None and np.any(keep):
+        rc, tc = rc[np.asarray(keep, dtype=bool)], tc[np.asarray(keep, dtype=bool)]
+    rc_level = float(np.median(rc))
+    rms = float(np.sqrt(np.mean(np.square(tc, dtype=np.float64))))
     top = magnitude_factor * rms if rms > 0 else 1.0
     return MapScales(
         time_chirp=(0.0, top),

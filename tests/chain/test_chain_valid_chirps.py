@@ -4,6 +4,7 @@ valid chirps are withheld and counted, complete frames give the numbers they alw
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -154,3 +155,34 @@ def test_valid_bundled_complete_frames_unchanged_bit_for_bit(session):
     if session == "field-radar-a":  # its 2 partial frames (lost packets): floors corrected, intended
         assert new.attrs["partial_frames"] == 2 and new.attrs["withheld_frames"] == 0
         assert (a["noise_floor_db"].values[~complete] > b["noise_floor_db"].values[~complete]).all()
+
+
+def test_valid_map_scales_ignore_zero_filled_chirps():
+    from radarlab.viz.maps import frame_maps, map_scales
+
+    valid = np.ones(WF.n_chirps, bool)
+    valid[WF.n_chirps // 2 :] = False
+    ds, _ = _tone_frames(valid)
+    full, part = frame_maps(ds)
+    assert part.valid_chirps is not None and not part.valid_chirps.all()
+    a, b = map_scales(full), map_scales(part)
+    for stage in ("range_chirp_db", "range_doppler_db"):
+        assert abs(getattr(a, stage)[0] - getattr(b, stage)[0]) < 3.0, stage
+    assert b.time_chirp[1] == pytest.approx(a.time_chirp[1], rel=0.1)
+    # without the mask the zero-filled chirps drag the range-chirp limits towards the -300 dB clamp
+    blind = map_scales(dataclasses.replace(part, valid_chirps=None))
+    assert blind.range_chirp_db[0] < a.range_chirp_db[0] - 100
+
+
+@pytest.mark.realdata
+def test_valid_pcap_colour_limits_show_the_reflector(realdata):
+    from ingest.recording import open_recording
+    from radarlab.viz.maps import frame_maps, map_scales
+
+    pcap, cfg = _pcap(realdata)
+    fm = frame_maps(open_recording(pcap, config=cfg, partial=True))[0]
+    s = map_scales(fm)
+    assert s.range_chirp_db[0] > -200 and s.range_doppler_db[0] > -200
+    rc = fm.range_chirp_db.values[fm.valid_chirps]
+    near = np.abs(fm.range_chirp_db["range_m"].values - 2.57) < 0.2
+    assert rc[:, near].max() > s.range_chirp_db[0] + 20  # the 2.57 m reflector stands out
