@@ -85,7 +85,7 @@ class ChainConfig:
     Doppler windows put between neighbouring cells, so the design ``pfa`` holds with tapering
     windows (:mod:`radarlab.chain.cfar`); False gives the textbook factor for independent cells.
     ``min_valid_chirp_fraction``: frames whose share of valid chirps (the ADC's ``valid``
-    coordinate) is below this keep their maps and floor but emit no detections (withheld,
+    coordinate) is below this keep their maps but emit no detections and no floor (withheld,
     counted in the result); lost chirps are zeroed before the Doppler FFT and the frame's power
     is scaled back by the window's lost noise gain (:func:`doppler_gain_correction`).
     """
@@ -556,6 +556,11 @@ def process_block(
         spacing_wavelengths=cfg.spacing_wavelengths,
     )
     del cube
+    if withheld is not None and withheld.any():
+        # too few chirps for a floor to mean anything (the gain correction can reach +36 dB at
+        # a window's edge): the frame's floor and SNR are NaN, left out of every average
+        floor = floor.copy()
+        floor[withheld] = np.nan
     snr = None
     if plan.target_ranges_m is not None:
         snr = reference_snr_db(

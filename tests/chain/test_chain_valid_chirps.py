@@ -134,6 +134,8 @@ def test_valid_below_fraction_withholds_synthetic_frame():
     assert n[0] > 0 and n[1] == 0
     assert tree["maps"]["detections_withheld"].values.tolist() == [False, True]
     assert tree["maps"]["valid_chirps"].values.tolist() == [WF.n_chirps, 10]
+    floor = tree["maps"]["noise_floor_db"].values  # a withheld frame's floor is no estimate
+    assert np.isfinite(floor[0]) and np.isnan(floor[1])
 
 
 @pytest.mark.parametrize("session", ["field-radar-a", "anechoic-radar-a"])
