@@ -127,6 +127,13 @@ def _open(path: Path, fmt: str | None, config_path: Path | None, partial: bool =
     help="Frames per processing block (default: ~64 MiB of cube).",
 )
 @click.option(
+    "--range-profile",
+    "keep_range_profile",
+    is_flag=True,
+    help="Also write the complex range profile (frame, chirp, channel, range) to /maps: as large "
+    "as the ADC cube (complex64), so off by default.",
+)
+@click.option(
     "--scheduler",
     default=None,
     metavar="ADDR",
@@ -147,6 +154,7 @@ def process(
     mitigate: str | None,
     frames_text: str | None,
     block_frames: int | None,
+    keep_range_profile: bool,
     scheduler: str | None,
     as_json: bool,
 ) -> None:
@@ -194,6 +202,7 @@ def process(
                 cfg,
                 frames=positions,
                 target_ranges_m=targets,
+                keep_range_profile=keep_range_profile,
                 progress=lambda items, n: progress(items, "process: frame blocks", length=n),
                 client=client,
                 opener=functools.partial(_open, path, fmt, config, partial),

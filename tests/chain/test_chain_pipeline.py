@@ -213,3 +213,15 @@ def test_whole_chain_false_alarm_rate_on_noise():
     attrs = out["maps"]["range_doppler"].attrs
     assert attrs["cell_correlation_range"][:2] == pytest.approx([1.0, 4 / 9], abs=1e-3)
     assert attrs["cell_correlation_doppler"][0] == pytest.approx(1.0)
+
+
+def test_process_writes_the_range_profile_only_when_asked(tmp_path, eager_ds):
+    src = write_netcdf(eager_ds, tmp_path / "in.nc")
+    plain, full = tmp_path / "plain.nc", tmp_path / "full.nc"
+    assert CliRunner().invoke(cli, ["process", str(src), "-o", str(plain)]).exit_code == 0
+    res = CliRunner().invoke(cli, ["process", str(src), "-o", str(full), "--range-profile"])
+    assert res.exit_code == 0, res.output
+    assert "range_profile" not in open_processed(plain)["maps"]
+    profile = open_processed(full)["maps"]["range_profile"]
+    assert profile.dims == ("frame", "chirp", "channel", "range") and profile.dtype == np.complex64
+    assert profile.sizes["frame"] == eager_ds.sizes["frame"]
