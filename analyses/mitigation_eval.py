@@ -34,6 +34,8 @@ from radarlab.chain.fft import doppler_fft, range_fft
 from radarlab.chain.integrate import noncoherent_integration
 from radarlab.chain.mitigation import MITIGATIONS, check_method, mitigate
 from radarlab.chain.noise import noise_floor_db, reference_snr_db
+from radarlab.chain.pipeline import ChainConfig, partial_frames
+from radarlab.chain.windows import get_window
 from radarlab.datasets import ADC_DIMS, waveform_of
 from radarlab.errors import InputError
 
@@ -123,6 +125,15 @@ def mitigation_frames(
     floors, snrs, p_rng, p_vel, hits = [], [], [], [], []
     for f0 in starts:
         block = arr.isel(frame=slice(f0, min(n_frame, f0 + step))).load()
+        gain = withheld = None
+        if "valid" in block.coords and not bool(block["valid"].all()):
+            # partial frames as the chain treats them: lost chirps zeroed, noise gain restored,
+            # too-partial frames without a floor (radarlab.chain.pipeline.partial_frames)
+            valid = block["valid"].transpose("frame", "chirp").values
+            gain, withheld = partial_frames(
+                valid, get_window(window, block.sizes["chirp"]), ChainConfig().min_valid_chirp_fraction
+            )
+            block = block.where(block["valid"], 0).astype(block.dtype)
         mask = detect_bursts(block, **det_params)
         hits.append(mask.mean(("chirp", "channel", "sample")).values)
         per_method_nf, per_method_snr, per_rng, per_vel = [], [], [], []
@@ -130,7 +141,11 @@ def mitigation_frames(
             x = block if m == "none" else mitigate(block, m, mask=mask, **params)
             rd = noncoherent_integration(doppler_fft(range_fft(x, wf, window=window), wf, window=window))
             rd = rd.transpose("frame", "doppler", "range").load()
+            if gain is not None:
+                rd = rd * xr.DataArray(gain, dims="frame")
             nf = noise_floor_db(rd, method=noise_method, exclude_range_m=tuple(targets))
+            if withheld is not None and withheld.any():
+                nf = nf.where(~xr.DataArray(withheld, dims="frame"))
             snr = reference_snr_db(rd, targets, noise_floor_db=nf, search_bins=search_bins)
             r_pk, v_pk = _peaks(
                 rd.values, rd["range_m"].values, rd["velocity_mps"].values, targets, search_bins

@@ -220,6 +220,17 @@ def doppler_gain_correction(valid: np.ndarray, w_doppler: np.ndarray) -> np.ndar
     return gain
 
 
+def partial_frames(
+    valid: np.ndarray, w_doppler: np.ndarray, min_valid_chirp_fraction: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """How the chain treats the frames of a (frame, chirp) ``valid`` mask: ``(gain, withheld)``,
+    the noise-gain correction of :func:`doppler_gain_correction` and whether the frame has
+    fewer than ``min_valid_chirp_fraction`` of its chirps valid (no detections, no floor)."""
+    valid = np.asarray(valid, dtype=bool)
+    gain = doppler_gain_correction(valid, w_doppler)
+    return gain, valid.sum(axis=1) < min_valid_chirp_fraction * valid.shape[1]
+
+
 def _window_2d(w_doppler: np.ndarray, w_range: np.ndarray) -> np.ndarray:
     return (w_doppler[:, None, None] * w_range[None, None, :]).astype(np.float32)
 
@@ -488,8 +499,7 @@ def process_block(
         valid = np.asarray(valid, dtype=bool).reshape(n, plan.n_chirp)
         if not valid.all():
             x = np.where(valid[:, :, None, None], x, np.complex64(0)).astype(np.complex64)
-            gain = doppler_gain_correction(valid, plan.window_doppler)
-            withheld = valid.sum(axis=1) < cfg.min_valid_chirp_fraction * plan.n_chirp
+            gain, withheld = partial_frames(valid, plan.window_doppler, cfg.min_valid_chirp_fraction)
     profile = None
     if plan.keep_range_profile:
         profile = apply_fft(
