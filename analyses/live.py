@@ -26,7 +26,7 @@ off) or a line in a marks file (``[FRAME] on K [K ...]``, ``[FRAME] off K``, ``[
 without FRAME, the frame being received when the line is read). The change-point detector
 (:mod:`analyses.changepoints`) runs on the floor of the frames with every chirp received.
 
-At the end (stream ended, duration reached, Ctrl-C/SIGTERM, full disk) the receiver is
+At the end (stream ended, duration reached, Ctrl-C/SIGTERM/SIGHUP, full disk) the receiver is
 stopped, the sidecar written, and the session folder completed: ``session.toml`` (recording,
 waveform file, layout, the set-up copied from ``setup`` and the activation plan: the marks,
 or the detected steps where nothing was marked), the waveform file, the capture
@@ -480,8 +480,11 @@ class LiveMonitor:
             self._rrd_tmp = target.with_name(f".{target.name}.part")
             self.rec.save(str(self._rrd_tmp))
         if self.cfg.serve:
-            self._served = _serve_live()
-            self.rec.connect_grpc(f"rerun+http://{LOOPBACK}:{self._served.grpc_port}/proxy")
+            from radarlab.viz.viewer import serve_live
+
+            # the viewer's hardened server: 127.0.0.1 only, dies with radarlab (even by SIGKILL)
+            self._served = serve_live()
+            self.rec.connect_grpc(self._served.grpc_url)
             self.echo(f"live viewer: {self._served.url}")
         self.rec.log(
             "info",
@@ -503,15 +506,24 @@ class LiveMonitor:
         rx = self.receiver
         marks_file = MarksFile(self.cfg.marks_file) if self.cfg.marks_file else None
         keys = KeyReader().start() if self.cfg.keys else None
-        previous = None
+        previous: dict[int, Any] = {}
+        hup: list[int] = []
+
+        def on_signal(signum: int, _frame: Any) -> None:
+            if signum == signal.SIGHUP:
+                hup.append(signum)
+            self._stop.set()
+
         if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGTERM, lambda *_: self._stop.set())
+            # SIGTERM and SIGHUP (the terminal closed) end the run as Ctrl-C does
+            for sig in (signal.SIGTERM, signal.SIGHUP):
+                previous[sig] = signal.signal(sig, on_signal)
         next_frame = 0
         t_chain = 0.0
         try:
             while True:
                 if self._stop.is_set():
-                    self.summary.stopped_by = "SIGTERM / stop request"
+                    self.summary.stopped_by = "SIGHUP" if hup else "SIGTERM / stop request"
                     break
                 end, holes = rx.snapshot()
                 live = rx.running
@@ -536,8 +548,8 @@ class LiveMonitor:
         except KeyboardInterrupt:
             self.summary.stopped_by = "Ctrl-C"
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            for sig, old in previous.items():
+                signal.signal(sig, old)
             if keys is not None:
                 keys.stop()
             self._stop_hardware()
@@ -752,7 +764,7 @@ class LiveMonitor:
         if self.rec is None:
             return
         with contextlib.suppress(Exception):
-            self.rec.flush(blocking=True)
+            self.rec.flush()  # blocks until sent (rerun-sdk 0.41: flush(*, timeout_sec))
         with contextlib.suppress(Exception):
             self.rec.disconnect()
         if self._rrd_tmp is not None and self._rrd_tmp.exists() and self.cfg.rrd is not None:
@@ -760,35 +772,3 @@ class LiveMonitor:
         if self._served is not None:
             self._served.stop()
         self.rec = None
-
-
-def _serve_live() -> Any:
-    """A rerun web viewer on 127.0.0.1 with an empty gRPC server the monitor streams into."""
-    import subprocess
-    import tempfile
-
-    from radarlab.viz.viewer import LOOPBACK as HOST
-    from radarlab.viz.viewer import ServedViewer, _wait_listening, free_port, rerun_binary
-
-    web, grpc = free_port(), free_port()
-    cmd = [
-        str(rerun_binary()),
-        "--serve-web",
-        "--bind",
-        HOST,
-        "--port",
-        str(grpc),
-        "--web-viewer-port",
-        str(web),
-        "--server-memory-limit",
-        "25%",
-    ]
-    log = tempfile.TemporaryFile(prefix="radarlab-live-serve-")
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
-    served = ServedViewer(process=proc, web_port=web, grpc_port=grpc, log=log)
-    try:
-        _wait_listening(web, proc, 30.0)
-    except BaseException:
-        served.stop()
-        raise
-    return served

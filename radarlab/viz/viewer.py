@@ -1,5 +1,7 @@
 """Starting rerun viewers for a written ``.rrd``: the native viewer where a display exists, or
-the web viewer served on the loopback interface only.
+the web viewer served on the loopback interface only (:func:`serve_rrd`); and the same server
+started empty for a recording streamed into it live (:func:`serve_live`, ``radarlab live
+--serve``).
 
 The web viewer is served by the ``rerun`` binary shipped in the rerun-sdk wheel with
 ``--bind 127.0.0.1``: in rerun-sdk 0.41 ``rr.serve_grpc`` and ``rr.serve_web_viewer`` take no
@@ -39,6 +41,7 @@ __all__ = [
     "free_port",
     "has_display",
     "rerun_binary",
+    "serve_live",
     "serve_rrd",
     "spawn_viewer",
     "wait_until_interrupted",
@@ -97,10 +100,14 @@ class ServedViewer:
         return re.sub(r"\x1b\[[0-9;]*m", "", text).strip()  # without the terminal colours
 
     @property
+    def grpc_url(self) -> str:
+        """The gRPC proxy's address (what an SDK connects to and a viewer reads from)."""
+        return f"rerun+http://{LOOPBACK}:{self.grpc_port}/proxy"
+
+    @property
     def url(self) -> str:
         """The address to open in a browser."""
-        grpc = f"rerun+http://{LOOPBACK}:{self.grpc_port}/proxy"
-        return f"http://{LOOPBACK}:{self.web_port}/?url={urllib.parse.quote(grpc, safe='')}"
+        return f"http://{LOOPBACK}:{self.web_port}/?url={urllib.parse.quote(self.grpc_url, safe='')}"
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Terminate the server (only this child process)."""
@@ -147,6 +154,47 @@ def serve_rrd(
     path = Path(rrd_path)
     if not path.is_file():
         raise InputError("no such .rrd file", path=path)
+    return _serve(
+        [str(path)],
+        web_port=web_port,
+        grpc_port=grpc_port,
+        server_memory_limit=server_memory_limit,
+        startup_timeout_s=startup_timeout_s,
+    )
+
+
+def serve_live(
+    *,
+    web_port: int | None = None,
+    grpc_port: int | None = None,
+    server_memory_limit: str = "25%",
+    startup_timeout_s: float = 30.0,
+) -> ServedViewer:
+    """An empty gRPC server plus the web viewer, both on 127.0.0.1 only, for a recording
+    streamed live into it (``RecordingStream.connect_grpc(served.grpc_url)``); returns once it
+    listens. The same hardening as :func:`serve_rrd`: the server dies with its parent (even by
+    SIGKILL) and is stopped at exit. The server buffers up to ``server_memory_limit`` for
+    viewers that connect late (oldest data dropped beyond it). Stop it with
+    :meth:`ServedViewer.stop`."""
+    return _serve(
+        [],
+        web_port=web_port,
+        grpc_port=grpc_port,
+        server_memory_limit=server_memory_limit,
+        startup_timeout_s=startup_timeout_s,
+    )
+
+
+def _serve(
+    inputs: list[str],
+    *,
+    web_port: int | None,
+    grpc_port: int | None,
+    server_memory_limit: str,
+    startup_timeout_s: float,
+) -> ServedViewer:
+    """Start ``rerun --serve-web`` on 127.0.0.1 (its gRPC proxy and the web viewer) with
+    ``inputs`` (none: an empty proxy that SDKs stream into), as a child that dies with us."""
     web = web_port or free_port()
     grpc = grpc_port or free_port()
     cmd = [
@@ -160,7 +208,7 @@ def serve_rrd(
         str(web),
         "--server-memory-limit",
         server_memory_limit,
-        str(path),
+        *inputs,
     ]
     # the server's log goes to a file, not a pipe nobody reads (a full pipe would stall it)
     log = tempfile.TemporaryFile(prefix="radarlab-rerun-serve-")
