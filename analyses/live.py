@@ -7,8 +7,10 @@ cut from the byte count; a frame is taken once the stream has run ``reorder_byte
 so a late packet still lands first), decodes it, marks the chirps that lost packets touched
 invalid, runs :func:`radarlab.chain.pipeline.process` on it and logs to rerun:
 
-``series/db/noise_floor``, ``series/db/snr/<target>``, ``series/count/detections``
-    per processed frame (timelines ``frame`` and ``time``);
+``series/db/noise_floor``, ``series/db/snr/<target>``, ``series/count/detections``,
+``series/count/invalid_chirps``, ``series/count/burst_samples``
+    per processed frame (timelines ``frame`` and ``time``; burst samples: what the chain's
+    burst detector marked, the collision evidence of the step detector);
 ``frame/range_profile``
     the range profile (dB, channels and chirps integrated) as a bar chart over range bins;
 ``data/range_doppler_db`` and ``frame/range_doppler`` (+ ``/detections``)
@@ -24,7 +26,8 @@ the capture on disk is complete regardless.
 Marks: a key press (``1``..``9``: interferer k on; ``n``: the next interferer on; ``0``: all
 off) or a line in a marks file (``[FRAME] on K [K ...]``, ``[FRAME] off K``, ``[FRAME] alloff``;
 without FRAME, the frame being received when the line is read). The change-point detector
-(:mod:`analyses.changepoints`) runs on the floor of the frames with every chirp received.
+(:mod:`analyses.changepoints`) runs on the floor of the frames with every chirp received and
+on the burst detector's per-frame counts (:func:`radarlab.chain.bursts.detect_bursts`).
 
 At the end (stream ended, duration reached, Ctrl-C/SIGTERM/SIGHUP, full disk) the receiver is
 stopped, the sidecar written, and the session folder completed: ``session.toml`` (recording,
@@ -60,6 +63,7 @@ from analyses.changepoints import detect_steps
 from ingest.adclayout import decode_chirps
 from ingest.dca1000 import resolve_waveform_layout
 from ingest.dca1000_udp import LOOPBACK, DcaReceiver, RawCaptureWriter, chirp_valid, sidecar_path
+from radarlab.chain.bursts import detect_bursts
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import adc_dataset
 from radarlab.errors import InputError
@@ -384,6 +388,7 @@ class LiveMonitor:
         self.summary = LiveSummary(self.out_dir, frame_rate_hz=float(self.waveform.frame_rate_hz))
         self.marks: list[Mark] = []
         self.floors: dict[int, float] = {}
+        self.bursts: dict[int, int] = {}
         self.receiver: DcaReceiver | None = None
         self.rec: Any = None
         self._rrd_tmp: Path | None = None
@@ -620,16 +625,20 @@ class LiveMonitor:
         )
         res, det = tree["maps"].to_dataset(), tree["detections"].to_dataset()
         floors = np.asarray(res["noise_floor_db"].values, dtype=float)
+        # per-chirp collision evidence for the step detector (the burst detector, ~2 ms a frame)
+        mask = detect_bursts(ds)
+        burst_counts = np.asarray(mask.sum(dim=[d for d in mask.dims if d != "frame"]).values)
         for i, f in enumerate(frames):
             whole = bool(valid[i].all())
             if not whole:
                 self.summary.frames_with_lost_chirps += 1
             # the detector sees only frames with every chirp (zero-filled chirps pull the floor down)
             self.floors[f] = float(floors[i]) if whole else float("nan")
+            self.bursts[f] = int(burst_counts[i])
             if self.rec is not None:
-                self._log_frame(f, i, res, det, valid[i])
+                self._log_frame(f, i, res, det, valid[i], int(burst_counts[i]))
 
-    def _log_frame(self, f: int, i: int, res: Any, det: Any, valid: np.ndarray) -> None:
+    def _log_frame(self, f: int, i: int, res: Any, det: Any, valid: np.ndarray, burst_samples: int) -> None:
         """Log frame ``f`` (position ``i`` of the chain's maps ``res``; detections ``det``) to rerun."""
         import rerun as rr
 
@@ -647,6 +656,7 @@ class LiveMonitor:
         n_det = int(mine.sum())
         rec.log("series/count/detections", rr.Scalars(n_det))
         rec.log("series/count/invalid_chirps", rr.Scalars(int((~valid).sum())))
+        rec.log("series/count/burst_samples", rr.Scalars(burst_samples))
         rd = np.asarray(res["range_doppler"].values[i])  # (doppler, range) dB
         rec.log("data/range_doppler_db", rr.Tensor(rd, dim_names=("doppler", "range")))
         img = np.ascontiguousarray(rd.T[::-1])
@@ -674,14 +684,17 @@ class LiveMonitor:
         s.partial = s.stopped_by in ("disk full", "error") or bool(self.receiver.status.error)
         frames = sorted(self.floors)
         floor = np.array([self.floors[f] for f in frames])
+        bursts = np.array([self.bursts.get(f, 0) for f in frames])
         s.proposals = []
         if frames:
-            for st in detect_steps(floor):
+            for st in detect_steps(floor, bursts=bursts):
                 s.proposals.append(
                     {
                         "start_frame": int(frames[st.start_frame]),
                         "level_db": st.level_db,
                         "delta_db": st.delta_db,
+                        "kind": st.kind,
+                        "hit_fraction": st.hit_fraction,
                     }
                 )
         s.steps = activation_plan(self.marks) if self.marks else detected_plan(s.proposals)

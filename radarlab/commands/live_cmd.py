@@ -244,18 +244,18 @@ def replay(
 )
 @click.option("--min-step-db", type=float, default=0.5, show_default=True, help="Smallest step kept, dB.")
 @click.option(
-    "--min-frames", type=click.IntRange(min=1), default=3, show_default=True, help="Shortest level."
+    "--min-frames", type=click.IntRange(min=1), default=10, show_default=True, help="Shortest level, frames."
 )
 @json_option
 def steps(
     recording: Path, config_path: Path | None, min_step_db: float, min_frames: int, as_json: bool
 ) -> None:
-    """Activation steps proposed from the noise floor of RECORDING (for recordings made
-    without a log); beside the session's own plan where it has one."""
-    from analyses.changepoints import steps_of_recording
+    """Activation steps proposed from the noise floor and the interference bursts of RECORDING
+    (for recordings made without a log); with a session's own plan, which of its steps change
+    the data at all and whether each was found."""
+    from analyses.changepoints import plan_visibility, recording_evidence, steps_of_recording
     from ingest.manifest import is_session, load_session
     from ingest.recording import open_recording
-    from radarlab.chain.pipeline import process
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -264,24 +264,76 @@ def steps(
         raise InputError(
             "steps needs ADC data (a detection log has no noise floor per frame)", path=recording
         )
-    res = process(ds)
-    found = steps_of_recording(res["maps"]["noise_floor_db"], min_step_db=min_step_db, min_frames=min_frames)
+    session = load_session(recording) if is_session(recording) else None
+    targets = [t.range_m for t in session.targets] if session is not None else None
+    floor, bursts = recording_evidence(ds, target_ranges_m=targets)
+    found = steps_of_recording(floor, bursts, min_step_db=min_step_db, min_frames=min_frames)
     plan = []
-    if is_session(recording):
+    if session is not None:
         plan = [
             {"start_frame": s.start_frame, "active": list(s.active)}
-            for s in load_session(recording).activation
+            for s in session.activation
             if s.start_frame is not None
         ]
+    checked = []
+    if len(plan) > 1:
+        checked = plan_visibility(
+            floor,
+            [p["start_frame"] for p in plan],
+            bursts=bursts,
+            detected=found,
+            min_step_db=min_step_db,
+            min_frames=min_frames,
+        )
+    n_visible = sum(c["visible"] for c in checked)
     if as_json:
-        emit_json({"recording": str(recording), "detected": found, "plan": plan})
+        emit_json(
+            {
+                "recording": str(recording),
+                "detected": found,
+                "plan": plan,
+                "plan_steps": checked,
+                "plan_steps_visible": n_visible,
+            }
+        )
         return
     click.echo(
-        f"{recording}: {len(found)} step(s) proposed from the noise floor ({ds.sizes['frame']} frames)"
+        f"{recording}: {len(found)} step(s) proposed from the noise floor and the bursts "
+        f"({ds.sizes['frame']} frames)"
     )
     for s in found:
-        click.echo(f"  frame {s['start_frame']:>6}: {s['delta_db']:+.2f} dB -> {s['level_db']:.2f} dB")
-    if plan:
+        extra = f", {s['hit_fraction']:.0%} of frames hit" if s["hit_fraction"] is not None else ""
+        click.echo(
+            f"  frame {s['start_frame']:>6}: {s['kind']:<10} {s['delta_db']:+.2f} dB -> "
+            f"{s['level_db']:.2f} dB{extra}"
+        )
+    if checked:
+        click.echo(
+            f"the session's plan: {len(checked)} step(s) after the first; {n_visible} change the data "
+            "(floor level, or the fraction of frames with collisions at G >= 9), the others leave it "
+            "as it was and no detector can find them:"
+        )
+        for c in checked:
+            if c["visible"]:
+                found_text = (
+                    f"found at frame {c['found_frame']} ({c['lag_frames']:+d} from the plan)"
+                    if c["found_frame"] is not None
+                    else "NOT found"
+                )
+                what = (
+                    f"collisions {c['hit_fraction_before']:.0%} -> {c['hit_fraction']:.0%} of frames, "
+                    f"G = {c['g']:.1f}, first at frame {c['evidence_frame']}"
+                    if c["evidence"] == "collisions"
+                    else f"level {c['level_delta_db']:+.2f} dB ({c['level_z']:.1f} SE)"
+                )
+                click.echo(f"  frame {c['start_frame']:>6}: changes the data ({what}); {found_text}")
+            else:
+                click.echo(
+                    f"  frame {c['start_frame']:>6}: no change in the data (level "
+                    f"{c['level_delta_db']:+.2f} dB, {c['level_z']:.1f} SE; collisions "
+                    f"{c['hit_fraction_before']:.0%} -> {c['hit_fraction']:.0%} of frames, G = {c['g']:.1f})"
+                )
+    elif plan:
         click.echo(
             "the session's plan: "
             + ", ".join(f"frame {p['start_frame']}: {len(p['active'])} on" for p in plan)

@@ -146,6 +146,14 @@ def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
     offline = process(src, target_ranges_m=[20.0, 40.0, 60.0])["maps"]["noise_floor_db"].values
     done = [f for f in mon.floors if np.isfinite(mon.floors[f])]
     np.testing.assert_allclose([mon.floors[f] for f in done], offline[done], rtol=0, atol=1e-9)
+    # the collision evidence is the offline burst detector's, frame for frame, so the live
+    # proposals are what `radarlab steps` finds on the source
+    from analyses.changepoints import recording_evidence, steps_of_recording
+
+    floor, bursts = recording_evidence(src, target_ranges_m=[20.0, 40.0, 60.0])
+    assert [mon.bursts[f] for f in range(src.sizes["frame"])] == bursts.tolist() and bursts.any()
+    assert summary.proposals == steps_of_recording(floor, bursts)
+    assert [p["kind"] for p in summary.proposals] == ["collisions"]
     rrd = tmp / "live.rrd"
     assert rrd.is_file() and rrd.stat().st_size > 10_000
     from _viz_rrd import open_store, scalars, table
@@ -157,6 +165,7 @@ def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
         "/data/range_doppler_db",
         "/frame/range_profile",
         "/series/db/snr/cr20",
+        "/series/count/burst_samples",
     ):
         assert e in ents, ents
     logged = scalars(table(store, "/series/db/noise_floor"))
