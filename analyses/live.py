@@ -424,6 +424,8 @@ class LiveMonitor:
             self._open_rerun()
         except BaseException:
             self.receiver.stop()
+            if self._served is not None:  # the server started, connecting to it failed
+                self._served.stop()
             raise
         self.receiver.start()
         try:
