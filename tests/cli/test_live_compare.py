@@ -3,9 +3,10 @@
 targets, interferers, layout) and its activation plan as the operator's marks file
 (``--marks``), becomes a session on which ``radarlab compare`` gives the very measured numbers
 it gives on the source: the same measured curves (every variable, every step) and the same
-measured headline, and the same mitigation evaluation. The twin is left out (``--no-sim``): it depends on the set-up alone, which
-the live session copies, and would add minutes; the two compares share one cache folder.
-About 40-60 s (two cold compares of 270 frames)."""
+measured headline, and the same mitigation evaluation; and, since the twin depends on the
+set-up alone, which the live session copied, the same twin and agreement. The twin runs 8
+frames per step (its cost is then that of the measurement); the two compares cannot share
+cache entries (their keys include the whole manifest text). About 50 s."""
 
 from __future__ import annotations
 
@@ -95,7 +96,8 @@ def _live_session(tmp: Path) -> Path:
 
 
 def _compare(session: Path, out: Path, cache: Path, capsys) -> dict:
-    code = main(["compare", str(session), "--no-sim", "-o", str(out), "--cache-dir", str(cache), "--json"])
+    code = main(["compare", str(session), "--twin-frames-per-step", "8", "-o", str(out), "--cache-dir", str(cache),
+                 "--json"])  # fmt: skip
     assert code == 0
     return json.loads(capsys.readouterr().out)
 
@@ -111,7 +113,10 @@ def test_compare_on_a_live_session_gives_the_numbers_of_the_source(tmp_path, cap
     got = _compare(live, tmp_path / "report-live", cache, capsys)
     want = _compare(SOURCE, tmp_path / "report-source", cache, capsys)
     assert got["headline"]["measured"] == want["headline"]["measured"]
-    for name in ("curves_measured.nc", "curves_mitigation.nc"):  # the curves, the mitigation table
+    # the twin depends on the set-up alone, which the live session copied: the same too
+    assert got["headline"]["simulated"] == want["headline"]["simulated"]
+    assert got["agreement"] == want["agreement"] and got["verdict"] == want["verdict"]
+    for name in ("curves_measured.nc", "curves_mitigation.nc", "curves_simulated.nc"):
         a = read_netcdf(tmp_path / "report-live" / name).load()
         b = read_netcdf(tmp_path / "report-source" / name).load()
         assert set(a.data_vars) == set(b.data_vars) and a.sizes["step"] == len(s_src.activation)
