@@ -21,6 +21,7 @@ Doppler FFT.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -28,14 +29,19 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from radarlab.chain.fft import apply_fft
 from radarlab.chain.integrate import abs2
-from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.chain.pipeline import ChainConfig, plan_chain, process
 from radarlab.datasets import is_adc
 
 __all__ = [
     "FrameMaps",
     "MapScales",
+    "RANGE_CHIRP_REFERENCE",
+    "channel_range_profile",
     "colorize",
+    "colour_index",
+    "colour_table",
     "complete_frames",
     "display_array",
     "frame_blocks",
@@ -48,6 +54,8 @@ __all__ = [
 
 #: Names of the three stages, in chain order.
 STAGES = ("time_chirp", "range_chirp", "range_doppler")
+#: what 0 dB means in the range–chirp map (one channel's range FFT, the chain's noise-scaled window)
+RANGE_CHIRP_REFERENCE = "dB re 1 ADC unit^2 (one channel's range FFT, noise-scaled window)"
 STAGE_TITLES = {
     "time_chirp": "time–chirp |ADC|",
     "range_chirp": "range–chirp (dB)",
@@ -175,23 +183,68 @@ def frame_maps(
     return maps_of_result(ds, proc, channel=channel)
 
 
+def channel_range_profile(
+    ds: xr.Dataset, config: ChainConfig | None, *, channel: int = 0, positions: Sequence[int] | None = None
+) -> np.ndarray:
+    """The complex range FFT (frame, chirp, range) of one channel (position ``channel``) of the
+    frames at ``positions`` (default all) of a loaded ADC dataset, exactly as
+    :func:`~radarlab.chain.pipeline.process` computes its ``range_profile`` with ``config``
+    (same window, FFT length, shift and kept bins; chirps marked invalid zeroed), at a quarter
+    of the cost on four channels. Raises ValueError for a config with a mitigation (which acts
+    on all channels together: use ``process(..., keep_range_profile=True)`` then)."""
+    cfg = config or ChainConfig()
+    if cfg.mitigation:
+        raise ValueError(
+            "a mitigated range profile needs every channel: run process with keep_range_profile=True"
+        )
+    plan = plan_chain(ds, cfg)
+    idx = np.arange(ds.sizes["frame"]) if positions is None else np.asarray(positions, dtype=np.int64)
+    adc = ds["adc"].transpose("frame", "chirp", "channel", "sample")
+    x = np.asarray(adc.values[idx, :, channel, :], dtype=np.complex64)
+    if "valid" in ds.variables:
+        valid = np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)[idx]
+        if not valid.all():
+            x = np.where(valid[:, :, None], x, np.complex64(0)).astype(np.complex64)
+    return apply_fft(
+        x,
+        plan.window_range,
+        axis=-1,
+        n_fft=plan.range_n_fft,
+        shift=cfg.two_sided,
+        keep=None if cfg.two_sided else plan.n_range,
+        overwrite=True,
+    )
+
+
 def maps_of_result(
-    ds: xr.Dataset, proc: xr.DataTree, *, channel: int = 0, positions: Sequence[int] | None = None
+    ds: xr.Dataset,
+    proc: xr.DataTree,
+    *,
+    channel: int = 0,
+    positions: Sequence[int] | None = None,
+    config: ChainConfig | None = None,
 ) -> list[FrameMaps]:
     """The maps of the frames at ``positions`` (default all) of a loaded ADC dataset ``ds``
-    from its chain result ``proc`` (:func:`~radarlab.chain.pipeline.process` with
-    ``keep_range_profile=True``, same frames)."""
+    from its chain result ``proc`` (:func:`~radarlab.chain.pipeline.process` on the same
+    frames). The range–chirp map comes from the result's ``range_profile`` when it has one
+    (``keep_range_profile=True``), else from :func:`channel_range_profile` with ``config``
+    (the config ``proc`` was made with)."""
     det = proc["detections"].to_dataset()
     proc = proc["maps"].to_dataset()
-    if "range_profile" not in proc:
-        raise ValueError("the chain result has no range_profile (run process with keep_range_profile=True)")
     if proc.sizes["frame"] != ds.sizes["frame"]:
         raise ValueError(
             f"the chain result has {proc.sizes['frame']} frames, the dataset {ds.sizes['frame']}"
         )
     idx = list(range(ds.sizes["frame"])) if positions is None else [int(i) for i in positions]
-    rp = proc["range_profile"].isel(channel=channel, frame=idx)
-    rc_db = (10.0 * np.log10(np.maximum(abs2(rp.values), np.float32(1e-30)))).astype(np.float32)
+    if "range_profile" in proc:
+        rp_values = proc["range_profile"].isel(channel=channel, frame=idx).values
+    else:
+        rp_values = channel_range_profile(ds, config, channel=channel, positions=idx)
+    rc_db = np.maximum(abs2(rp_values), np.float32(1e-30))
+    np.log10(rc_db, out=rc_db)
+    rc_db *= np.float32(10.0)
+    rc_db = rc_db.astype(np.float32, copy=False)
+    range_m = np.asarray(proc["range_m"].values)
     mag = np.abs(ds["adc"].isel(channel=channel, frame=idx).values).astype(np.float32)
     valid = (
         np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)
@@ -216,9 +269,13 @@ def maps_of_result(
         rc = xr.DataArray(
             rc_db[k],
             dims=("chirp", "range"),
-            coords={"chirp": ds["chirp"].values, "range_m": ("range", rp["range_m"].values)},
+            coords={
+                "chirp": ds["chirp"].values,
+                "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
+                "range_m": ("range", range_m),
+            },
             name="range_chirp_db",
-            attrs={"units": "dB", "long_name": "range profile power"},
+            attrs={"units": "dB", "reference": RANGE_CHIRP_REFERENCE, "long_name": "range profile power"},
         )
         rd = proc["range_doppler"].isel(frame=i)
         rd = rd.astype(np.float32).drop_vars(
@@ -331,14 +388,44 @@ def display_array(map2d: xr.DataArray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(map2d.values).T[::-1])
 
 
-def colorize(img: np.ndarray, limits: tuple[float, float], cmap: str = "turbo") -> np.ndarray:
-    """An (H, W) value image as (H, W, 3) uint8 RGB through a matplotlib colour map, values
-    clipped to ``limits``."""
-    import matplotlib
-
+def colour_index(img: np.ndarray, limits: tuple[float, float], n_colours: int = 256) -> np.ndarray:
+    """The colour-table index (uint8 for up to 256 colours) of every value of ``img``, as a
+    matplotlib colour map with ``n_colours`` entries picks it: ``floor(norm * N)`` with
+    ``norm`` = the value clipped to ``limits`` and scaled to [0, 1] (float32), the top value
+    in the last entry; NaN gets index 0 (see :func:`colorize`)."""
     lo, hi = float(limits[0]), float(limits[1])
     if not hi > lo:
         raise ValueError(f"limits must be increasing, got {limits!r}")
-    norm = np.clip((np.asarray(img, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
-    rgba = matplotlib.colormaps[cmap](norm, bytes=True)
-    return np.ascontiguousarray(rgba[..., :3])
+    x = np.asarray(img, dtype=np.float32)
+    norm = np.subtract(x, np.float32(lo), dtype=np.float32)
+    norm *= np.float32(1.0 / (hi - lo))
+    np.clip(norm, np.float32(0.0), np.float32(1.0), out=norm)
+    norm *= np.float32(n_colours)
+    np.nan_to_num(norm, copy=False, nan=0.0)
+    idx = norm.astype(np.intp)
+    np.minimum(idx, n_colours - 1, out=idx)
+    return idx.astype(np.uint8 if n_colours <= 256 else np.uint16)
+
+
+def colorize(img: np.ndarray, limits: tuple[float, float], cmap: str = "turbo") -> np.ndarray:
+    """An (H, W) value image as (H, W, 3) uint8 RGB through a matplotlib colour map, values
+    clipped to ``limits``; NaN is black. The same colours as ``matplotlib.colormaps[cmap](norm,
+    bytes=True)`` (its table indexed by :func:`colour_index`), without its float RGBA
+    intermediate."""
+    lut = colour_table(cmap)
+    rgb = lut.take(colour_index(img, limits, lut.shape[0]), axis=0)
+    bad = np.isnan(np.asarray(img, dtype=np.float32))
+    if bad.any():
+        rgb[bad] = 0
+    return rgb
+
+
+@functools.lru_cache(maxsize=8)
+def colour_table(cmap: str) -> np.ndarray:
+    """The (N, 3) uint8 RGB table of a matplotlib colour map (read-only)."""
+    import matplotlib
+
+    cm = matplotlib.colormaps[cmap]
+    table = np.ascontiguousarray(cm(np.arange(cm.N), bytes=True)[:, :3])
+    table.flags.writeable = False
+    return table

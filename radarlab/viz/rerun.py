@@ -58,17 +58,20 @@ import rerun.blueprint as rrb
 import xarray as xr
 
 from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.chain.result import DB_REFERENCES
 from radarlab.datasets import is_adc, is_detections
 from radarlab.io import atomic_path
+from radarlab.physics import power_mean_db
 from radarlab.session import Session
 from radarlab.viz.maps import (
+    RANGE_CHIRP_REFERENCE,
     STAGE_TITLES,
     STAGES,
     FrameMaps,
     MapScales,
-    colorize,
+    colour_index,
+    colour_table,
     complete_frames,
-    display_array,
     frame_blocks,
     frame_maps,
     load_frames,
@@ -83,7 +86,14 @@ __all__ = [
     "ViewSummary",
     "default_blueprint",
     "log_dataset",
+    "log_range_doppler",
+    "log_range_profile",
+    "map_axes",
+    "pixel_placement",
+    "range_profiles",
     "select_frames",
+    "step_floor_db",
+    "step_runs",
     "write_rrd",
 ]
 
@@ -143,6 +153,12 @@ class ViewSummary:
     targets: list[str] = field(default_factory=list)
     timelines: list[str] = field(default_factory=list)
     has_activation: bool = False
+    #: per 2-D view kind (a stage or "range_profile"): (x extent, y extent) in its physical
+    #: coordinates and the axis titles, as logged
+    extents: dict[str, tuple[tuple[float, float], tuple[float, float], str, str]] = field(
+        default_factory=dict
+    )
+    db_reference: str = ""
 
     def describe(self) -> str:
         """One paragraph for the log / command line."""
@@ -301,13 +317,312 @@ def _log_interferers(
         log.log("top_view/interferers", rr.Points2D(pos, radii=0.35, colors=colours, labels=labels))
 
 
-def _rd_pixels(det: xr.Dataset, rd: xr.DataArray) -> np.ndarray:
-    """Detections as (x, y) pixel positions in the displayed range–Doppler image."""
-    vel = np.asarray(rd["velocity_mps"].values, dtype=np.float64)
-    rng = np.asarray(rd["range_m"].values, dtype=np.float64)
-    col = np.interp(det["velocity_mps"].values, vel, np.arange(vel.size))
-    row = np.interp(det["range_m"].values, rng, np.arange(rng.size))
-    return np.stack([col + 0.5, (rng.size - 1 - row) + 0.5], axis=-1).astype(np.float32)
+# ---------------------------------------------------------------- physical placement and axes
+
+
+def pixel_placement(x_centres: Any, y_centres: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(translation, scale), both (3,) float, of the :class:`rerun.Transform3D` that puts the
+    centre of image pixel (column j, row i) at ``(x_centres[j], y_centres[i])``: rerun draws
+    pixel (j, i) over [j, j + 1] x [i, i + 1], so scale = the bin spacing (first to last centre
+    over n - 1; 1 for a single bin) and translation = first centre - spacing / 2."""
+    out = []
+    for c in (x_centres, y_centres):
+        c = np.asarray(c, dtype=np.float64)
+        if c.ndim != 1 or c.size == 0 or not np.isfinite(c).all():
+            raise ValueError("pixel centres must be a non-empty 1-D array of finite numbers")
+        step = float((c[-1] - c[0]) / (c.size - 1)) if c.size > 1 else 1.0
+        if step == 0.0:
+            step = 1.0
+        out.append((float(c[0]) - step / 2.0, step))
+    (x0, dx), (y0, dy) = out
+    return np.array([x0, y0, 0.0]), np.array([dx, dy, 1.0])
+
+
+def _extent(centres: np.ndarray) -> tuple[float, float]:
+    c = np.asarray(centres, dtype=np.float64)
+    step = float((c[-1] - c[0]) / (c.size - 1)) if c.size > 1 else 1.0
+    lo, hi = float(c[0]) - step / 2.0, float(c[-1]) + step / 2.0
+    return (lo, hi) if lo <= hi else (hi, lo)
+
+
+def _ticks(lo: float, hi: float) -> np.ndarray:
+    from matplotlib.ticker import MaxNLocator
+
+    t = MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    return t[(t >= lo - 1e-9 * abs(hi - lo)) & (t <= hi + 1e-9 * abs(hi - lo))]
+
+
+def _log_axes(
+    log: _Logger,
+    entity: str,
+    x_lim: tuple[float, float],
+    y_lim: tuple[float, float],
+    x_title: str,
+    y_title: str,
+    *,
+    y_up: bool = False,
+) -> None:
+    """Static axes at ``entity``: a frame around ``x_lim`` x ``y_lim``, tick marks and tick
+    labels (the values in the entity's own coordinates) along the x axis at the bottom of the
+    screen and the y axis at the left, and the two axis titles. ``y_up``: the entity's y axis
+    is drawn upwards (a parent flips it), so the screen's bottom is ``y_lim[0]``."""
+    (x0, x1), (y0, y1) = x_lim, y_lim
+    span = max(x1 - x0, y1 - y0)
+    tick = 0.015 * span
+    bottom = y0 if y_up else y1
+    out = -1.0 if y_up else 1.0  # the direction away from the frame below the x axis
+    strips = [np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])]
+    pts, labels = [], []
+    for x in _ticks(x0, x1):
+        strips.append(np.array([[x, bottom], [x, bottom + out * tick]]))
+        pts.append([x, bottom + out * 2.5 * tick])
+        labels.append(f"{x:g}")
+    for y in _ticks(y0, y1):
+        strips.append(np.array([[x0, y], [x0 - tick, y]]))
+        pts.append([x0 - 4.0 * tick, y])
+        labels.append(f"{y:g}")
+    pts.append([(x0 + x1) / 2.0, bottom + out * 6.0 * tick])
+    labels.append(x_title)
+    pts.append([x0 - 12.0 * tick, (y0 + y1) / 2.0])
+    labels.append(y_title)
+    log.log(
+        f"{entity}/axes",
+        rr.LineStrips2D(
+            [s.astype(np.float32) for s in strips],
+            radii=rr.components.Radius.ui_points(1.0),
+            colors=[[200, 200, 200]],
+        ),
+        rr.Points2D(
+            np.asarray(pts, dtype=np.float32),
+            radii=rr.components.Radius.ui_points(0.5),
+            colors=[[200, 200, 200]],
+            labels=labels,
+            show_labels=True,
+        ),
+        static=True,
+    )
+
+
+def colour_classes(limits: tuple[float, float], cmap: str, unit: str) -> rr.AnnotationContext:
+    """The annotation context of a colour-index image (:func:`radarlab.viz.maps.colour_index`):
+    class i has colour i of ``cmap``'s table and, as label, the value interval it stands for
+    (``unit`` appended, e.g. "dB re 1 ADC unit^2"); the first and last classes hold everything
+    clipped below / above ``limits``."""
+    lut = colour_table(cmap)
+    n = lut.shape[0]
+    unit = unit.split(" (")[0]  # the short form: "dB re 1 ADC unit^2"
+    lo, hi = float(limits[0]), float(limits[1])
+    w = (hi - lo) / n
+    classes = []
+    for i in range(n):
+        a, b = lo + i * w, lo + (i + 1) * w
+        if i == 0:
+            text = f"<= {b:.4g} {unit}"
+        elif i == n - 1:
+            text = f">= {a:.4g} {unit}"
+        else:
+            text = f"{a:.4g} … {b:.4g} {unit}"
+        classes.append(rr.AnnotationInfo(id=i, label=text, color=tuple(int(c) for c in lut[i])))
+    return rr.AnnotationContext(classes)
+
+
+def _log_placed_image(
+    log: _Logger,
+    entity: str,
+    values: np.ndarray,
+    x_centres: np.ndarray,
+    y_centres: np.ndarray,
+    limits: tuple[float, float],
+    cmap: str,
+    unit: str,
+    *,
+    static: bool,
+    placement: bool,
+) -> None:
+    """``values`` (rows along y, columns along x) at ``entity/image`` as a colour-index
+    :class:`rerun.SegmentationImage` (one byte a pixel; the colours, and the value interval of
+    each as its label, in the static annotation context at ``entity``), placed by a static
+    transform so that pixel (j, i) sits at (x_centres[j], y_centres[i]). With ``placement``
+    the transform and the context are logged (static): ``limits`` must then stay fixed until
+    the next placement."""
+    lut_n = colour_table(cmap).shape[0]
+    if placement:
+        translation, scale = pixel_placement(x_centres, y_centres)
+        log.log(f"{entity}/image", rr.Transform3D(translation=translation, scale=scale), static=True)
+        log.log(entity, colour_classes(limits, cmap, unit), static=True)
+    log.log(
+        f"{entity}/image",
+        rr.SegmentationImage(colour_index(values, limits, lut_n), opacity=1.0),
+        static=static,
+    )
+
+
+#: the 2-D coordinates of each map: (x name, x unit, x factor from the coord, coord), (y ...)
+_MAP_AXES = {
+    "time_chirp": (("fast time", "µs", 1e6, "fast_time_s"), ("chirp time", "ms", 1e3, "chirp_time_s")),
+    "range_chirp": (("range", "m", 1.0, "range_m"), ("chirp time", "ms", 1e3, "chirp_time_s")),
+    "range_doppler": (("range", "m", 1.0, "range_m"), ("velocity, + receding", "m/s", 1.0, "velocity_mps")),
+}
+
+
+def map_axes(stage: str, map2d: xr.DataArray) -> tuple[np.ndarray, np.ndarray, str, str]:
+    """The x and y pixel centres (physical units) and axis titles of a map of ``stage`` as
+    the viewer places it: x = fast time (µs) or range (m) along the image's columns, y = chirp
+    time (ms) or velocity (m/s) along its rows (the map's own (slow, fast) array, untransposed)."""
+    (xn, xu, xf, xc), (yn, yu, yf, yc) = _MAP_AXES[stage]
+    x = np.asarray(map2d[xc].values, dtype=np.float64) * xf
+    y = np.asarray(map2d[yc].values, dtype=np.float64) * yf
+    return x, y, f"{xn} ({xu})", f"{yn} ({yu})"
+
+
+def _det_arrays(det: Any) -> dict[str, np.ndarray]:
+    return {
+        k: np.asarray(det[k], dtype=np.float64).reshape(-1) for k in ("range_m", "velocity_mps", "snr_db")
+    }
+
+
+def log_range_doppler(
+    rec: rr.RecordingStream,
+    entity: str,
+    power_db: Any,
+    range_m: Any,
+    velocity_mps: Any,
+    *,
+    limits_db: tuple[float, float],
+    reference: str = DB_REFERENCES["range_doppler"],
+    detections: Any = None,
+    cmap: str = "turbo",
+    static: bool = False,
+    placement: bool = True,
+    strict: bool | None = None,
+) -> None:
+    """Log a range–Doppler map in physical coordinates at ``entity`` (make it a
+    :class:`rerun.blueprint.Spatial2DView` origin, e.g. with :func:`range_doppler_view`).
+
+    ``power_db`` (n_doppler, n_range) dB (``reference`` says re what), ``range_m`` (n_range,)
+    and ``velocity_mps`` (n_doppler,) the bin centres, uniformly spaced. Logs
+    ``entity/image`` (RGB through ``cmap``, clipped to ``limits_db``) with a static
+    :class:`rerun.Transform3D` putting pixel (j, i) at (range_m[j], velocity_mps[i]): x =
+    range (m, right), y = velocity (m/s, down the screen; + receding); with ``placement``
+    also that transform and the static ``entity/axes`` (pass False after the first frame:
+    they do not change). ``detections`` (mapping or Dataset with ``range_m``,
+    ``velocity_mps``, ``snr_db``) go to ``entity/detections`` at their (range, velocity)."""
+    log = _Logger(rec, strict)
+    rd = np.asarray(power_db, dtype=np.float32)
+    r = np.asarray(range_m, dtype=np.float64)
+    v = np.asarray(velocity_mps, dtype=np.float64)
+    if rd.shape != (v.size, r.size):
+        raise ValueError(f"power_db has shape {rd.shape}, expected (velocity, range) = ({v.size}, {r.size})")
+    _log_placed_image(log, entity, rd, r, v, limits_db, cmap, reference, static=static, placement=placement)
+    if placement:
+        _log_axes(log, entity, _extent(r), _extent(v), "range (m)", "velocity (m/s, + receding)")
+        log.log(f"{entity}/reference", rr.TextDocument(f"power: {reference}"), static=True)
+    if detections is not None:
+        _log_detections(log, f"{entity}/detections", _det_arrays(detections), static=static)
+
+
+def _log_detections(log: _Logger, path: str, det: dict[str, np.ndarray], *, static: bool) -> None:
+    if det["range_m"].size:
+        log.log(
+            path,
+            rr.Points2D(
+                np.stack([det["range_m"], det["velocity_mps"]], axis=-1).astype(np.float32),
+                radii=rr.components.Radius.ui_points(3.0),
+                colors=[_DETECTION_RGB],
+                labels=[
+                    f"{r:.1f} m, {v:+.2f} m/s, SNR {s:.1f} dB re floor"
+                    for r, v, s in zip(det["range_m"], det["velocity_mps"], det["snr_db"])
+                ],
+            ),
+            static=static,
+        )
+    elif not static:
+        log.log(path, rr.Points2D(np.zeros((0, 2), np.float32)))
+
+
+def range_profiles(power_db: Any, velocity_mps: Any) -> dict[str, np.ndarray]:
+    """Two 1-D range profiles of a (doppler, range) dB map, in the map's dB: ``zero_doppler``,
+    the row of the Doppler bin nearest 0 m/s (static targets at full height), and
+    ``doppler_mean``, the power mean over all Doppler bins (:func:`radarlab.physics.power_mean_db`;
+    what interference raises everywhere)."""
+    rd = np.asarray(power_db, dtype=np.float64)
+    v = np.asarray(velocity_mps, dtype=np.float64)
+    return {
+        "zero_doppler": rd[int(np.argmin(np.abs(v)))].copy(),
+        "doppler_mean": np.asarray(power_mean_db(rd, axis=0), dtype=np.float64),
+    }
+
+
+_PROFILE_RGB = {"zero_doppler": (255, 255, 255), "doppler_mean": (80, 200, 255), "noise_floor": (255, 120, 0)}
+_PROFILE_TEXT = {"zero_doppler": "zero-Doppler cut", "doppler_mean": "power mean over Doppler"}
+
+
+def log_range_profile(
+    rec: rr.RecordingStream,
+    entity: str,
+    power_db: Any,
+    range_m: Any,
+    *,
+    name: str = "zero_doppler",
+    reference: str = DB_REFERENCES["range_doppler"],
+    noise_floor_db: float | None = None,
+    limits_db: tuple[float, float] | None = None,
+    static: bool = False,
+    placement: bool = True,
+    strict: bool | None = None,
+) -> None:
+    """Log a 1-D range profile as a plot at ``entity`` (a Spatial2DView origin, e.g. with
+    :func:`range_profile_view`): ``entity/plot/<name>`` is a :class:`rerun.LineStrips2D`
+    through the points (range_m[k], power_db[k]) (m, dB ``reference`` says re what);
+    ``noise_floor_db`` adds ``entity/plot/noise_floor``, a horizontal line at that level over
+    the profile's ranges. ``entity/plot`` carries a static transform flipping y (rerun's 2-D y
+    points down), so higher power is drawn higher; with ``placement`` that transform and the
+    axes (``limits_db`` the y extent, default the profile's span) are logged too (static)."""
+    log = _Logger(rec, strict)
+    r = np.asarray(range_m, dtype=np.float64).reshape(-1)
+    p = np.asarray(power_db, dtype=np.float64).reshape(-1)
+    if p.shape != r.shape:
+        raise ValueError(f"power_db has {p.size} values, range_m {r.size}")
+    plot = f"{entity}/plot"
+    if placement:
+        log.log(plot, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+        finite = p[np.isfinite(p)]
+        lim = limits_db or ((float(finite.min()), float(finite.max()) + 1.0) if finite.size else (0.0, 1.0))
+        _log_axes(
+            log,
+            plot,
+            _extent(r),
+            (float(lim[0]), float(lim[1])),
+            "range (m)",
+            f"power ({reference})",
+            y_up=True,
+        )
+    text = _PROFILE_TEXT.get(name, name)
+    log.log(
+        f"{plot}/{_entity_name(name)}",
+        rr.LineStrips2D(
+            [np.stack([r, p], axis=-1).astype(np.float32)],
+            radii=rr.components.Radius.ui_points(1.0),
+            colors=[_PROFILE_RGB.get(name, (255, 255, 255))],
+            labels=[f"{text} ({reference})"],
+        ),
+        static=static,
+    )
+    if noise_floor_db is not None and not np.isfinite(noise_floor_db):
+        if not static:  # no floor for this frame (withheld): clear the previous frame's line
+            log.log(f"{plot}/noise_floor", rr.LineStrips2D(np.zeros((0, 2, 2), np.float32)))
+    elif noise_floor_db is not None:
+        x0, x1 = float(r.min()), float(r.max())
+        log.log(
+            f"{plot}/noise_floor",
+            rr.LineStrips2D(
+                [np.array([[x0, noise_floor_db], [x1, noise_floor_db]], dtype=np.float32)],
+                radii=rr.components.Radius.ui_points(1.0),
+                colors=[_PROFILE_RGB["noise_floor"]],
+                labels=[f"noise floor {noise_floor_db:.1f} ({reference})"],
+            ),
+            static=static,
+        )
 
 
 def _log_maps(
@@ -318,11 +633,58 @@ def _log_maps(
     scales: MapScales,
     options: ViewOptions,
     static: bool,
+    placement: bool,
+    extents: dict[str, Any] | None = None,
 ) -> None:
-    for stage in STAGES:
-        img = colorize(display_array(maps.stage(stage)), scales.of(stage), options.cmap)
-        log.log(f"{prefix}/{stage}", rr.Image(img), static=static)
+    """The maps of one frame at ``prefix/<stage>`` (placed in physical coordinates), its
+    range–Doppler values at ``data_path`` and its range profiles at ``prefix/range_profile``;
+    with ``placement`` the static transforms and axes too (their extents go into ``extents``)."""
+    extents = {} if extents is None else extents
+    for stage in ("time_chirp", "range_chirp"):
+        m = maps.stage(stage)
+        x, y, xt, yt = map_axes(stage, m)
+        _log_placed_image(
+            log,
+            f"{prefix}/{stage}",
+            np.asarray(m.values),
+            x,
+            y,
+            scales.of(stage),
+            options.cmap,
+            "ADC units" if stage == "time_chirp" else RANGE_CHIRP_REFERENCE,
+            static=static,
+            placement=placement,
+        )
+        if placement:
+            _log_axes(log, f"{prefix}/{stage}", _extent(x), _extent(y), xt, yt)
+            extents[stage] = (_extent(x), _extent(y), xt, yt)
     rd = maps.range_doppler_db
+    reference = str(rd.attrs.get("reference", DB_REFERENCES["range_doppler"]))
+    r = np.asarray(rd["range_m"].values, dtype=np.float64)
+    v = np.asarray(rd["velocity_mps"].values, dtype=np.float64)
+    det = maps.detections
+    log_range_doppler(
+        log.rec,
+        f"{prefix}/range_doppler",
+        rd.values,
+        r,
+        v,
+        limits_db=scales.range_doppler_db,
+        reference=reference,
+        detections=det if det is not None else _concat_detections([]),
+        cmap=options.cmap,
+        static=static,
+        placement=placement,
+        strict=log.strict,
+    )
+    if placement:
+        extents["range_doppler"] = (_extent(r), _extent(v), "range (m)", "velocity (m/s, + receding)")
+        extents["range_profile"] = (
+            _extent(r),
+            tuple(scales.range_doppler_db),
+            "range (m)",
+            f"power ({reference})",
+        )
     log.log(
         data_path,
         rr.Tensor(
@@ -332,24 +694,20 @@ def _log_maps(
         ),
         static=static,
     )
-    det = maps.detections
-    if det is not None and det.sizes.get("detection", 0):
-        snr = det["snr_db"].values
-        log.log(
-            f"{prefix}/range_doppler/detections",
-            rr.Points2D(
-                _rd_pixels(det, rd),
-                radii=1.5,
-                colors=[_DETECTION_RGB],
-                labels=[
-                    f"{r:.1f} m, {v:+.2f} m/s, {s:.1f} dB"
-                    for r, v, s in zip(det["range_m"].values, det["velocity_mps"].values, snr)
-                ],
-            ),
+    for k, (name, prof) in enumerate(range_profiles(rd.values, v).items()):
+        log_range_profile(
+            log.rec,
+            f"{prefix}/range_profile",
+            prof,
+            r,
+            name=name,
+            reference=reference,
+            noise_floor_db=maps.noise_floor_db if k == 0 else None,
+            limits_db=scales.range_doppler_db,
             static=static,
+            placement=placement and k == 0,
+            strict=log.strict,
         )
-    elif not static:
-        log.log(f"{prefix}/range_doppler/detections", rr.Points2D(np.zeros((0, 2), np.float32)))
 
 
 def _entity_name(name: str) -> str:
@@ -396,6 +754,56 @@ def _det_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
     return out
 
 
+class _CompareCandidates:
+    """Which frame :func:`pick_compare_frames` will pin, followed block by block as the
+    floors go by, so that the pinned frames' maps are made in the same pass (at most one or
+    two frames of a block get maps for it). With a known activation the clean frame is known
+    up front (the reference) and the interfered one is the highest floor among the frames with
+    the most interferers on; without, the lowest and the highest floor among the preferred
+    (complete) frames. Ties go to the first frame, as nanargmax / nanargmin."""
+
+    def __init__(self, act: np.ndarray, complete: np.ndarray):
+        ok = np.asarray(complete, dtype=bool)
+
+        def prefer(c: np.ndarray) -> np.ndarray:
+            full = c[ok[c]]
+            return full if full.size else c
+
+        self.sets: dict[str, np.ndarray] = {}
+        if (act >= 0).any():
+            top = int(act[act >= 0].max())
+            if top > 0:
+                self.sets["hit"] = prefer(np.flatnonzero(act == top))
+        else:
+            pool = prefer(np.arange(act.size))
+            self.sets = {"hit": pool, "clean": pool}
+        self.held: dict[str, tuple[float, int]] = {}
+        self.maps: dict[int, FrameMaps] = {}
+
+    def improve(self, block: slice, nf: np.ndarray) -> set[int]:
+        """Take the floors ``nf`` of the selected positions ``block``; the positions that now
+        lead (and need maps)."""
+        new = set()
+        for key, members in self.sets.items():
+            inside = members[(members >= block.start) & (members < block.stop)]
+            if inside.size == 0:
+                continue
+            f = nf[inside - block.start]
+            score = np.where(np.isfinite(f), f if key == "hit" else -f, -np.inf)
+            j = int(np.argmax(score))  # first of the block's best
+            cand = (float(score[j]), int(inside[j]))
+            held = self.held.get(key)
+            if held is None or cand[0] > held[0] or (cand[0] == held[0] and cand[1] < held[1]):
+                self.held[key] = cand
+                new.add(cand[1])
+        return new
+
+    def keep(self, i: int, maps: FrameMaps) -> None:
+        self.maps[i] = maps
+        leading = {i for _, i in self.held.values()}
+        self.maps = {j: m for j, m in self.maps.items() if j in leading}
+
+
 def _scan_adc(
     log: _Logger,
     ds: xr.Dataset,
@@ -410,62 +818,109 @@ def _scan_adc(
 ) -> _PerFrame:
     """One pass of the chain over every selected frame, block by block: keep the per-frame
     numbers and log the maps of the map frames as their block goes by; then pin the compare
-    frames. Every frame is read once (plus the reference and the interfered frame)."""
+    frames. Every frame is read once: the block holding the reference frame (which sets the
+    colour limits) goes first, and the maps of the frames that could be pinned are kept as
+    they go by (a frame is read again only where that bookkeeping and
+    :func:`pick_compare_frames` disagree)."""
     act = np.asarray(ds["active_interferers"].values[sel])
     complete = complete_frames(ds)[sel]
     i_ref, _ = pick_compare_frames(act, None, complete)  # the clean frame, if the plan says which
     if i_ref is None:
         i_ref = int(np.flatnonzero(complete)[0]) if complete.any() else 0
+    # a mitigated range profile needs every channel; otherwise one channel is transformed
+    full_profile = bool(config.mitigation)
 
     def maps_at(position: int) -> FrameMaps:
         return frame_maps(
             load_frames(ds, [position]), config, channel=options.channel, target_ranges_m=target_ranges_m
         )[0]
 
-    # the colour limits come first: from the interference-free frame (else the first frame)
-    reference = maps_at(int(sel[i_ref]))
-    scales = map_scales(reference, dynamic_range_db=options.dynamic_range_db)
-    summary.scales = scales
     is_map = np.isin(sel, map_pos)
+    candidates = _CompareCandidates(act, complete)
     known = bool((act >= 0).all())
-    nf, snr, dets = [], [], []
-    target_coord = None
     blocks = list(frame_blocks(sel.size, options.block_frames))
-    it: Iterable[slice] = progress(blocks, "processing frames", len(blocks)) if progress else blocks
-    for block in it:
+    first = next(k for k, b in enumerate(blocks) if b.start <= i_ref < b.stop)
+    order = [first] + [k for k in range(len(blocks)) if k != first]
+    parts: dict[int, tuple[np.ndarray, np.ndarray | None, dict[str, np.ndarray]]] = {}
+    target_coord = None
+    reference: FrameMaps | None = None
+    scales: MapScales | None = None
+    placed = False
+    it: Iterable[int] = progress(order, "processing frames", len(order)) if progress else order
+    for k in it:
+        block = blocks[k]
         sub = load_frames(ds, sel[block])
-        want = np.flatnonzero(is_map[block])
-        proc = process(sub, config, target_ranges_m=target_ranges_m, keep_range_profile=want.size > 0)
+        proc = process(
+            sub,
+            config,
+            target_ranges_m=target_ranges_m,
+            keep_range_profile=full_profile and bool(is_map[block].any()),
+        )
         proc_maps = proc["maps"]
-        nf.append(np.asarray(proc_maps["noise_floor_db"].values, dtype=np.float64))
+        nf = np.asarray(proc_maps["noise_floor_db"].values, dtype=np.float64)
+        snr = None
         if "reference_snr_db" in proc_maps.data_vars and target_ranges_m:
             r = proc_maps["reference_snr_db"].transpose("frame", ...)
-            snr.append(np.asarray(r.values, dtype=np.float64).reshape(r.sizes["frame"], -1))
+            snr = np.asarray(r.values, dtype=np.float64).reshape(r.sizes["frame"], -1)
             if target_coord is None and len(r.dims) > 1:
                 other = r.dims[1]
                 target_coord = r[other].values if other in r.coords else None
-        dets.append(_det_columns(proc["detections"].to_dataset()))
-        if want.size:
-            for maps in maps_of_result(sub, proc, channel=options.channel, positions=want):
+        parts[k] = (nf, snr, _det_columns(proc["detections"].to_dataset()))
+        pinned = candidates.improve(block, nf) | ({i_ref} if k == first else set())
+        want_map = is_map[block]
+        want = want_map | np.isin(np.arange(block.start, block.stop), sorted(pinned))
+        keep = np.flatnonzero(want)
+        if keep.size:
+            if full_profile and not want_map.any():
+                proc = process(sub, config, target_ranges_m=target_ranges_m, keep_range_profile=True)
+            block_maps = maps_of_result(sub, proc, channel=options.channel, positions=keep, config=config)
+            for j, maps in zip(keep, block_maps):
+                i = int(block.start + j)
+                if i == i_ref:
+                    reference = maps
+                    scales = map_scales(reference, dynamic_range_db=options.dynamic_range_db)
+                    summary.scales = scales
+                if i in pinned:
+                    candidates.keep(i, maps)
+            for j, maps in zip(keep, block_maps):
+                if not want_map[j]:
+                    continue
+                assert scales is not None  # the reference block went first
                 log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
-                _log_maps(log, "frame", "data/range_doppler_db", maps, scales, options, static=False)
+                _log_maps(
+                    log,
+                    "frame",
+                    "data/range_doppler_db",
+                    maps,
+                    scales,
+                    options,
+                    False,
+                    not placed,
+                    summary.extents,
+                )
+                summary.db_reference = str(maps.range_doppler_db.attrs.get("reference", ""))
+                placed = True
                 summary.map_frames.append(maps.frame)
         del sub, proc
-    snr_arr = np.concatenate(snr) if snr else None
+    summary.map_frames.sort()
+    assert reference is not None and scales is not None
+    nf_all = np.concatenate([parts[k][0] for k in range(len(blocks))])
+    snr_parts = [parts[k][1] for k in range(len(blocks)) if parts[k][1] is not None]
+    snr_arr = np.concatenate(snr_parts) if snr_parts else None
     per = _PerFrame(
         frames=np.asarray(ds["frame"].values[sel]),
         times=_filled_times(ds["frame_time_s"].values[sel]),
         active=act if known else None,
-        noise_floor_db=np.concatenate(nf),
+        noise_floor_db=nf_all,
         snr_db=snr_arr,
         targets=_target_names(session, 0 if snr_arr is None else snr_arr.shape[1], target_coord),
-        detections=_concat_detections(dets),
+        detections=_concat_detections([parts[k][2] for k in range(len(blocks))]),
     )
     i_clean, i_hit = pick_compare_frames(act, per.noise_floor_db, complete)
     for kind, i in (("clean", i_clean), ("interfered", i_hit)):
         if i is None:
             continue
-        maps = reference if i == i_ref else maps_at(int(sel[i]))
+        maps = reference if i == i_ref else (candidates.maps.get(i) or maps_at(int(sel[i])))
         _log_maps(
             log,
             f"compare/{kind}",
@@ -473,8 +928,11 @@ def _scan_adc(
             maps,
             scales,
             options,
-            static=True,
+            True,
+            True,
+            summary.extents,
         )
+        summary.db_reference = str(maps.range_doppler_db.attrs.get("reference", ""))
         setattr(summary, f"{kind}_frame", maps.frame)
     return per
 
@@ -509,19 +967,74 @@ def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Session | None) -
     )
 
 
-def _log_series(log: _Logger, per: _PerFrame) -> None:
+def step_runs(labels: Iterable[Any]) -> np.ndarray:
+    """The step index of each frame (int, 0, 1, ...): consecutive frames with equal
+    ``labels`` (their active-interferer set or count) form one activation step."""
+    lab = list(labels)
+    out = np.zeros(len(lab), dtype=np.int64)
+    for k in range(1, len(lab)):
+        out[k] = out[k - 1] + (lab[k] != lab[k - 1])
+    return out
+
+
+def step_floor_db(noise_floor_db: Any, steps: Any) -> np.ndarray:
+    """Per frame, the power mean (:func:`radarlab.physics.power_mean_db`, NaN frames left
+    out) of ``noise_floor_db`` over the frames of its step (``steps``: a step index per
+    frame, e.g. :func:`step_runs`): constant over each step's frames, in the input's dB."""
+    nf = np.asarray(noise_floor_db, dtype=np.float64)
+    st = np.asarray(steps)
+    if st.shape != nf.shape:
+        raise ValueError(f"steps has shape {st.shape}, noise_floor_db {nf.shape}")
+    out = np.full(nf.shape, np.nan)
+    for step in np.unique(st):
+        idx = st == step
+        if np.isfinite(nf[idx]).any():
+            out[idx] = power_mean_db(nf[idx], skipna=True)
+    return out
+
+
+def _frame_steps(per: _PerFrame, session: Session | None) -> np.ndarray | None:
+    """The activation step of every selected frame: runs of the session plan's active sets,
+    else of the known ``active_interferers`` counts; None where neither is known."""
+    if session is not None and session.activation:
+        return step_runs(frozenset(a) for a in session.active_sets(per.frames, per.times))
+    if per.active is not None:
+        return step_runs(per.active.tolist())
+    return None
+
+
+def _log_series(log: _Logger, per: _PerFrame, session: Session | None = None, reference: str = "") -> None:
     idx = _indexes(per.frames, per.times, per.active)
+    ref = reference or DB_REFERENCES["noise_floor_db"]
     if per.noise_floor_db is not None:
         log.log(
             "series/db/noise_floor",
-            rr.SeriesLines(colors=[[255, 120, 0]], names="noise floor (dB)", widths=2),
+            rr.SeriesLines(colors=[[255, 120, 0]], names=f"noise floor per frame ({ref})", widths=2),
             static=True,
         )
         log.columns("series/db/noise_floor", idx, rr.Scalars.columns(scalars=per.noise_floor_db))
+        steps = _frame_steps(per, session)
+        if steps is not None:
+            log.log(
+                "series/db/noise_floor_step",
+                rr.SeriesLines(
+                    colors=[[255, 200, 0]], names=f"noise floor, power mean over the step ({ref})", widths=3
+                ),
+                static=True,
+            )
+            log.columns(
+                "series/db/noise_floor_step",
+                idx,
+                rr.Scalars.columns(scalars=step_floor_db(per.noise_floor_db, steps)),
+            )
     if per.snr_db is not None:
         for j, name in enumerate(per.targets):
             path = f"series/db/snr/{name}"
-            log.log(path, rr.SeriesLines(names=f"SNR {name} (dB)", widths=1.5), static=True)
+            log.log(
+                path,
+                rr.SeriesLines(names=f"SNR {name} ({DB_REFERENCES['reference_snr_db']})", widths=1.5),
+                static=True,
+            )
             log.columns(path, idx, rr.Scalars.columns(scalars=per.snr_db[:, j]))
     counts = np.zeros(per.frames.size)
     if per.detections["detection_frame"].size:
@@ -562,6 +1075,7 @@ def _snr_limits(snr_db: np.ndarray) -> tuple[float, float]:
 
 def _info_text(ds: xr.Dataset, summary: ViewSummary) -> str:
     a = ds.attrs
+    ref = summary.db_reference or DB_REFERENCES["range_doppler"]
     lines = [
         f"# radar {a.get('radar', '?')} — {a.get('source', '?')} ({a.get('format', '?')})",
         "",
@@ -571,6 +1085,14 @@ def _info_text(ds: xr.Dataset, summary: ViewSummary) -> str:
     if summary.scales is not None:
         s = summary.scales
         lines += [
+            "Maps in physical coordinates (each view's axes are drawn in it):",
+            "- time–chirp |ADC| (ADC units, linear): x fast time (µs), y chirp time (ms);",
+            f"- range–chirp ({RANGE_CHIRP_REFERENCE}): x range (m), y chirp time (ms);",
+            f"- range–Doppler ({ref}): x range (m), y radial velocity (m/s, + receding, "
+            "drawn downwards); CFAR detections at their (range, velocity);",
+            "- range profile: the zero-Doppler cut and the power mean over Doppler of the "
+            f"range–Doppler map, with the frame's noise floor ({ref}).",
+            "",
             f"Colour limits, fixed for the whole recording (from frame {s.reference_frame}):",
             f"- time–chirp |ADC|: {s.time_chirp[0]:.3g} … {s.time_chirp[1]:.3g}",
             f"- range–chirp: {s.range_chirp_db[0]:.1f} … {s.range_chirp_db[1]:.1f} dB",
@@ -583,7 +1105,13 @@ def _info_text(ds: xr.Dataset, summary: ViewSummary) -> str:
                 + ", ".join(str(f) for f in summary.map_frames[:64])
                 + (" …" if len(summary.map_frames) > 64 else "")
             )
-    lines += ["", "Top view: x along the boresight (up), y to the left (left), m."]
+    lines += [
+        "",
+        f"Series: noise floor per frame and its power mean over each activation step "
+        f"({DB_REFERENCES['noise_floor_db']}); reference SNR ({DB_REFERENCES['reference_snr_db']}).",
+        "",
+        "Top view: x along the boresight (up), y to the left (left), m.",
+    ]
     return "\n".join(lines)
 
 
@@ -635,24 +1163,55 @@ def log_dataset(
         + (["active_interferers"] if per.active is not None else [])
     )
     snr_limits = _snr_limits(per.detections["snr_db"])
-    _log_series(log, per)
+    _log_series(log, per, session)
     _log_top_detections(log, per, snr_limits, options.snr_cmap)
     _log_interferers(log, session, per.frames, per.times, per.active)
     log.log("info", rr.TextDocument(_info_text(ds, summary), media_type=rr.MediaType.MARKDOWN), static=True)
     return summary
 
 
-def _stage_view(origin: str, title: str) -> rrb.Spatial2DView:
-    return rrb.Spatial2DView(name=title, origin=origin)
+def _bounds(
+    extent: tuple[tuple[float, float], tuple[float, float], str, str] | None, *, y_up: bool = False
+) -> rrb.VisualBounds2D | None:
+    """The view bounds around a placed map or plot, with room for its axis labels."""
+    if extent is None:
+        return None
+    (x0, x1), (y0, y1) = extent[0], extent[1]
+    if y_up:
+        y0, y1 = -y1, -y0
+    span = max(x1 - x0, y1 - y0)
+    return rrb.VisualBounds2D(
+        x_range=[x0 - 0.2 * span, x1 + 0.03 * span], y_range=[y0 - 0.03 * span, y1 + 0.1 * span]
+    )
+
+
+def _stage_view(origin: str, title: str, summary: ViewSummary, stage: str) -> rrb.Spatial2DView:
+    ext = summary.extents.get(stage)
+    if ext is not None:
+        title = f"{title}: x {ext[2]}, y {ext[3]}"
+    return rrb.Spatial2DView(name=title, origin=origin, visual_bounds=_bounds(ext))
+
+
+def _profile_view(origin: str, title: str, summary: ViewSummary) -> rrb.Spatial2DView:
+    ext = summary.extents.get("range_profile")
+    return rrb.Spatial2DView(
+        name=f"{title}: x range (m), y power ({summary.db_reference or DB_REFERENCES['range_doppler']})",
+        origin=origin,
+        visual_bounds=_bounds(ext, y_up=True),
+    )
 
 
 def default_blueprint(summary: ViewSummary) -> rrb.Blueprint:
-    """The paper's comparison: the three stages side by side for an interference-free and an
-    interfered frame (tab "clean vs interfered"; tab "scrub frames" follows the time cursor),
-    the per-frame series below, the top view beside. Detection logs get the series and the
-    top view only."""
+    """The paper's comparison: the three stages and the range profile side by side for an
+    interference-free and an interfered frame (tab "clean vs interfered"; tab "scrub frames"
+    follows the time cursor), the per-frame series below, the top view beside. The 2-D views
+    are framed on the maps' physical extents. Detection logs get the series and the top view
+    only."""
     series = rrb.Horizontal(
-        rrb.TimeSeriesView(name="noise floor and reference SNR (dB)", origin="/series/db"),
+        rrb.TimeSeriesView(
+            name=f"noise floor ({DB_REFERENCES['noise_floor_db']}) and reference SNR (dB re the floor)",
+            origin="/series/db",
+        ),
         rrb.TimeSeriesView(name="detections per frame", origin="/series/count"),
         column_shares=[2, 1],
     )
@@ -670,15 +1229,23 @@ def default_blueprint(summary: ViewSummary) -> rrb.Blueprint:
         rows.append(
             rrb.Horizontal(
                 *[
-                    _stage_view(f"/compare/{kind}/{s}", f"{STAGE_TITLES[s]}, {kind} (frame {frame})")
+                    _stage_view(
+                        f"/compare/{kind}/{s}", f"{STAGE_TITLES[s]}, {kind} (frame {frame})", summary, s
+                    )
                     for s in STAGES
-                ]
+                ],
+                _profile_view(
+                    f"/compare/{kind}/range_profile", f"range profile, {kind} (frame {frame})", summary
+                ),
             )
         )
     scrub = rrb.Vertical(
-        rrb.Horizontal(*[_stage_view(f"/frame/{s}", f"{STAGE_TITLES[s]}, current frame") for s in STAGES]),
+        rrb.Horizontal(
+            *[_stage_view(f"/frame/{s}", f"{STAGE_TITLES[s]}, current frame", summary, s) for s in STAGES],
+            _profile_view("/frame/range_profile", "range profile, current frame", summary),
+        ),
         rrb.TensorView(
-            name="range–Doppler values (dB)",
+            name=f"range–Doppler values ({summary.db_reference or DB_REFERENCES['range_doppler']})",
             origin="/data/range_doppler_db",
             scalar_mapping=rrb.TensorScalarMapping(colormap="Turbo"),
         ),

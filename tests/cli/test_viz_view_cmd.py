@@ -213,7 +213,7 @@ def test_view_bundled_sessions(name, tmp_path):
         # the pinned frames have every chirp (frames with lost packets would show zero-filled stripes)
         assert complete[info["clean_frame"]] and complete[info["interfered_frame"]]
         assert ds["active_interferers"].values[info["clean_frame"]] == 0
-        assert "/compare/interfered/range_doppler" in paths
+        assert "/compare/interfered/range_doppler/image" in paths
     else:
         assert not any(p.startswith(("/frame", "/compare")) for p in paths)
         assert info["n_detections"] == ds.sizes["detection"]

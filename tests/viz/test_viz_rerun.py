@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rerun as rr
-from _viz_rrd import blueprint_views, images, open_store, points, scalars, table, tensors
+from _viz_rrd import blueprint_views, open_store, points, scalars, table, tensors
+from _viz_seg import seg_images
 from _viz_synth import synth_adc
 
 from ingest.manifest import parse_session
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.datasets import detection_dataset
-from radarlab.viz.maps import colorize, display_array, frame_maps
+from radarlab.viz.maps import colour_index, frame_maps
 from radarlab.viz.rerun import ViewOptions, default_blueprint, log_dataset, select_frames, write_rrd
 
 SESSION = {
@@ -51,11 +52,18 @@ def test_entity_paths_and_timelines(written):
     _, _, summary, reader, store = written
     paths = set(store.schema().entity_paths())
     expected = {
-        f"/{p}/{s}"
+        f"/{p}/{s}/{part}"
         for p in ("frame", "compare/clean", "compare/interfered")
         for s in ("time_chirp", "range_chirp", "range_doppler")
+        for part in ("image", "axes")
     }
     expected |= {
+        f"/{p}/range_profile/plot/{part}"
+        for p in ("frame", "compare/clean", "compare/interfered")
+        for part in ("zero_doppler", "doppler_mean", "noise_floor", "axes")
+    }
+    expected |= {
+        "/series/db/noise_floor_step",
         "/frame/range_doppler/detections",
         "/compare/clean/range_doppler/detections",
         "/data/range_doppler_db",
@@ -121,22 +129,25 @@ def test_logged_range_doppler_equals_chain(written):
     assert scalars(nf)[3:].min() > scalars(nf)[:3].max() + 6.0
 
 
-def test_images_and_detection_pixels(written):
+def test_images_and_detection_positions(written):
     ds, _, summary, _, store = written
     maps = frame_maps(ds.isel(frame=[2]), ChainConfig(), target_ranges_m=[10.0, 25.0])[0]
-    img = images(table(store, "/frame/range_chirp"))[1]  # second map frame = frame 2
+    img = seg_images(table(store, "/frame/range_chirp/image"))[1]  # second map frame = frame 2
     np.testing.assert_array_equal(
-        img, colorize(display_array(maps.range_chirp_db), summary.scales.range_chirp_db)
+        img, colour_index(maps.range_chirp_db.values, summary.scales.range_chirp_db)
     )
-    assert img.shape == (64, 32, 3)  # range up the image, chirps across
-    # CFAR detections of frame 2, in range-Doppler pixel coordinates, land on the target rows
-    det_px = points(table(store, "/frame/range_doppler/detections"))[1]
-    rng = maps.range_doppler_db["range_m"].values
-    row = 64 - det_px[:, 1] - 0.5  # back from image row (near range at the bottom) to range bin
+    assert img.shape == (32, 64)  # chirps down the image, range across (placed by its transform)
+    rd_img = seg_images(table(store, "/frame/range_doppler/image"))[1]
+    np.testing.assert_array_equal(
+        rd_img, colour_index(maps.range_doppler_db.values, summary.scales.range_doppler_db)
+    )
+    # CFAR detections of frame 2 are drawn at their (range m, velocity m/s): the map's own coordinates
+    det_xy = points(table(store, "/frame/range_doppler/detections"))[1]
+    det = maps.detections
     np.testing.assert_allclose(
-        np.sort(np.interp(row, np.arange(64), rng)), np.sort(maps.detections["range_m"].values), atol=1e-3
+        det_xy, np.stack([det["range_m"].values, det["velocity_mps"].values], axis=-1), rtol=1e-6
     )
-    assert sorted(np.round(maps.detections["range_m"].values / 5) * 5) == [10.0, 25.0]
+    assert sorted(np.round(det["range_m"].values / 5) * 5) == [10.0, 25.0]
     # the top view puts each detection at its range from the host: |(-y, -x)| = range
     det = process(ds.isel(frame=[2]), ChainConfig())["detections"].to_dataset()
     top = points(table(store, "/top_view/detections"))[2]
@@ -280,8 +291,9 @@ def test_long_lazy_session_reads_bounded_blocks(tmp_path):
     assert summary.map_frames == [0, 8, 16, 24, 32] and summary.map_step == 8
     sizes = [b - a for a, b in reader.reads]
     assert max(sizes) <= 4  # never more than one block of frames in memory
-    # every frame once (series and maps in one pass), the reference and interfered frame once more
-    assert sum(sizes) == 40 + 2
+    # every frame exactly once: series, maps and the two pinned frames all come from one pass
+    assert sum(sizes) == 40
+    assert summary.clean_frame == 0 and summary.interfered_frame is not None
     _, store = open_store(tmp_path / "long.rrd")
     assert table(store, "/series/db/noise_floor").num_rows == 40
     assert table(store, "/data/range_doppler_db").num_rows == 5
