@@ -149,12 +149,6 @@ def load_frames(ds: xr.Dataset, positions: Sequence[int] | np.ndarray) -> xr.Dat
     )
 
 
-def _frame_detections(det: xr.Dataset, frame: int) -> xr.Dataset:
-    keep = np.flatnonzero(np.asarray(det["detection_frame"].values) == frame)
-    det_vars = [k for k, v in det.data_vars.items() if v.dims == ("detection",)]
-    return det[det_vars].isel(detection=keep)
-
-
 def frame_maps(
     ds: xr.Dataset,
     config: ChainConfig | None = None,
@@ -245,23 +239,43 @@ def maps_of_result(
     rc_db *= np.float32(10.0)
     rc_db = rc_db.astype(np.float32, copy=False)
     range_m = np.asarray(proc["range_m"].values)
-    mag = np.abs(ds["adc"].isel(channel=channel, frame=idx).values).astype(np.float32)
+    adc = ds["adc"].transpose("frame", "chirp", "channel", "sample").values
+    mag = np.abs(adc[idx, :, channel, :]).astype(np.float32, copy=False)
     valid = (
         np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)
         if "valid" in ds.variables
         else None
     )
+    # everything per frame is sliced from arrays taken once (xarray indexing per frame costs
+    # more than the maps themselves)
+    chirp, chirp_t = ds["chirp"].values, ds["chirp_time_s"].values
+    sample, fast_t = ds["sample"].values, ds["fast_time_s"].values
+    rd_var = proc["range_doppler"]
+    rd_all = np.asarray(rd_var.values, dtype=np.float32)
+    rd_coords = {
+        "doppler": proc["doppler"].values,
+        "velocity_mps": ("doppler", proc["velocity_mps"].values, proc["velocity_mps"].attrs),
+        "range": proc["range"].values,
+        "range_m": ("range", range_m, proc["range_m"].attrs),
+    }
+    frames = np.asarray(ds["frame"].values)
+    times = np.asarray(ds["frame_time_s"].values, dtype=np.float64)
+    active = np.asarray(ds["active_interferers"].values)
+    floors = np.asarray(proc["noise_floor_db"].values, dtype=np.float64)
+    channel_number = int(ds["channel"].values[channel])
+    det_vars = {k: np.asarray(v.values) for k, v in det.data_vars.items() if v.dims == ("detection",)}
+    det_frame = np.asarray(det["detection_frame"].values)
     out = []
     for k, i in enumerate(idx):
-        frame = int(ds["frame"].values[i])
+        frame = int(frames[i])
         tc = xr.DataArray(
             mag[k],
             dims=("chirp", "sample"),
             coords={
-                "chirp": ds["chirp"].values,
-                "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
-                "sample": ds["sample"].values,
-                "fast_time_s": ("sample", ds["fast_time_s"].values),
+                "chirp": chirp,
+                "chirp_time_s": ("chirp", chirp_t),
+                "sample": sample,
+                "fast_time_s": ("sample", fast_t),
             },
             name="time_chirp",
             attrs={"units": "1", "long_name": "|ADC|"},
@@ -269,29 +283,28 @@ def maps_of_result(
         rc = xr.DataArray(
             rc_db[k],
             dims=("chirp", "range"),
-            coords={
-                "chirp": ds["chirp"].values,
-                "chirp_time_s": ("chirp", ds["chirp_time_s"].values),
-                "range_m": ("range", range_m),
-            },
+            coords={"chirp": chirp, "chirp_time_s": ("chirp", chirp_t), "range_m": ("range", range_m)},
             name="range_chirp_db",
             attrs={"units": "dB", "reference": RANGE_CHIRP_REFERENCE, "long_name": "range profile power"},
         )
-        rd = proc["range_doppler"].isel(frame=i)
-        rd = rd.astype(np.float32).drop_vars(
-            [c for c in rd.coords if c not in ("doppler", "range", "velocity_mps", "range_m")]
+        rd = xr.DataArray(
+            rd_all[i], dims=("doppler", "range"), coords=rd_coords, name=rd_var.name, attrs=dict(rd_var.attrs)
+        )
+        rows = np.flatnonzero(det_frame == frame)
+        detections = xr.Dataset(
+            {key: ("detection", val[rows], det[key].attrs) for key, val in det_vars.items()}, attrs=det.attrs
         )
         out.append(
             FrameMaps(
                 frame=frame,
-                frame_time_s=float(ds["frame_time_s"].values[i]),
-                active_interferers=int(ds["active_interferers"].values[i]),
-                channel=int(ds["channel"].values[channel]),
+                frame_time_s=float(times[i]),
+                active_interferers=int(active[i]),
+                channel=channel_number,
                 time_chirp=tc,
                 range_chirp_db=rc,
                 range_doppler_db=rd,
-                noise_floor_db=float(proc["noise_floor_db"].values[i]),
-                detections=_frame_detections(det, frame),
+                noise_floor_db=float(floors[i]),
+                detections=detections,
                 valid_chirps=None if valid is None else valid[i],
             )
         )

@@ -43,6 +43,7 @@ frames.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -403,6 +404,7 @@ def _log_axes(
     )
 
 
+@functools.lru_cache(maxsize=16)
 def colour_classes(limits: tuple[float, float], cmap: str, unit: str) -> rr.AnnotationContext:
     """The annotation context of a colour-index image (:func:`radarlab.viz.maps.colour_index`):
     class i has colour i of ``cmap``'s table and, as label, the value interval it stands for
@@ -449,7 +451,7 @@ def _log_placed_image(
     if placement:
         translation, scale = pixel_placement(x_centres, y_centres)
         log.log(f"{entity}/image", rr.Transform3D(translation=translation, scale=scale), static=True)
-        log.log(entity, colour_classes(limits, cmap, unit), static=True)
+        log.log(entity, colour_classes(tuple(float(x) for x in limits), cmap, unit), static=True)
     log.log(
         f"{entity}/image",
         rr.SegmentationImage(colour_index(values, limits, lut_n), opacity=1.0),
@@ -543,14 +545,16 @@ def _log_detections(log: _Logger, path: str, det: dict[str, np.ndarray], *, stat
 def range_profiles(power_db: Any, velocity_mps: Any) -> dict[str, np.ndarray]:
     """Two 1-D range profiles of a (doppler, range) dB map, in the map's dB: ``zero_doppler``,
     the row of the Doppler bin nearest 0 m/s (static targets at full height), and
-    ``doppler_mean``, the power mean over all Doppler bins (:func:`radarlab.physics.power_mean_db`;
-    what interference raises everywhere)."""
-    rd = np.asarray(power_db, dtype=np.float64)
+    ``doppler_mean``, the power mean over all Doppler bins (10 log10 of the mean of 10^(x/10),
+    as :func:`radarlab.physics.power_mean_db`, in float32 with a float64 sum: what interference
+    raises everywhere)."""
+    rd = np.asarray(power_db, dtype=np.float32)
     v = np.asarray(velocity_mps, dtype=np.float64)
-    return {
-        "zero_doppler": rd[int(np.argmin(np.abs(v)))].copy(),
-        "doppler_mean": np.asarray(power_mean_db(rd, axis=0), dtype=np.float64),
-    }
+    lin = np.multiply(rd, np.float32(np.log(10.0) / 10.0))
+    np.exp(lin, out=lin)
+    with np.errstate(divide="ignore"):
+        mean_db = 10.0 * np.log10(lin.mean(axis=0, dtype=np.float64))
+    return {"zero_doppler": rd[int(np.argmin(np.abs(v)))].astype(np.float64), "doppler_mean": mean_db}
 
 
 _PROFILE_RGB = {"zero_doppler": (255, 255, 255), "doppler_mean": (80, 200, 255), "noise_floor": (255, 120, 0)}
