@@ -12,11 +12,13 @@ colour scale of each map is fixed once per recording (:func:`map_scales`), from 
 of an interference-free reference frame plus a dynamic range, so that frames can be compared by
 eye while scrubbing (an interfered frame looks brighter, not re-normalised).
 
-Display convention (shared by :mod:`radarlab.viz.figures` and :mod:`radarlab.viz.rerun`): slow
+Display convention of the figures (:mod:`radarlab.viz.figures`, :func:`display_array`): slow
 time (chirp, Doppler) runs along x, fast time (sample, range) along y with the first sample /
 nearest range at the bottom. A chirp hit by interference is then a vertical stripe in the
 time–chirp and range–chirp maps, and its energy spreads into horizontal bands after the
-Doppler FFT.
+Doppler FFT. The rerun view (:mod:`radarlab.viz.rerun`) instead places each map's own
+(slow, fast) array in physical coordinates: fast time / range along x, chirp time / velocity
+along y.
 """
 
 from __future__ import annotations

@@ -7,32 +7,55 @@ atomically) with :func:`default_blueprint` stored in it.
 Timelines: ``frame`` (sequence: the frame number), ``time`` (duration: ``frame_time_s``) and,
 where the activation is known, ``active_interferers`` (sequence: how many were on).
 
-Entities (ADC datasets; detection logs have only the top view, the series and ``info``):
+Entities (ADC datasets; detection logs have only the top view, the series and ``info``).
+Every map is placed in physical coordinates: the image's own entity ``<map>/image`` carries
+a static :class:`rerun.Transform3D` (scale = bin spacing, translation = first bin centre minus
+half a bin, :func:`pixel_placement`), so pixel (j, i) lands on its bin centres and everything
+else under ``<map>`` is logged in those coordinates; ``<map>/axes`` draws the frame, ticks
+and tick labels there, and the blueprint frames each view on the map's extent.
 
 ``frame/time_chirp``, ``frame/range_chirp``, ``frame/range_doppler``
-    the three stages of the current frame as RGB images (colour map baked in, fixed limits per
-    recording; slow time along x, fast time / range up the image, nearest range at the bottom).
+    the three stages of the current frame: x = fast time (µs) / range (m) / range (m), y =
+    chirp time (ms) / chirp time (ms) / radial velocity (m/s, + receding; rerun's 2-D y axis
+    points down, so receding is drawn below 0). Each image is a colour-index
+    :class:`rerun.SegmentationImage` (one byte a pixel, fixed limits per recording); the
+    annotation context at ``<map>`` gives each index its colour of the colour map and, as
+    label, the value interval it stands for (dB re what the data's ``reference`` says).
 ``frame/range_doppler/detections``
-    the chain's CFAR detections in that image's pixel coordinates.
+    the chain's CFAR detections at their (range m, velocity m/s).
+``frame/range_profile/plot/{zero_doppler,doppler_mean,noise_floor}``
+    the frame's range profile as line strips through (range m, power dB re 1 ADC unit^2, the
+    range–Doppler map's scale): the zero-Doppler cut, the power mean over Doppler and the
+    frame's noise floor; ``plot`` flips y so power is drawn upwards.
 ``data/range_doppler_db``
     the range–Doppler map itself, float32 dB, a Tensor with dims (doppler, range): the chain's
     output, value for value.
-``compare/clean/<stage>``, ``compare/interfered/<stage>`` (+ ``data/compare/<kind>/range_doppler_db``)
-    static: an interference-free frame and an interfered one pinned side by side.
+``compare/clean/<map>``, ``compare/interfered/<map>`` (+ ``data/compare/<kind>/range_doppler_db``)
+    static: an interference-free frame and an interfered one pinned side by side (with their
+    range profiles).
 ``top_view/host``, ``top_view/targets``, ``top_view/interferers``, ``top_view/detections``
     the set-up from above (x along the boresight drawn upwards, y to the left drawn leftwards, m;
     rerun's 2-D y axis points down, so a position is logged as (-y, -x)); detections coloured by
     SNR with a fixed colour range per recording; interferers red while on, grey while off.
-``series/db/noise_floor``, ``series/db/snr/<target>``, ``series/count/detections``
-    per frame, for every selected frame.
+``series/db/noise_floor``, ``series/db/noise_floor_step``, ``series/db/snr/<target>``,
+``series/count/detections``
+    per frame, for every selected frame; ``noise_floor_step`` is the power mean of the floor
+    over the frame's activation step (:func:`step_floor_db`). Every series name says what its
+    dB are re.
 ``info``
-    a text document saying what was logged (which frames have maps, the decimation, scales).
+    a text document saying what was logged (which frames have maps, the decimation, scales,
+    axes, dB references).
+
+:func:`log_range_doppler` and :func:`log_range_profile` log one map / profile in these
+coordinates on any recording stream (the live monitor uses them).
 
 Long sessions: the series and detections cover every selected frame; the maps are logged for at
 most ``max_frames`` frames, evenly decimated (every k-th frame; :attr:`ViewSummary.describe`
 says so). The recording is read once, in blocks of ``block_frames`` frames (plus the two pinned
 frames), and each block's maps come from the same chain result as its series, so memory stays
-bounded by one block whatever the length of the session.
+bounded by one block whatever the length of the session. The block holding the reference frame
+goes first (it sets the colour limits), and the maps of the frame that will be pinned as the
+interfered one are kept as the floors go by, so no frame is read twice.
 
 Colour limits are fixed once per recording (:func:`radarlab.viz.maps.map_scales`) from the
 first interference-free frame with every chirp received.
@@ -94,7 +117,6 @@ __all__ = [
     "range_profiles",
     "select_frames",
     "step_floor_db",
-    "step_runs",
     "write_rrd",
 ]
 
@@ -971,45 +993,27 @@ def _scan_detections(ds: xr.Dataset, sel: np.ndarray, session: Session | None) -
     )
 
 
-def step_runs(labels: Iterable[Any]) -> np.ndarray:
-    """The step index of each frame (int, 0, 1, ...): consecutive frames with equal
-    ``labels`` (their active-interferer set or count) form one activation step."""
-    lab = list(labels)
-    out = np.zeros(len(lab), dtype=np.int64)
-    for k in range(1, len(lab)):
-        out[k] = out[k - 1] + (lab[k] != lab[k - 1])
-    return out
-
-
-def step_floor_db(noise_floor_db: Any, steps: Any) -> np.ndarray:
+def step_floor_db(noise_floor_db: Any, active_interferers: Any) -> np.ndarray:
     """Per frame, the power mean (:func:`radarlab.physics.power_mean_db`, NaN frames left
-    out) of ``noise_floor_db`` over the frames of its step (``steps``: a step index per
-    frame, e.g. :func:`step_runs`): constant over each step's frames, in the input's dB."""
+    out) of ``noise_floor_db`` over the frames of its activation step, i.e. over every frame
+    with the same number of active interferers (the grouping of :mod:`analyses.steps`, which
+    the report's per-step floors use); constant over a step's frames, in the input's dB; NaN
+    where the count is unknown (-1)."""
     nf = np.asarray(noise_floor_db, dtype=np.float64)
-    st = np.asarray(steps)
-    if st.shape != nf.shape:
-        raise ValueError(f"steps has shape {st.shape}, noise_floor_db {nf.shape}")
+    act = np.asarray(active_interferers)
+    if act.shape != nf.shape:
+        raise ValueError(f"active_interferers has shape {act.shape}, noise_floor_db {nf.shape}")
     out = np.full(nf.shape, np.nan)
-    for step in np.unique(st):
-        idx = st == step
+    for count in np.unique(act[act >= 0]):
+        idx = act == count
         if np.isfinite(nf[idx]).any():
             out[idx] = power_mean_db(nf[idx], skipna=True)
     return out
 
 
-def _frame_steps(per: _PerFrame, session: Session | None) -> np.ndarray | None:
-    """The activation step of every selected frame: runs of the session plan's active sets,
-    else of the known ``active_interferers`` counts; None where neither is known."""
-    if session is not None and session.activation:
-        return step_runs(frozenset(a) for a in session.active_sets(per.frames, per.times))
-    if per.active is not None:
-        return step_runs(per.active.tolist())
-    return None
-
-
-def _log_series(log: _Logger, per: _PerFrame, session: Session | None = None, reference: str = "") -> None:
+def _log_series(log: _Logger, per: _PerFrame, active_interferers: np.ndarray | None = None) -> None:
     idx = _indexes(per.frames, per.times, per.active)
-    ref = reference or DB_REFERENCES["noise_floor_db"]
+    ref = DB_REFERENCES["noise_floor_db"]
     if per.noise_floor_db is not None:
         log.log(
             "series/db/noise_floor",
@@ -1017,8 +1021,7 @@ def _log_series(log: _Logger, per: _PerFrame, session: Session | None = None, re
             static=True,
         )
         log.columns("series/db/noise_floor", idx, rr.Scalars.columns(scalars=per.noise_floor_db))
-        steps = _frame_steps(per, session)
-        if steps is not None:
+        if active_interferers is not None and (np.asarray(active_interferers) >= 0).any():
             log.log(
                 "series/db/noise_floor_step",
                 rr.SeriesLines(
@@ -1029,7 +1032,7 @@ def _log_series(log: _Logger, per: _PerFrame, session: Session | None = None, re
             log.columns(
                 "series/db/noise_floor_step",
                 idx,
-                rr.Scalars.columns(scalars=step_floor_db(per.noise_floor_db, steps)),
+                rr.Scalars.columns(scalars=step_floor_db(per.noise_floor_db, active_interferers)),
             )
     if per.snr_db is not None:
         for j, name in enumerate(per.targets):
@@ -1167,7 +1170,7 @@ def log_dataset(
         + (["active_interferers"] if per.active is not None else [])
     )
     snr_limits = _snr_limits(per.detections["snr_db"])
-    _log_series(log, per, session)
+    _log_series(log, per, np.asarray(ds["active_interferers"].values[sel]))
     _log_top_detections(log, per, snr_limits, options.snr_cmap)
     _log_interferers(log, session, per.frames, per.times, per.active)
     log.log("info", rr.TextDocument(_info_text(ds, summary), media_type=rr.MediaType.MARKDOWN), static=True)

@@ -22,7 +22,6 @@ from radarlab.viz.rerun import (
     pixel_placement,
     range_profiles,
     step_floor_db,
-    step_runs,
     write_rrd,
 )
 
@@ -163,11 +162,14 @@ def test_step_floor_is_the_power_mean_over_each_step(written):
     assert "power mean over the step" in names[0] and "dB re 1 ADC unit^2" in names[0]
 
 
-def test_step_helpers_known_answers():
-    assert step_runs([(), (), (1,), (1,), ()]).tolist() == [0, 0, 1, 1, 2]
+def test_step_floor_known_answers():
     # 0 dB and 10 dB: mean power (1 + 10) / 2 = 5.5 -> 7.4036 dB; a NaN frame is left out
     out = step_floor_db([0.0, 10.0, np.nan, 3.0], [0, 0, 0, 1])
     np.testing.assert_allclose(out, [10 * np.log10(5.5)] * 3 + [3.0], rtol=1e-12)
+    # a step is every frame with the same count (as analyses.steps), not a run; -1 is unknown
+    out = step_floor_db([0.0, 6.0, 10.0, 1.0], [0, 1, 0, -1])
+    np.testing.assert_allclose(out[[0, 2]], 10 * np.log10(5.5), rtol=1e-12)
+    assert out[1] == 6.0 and np.isnan(out[3])
     with pytest.raises(ValueError, match="shape"):
         step_floor_db([0.0, 1.0], [0])
 
