@@ -1,12 +1,16 @@
 """Benchmark of the rerun view on a Radar A recording (simulated anechoic chamber, 512 chirps x
 472 samples x 4 RX per frame): what logging costs on top of the processing chain.
 
-Reports, measured in the same run (median of repeated runs):
+Reports, measured in the same run: after a warm-up, ``--repeat`` rounds of one call of each
+(round robin, :func:`_common.round_robin`, so that load from other jobs on the shared machine
+hits the baseline and the view alike); the ratios are of the medians:
 
 * ``chain``: :func:`radarlab.chain.pipeline.process` over every frame, block by block (the
   series and detections need at least this);
 * ``view``: :func:`radarlab.viz.rerun.write_rrd` with maps for every frame (``max_frames`` =
-  number of frames), i.e. chain + range profiles + colour-mapped images + tensors + .rrd;
+  number of frames), i.e. chain + one channel's range FFT + the three maps placed in
+  physical coordinates (colour-index images) + the range–Doppler tensor + the range
+  profiles + the series (with the step-averaged floor) + the pinned frames + the .rrd;
 * ``view_decimated``: the same with maps for a quarter of the frames.
 
 Prints the ratios view / chain and view_decimated / chain, the .rrd size per mapped frame and
@@ -19,31 +23,20 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import Row, emit  # noqa: E402
+from _common import Row, emit, round_robin  # noqa: E402
 
 from radarlab.chain.pipeline import ChainConfig, process  # noqa: E402
 from radarlab.sim.ifsim import simulate_adc  # noqa: E402
 from radarlab.sim.presets import preset_session  # noqa: E402
 from radarlab.sim.scenes import build_scene, host_of, with_frames  # noqa: E402
 from radarlab.viz.rerun import ViewOptions, write_rrd  # noqa: E402
-
-
-def timed(fn, repeat: int) -> float:
-    runs = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        runs.append(time.perf_counter() - t0)
-    return statistics.median(runs)
 
 
 def main() -> None:
@@ -57,18 +50,24 @@ def main() -> None:
     print(f"data: {dict(ds.sizes)}, {ds['adc'].nbytes / 2**20:.0f} MiB")
     targets = [t.range_m for t in layout.targets]
     block = ChainConfig(block_frames=4)
+    quarter = max(1, args.frames // 4)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.rrd"
-        t_chain = timed(lambda: process(ds, block, target_ranges_m=targets), args.repeat)
-        t_view = timed(
-            lambda: write_rrd(ds, out, session=layout, options=ViewOptions(max_frames=args.frames)),
+        out_dec = Path(tmp) / "bench_dec.rrd"
+        times = round_robin(
+            {
+                "chain": lambda: process(ds, block, target_ranges_m=targets),
+                "view": lambda: write_rrd(
+                    ds, out, session=layout, options=ViewOptions(max_frames=args.frames)
+                ),
+                "view_decimated": lambda: write_rrd(
+                    ds, out_dec, session=layout, options=ViewOptions(max_frames=quarter)
+                ),
+            },
             args.repeat,
         )
         size_all = out.stat().st_size
-        quarter = max(1, args.frames // 4)
-        t_dec = timed(
-            lambda: write_rrd(ds, out, session=layout, options=ViewOptions(max_frames=quarter)), args.repeat
-        )
+    t_chain, t_view, t_dec = (times[k][1] for k in ("chain", "view", "view_decimated"))
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"chain           {t_chain:7.2f} s  ({args.frames / t_chain:5.1f} frames/s)")
     print(f"view            {t_view:7.2f} s  ratio view / chain = {t_view / t_chain:.2f}  (target <= 2)")
