@@ -399,11 +399,11 @@ def _log_axes(
     for x in _ticks(x0, x1):
         strips.append(np.array([[x, bottom], [x, bottom + out * tick]]))
         pts.append([x, bottom + out * 2.5 * tick])
-        labels.append(f"{x:g}")
+        labels.append(f"{x + 0.0:g}")  # + 0.0: no "-0"
     for y in _ticks(y0, y1):
         strips.append(np.array([[x0, y], [x0 - tick, y]]))
         pts.append([x0 - 4.0 * tick, y])
-        labels.append(f"{y:g}")
+        labels.append(f"{y + 0.0:g}")
     pts.append([(x0 + x1) / 2.0, bottom + out * 6.0 * tick])
     labels.append(x_title)
     pts.append([x0 - 12.0 * tick, (y0 + y1) / 2.0])
