@@ -229,3 +229,27 @@ def test_public_loggers_for_the_live_monitor():
     assert mem.num_msgs() > 0
     with pytest.raises(ValueError, match="expected"):
         log_range_doppler(rec, "live/rd", rd.T, r, v, limits_db=(-110.0, -30.0), strict=True)
+
+
+@pytest.mark.realdata
+def test_real_pcap_reflector_lands_at_its_range(realdata, tmp_path):
+    """The IWR1843 pcap (2 of 16 loops, opened with partial=True): the shared README puts its
+    reflector at range bin 59 of 4.36 cm, about 2.57 m; the viewer's zero-Doppler profile
+    peaks there, and the transform puts that range-Doppler column at the same range."""
+    from ingest.recording import open_recording
+
+    base = realdata / "mmwave-capture-std" / "tests"
+    ds = open_recording(
+        base / "pcaps" / "test_one_frame.pcap",
+        config=base / "configs" / "xwr18xx_profile_2023_01_01T00_00_00_000.cfg",
+        partial=True,
+    )
+    path = tmp_path / "pcap.rrd"
+    write_rrd(ds, path, strict=True)
+    _, store = open_store(path)
+    xy = np.asarray(_list(table(store, "/frame/range_profile/plot/zero_doppler"), "LineStrips2D:strips")[0])
+    peak = int(np.argmax(xy[:, 1]))
+    assert peak == 59 and abs(xy[peak, 0] - 2.57) < 0.0436
+    assert xy[peak, 1] > np.median(xy[:, 1]) + 20.0
+    t, s = _transform(store, "/frame/range_doppler/image")
+    assert abs((peak + 0.5) * s[0] + t[0] - xy[peak, 0]) < 1e-4
