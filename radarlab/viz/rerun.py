@@ -520,16 +520,18 @@ def log_range_doppler(
     placement: bool = True,
     strict: bool | None = None,
 ) -> None:
-    """Log a range–Doppler map in physical coordinates at ``entity`` (make it a
-    :class:`rerun.blueprint.Spatial2DView` origin, e.g. with :func:`range_doppler_view`).
+    """Log a range–Doppler map in physical coordinates at ``entity`` (make ``entity`` the
+    origin of a :class:`rerun.blueprint.Spatial2DView`, as :func:`default_blueprint` does).
 
     ``power_db`` (n_doppler, n_range) dB (``reference`` says re what), ``range_m`` (n_range,)
     and ``velocity_mps`` (n_doppler,) the bin centres, uniformly spaced. Logs
-    ``entity/image`` (RGB through ``cmap``, clipped to ``limits_db``) with a static
-    :class:`rerun.Transform3D` putting pixel (j, i) at (range_m[j], velocity_mps[i]): x =
-    range (m, right), y = velocity (m/s, down the screen; + receding); with ``placement``
-    also that transform and the static ``entity/axes`` (pass False after the first frame:
-    they do not change). ``detections`` (mapping or Dataset with ``range_m``,
+    ``entity/image``, a colour-index image through ``cmap`` clipped to ``limits_db``, under a
+    static :class:`rerun.Transform3D` putting pixel (j, i) at (range_m[j], velocity_mps[i]):
+    x = range (m, right), y = velocity (m/s, down the screen; + receding). With ``placement``
+    also that transform, the colours (annotation context at ``entity``, labels = dB
+    intervals), the static ``entity/axes`` and ``entity/reference`` (pass False on later
+    frames while the bins and ``limits_db`` stay the same; True again whenever they change).
+    ``detections`` (mapping or Dataset with ``range_m``,
     ``velocity_mps``, ``snr_db``) go to ``entity/detections`` at their (range, velocity)."""
     log = _Logger(rec, strict)
     rd = np.asarray(power_db, dtype=np.float32)
@@ -597,8 +599,8 @@ def log_range_profile(
     placement: bool = True,
     strict: bool | None = None,
 ) -> None:
-    """Log a 1-D range profile as a plot at ``entity`` (a Spatial2DView origin, e.g. with
-    :func:`range_profile_view`): ``entity/plot/<name>`` is a :class:`rerun.LineStrips2D`
+    """Log a 1-D range profile as a plot at ``entity`` (the origin of a Spatial2DView, as
+    :func:`default_blueprint` does): ``entity/plot/<name>`` is a :class:`rerun.LineStrips2D`
     through the points (range_m[k], power_db[k]) (m, dB ``reference`` says re what);
     ``noise_floor_db`` adds ``entity/plot/noise_floor``, a horizontal line at that level over
     the profile's ranges. ``entity/plot`` carries a static transform flipping y (rerun's 2-D y
