@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from typing import Any
 
 import click
 
@@ -102,17 +103,101 @@ def _error(message: str) -> None:
     click.echo(one_line(f"Error: {message}"), err=True)
 
 
+def _cap(line: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """``line`` (no line break in it) cut to ``limit`` characters, the end elided with "..."."""
+    return line if len(line) <= limit else line[: limit - 3].rstrip() + "..."
+
+
+class CappedLines:
+    """A text stream that passes everything to ``stream`` but cuts each complete line written
+    through it to :data:`MAX_ERROR_CHARS` characters: the sink behind every warning and error
+    line a command prints, so none floods the terminal whatever it quotes. ``prefixes``
+    (lower case) limits the cut to lines that start with one of them (stdout: only warning
+    lines). Progress lines redrawn with carriage returns are left alone, and so is a write
+    that continues a line begun by an earlier one."""
+
+    def __init__(self, stream: Any, prefixes: tuple[str, ...] | None = None) -> None:
+        self._stream = stream
+        self._prefixes = prefixes
+        self._at_line_start = True
+
+    def write(self, text: Any) -> int:
+        if not isinstance(text, str):
+            return self._stream.write(text)  # bytes: the wrapped stream's own answer
+        pieces = text.split("\n")
+        out = []
+        for i, piece in enumerate(pieces):
+            starts_line = self._at_line_start if i == 0 else True
+            if (
+                starts_line
+                and len(piece) > MAX_ERROR_CHARS
+                and "\r" not in piece
+                and (self._prefixes is None or piece.lstrip().lower().startswith(self._prefixes))
+            ):
+                piece = _cap(piece)
+            out.append(piece)
+        if pieces[-1] or len(pieces) > 1:
+            self._at_line_start = pieces[-1] == ""
+        self._stream.write("\n".join(out))
+        return len(text)
+
+    def __getattr__(self, name: str) -> Any:  # encoding, errors, buffer, flush, isatty, fileno ...
+        return getattr(self._stream, name)
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """``warnings.showwarning`` while a command runs: a Python warning (radarlab's own or a
+    library's) becomes one ``Warning: ...`` line of at most :data:`MAX_ERROR_CHARS` characters
+    on stderr, without the source line Python would quote under it. Categories other than
+    ``UserWarning`` and its subclasses are named."""
+    label = "" if issubclass(category, UserWarning) else f"{category.__name__}: "
+    stream = file if file is not None else sys.stderr
+    try:
+        stream.write(one_line(f"Warning: {label}{message}") + "\n")
+    except (OSError, ValueError):  # a closed or broken stderr: the warning is lost, not the run
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the command line; errors become one line on stderr and exit 1.
 
     Anything that is not one of radarlab's errors becomes ``Error: FILE: internal error: TYPE:
     message`` (one line); the traceback is printed only with ``RADARLAB_DEBUG=1``. Every error
-    line is at most :data:`MAX_ERROR_CHARS` characters.
+    and warning line is at most :data:`MAX_ERROR_CHARS` characters: stderr (and the warning
+    lines of stdout) pass through :class:`CappedLines` while the command runs, and Python
+    warnings are shown as one line each (:func:`_show_warning`). With ``RADARLAB_DEBUG=1``
+    stderr is left uncut, so a traceback stays whole.
     """
     import os
+    import warnings
 
     args = list(sys.argv[1:] if argv is None else argv)
     debug = os.environ.get("RADARLAB_DEBUG", "") not in ("", "0")
+    saved = sys.stdout, sys.stderr, warnings.showwarning
+    if not debug:
+        sys.stderr = CappedLines(sys.stderr)
+    sys.stdout = CappedLines(sys.stdout, prefixes=("warning", "error"))
+    warnings.showwarning = _show_warning
+    try:
+        return _run(args, debug)
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        sys.stdout, sys.stderr, warnings.showwarning = saved
+
+
+def _run(args: list[str], debug: bool) -> int:
+    """:func:`main` without the stream set-up: run the command, map its errors to one line."""
     try:
         cli.main(args=args, prog_name="radarlab", standalone_mode=False)
     except click.exceptions.Exit as exc:

@@ -1,6 +1,7 @@
 """Shared pieces of the sub-commands: JSON output, the progress helpers on stderr, the options
 that open a recording (``--config``, ``--format``, ``--partial``: one definition for info,
-ingest, process, view and init) and the check of ``-o`` outputs."""
+ingest, process, view and init), the check of ``-o`` outputs and :func:`warn`, the one way a
+command prints a warning (one line of at most :data:`radarlab.errors.MAX_ERROR_CHARS`)."""
 
 from __future__ import annotations
 
@@ -11,11 +12,11 @@ from typing import Any
 import click
 
 from radarlab.commands.progress import progress
-from radarlab.errors import InputError
+from radarlab.errors import MAX_ERROR_CHARS, InputError, one_line
 from radarlab.io import json_default
 from radarlab.jsonsafe import json_safe
 
-__all__ = ["emit_json", "json_option", "opening_options", "output_path", "progress"]
+__all__ = ["emit_json", "json_option", "opening_options", "output_path", "progress", "warn"]
 
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print the headline numbers as one JSON object on stdout."
@@ -25,6 +26,14 @@ json_option = click.option(
 def emit_json(obj: Any) -> None:
     """Print ``obj`` as one line of JSON on stdout (:func:`radarlab.jsonsafe.json_safe`)."""
     click.echo(json.dumps(json_safe(obj), default=json_default))
+
+
+def warn(message: str) -> None:
+    """Print ``Warning: MESSAGE`` on stderr as one line of at most :data:`MAX_ERROR_CHARS`
+    characters (line breaks folded, the end elided), so a warning that quotes a long input line
+    or lists many items cannot flood the terminal; a message that starts with the file it is
+    about keeps that name."""
+    click.echo(one_line(f"Warning: {message}", MAX_ERROR_CHARS), err=True)
 
 
 def _format_names() -> list[str]:

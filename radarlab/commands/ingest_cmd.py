@@ -18,7 +18,7 @@ import click
 import numpy as np
 import xarray as xr
 
-from radarlab.commands.common import emit_json, json_option, opening_options, output_path
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path, warn
 from radarlab.commands.progress import dask_progress
 from radarlab.summary import activation_table, describe
 
@@ -35,7 +35,7 @@ def _open(path: Path, config: Path | None, fmt: str | None, partial: bool) -> tu
         ds = open_recording(path, format=fmt, config=config, partial=partial)
     notes = [str(w.message) for w in caught]
     for note in notes:
-        click.echo(f"Warning: {note}", err=True)
+        warn(note)
     return ds, notes
 
 

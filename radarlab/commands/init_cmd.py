@@ -15,7 +15,7 @@ from typing import Any
 
 import click
 
-from radarlab.commands.common import emit_json, json_option, opening_options, output_path
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path, warn
 from radarlab.errors import InputError
 
 __all__ = ["init", "validate"]
@@ -114,7 +114,7 @@ def validate(session: Path, as_json: bool) -> None:
         )
     else:
         for note in result.warnings:
-            click.echo(f"Warning: {result.manifest}: {note}", err=True)
+            warn(f"{result.manifest}: {note}")
         if result.ok:
             dims = ", ".join(f"{n} {k}" for k, n in dict(result.summary.get("dims", {})).items())
             click.echo(f"{result.manifest}: valid ({result.summary.get('kind')}: {dims})")

@@ -21,7 +21,7 @@ import click
 import numpy as np
 import xarray as xr
 
-from radarlab.commands.common import emit_json, json_option, opening_options, output_path, progress
+from radarlab.commands.common import emit_json, json_option, opening_options, output_path, progress, warn
 from radarlab.errors import InputError
 
 __all__ = ["process"]
@@ -233,7 +233,7 @@ def process(
             "lost Doppler gain"
         )
     for text in warnings:
-        click.echo(f"Warning: {text}", err=True)
+        warn(text)
     if as_json:
         emit_json(
             {
