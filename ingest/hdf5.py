@@ -23,7 +23,7 @@ from xarray.core import indexing
 
 from ingest.lazy import warn_non_finite_adc
 from radarlab.errors import InputError
-from radarlab.io import atomic_path, read_netcdf
+from radarlab.io import atomic_path, guarded_h5_file, read_netcdf
 from radarlab.waveform import Waveform
 
 __all__ = ["FORMAT_TAG", "open_hdf5", "open_netcdf", "write_hdf5"]
@@ -138,7 +138,11 @@ def write_hdf5(ds: xr.Dataset, path: str | Path, *, compression: str | None = No
     exactly. Dimensions become HDF5 dimension scales (so generic HDF5/netCDF tools see named
     axes); lazy variables are written chunk by chunk along their first axis."""
     target = Path(path)
-    with atomic_path(target, suffix=".h5.part") as tmp, h5py.File(tmp, "w") as f:
+    with (  # through guarded_h5_file: a full disk is one error line, never HDF5's crash on close
+        atomic_path(target, suffix=".h5.part") as tmp,
+        guarded_h5_file(tmp, target) as fileobj,
+        h5py.File(fileobj, "w") as f,
+    ):
         f.attrs["radarlab_format"] = FORMAT_TAG
         _write_attrs(f, ds.attrs)
         f.attrs[_COORDS_ATTR] = json.dumps([str(c) for c in ds.coords])

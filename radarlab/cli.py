@@ -99,6 +99,37 @@ def _argument_path(argv: list[str]) -> str:
     return "radarlab"
 
 
+#: the options that name a command's output
+_OUTPUT_OPTIONS = ("-o", "--output", "--rrd")
+
+
+def _output_argument(argv: list[str]) -> str | None:
+    """The output named on the command line (``-o OUT``, ``--output=OUT``, ``--rrd OUT``)."""
+    for i, arg in enumerate(argv):
+        if arg in _OUTPUT_OPTIONS and i + 1 < len(argv):
+            return argv[i + 1]
+        for opt in _OUTPUT_OPTIONS[1:]:
+            if arg.startswith(opt + "="):
+                return arg.split("=", 1)[1]
+        if arg.startswith("-o") and len(arg) > 2 and not arg.startswith("--"):
+            return arg[2:]
+    return None
+
+
+def _disk_full(exc: BaseException, argv: list[str]) -> Exception | None:
+    """For an ``OSError`` of a full disk, quota or file-size limit raised by any command: the
+    one-line error naming the command's output (else the file of the error), saying what to
+    do; ``None`` for any other error."""
+    import errno
+
+    if not isinstance(exc, OSError) or exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        return None
+    from radarlab.io import disk_full_error
+
+    target = _output_argument(argv) or exc.filename or _argument_path(argv)
+    return disk_full_error(exc, target)
+
+
 def _error(message: str) -> None:
     click.echo(one_line(f"Error: {message}"), err=True)
 
@@ -221,7 +252,10 @@ def _run(args: list[str], debug: bool) -> int:
             import traceback
 
             traceback.print_exc()
-        if isinstance(exc, OSError) and exc.filename is None:
+        full = _disk_full(exc, args)
+        if full is not None:  # name the output the user gave, not a temporary file inside it
+            click.echo(error_line(full), err=True)
+        elif isinstance(exc, OSError) and exc.filename is None:
             _error(f"{_argument_path(args)}: {exc.strerror or exc}")
         elif isinstance(exc, RadarlabError):
             click.echo(error_line(exc), err=True)

@@ -11,6 +11,7 @@ Every temporary file or folder carries its writer's process id in its name, so a
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import shutil
@@ -30,6 +31,7 @@ __all__ = [
     "input_paths",
     "is_radarlab_output",
     "json_default",
+    "public_path",
     "read_netcdf",
     "remove_stale_parts",
     "write_json",
@@ -113,7 +115,15 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_parts(target.parent)
-    fd, tmp = tempfile.mkstemp(prefix=_part_prefix(target), suffix=suffix or _PART_MARK, dir=target.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=_part_prefix(target), suffix=suffix or _PART_MARK, dir=target.parent
+        )
+    except OSError as err:  # no room even for an empty file: name the output, not the temporary
+        full = disk_full_error(err, target)
+        if full is not None:
+            raise full from None
+        raise
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -311,7 +321,10 @@ def write_netcdf(ds: xr.Dataset, path: str | Path, *, compress: bool = False) ->
     """Write ``ds`` to netCDF-4 (h5netcdf engine; complex64 is kept exactly) atomically.
 
     Lazy (dask-backed) variables are computed chunk by chunk while writing. With ``compress``
-    the data variables are gzip-compressed (level 4, shuffled).
+    the data variables are gzip-compressed (level 4, shuffled). Uncompressed, the free space
+    is checked first (:func:`require_free_space`); a disk that fills anyway is reported as one
+    :class:`~radarlab.errors.InputError` line and nothing is left behind
+    (:func:`guarded_h5_file`).
     """
     target = Path(path)
     out = ds.copy()
@@ -325,54 +338,200 @@ def write_netcdf(ds: xr.Dataset, path: str | Path, *, compress: bool = False) ->
         for name, var in out.data_vars.items():
             if var.ndim:
                 encoding[name] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
-    with atomic_path(target, suffix=".nc.part") as tmp:
-        try:
-            out.to_netcdf(tmp, engine="h5netcdf", encoding=encoding or None)
-        except BaseException as err:
-            _forget_failed_h5netcdf(tmp)
-            _raise_if_disk_full(err, target)
-            raise
+    else:  # compressed, the size is not known before writing: the guard alone holds
+        require_free_space(target, int(out.nbytes) + H5_OVERHEAD_BYTES)
+    with atomic_path(target, suffix=".nc.part") as tmp, guarded_h5_file(tmp, target) as fileobj:
+        out.to_netcdf(fileobj, engine="h5netcdf", encoding=encoding or None)
     return target
 
 
-def _raise_if_disk_full(err: BaseException, target: Path) -> None:
-    """Re-raise a write that failed for lack of space as one :class:`InputError` line."""
+#: bytes an HDF5 / netCDF-4 file holds beyond its arrays' (headers, attributes, B-trees), at most
+H5_OVERHEAD_BYTES = 1 << 20
+
+
+def human_bytes(n_bytes: float) -> str:
+    """``n_bytes`` as a short decimal size: ``"812 bytes"``, ``"16.4 MB"``, ``"2.1 GB"``."""
+    n = float(n_bytes)
+    for unit in ("bytes", "kB", "MB", "GB", "TB"):
+        if abs(n) < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"  # pragma: no cover
+
+
+_DISK_FULL_FIX = "free disk space, or write to another disk with -o"
+
+
+def require_free_space(target: str | Path, n_bytes: int, *, fix: str = _DISK_FULL_FIX) -> None:
+    """Refuse (one :class:`~radarlab.errors.InputError` line naming ``target``) to start a write
+    of about ``n_bytes`` bytes into ``target``'s folder when the disk has less free (as the
+    writing user sees it), before a byte is written. The nearest existing folder above
+    ``target`` is asked, so a folder still to be created is no obstacle."""
+    from radarlab.errors import InputError
+
+    folder = Path(target).absolute().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return  # the write itself will say what is wrong
+    if n_bytes > free:
+        raise InputError(
+            f"the disk is full for this output: it needs about {human_bytes(n_bytes)}, "
+            f"{human_bytes(free)} are free; nothing was written",
+            path=public_path(target),
+            fix=fix,
+        )
+
+
+def disk_full_error(err: BaseException, target: str | Path) -> Exception | None:
+    """The one-line :class:`~radarlab.errors.InputError` for a write of ``target`` that failed
+    for lack of space (``ENOSPC``, ``EDQUOT``, ``EFBIG``, also as HDF5 reports them inside its
+    message), or ``None`` when ``err`` is another failure."""
     import errno
+
+    from radarlab.errors import InputError
 
     code = getattr(err, "errno", None)
     text = str(err)
-    if (
-        code not in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
-        and "errno = 28" not in text
-        and "errno = 27" not in text
-    ):
-        return
+    for known in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        if f"errno = {known}," in text or f"[Errno {known}]" in text:
+            code = code if code in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG) else known
+    if code == errno.ENOSPC:
+        message = "the disk is full (No space left on device)"
+    elif code == errno.EDQUOT:
+        message = "the disk quota is exceeded (Disk quota exceeded)"
+    elif code == errno.EFBIG:
+        message = "the file grew beyond what this file system or the file-size limit allows (File too large)"
+    else:
+        return None
+    return InputError(
+        f"could not write the output: {message}; nothing was written",
+        path=public_path(target),
+        fix=_DISK_FULL_FIX,
+    )
+
+
+def public_path(path: str | Path) -> Path:
+    """``path`` with every temporary folder of :func:`atomic_folder` / :func:`atomic_path` in it
+    (``.NAME.pidN.XXXX.part``) named as the output it becomes (``NAME``), for messages: the user
+    knows the output, not its temporary name."""
+    parts = []
+    for part in Path(path).parts:
+        if part.startswith(".") and part.endswith(_PART_MARK) and ".pid" in part:
+            part = part[1 : part.rindex(".pid")] or part
+        parts.append(part)
+    return Path(*parts) if parts else Path(path)
+
+
+class _NeverFailingFile(io.RawIOBase):
+    """The file behind an HDF5 write (h5py's ``fileobj`` driver): a write the system refuses
+    (full disk, quota, file size limit, I/O error) is recorded in :attr:`failure` and reported
+    to HDF5 as done, so HDF5 never takes its error path.
+
+    Why: once HDF5 fails to write, closing the file fails too, and every later touch of the
+    half-closed file (h5netcdf's ``__del__``, h5py's object cleanup at exit) can crash the
+    interpreter with a segmentation fault. With this file, HDF5 finishes normally on any disk,
+    and :func:`guarded_h5_file` then discards the file and raises one error line. Writes go
+    straight to the file (unbuffered), so each failure is seen where it happens."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self._raw = open(path, "r+b", buffering=0)  # noqa: SIM115 (closed by close())
+        self.failure: OSError | None = None
+
+    def readable(self) -> bool:
+        return True
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        return self._raw.readinto(buffer)
+
+    def write(self, data: Any) -> int:
+        view = memoryview(data).cast("B")
+        n = len(view)
+        if self.failure is not None:
+            return n  # the file is lost already: the rest of the write is a no-op
+        done = 0
+        try:
+            while done < n:
+                k = self._raw.write(view[done:])
+                if not k:
+                    raise OSError(28, os.strerror(28))
+                done += k
+        except OSError as err:
+            self.failure = err
+        return n
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._raw.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._raw.tell()
+
+    def truncate(self, size: int | None = None) -> int:
+        if self.failure is None:
+            try:
+                return self._raw.truncate(size)
+            except OSError as err:
+                self.failure = err
+        return self._raw.tell() if size is None else size
+
+    def flush(self) -> None:  # unbuffered: nothing held back
+        return None
+
+    def close(self) -> None:
+        if not self.closed:
+            try:
+                self._raw.close()
+            except OSError as err:
+                self.failure = self.failure or err
+        super().close()
+
+
+@contextlib.contextmanager
+def guarded_h5_file(tmp: Path, target: str | Path) -> Iterator[Any]:
+    """Yield a file object for h5netcdf / h5py / xarray to write the temporary file ``tmp``
+    (of output ``target``) through, that never lets a refused write reach HDF5
+    (:class:`_NeverFailingFile`). After the writer has closed the file, a refused write raises
+    the one-line disk-full error naming ``target`` (:func:`disk_full_error`), whatever the
+    writer raised meanwhile; :func:`atomic_path` around it deletes ``tmp``."""
+    tmp = Path(tmp)
+    tmp.touch()
+    fileobj = _NeverFailingFile(tmp)
+    try:
+        yield fileobj
+    except BaseException as err:
+        fileobj.close()
+        if fileobj.failure is not None:
+            raise _failure_error(fileobj.failure, target) from None
+        full = disk_full_error(err, target) if isinstance(err, Exception) else None
+        if full is not None:
+            raise full from None
+        raise
+    fileobj.close()
+    if fileobj.failure is not None:
+        raise _failure_error(fileobj.failure, target) from None
+
+
+def _failure_error(failure: OSError, target: str | Path) -> Exception:
+    """The one-line error of a write that the system refused with ``failure``."""
     from radarlab.errors import InputError
 
-    reason = os.strerror(code) if code else "no space left"
-    raise InputError(
-        f"could not write the output ({reason}); nothing was written",
+    full = disk_full_error(failure, target)
+    if full is not None:
+        return full
+    return InputError(
+        f"could not write the output ({failure.strerror or failure}); nothing was written",
         path=target,
-        fix="free disk space, or write to another disk with -o",
-    ) from None
-
-
-def _forget_failed_h5netcdf(path: Path) -> None:
-    """Mark the h5netcdf files open on ``path`` as closed after a failed write (a full disk).
-
-    When h5py fails to close a file whose last write failed, h5netcdf's ``close`` raises before
-    it records the file as closed, and its ``__del__`` then flushes the half-closed file again:
-    a segmentation fault. Marking it closed leaves the file to h5py's own cleanup."""
-    import gc
-
-    try:
-        import h5netcdf
-    except ImportError:  # pragma: no cover - h5netcdf is a dependency
-        return
-    name = str(path)
-    for obj in gc.get_objects():
-        if isinstance(obj, h5netcdf.File) and str(getattr(obj, "_filename", "")) == name:
-            obj._closed = True
+        fix="check the disk and the folder's permissions, or write elsewhere with -o",
+    )
 
 
 def read_netcdf(path: str | Path, *, chunks: dict[str, int] | None = None) -> xr.Dataset:

@@ -31,6 +31,7 @@ front, the detection dimension is unlimited and grows block by block.
 from __future__ import annotations
 
 import contextlib
+import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +43,7 @@ import xarray as xr
 from radarlab.chain.detections import detections_from_columns
 from radarlab.datasets import DETECTION_OPTIONAL, DETECTION_REQUIRED, validate_maps
 from radarlab.errors import InputError
-from radarlab.io import _clean_attrs, atomic_path
+from radarlab.io import H5_OVERHEAD_BYTES, _clean_attrs, atomic_path, guarded_h5_file, require_free_space
 
 __all__ = [
     "DB_REFERENCES",
@@ -348,12 +349,31 @@ class ProcessedWriter:
         self.path = Path(path)
         self.header = header
         self._stack = contextlib.ExitStack()
-        tmp = self._stack.enter_context(atomic_path(self.path, suffix=".nc.part"))
-        self._file = self._stack.enter_context(h5netcdf.File(tmp, "w"))
-        self._n_det = 0
-        self._fixed: float | None = None
-        self._counts = np.zeros(header.n_frames, dtype=np.int32)
-        self._setup()
+        require_free_space(self.path, self.expected_bytes(header))
+        try:
+            tmp = self._stack.enter_context(atomic_path(self.path, suffix=".nc.part"))
+            # HDF5 writes through a file that never reports a refused write to it: a full disk
+            # becomes one error line after the close, never HDF5's crash on a half-closed file
+            fileobj = self._stack.enter_context(guarded_h5_file(tmp, self.path))
+            self._file = self._stack.enter_context(h5netcdf.File(fileobj, "w"))
+            self._n_det = 0
+            self._fixed: float | None = None
+            self._counts = np.zeros(header.n_frames, dtype=np.int32)
+            self._setup()
+        except BaseException:
+            if not self._stack.__exit__(*sys.exc_info()):
+                raise
+
+    @staticmethod
+    def expected_bytes(header: ProcessedHeader) -> int:
+        """Bytes the file will hold at least (the per-frame maps, the range profile when kept,
+        headers); detections come on top, a few per frame."""
+        h = header
+        n_d, n_r = h.doppler_bins.size, h.range_m.size
+        per_frame = 4 * n_d * n_r + 8 * (2 + (len(h.target_ranges_m) if h.target_ranges_m is not None else 0))
+        if h.profile_coords is not None:
+            per_frame += 8 * h.n_chirp * h.n_channel * n_r
+        return int(h.n_frames) * per_frame + H5_OVERHEAD_BYTES
 
     def _put(self, group: Any, name: str, dims: tuple[str, ...], data: Any, attrs: Mapping[str, Any]) -> Any:
         arr = np.asarray(data)

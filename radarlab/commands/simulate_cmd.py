@@ -190,10 +190,7 @@ def _write_run(
     seed: int,
 ) -> dict[str, Any]:
     """Simulate realisation 0 of ``session`` for its ``[simulation] n_frames`` and write it."""
-    import shutil
-
-    from radarlab.errors import InputError
-    from radarlab.io import write_netcdf
+    from radarlab.io import H5_OVERHEAD_BYTES, require_free_space, write_netcdf
     from radarlab.sim import scenes
     from radarlab.sim.ifsim import simulate_adc, simulate_detections
     from radarlab.sim.twin import is_detection_radar, twin_chain_config
@@ -201,13 +198,16 @@ def _write_run(
     n_frames = scenes.simulation_frames(session)
     w = host.waveform
     n_bytes = n_frames * w.n_chirps * w.n_rx * w.n_samples * 8
-    free = shutil.disk_usage(Path(output).absolute().parent).free
-    if n_bytes > free:
-        raise InputError(
-            f"{n_frames} frames of {w.n_chirps} x {w.n_rx} x {w.n_samples} samples need "
-            f"{n_bytes / 2**30:.1f} GiB, the disk has {free / 2**30:.1f} GiB free",
-            path=output,
-            fix="simulate fewer frames (--frames), or leave -o out to print the rises only",
+    kind = output_kind
+    if kind == "auto":
+        kind = "detections" if is_detection_radar(session) else "adc"
+    # compressed, the size is not known before writing: write_netcdf's guard alone holds
+    if kind == "adc" and not compress:
+        require_free_space(
+            output,
+            n_bytes + H5_OVERHEAD_BYTES,
+            fix="free disk space, or write to another disk with -o; or simulate fewer frames (--frames), "
+            "or leave -o out to print the rises only",
         )
     scene = scenes.draw_realisations(session, scene_seq, 1)[0]
     run_rng = np.random.default_rng(run_seq)
@@ -221,9 +221,6 @@ def _write_run(
         attrs={"seed": int(seed)},
         lazy=lazy,
     )
-    kind = output_kind
-    if kind == "auto":
-        kind = "detections" if is_detection_radar(session) else "adc"
     bar = (
         dask_progress("simulating frames", key_prefix="simulate-frame-") if lazy else contextlib.nullcontext()
     )
