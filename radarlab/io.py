@@ -31,6 +31,7 @@ __all__ = [
     "input_paths",
     "is_radarlab_output",
     "json_default",
+    "no_distributed_probe",
     "public_path",
     "read_netcdf",
     "remove_stale_parts",
@@ -340,9 +341,38 @@ def write_netcdf(ds: xr.Dataset, path: str | Path, *, compress: bool = False) ->
                 encoding[name] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
     else:  # compressed, the size is not known before writing: the guard alone holds
         require_free_space(target, int(out.nbytes) + H5_OVERHEAD_BYTES)
-    with atomic_path(target, suffix=".nc.part") as tmp, guarded_h5_file(tmp, target) as fileobj:
+    with (
+        atomic_path(target, suffix=".nc.part") as tmp,
+        guarded_h5_file(tmp, target) as fileobj,
+        no_distributed_probe(),
+    ):
         out.to_netcdf(fileobj, engine="h5netcdf", encoding=encoding or None)
     return target
+
+
+@contextlib.contextmanager
+def no_distributed_probe() -> Iterator[None]:
+    """While xarray writes: answer an import of ``distributed`` with ImportError, unless it is
+    imported already. xarray's ``to_netcdf`` of dask-backed data imports dask.distributed only
+    to ask whether a distributed Client is running (about 1 s at start-up); none can be unless
+    the package is loaded, so the answer "no" is the same, without the import. A run that uses
+    a cluster (``process --scheduler``) has imported it and is not affected. dask's own
+    ``compute`` asks the same question unless a scheduler is configured, so the threaded
+    scheduler (dask's default for arrays when no Client runs) is configured meanwhile."""
+    import sys
+
+    if "distributed" in sys.modules:
+        yield
+        return
+    import dask
+
+    sys.modules["distributed"] = None  # type: ignore[assignment]  # import -> ImportError
+    try:
+        with dask.config.set(scheduler="threads"):
+            yield
+    finally:
+        if "distributed" in sys.modules and sys.modules["distributed"] is None:
+            del sys.modules["distributed"]
 
 
 #: bytes an HDF5 / netCDF-4 file holds beyond its arrays' (headers, attributes, B-trees), at most

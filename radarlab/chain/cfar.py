@@ -41,9 +41,7 @@ from typing import Any
 
 import numpy as np
 import scipy.ndimage as ndi
-import scipy.signal
 import scipy.special as sps
-from scipy import integrate, optimize
 
 __all__ = [
     "ca_cfar",
@@ -114,6 +112,8 @@ def os_pfa(alpha: float, n_train: int, rank: int, *, n_looks: int = 1) -> float:
 
     hi = float(sps.gammaincinv(looks, 1 - 1e-15)) * 1.5
     mode = float(sps.gammaincinv(looks, k / (n + 1)))
+    from scipy import integrate  # OS-CFAR only: scipy.integrate takes ~0.5 s to import
+
     val, _ = integrate.quad(integrand, 0.0, hi, points=[mode], limit=200, epsabs=0.0, epsrel=1e-10)
     return float(val)
 
@@ -142,6 +142,8 @@ def _os_threshold_factor(n_train: int, rank: int, pfa: float, looks: int) -> flo
     lo, hi = -20.0, 2.0
     while f(hi) > 0 and hi < 40:
         hi += 2.0
+    from scipy import optimize  # OS-CFAR only: scipy.optimize takes ~0.3 s to import
+
     return float(math.exp(optimize.brentq(f, lo, hi, xtol=1e-12, rtol=1e-12)))
 
 
@@ -254,6 +256,21 @@ def training_variance_factor(
     return _variance_factor(tuple(int(g) for g in guard), tuple(int(t) for t in train), key)
 
 
+def _pair_counts(mask: np.ndarray) -> np.ndarray:
+    """Full N-D autocorrelation of the 0/1 ``mask`` (shape ``2 * n - 1`` per axis, lag ``k - (n
+    - 1)`` at index ``k``): how many pairs of ones lie at every offset. Integers, exact: the
+    FFT product's rounding error is far below 1/2 for these sizes, and ``rint`` removes it.
+    Equal to ``rint(scipy.signal.correlate(mask, mask, "full"))``, without importing
+    scipy.signal (seconds at start-up)."""
+    shape = [2 * k - 1 for k in mask.shape]
+    axes = tuple(range(mask.ndim))
+    spectrum = np.fft.rfftn(mask, shape, axes=axes)
+    corr = np.fft.irfftn(spectrum * np.conj(spectrum), shape, axes=axes)
+    # circular lag j sits at index j mod size; full order puts lag -(n - 1) first
+    corr = np.roll(corr, [k - 1 for k in mask.shape], axis=axes)
+    return np.rint(corr)
+
+
 @functools.lru_cache(maxsize=128)
 def _variance_factor(
     guard: tuple[int, ...], train: tuple[int, ...], cell_correlation: tuple[tuple[float, ...], ...]
@@ -261,7 +278,7 @@ def _variance_factor(
     mask = np.ones([2 * (g + t) + 1 for g, t in zip(guard, train)])
     mask[tuple(slice(t, t + 2 * g + 1) for g, t in zip(guard, train))] = 0.0
     # pairs of training cells at every offset (lags -span..span per axis)
-    pairs = np.rint(scipy.signal.correlate(mask, mask, mode="full", method="direct"))
+    pairs = _pair_counts(mask)
     rho = np.ones([1] * mask.ndim)
     for axis, (g, t, r) in enumerate(zip(guard, train, cell_correlation)):
         r = np.asarray(r, dtype=np.float64).ravel()

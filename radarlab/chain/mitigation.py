@@ -33,7 +33,6 @@ import numpy as np
 import scipy.linalg
 import xarray as xr
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.signal import lfilter
 
 from radarlab.chain.bursts import DETECT_PARAMS, _adc_array, burst_runs, detect_bursts_block, mask_from_runs
 from radarlab.datasets import ADC_DIMS
@@ -155,6 +154,8 @@ def _predict(history: np.ndarray, poly: np.ndarray, n: int) -> np.ndarray:
     idx = np.arange(1, order + 1)[:, None] + np.arange(order)[None, :]
     taps = np.where(idx <= order, poly[np.minimum(idx, order)], 0.0)
     zi = -np.einsum("cj,jk->ck", past, taps)
+    from scipy.signal import lfilter  # here only: scipy.signal takes seconds to import
+
     out, _ = lfilter([1.0], poly, np.zeros((history.shape[0], n), dtype=np.complex128), axis=-1, zi=zi)
     return out
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.signal.windows as sw
 
 __all__ = ["WINDOW_NAMES", "cell_power_correlation", "get_window", "window_gains"]
 
@@ -29,18 +28,36 @@ def get_window(name: str | None, n: int, *, sidelobe_db: float = 80.0) -> np.nda
     if key in ("none", "rect", "rectangular", "boxcar"):
         return np.ones(int(n), dtype=np.float32)
     if key in ("hann", "hanning"):
-        w = sw.hann(int(n), sym=False)
+        w = _periodic_cosine_sum(int(n), (0.5, 0.5))
     elif key == "hamming":
-        w = sw.hamming(int(n), sym=False)
+        w = _periodic_cosine_sum(int(n), (0.54, 1.0 - 0.54))  # as scipy writes it: not 0.46
     elif key == "blackman":
-        w = sw.blackman(int(n), sym=False)
+        w = _periodic_cosine_sum(int(n), (0.42, 0.50, 0.08))
     elif key in ("chebyshev", "chebwin", "cheb"):
         if not math.isfinite(sidelobe_db) or sidelobe_db <= 0:
             raise ValueError(f"sidelobe_db must be a positive finite number of dB, got {sidelobe_db!r}")
-        w = sw.chebwin(int(n), at=float(sidelobe_db), sym=True) if n > 1 else np.ones(1)
+        if n > 1:
+            import scipy.signal.windows as sw  # here only: scipy.signal takes seconds to import
+
+            w = sw.chebwin(int(n), at=float(sidelobe_db), sym=True)
+        else:
+            w = np.ones(1)
     else:
         raise ValueError(f"unknown window name {name!r}; expected one of {', '.join(WINDOW_NAMES)}")
     return np.asarray(w, dtype=np.float32)
+
+
+def _periodic_cosine_sum(n: int, a: tuple[float, ...]) -> np.ndarray:
+    """The periodic (DFT-even) length-``n`` window ``sum_k a_k cos(k x)`` (float64), computed
+    as ``scipy.signal.windows.general_cosine(n, a, sym=False)`` does, operation for operation
+    (so equal to it bit for bit), without importing scipy.signal (seconds at start-up)."""
+    if n <= 1:
+        return np.ones(n, dtype=np.float64)
+    fac = np.linspace(-np.pi, np.pi, n + 1, dtype=np.float64)  # n + 1 points, the last dropped
+    w = np.zeros(n + 1, dtype=np.float64)
+    for k, coef in enumerate(a):
+        w += coef * np.cos(k * fac)
+    return w[:-1]
 
 
 def window_gains(w: np.ndarray) -> tuple[float, float]:

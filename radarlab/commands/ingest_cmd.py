@@ -158,7 +158,7 @@ def ingest(
     as_json: bool,
 ) -> None:
     """Convert PATH (any raw file, log or session) to radarlab's netCDF OUT.nc."""
-    from radarlab.io import write_netcdf
+    from radarlab.io import no_distributed_probe, write_netcdf
 
     ds, notes = _open(path, config, fmt, partial)
     n_blocks = 1
@@ -171,9 +171,10 @@ def ingest(
 
     inputs = [path, path / "session.toml" if path.is_dir() else None, config, ds.attrs.get("config_file")]
     check_output(output, protected=[*inputs, *np.atleast_1d(ds.attrs.get("source_files", []))])
-    with dask_progress(f"ingest {path.name} ({n_blocks} frame blocks)", quiet=n_blocks < 2):
-        write_netcdf(ds, output, compress=compress)
-    d = describe(ds, path)
+    with no_distributed_probe():  # a local write: no need to import dask.distributed (~1 s)
+        with dask_progress(f"ingest {path.name} ({n_blocks} frame blocks)", quiet=n_blocks < 2):
+            write_netcdf(ds, output, compress=compress)
+        d = describe(ds, path)
     summary = {
         "output": str(output),
         "bytes": output.stat().st_size,
