@@ -497,6 +497,8 @@ class _NeverFailingFile(io.RawIOBase):
                 done += k
         except OSError as err:
             self.failure = err
+        except ValueError as err:  # written after close(): lost, and said so
+            self.failure = OSError(f"write after close: {err}")
         return n
 
     def seek(self, offset: int, whence: int = 0) -> int:
@@ -538,10 +540,13 @@ def guarded_h5_file(tmp: Path, target: str | Path) -> Iterator[Any]:
     try:
         yield fileobj
     except BaseException as err:
-        fileobj.close()
+        # not closed here: should the writer still hold the HDF5 file open, its cleanup later
+        # writes through ``fileobj`` (into the deleted temporary) and must not find it closed
+        if not isinstance(err, Exception):  # Ctrl-C, exit: not turned into a disk error
+            raise
         if fileobj.failure is not None:
             raise _failure_error(fileobj.failure, target) from None
-        full = disk_full_error(err, target) if isinstance(err, Exception) else None
+        full = disk_full_error(err, target)
         if full is not None:
             raise full from None
         raise
