@@ -380,13 +380,13 @@ H5_OVERHEAD_BYTES = 1 << 20
 
 
 def human_bytes(n_bytes: float) -> str:
-    """``n_bytes`` as a short decimal size: ``"812 bytes"``, ``"16.4 MB"``, ``"2.1 GB"``."""
+    """``n_bytes`` as a short binary size: ``"812 bytes"``, ``"15.6 MiB"``, ``"2.1 GiB"``."""
     n = float(n_bytes)
-    for unit in ("bytes", "kB", "MB", "GB", "TB"):
-        if abs(n) < 1000 or unit == "TB":
+    for unit in ("bytes", "KiB", "MiB", "GiB"):
+        if abs(n) < 1024:
             return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
-        n /= 1000
-    return f"{n:.1f} TB"  # pragma: no cover
+        n /= 1024
+    return f"{n:.1f} TiB"
 
 
 _DISK_FULL_FIX = "free disk space, or write to another disk with -o"
