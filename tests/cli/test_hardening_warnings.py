@@ -104,3 +104,13 @@ def test_stale_part_warning_of_ingest_is_capped(tmp_path):
     assert len(warned) == 1 and warned[0].startswith("Warning: ") and str(out_dir) in warned[0]
     assert len(warned[0]) <= MAX_ERROR_CHARS
     assert not [p for p in out_dir.iterdir() if p.name.endswith(".part")]
+
+
+def test_debug_mode_leaves_stderr_whole(tmp_path, capsys, monkeypatch, noisy_command):
+    """RADARLAB_DEBUG=1 is for tracebacks: stderr is not cut (Python warnings still one line)."""
+    monkeypatch.setenv("RADARLAB_DEBUG", "1")
+    path, line = _long_line_file(tmp_path)
+    assert cli.main(["noisy", str(path)]) == 0
+    err_lines = capsys.readouterr().err.splitlines()
+    assert line in err_lines[1]  # the bare echo, whole
+    assert len(err_lines[2]) <= MAX_ERROR_CHARS  # a Python warning: one capped line all the same
