@@ -65,12 +65,14 @@ def init(
         )
 
 
-def _proposed_steps(ds: Any) -> list[dict[str, float | int]]:
-    """The activation steps ``radarlab steps`` finds on the recording's noise floor."""
-    from analyses.changepoints import steps_of_recording
-    from radarlab.chain.pipeline import process
+def _proposed_steps(ds: Any) -> list[dict[str, Any]]:
+    """The activation steps ``radarlab steps`` proposes on the recording: the change points of
+    its noise floor and of the burst detector's per-frame counts (the same evidence, so the
+    same steps; no reference targets are known before the session is written)."""
+    from analyses.changepoints import recording_evidence, steps_of_recording
 
-    return steps_of_recording(process(ds)["maps"]["noise_floor_db"])
+    floor, bursts = recording_evidence(ds)
+    return steps_of_recording(floor, bursts)
 
 
 def _analysis_keys(session: Path) -> set[str] | None:

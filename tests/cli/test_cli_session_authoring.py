@@ -186,3 +186,28 @@ def test_init_writes_the_steps_the_noise_floor_proposes(tmp_path, capsys):
     assert rc == 0, err
     text = (tmp_path / "s" / "session.toml").read_text()
     assert "proposes steps starting at frames\n# 12 (+6.0 dB)" in text
+
+
+def test_init_proposes_the_steps_that_steps_finds(tmp_path, capsys):
+    """init's proposed steps are exactly ``radarlab steps --json``'s on the same recording
+    (floor and bursts): on the field fixture that is the collision onset at frame 183 alone,
+    where the floor-only detector proposed spurious up/down pairs and missed it."""
+    import warnings
+
+    from ingest.recording import open_recording
+    from radarlab.io import write_netcdf
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = open_recording(ROOT / "fixtures" / "field-radar-a")
+    rec = tmp_path / "field.nc"
+    write_netcdf(ds, rec)
+    rc, out, err = _run(capsys, "steps", rec, "--json")
+    assert rc == 0, err
+    found = json.loads(out)["detected"]
+    assert [(s["start_frame"], s["kind"]) for s in found] == [(183, "collisions")]
+    rc, _, err = _run(capsys, "init", rec, "-o", tmp_path / "s")
+    assert rc == 0, err
+    text = (tmp_path / "s" / "session.toml").read_text()
+    listed = ", ".join(f"{s['start_frame']} ({s['delta_db']:+.1f} dB)" for s in found)
+    assert f"proposes steps starting at frames\n# {listed}:" in text
