@@ -42,6 +42,7 @@ monitor's state.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import json
 import math
@@ -65,6 +66,7 @@ from ingest.dca1000 import resolve_waveform_layout
 from ingest.dca1000_udp import LOOPBACK, DcaReceiver, RawCaptureWriter, chirp_valid, sidecar_path
 from radarlab.chain.bursts import detect_bursts
 from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.chain.result import DB_REFERENCES
 from radarlab.datasets import adc_dataset
 from radarlab.errors import InputError
 from radarlab.io import atomic_path
@@ -267,6 +269,46 @@ def frames_to_process(next_frame: int, ready: int, max_lag_frames: int) -> tuple
     return list(range(ready - keep, ready)), waiting - keep
 
 
+# --- the viewer's layout ----------------------------------------------------------------------
+def live_blueprint() -> Any:
+    """The live viewer's layout: the current frame's range–Doppler map (``/frame/range_doppler``,
+    x range m, y velocity m/s) and range profile (``/frame/range_profile``, x range m, y power
+    dB) as the 2-D views :func:`radarlab.viz.rerun.log_range_doppler` / ``log_range_profile``
+    place them in, the dB and count series below, the monitor's messages beside."""
+    import rerun.blueprint as rrb
+
+    ref = DB_REFERENCES["range_doppler"].split(" (")[0]
+    frame = rrb.Horizontal(
+        rrb.Spatial2DView(
+            name="range–Doppler, current frame: x range (m), y velocity (m/s, + receding)",
+            origin="/frame/range_doppler",
+        ),
+        rrb.Spatial2DView(
+            name=f"range profile, current frame: x range (m), y power ({ref})", origin="/frame/range_profile"
+        ),
+        column_shares=[3, 2],
+    )
+    series = rrb.Horizontal(
+        rrb.TimeSeriesView(
+            name=f"noise floor ({DB_REFERENCES['noise_floor_db']}) and reference SNR (dB re the floor)",
+            origin="/series/db",
+        ),
+        rrb.TimeSeriesView(
+            name="detections, invalid chirps, burst samples per frame", origin="/series/count"
+        ),
+        column_shares=[2, 1],
+    )
+    side = rrb.Vertical(
+        rrb.TextLogView(name="marks and status", origin="/status"),
+        rrb.TextDocumentView(name="about this run", origin="/info"),
+        row_shares=[3, 1],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Vertical(frame, series, row_shares=[3, 2]), side, column_shares=[3, 1]),
+        collapse_panels=True,
+    )
+
+
 # --- the monitor -----------------------------------------------------------------------------
 @dataclass
 class LiveConfig:
@@ -394,6 +436,14 @@ class LiveMonitor:
         self._rrd_tmp: Path | None = None
         self._served: Any = None
         self._stop = threading.Event()
+        # rerun: the placement logged last (bins, colour limits) and the step floor's state
+        self._limits_db: tuple[float, float] | None = None
+        self._placed: Any = None
+        self._plan_marks = -1
+        self._step_starts: list[int] = []
+        self._step_start = -1
+        self._step_sum_lin = 0.0
+        self._step_n = 0
 
     # set-up ---------------------------------------------------------------------------------
     def start(self) -> tuple[str, int]:
@@ -501,6 +551,22 @@ class LiveMonitor:
             ),
             static=True,
         )
+        ref = DB_REFERENCES["noise_floor_db"]
+        self.rec.log(
+            "series/db/noise_floor",
+            rr.SeriesLines(colors=[[255, 120, 0]], names=f"noise floor per frame ({ref})", widths=2),
+            static=True,
+        )
+        self.rec.log(
+            "series/db/noise_floor_step",
+            rr.SeriesLines(
+                colors=[[255, 200, 0]],
+                names=f"noise floor, running power mean over the current step ({ref})",
+                widths=3,
+            ),
+            static=True,
+        )
+        self.rec.send_blueprint(live_blueprint())
 
     # the loop -------------------------------------------------------------------------------
     def request_stop(self) -> None:
@@ -644,37 +710,92 @@ class LiveMonitor:
         """Log frame ``f`` (position ``i`` of the chain's maps ``res``; detections ``det``) to rerun."""
         import rerun as rr
 
-        from radarlab.viz.maps import colorize
+        from radarlab.viz.rerun import log_range_doppler, log_range_profile, range_profiles
 
         rec = self.rec
         rec.set_time("frame", sequence=int(f))
         rec.set_time("time", duration=float(f) / float(self.waveform.frame_rate_hz))
         floor = float(res["noise_floor_db"].values[i])
         rec.log("series/db/noise_floor", rr.Scalars(floor))
+        step_db = self._step_floor(f)
+        if math.isfinite(step_db):
+            rec.log("series/db/noise_floor_step", rr.Scalars(step_db))
         if "reference_snr_db" in res:
             for name, v in zip(self.target_names, res["reference_snr_db"].values[i]):
                 rec.log(f"series/db/snr/{re.sub(r'[^A-Za-z0-9_-]', '_', name)}", rr.Scalars(float(v)))
         mine = np.asarray(det["detection_frame"].values) == f
-        n_det = int(mine.sum())
-        rec.log("series/count/detections", rr.Scalars(n_det))
+        rec.log("series/count/detections", rr.Scalars(int(mine.sum())))
         rec.log("series/count/invalid_chirps", rr.Scalars(int((~valid).sum())))
         rec.log("series/count/burst_samples", rr.Scalars(burst_samples))
         rd = np.asarray(res["range_doppler"].values[i])  # (doppler, range) dB
         rec.log("data/range_doppler_db", rr.Tensor(rd, dim_names=("doppler", "range")))
-        img = np.ascontiguousarray(rd.T[::-1])
-        rec.log("frame/range_doppler", rr.Image(colorize(img, (floor - 5.0, floor + 55.0))))
-        if n_det:
-            rr_m = np.asarray(det["range_m"].values)[mine]
-            rng_axis = np.asarray(res["range_m"].values)
-            vel = np.asarray(det["velocity_mps"].values)[mine]
-            v_axis = np.asarray(res["velocity_mps"].values)
-            col = np.searchsorted(v_axis, vel).clip(0, rd.shape[0] - 1)
-            row = rd.shape[1] - 1 - np.searchsorted(rng_axis, rr_m).clip(0, rd.shape[1] - 1)
-            rec.log("frame/range_doppler/detections", rr.Points2D(np.stack([col, row], axis=1), radii=1.5))
-        else:
-            rec.log("frame/range_doppler/detections", rr.Clear(recursive=False))
-        profile = 10 * np.log10(np.maximum(10 ** (rd / 10.0).astype(np.float64).mean(axis=0), 1e-30))
-        rec.log("frame/range_profile", rr.BarChart(profile.astype(np.float32)))
+        range_m = np.asarray(res["range_m"].values, dtype=np.float64)
+        velocity_mps = np.asarray(res["velocity_mps"].values, dtype=np.float64)
+        # colour limits from the first frame with every chirp (then fixed: placement is logged
+        # once, not per frame); frames before it are placed with their own limits each
+        limits = self._limits_db or (floor - 5.0, floor + 55.0)
+        if self._limits_db is None and bool(valid.all()):
+            self._limits_db = limits
+        bins = (
+            range_m.size,
+            float(range_m[0]),
+            float(range_m[-1]),
+            velocity_mps.size,
+            float(velocity_mps[0]),
+        )
+        placement = (bins, limits) != self._placed
+        self._placed = (bins, limits)
+        log_range_doppler(
+            rec,
+            "frame/range_doppler",
+            rd,
+            range_m,
+            velocity_mps,
+            limits_db=limits,
+            detections={k: np.asarray(det[k].values)[mine] for k in ("range_m", "velocity_mps", "snr_db")},
+            placement=placement,
+        )
+        profiles = range_profiles(rd, velocity_mps)
+        log_range_profile(
+            rec,
+            "frame/range_profile",
+            profiles["zero_doppler"],
+            range_m,
+            name="zero_doppler",
+            noise_floor_db=floor,
+            limits_db=limits,
+            placement=placement,
+        )
+        log_range_profile(
+            rec,
+            "frame/range_profile",
+            profiles["doppler_mean"],
+            range_m,
+            name="doppler_mean",
+            placement=False,
+        )
+
+    def _step_floor(self, f: int) -> float:
+        """The running power mean (:func:`radarlab.physics.power_mean_db`, frames with lost
+        chirps left out) of the floor over the processed frames of frame ``f``'s step, from the
+        step's start to ``f``: the step is the marked one holding ``f`` (frame 0 up to the first
+        mark); NaN while none of its frames had every chirp. Kept as a running sum of powers,
+        recomputed from the floors kept when a mark moves the step's start."""
+        if len(self.marks) != self._plan_marks:
+            self._plan_marks = len(self.marks)
+            self._step_starts = sorted({int(st["start_frame"]) for st in activation_plan(self.marks)})
+        k = bisect.bisect_right(self._step_starts, f) - 1
+        start = self._step_starts[k] if k >= 0 else 0
+        if start != self._step_start:  # a new step, or a mark placed in the past
+            self._step_start = start
+            kept = [v for g, v in self.floors.items() if start <= g < f and math.isfinite(v)]
+            self._step_sum_lin = float(np.sum(np.power(10.0, np.asarray(kept, dtype=np.float64) / 10.0)))
+            self._step_n = len(kept)
+        v = self.floors.get(f, float("nan"))
+        if math.isfinite(v):
+            self._step_sum_lin += 10.0 ** (v / 10.0)
+            self._step_n += 1
+        return 10.0 * math.log10(self._step_sum_lin / self._step_n) if self._step_n else float("nan")
 
     # the end --------------------------------------------------------------------------------
     def _finalise(self) -> None:

@@ -163,13 +163,73 @@ def test_live_chain_ran_on_every_frame_and_rerun_got_the_series(live_run):
     for e in (
         "/series/db/noise_floor",
         "/data/range_doppler_db",
-        "/frame/range_profile",
+        "/frame/range_doppler/image",
+        "/frame/range_doppler/detections",
+        "/frame/range_profile/plot/zero_doppler",
+        "/frame/range_profile/plot/noise_floor",
+        "/series/db/noise_floor_step",
         "/series/db/snr/cr20",
         "/series/count/burst_samples",
     ):
         assert e in ents, ents
     logged = scalars(table(store, "/series/db/noise_floor"))
     assert logged.size == summary.frames_processed
+
+
+def test_live_rrd_places_the_map_physically_and_averages_the_floor_over_each_marked_step(live_run):
+    """Read back from the live .rrd: the range–Doppler image's transform puts pixel (j, i)'s
+    centre on the chain's (range_m[j], velocity_mps[i]); the detections sit on their cells; the
+    blueprint's 2-D views are the entities the map and the profile are logged at; and
+    ``series/db/noise_floor_step`` at frame f is, by hand, 10 log10 of the mean power of the
+    floors of the frames with every chirp from the start of f's marked step to f."""
+    from _viz_rrd import blueprint_views, open_store, points, scalars, table
+    from rerun.chunk import RrdReader
+
+    from radarlab.chain.pipeline import process
+
+    mon, summary, tmp = live_run
+    rrd = tmp / "live.rrd"
+    _, store = open_store(rrd)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        src = open_recording(FIELD)
+    maps = process(src.isel(frame=[0]), target_ranges_m=[20.0, 40.0, 60.0])["maps"]
+    range_m, velocity_mps = maps["range_m"].values, maps["velocity_mps"].values
+    placed = table(store, "/frame/range_doppler/image", static=True)
+    assert placed.num_rows == 1  # placed once: the bins and the colour limits never changed
+    t = np.asarray(placed.column("Transform3D:translation").to_pylist()[0][0])
+    s = np.asarray(placed.column("Transform3D:scale").to_pylist()[0][0])
+    j, i = np.arange(range_m.size), np.arange(velocity_mps.size)
+    np.testing.assert_allclose(t[0] + (j + 0.5) * s[0], range_m, rtol=0, atol=1e-4 * s[0])
+    np.testing.assert_allclose(t[1] + (i + 0.5) * s[1], velocity_mps, rtol=0, atol=1e-4 * abs(s[1]))
+    assert s[0] > 0 and velocity_mps[0] < 0 < velocity_mps[-1]
+    # every detection lands inside the map, on the pixel of its (range, velocity) cell
+    det = table(store, "/frame/range_doppler/detections")
+    xy = np.concatenate(points(det))
+    assert xy.shape[0] == int(scalars(table(store, "/series/count/detections")).sum()) > 0
+    col, row = np.floor((xy[:, 0] - t[0]) / s[0]), np.floor((xy[:, 1] - t[1]) / s[1])
+    assert ((col >= 0) & (col < range_m.size) & (row >= 0) & (row < velocity_mps.size)).all()
+    np.testing.assert_allclose(range_m[col.astype(int)], xy[:, 0], atol=0.5 * s[0])
+    views = blueprint_views(RrdReader(str(rrd)))
+    assert views["/frame/range_doppler"][0] == "2D" and views["/frame/range_profile"][0] == "2D"
+    # the step floor, by hand over the marked steps (frame 0 up to the first mark is a step)
+    step = table(store, "/series/db/noise_floor_step")
+    frames = np.asarray(step.column("frame").to_pylist())
+    got = scalars(step)
+    starts = [0] + _fixture_facts()[3]
+    assert frames.tolist() == [f for f in sorted(mon.floors)]  # every frame has a whole-chirp one before it
+    for f, v in zip(frames, got):
+        s0 = max(x for x in starts if x <= f)
+        x = np.array([mon.floors[g] for g in range(s0, f + 1)])
+        x = x[np.isfinite(x)]
+        assert abs(v - 10.0 * np.log10(np.mean(10.0 ** (x / 10.0)))) < 1e-9, (f, s0)
+    # the power mean is not the mean of the dB: over the last step they differ measurably
+    last = np.array([mon.floors[g] for g in range(starts[-1], frames[-1] + 1)])
+    last = last[np.isfinite(last)]
+    assert got[-1] - last.mean() > 1e-3
+    ref = "dB re 1 ADC unit^2, the scale of range_doppler"
+    name = table(store, "/series/db/noise_floor_step", static=True).column("SeriesLines:names").to_pylist()[0]
+    assert name == [f"noise floor, running power mean over the current step ({ref})"]
 
 
 def _monitor(out: Path, **options) -> LiveMonitor:

@@ -144,7 +144,9 @@ def _noise_floor_rows(rerun: Path, rrd: Path) -> int:
     printed = subprocess.run(
         [str(rerun), "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60, check=True
     ).stdout
-    return sum(int(m.group(1)) for m in re.finditer(r"with (\d+) rows .* - /series/db/noise_floor ", printed))
+    # the Scalars rows only (the series' static SeriesLines style is a row of its own)
+    pattern = r"with (\d+) rows .* - /series/db/noise_floor - data columns: \[Scalars:scalars\]"
+    return sum(int(m.group(1)) for m in re.finditer(pattern, printed))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
