@@ -7,16 +7,27 @@ cut from the byte count; a frame is taken once the stream has run ``reorder_byte
 so a late packet still lands first), decodes it, marks the chirps that lost packets touched
 invalid, runs :func:`radarlab.chain.pipeline.process` on it and logs to rerun:
 
-``series/db/noise_floor``, ``series/db/snr/<target>``, ``series/count/detections``,
-``series/count/invalid_chirps``, ``series/count/burst_samples``
-    per processed frame (timelines ``frame`` and ``time``; burst samples: what the chain's
-    burst detector marked, the collision evidence of the step detector);
-``frame/range_profile``
-    the range profile (dB, channels and chirps integrated) as a bar chart over range bins;
-``data/range_doppler_db`` and ``frame/range_doppler`` (+ ``/detections``)
-    the range–Doppler map as a tensor (dB) and as a coloured image with the CFAR detections;
-``marks``, ``status``
+``series/db/noise_floor``, ``series/db/noise_floor_step``, ``series/db/snr/<target>``,
+``series/count/detections``, ``series/count/invalid_chirps``, ``series/count/burst_samples``
+    per processed frame (timelines ``frame`` and ``time``; ``noise_floor_step``: the running
+    power mean of the floor over the current marked step, frames with lost chirps left out;
+    burst samples: what the chain's burst detector marked, the collision evidence of the step
+    detector); every dB series is named with what its dB are re;
+``frame/range_doppler`` (``/image``, ``/detections``, ``/axes``, ``/reference``)
+    the range–Doppler map in physical coordinates (x range m, y velocity m/s) with the CFAR
+    detections at their (range, velocity), by :func:`radarlab.viz.rerun.log_range_doppler`;
+    colour limits floor - 5 .. floor + 55 dB from the first frame with every chirp, then fixed,
+    so the placement (transform, colours, axes) is logged once;
+``frame/range_profile/plot/{zero_doppler,doppler_mean,noise_floor}``
+    the range profile against range (m, dB) by :func:`radarlab.viz.rerun.log_range_profile`:
+    the zero-Doppler cut with the frame's floor, and the power mean over Doppler;
+``data/range_doppler_db``
+    the range–Doppler map as a tensor (dB, dims doppler, range);
+``status``
     the operator's marks and the monitor's own messages (e.g. when the chain falls behind).
+
+The blueprint (:func:`live_blueprint`) shows the map and the profile as 2-D views with those
+origins, the series below and the messages beside.
 
 The frames waiting are processed in one call of the chain (its set-up cost is per call).
 When more than ``max_lag_frames`` frames wait, it processes only the newest
