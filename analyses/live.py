@@ -707,6 +707,8 @@ class LiveMonitor:
         # per-chirp collision evidence for the step detector (the burst detector, ~2 ms a frame)
         mask = detect_bursts(ds)
         burst_counts = np.asarray(mask.sum(dim=[d for d in mask.dims if d != "frame"]).values)
+        # the arrays the logging reads, taken out of the datasets once per batch, not per frame
+        logged = self._batch_arrays(res, det) if self.rec is not None else {}
         for i, f in enumerate(frames):
             whole = bool(valid[i].all())
             if not whole:
@@ -715,10 +717,26 @@ class LiveMonitor:
             self.floors[f] = float(floors[i]) if whole else float("nan")
             self.bursts[f] = int(burst_counts[i])
             if self.rec is not None:
-                self._log_frame(f, i, res, det, valid[i], int(burst_counts[i]))
+                self._log_frame(f, i, logged, valid[i], int(burst_counts[i]))
 
-    def _log_frame(self, f: int, i: int, res: Any, det: Any, valid: np.ndarray, burst_samples: int) -> None:
-        """Log frame ``f`` (position ``i`` of the chain's maps ``res``; detections ``det``) to rerun."""
+    @staticmethod
+    def _batch_arrays(res: Any, det: Any) -> dict[str, Any]:
+        """The chain's maps ``res`` and detections ``det`` of a batch as numpy arrays."""
+        out = {
+            "noise_floor_db": np.asarray(res["noise_floor_db"].values, dtype=float),
+            "range_doppler": np.asarray(res["range_doppler"].values),  # (frame, doppler, range) dB
+            "range_m": np.asarray(res["range_m"].values, dtype=np.float64),
+            "velocity_mps": np.asarray(res["velocity_mps"].values, dtype=np.float64),
+            "detection_frame": np.asarray(det["detection_frame"].values),
+        }
+        if "reference_snr_db" in res:
+            out["reference_snr_db"] = np.asarray(res["reference_snr_db"].values, dtype=float)
+        for k in ("range_m", "velocity_mps", "snr_db"):
+            out[f"det_{k}"] = np.asarray(det[k].values)
+        return out
+
+    def _log_frame(self, f: int, i: int, a: dict[str, Any], valid: np.ndarray, burst_samples: int) -> None:
+        """Log frame ``f`` (position ``i`` of the batch's arrays ``a``, :meth:`_batch_arrays`) to rerun."""
         import rerun as rr
 
         from radarlab.viz.rerun import log_range_doppler, log_range_profile, range_profiles
@@ -726,22 +744,21 @@ class LiveMonitor:
         rec = self.rec
         rec.set_time("frame", sequence=int(f))
         rec.set_time("time", duration=float(f) / float(self.waveform.frame_rate_hz))
-        floor = float(res["noise_floor_db"].values[i])
+        floor = float(a["noise_floor_db"][i])
         rec.log("series/db/noise_floor", rr.Scalars(floor))
         step_db = self._step_floor(f)
         if math.isfinite(step_db):
             rec.log("series/db/noise_floor_step", rr.Scalars(step_db))
-        if "reference_snr_db" in res:
-            for name, v in zip(self.target_names, res["reference_snr_db"].values[i]):
+        if "reference_snr_db" in a:
+            for name, v in zip(self.target_names, a["reference_snr_db"][i]):
                 rec.log(f"series/db/snr/{re.sub(r'[^A-Za-z0-9_-]', '_', name)}", rr.Scalars(float(v)))
-        mine = np.asarray(det["detection_frame"].values) == f
+        mine = a["detection_frame"] == f
         rec.log("series/count/detections", rr.Scalars(int(mine.sum())))
         rec.log("series/count/invalid_chirps", rr.Scalars(int((~valid).sum())))
         rec.log("series/count/burst_samples", rr.Scalars(burst_samples))
-        rd = np.asarray(res["range_doppler"].values[i])  # (doppler, range) dB
+        rd = a["range_doppler"][i]  # (doppler, range) dB
         rec.log("data/range_doppler_db", rr.Tensor(rd, dim_names=("doppler", "range")))
-        range_m = np.asarray(res["range_m"].values, dtype=np.float64)
-        velocity_mps = np.asarray(res["velocity_mps"].values, dtype=np.float64)
+        range_m, velocity_mps = a["range_m"], a["velocity_mps"]
         # colour limits from the first frame with every chirp (then fixed: placement is logged
         # once, not per frame); frames before it are placed with their own limits each
         limits = self._limits_db or (floor - 5.0, floor + 55.0)
@@ -763,7 +780,7 @@ class LiveMonitor:
             range_m,
             velocity_mps,
             limits_db=limits,
-            detections={k: np.asarray(det[k].values)[mine] for k in ("range_m", "velocity_mps", "snr_db")},
+            detections={k: a[f"det_{k}"][mine] for k in ("range_m", "velocity_mps", "snr_db")},
             placement=placement,
         )
         profiles = range_profiles(rd, velocity_mps)
