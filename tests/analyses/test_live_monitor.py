@@ -232,6 +232,28 @@ def test_live_rrd_places_the_map_physically_and_averages_the_floor_over_each_mar
     assert name == [f"noise floor, running power mean over the current step ({ref})"]
 
 
+def test_step_floor_restarts_at_marks_skips_lost_frames_and_follows_a_mark_in_the_past(tmp_path):
+    """The running step floor by hand: floors 0, 10, 20 dB -> power mean 10 log10((1 + 10 +
+    100) / 3) = 15.68 dB; a frame with lost chirps (NaN) is left out; a mark restarts the
+    mean; a mark read late, for a frame already processed, splits the step there."""
+    mon = _monitor(tmp_path / "s")
+    floors = {0: 0.0, 1: 10.0, 2: float("nan"), 3: 20.0, 4: 7.0, 5: 13.0, 6: 3.0, 7: 9.0}
+    got = {}
+    mon.marks.append(Mark(4, on=(1,)))
+    for f in range(8):
+        mon.floors[f] = floors[f]
+        if f == 7:  # the operator's mark for frame 6 arrives while frame 7 is processed
+            mon.marks.append(Mark(6, on=(2,)))
+        got[f] = mon._step_floor(f)
+    assert got[0] == 0.0
+    assert abs(got[1] - 10 * np.log10((1 + 10) / 2)) < 1e-12
+    assert abs(got[2] - got[1]) < 1e-12  # the lost frame leaves it as it was
+    assert abs(got[3] - 10 * np.log10(111 / 3)) < 1e-12 and abs(got[3] - 15.682) < 1e-3
+    assert got[4] == 7.0  # the mark at 4 starts a new step
+    assert abs(got[5] - 10 * np.log10((10**0.7 + 10**1.3) / 2)) < 1e-12
+    assert abs(got[7] - 10 * np.log10((10**0.3 + 10**0.9) / 2)) < 1e-12  # from the late mark's 6 on
+
+
 def _monitor(out: Path, **options) -> LiveMonitor:
     """A monitor of the field fixture's profile and set-up on an ephemeral loopback port."""
     cfg = LiveConfig(
