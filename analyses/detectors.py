@@ -33,6 +33,9 @@ from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
 
 __all__ = ["DETECTORS", "detector_outcomes", "detector_steps", "fixed_margin_db"]
 
+#: cells of the range-Doppler map processed at a time (bounds memory: ~50 MB of float64 at 2 M cells)
+_BLOCK_CELLS = 2_000_000
+
 DETECTORS = ("ca_cfar", "fixed")
 
 
@@ -87,8 +90,6 @@ def detector_outcomes(
     ref_frames = steps.frame.values[steps.values == ref]
     margin = fixed_margin_db(pfa, looks) if margin_db is None else float(margin_db)
     level = calibrate_fixed_threshold(noise_floor_db.sel(frame=ref_frames).values, margin)
-    power_db = np.asarray(rd.values, dtype=np.float64)
-    power = 10.0 ** (power_db / 10.0)
     ranges = np.asarray(rd["range_m"].values, dtype=float)
     t_ranges = np.asarray(target_range_m, dtype=float)
     names = [
@@ -98,36 +99,44 @@ def detector_outcomes(
     on_target = near.any(axis=0)  # (range,)
     slow = np.abs(_doppler_offsets(rd)) <= doppler_gate_bins  # (doppler,)
     corr = [rd.attrs.get(f"cell_correlation_{axis}") for axis in ("doppler", "range")]
-    masks = {
-        "ca_cfar": ca_cfar(
-            power,
-            guard=guard,
-            train=train,
-            pfa=pfa,
-            axes=(-2, -1),
-            n_looks=looks,
-            cell_correlation=None if any(c is None for c in corr) else [np.ravel(c) for c in corr],
-        )[0],
-        "fixed": fixed_threshold(power_db, level),
-    }
-    n_false = []
-    detected = []
-    for name in DETECTORS:
-        peaks = group_peaks(masks[name], power, axes=(-2, -1))  # (frame, doppler, range)
-        n_false.append(peaks[:, :, ~on_target].sum(axis=(1, 2)))
-        hit = peaks[:, slow, :].any(axis=1)  # (frame, range)
-        detected.append((hit[:, None, :] & near[None, :, :]).any(axis=2))  # (frame, target)
+    cell_correlation = None if any(c is None for c in corr) else [np.ravel(c) for c in corr]
+    n_false = np.zeros((len(DETECTORS), rd.sizes["frame"]), dtype=np.int64)
+    detected = np.zeros((len(DETECTORS), rd.sizes["frame"], t_ranges.size), dtype=bool)
+    # every step works frame by frame: take the map in blocks of frames, so that memory stays
+    # bounded by the block (float64 power of the whole map is 8 bytes per cell)
+    block = max(1, _BLOCK_CELLS // max(1, rd.sizes["doppler"] * rd.sizes["range"]))
+    for lo in range(0, rd.sizes["frame"], block):
+        sl = slice(lo, min(lo + block, rd.sizes["frame"]))
+        power_db = np.asarray(rd.isel(frame=sl).values, dtype=np.float64)
+        power = 10.0 ** (power_db / 10.0)
+        masks = {
+            "ca_cfar": ca_cfar(
+                power,
+                guard=guard,
+                train=train,
+                pfa=pfa,
+                axes=(-2, -1),
+                n_looks=looks,
+                cell_correlation=cell_correlation,
+            )[0],
+            "fixed": fixed_threshold(power_db, level),
+        }
+        for i, name in enumerate(DETECTORS):
+            peaks = group_peaks(masks[name], power, axes=(-2, -1))  # (frame, doppler, range)
+            n_false[i, sl] = peaks[:, :, ~on_target].sum(axis=(1, 2))
+            hit = peaks[:, slow, :].any(axis=1)  # (frame, range)
+            detected[i, sl] = (hit[:, None, :] & near[None, :, :]).any(axis=2)  # (frame, target)
     frame_coords = {k: v for k, v in rd.coords.items() if v.dims == ("frame",)}
     return xr.Dataset(
         {
             "n_false": (
                 ("detector", "frame"),
-                np.asarray(n_false, dtype=np.int64),
+                n_false,
                 {"units": "1", "long_name": "false detections"},
             ),
             "detected": (
                 ("detector", "frame", "target"),
-                np.asarray(detected, dtype=bool),
+                detected,
                 {"units": "1", "long_name": "reference target detected"},
             ),
         },

@@ -61,3 +61,14 @@ def test_a_weak_target_is_lost_by_cfar_when_the_floor_rises(rng):
     assert rate.isel(target=0).values[0] == 1.0
     assert rate.isel(target=0).values[1] < 0.3
     assert rate.isel(target=1).values.max() <= 0.2  # nothing at 50 m
+
+
+def test_outcomes_taken_in_frame_blocks_equal_the_whole_map(rng, monkeypatch):
+    import analyses.detectors as detectors
+
+    rd, floor, n_cells = _maps(rng, rise_db=12.0, target_db=20.0)
+    whole = detector_outcomes(rd, floor, [20.0, 50.0], pfa=1e-3)
+    monkeypatch.setattr(detectors, "_BLOCK_CELLS", 3 * n_cells)  # blocks of 3 frames, last one of 2
+    blocked = detector_outcomes(rd, floor, [20.0, 50.0], pfa=1e-3)
+    xr.testing.assert_identical(whole, blocked)
+    assert whole["n_false"].sum() > 0 and whole["detected"].any()
