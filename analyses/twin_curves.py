@@ -20,6 +20,131 @@ __all__ = ["twin_curves"]
 _Z95 = 1.959963984540054
 
 
+def twin_chunks_of(session: Session, seed: int, frames_per_step: int, chunk_frames: int | None) -> Any:
+    from radarlab.sim.twin import twin_chunks
+
+    return twin_chunks(session, seed=seed, frames_per_step=frames_per_step, chunk_frames=chunk_frames)
+
+
+def _chunk_parts(
+    session: Session,
+    host: Any,
+    seed: int,
+    frames_per_step: int,
+    chunk_frames: int | None,
+    chain_cfg: Any,
+    run: Callable[[xr.Dataset], Any],
+    batch_bytes: int | None,
+) -> tuple[list[Any], list[np.ndarray]]:
+    """Every chunk with its own noise, consecutive chunks batched."""
+    from radarlab.sim.ifsim import simulate_adc_runs
+    from radarlab.sim.twin import twin_batches
+
+    per: list[Any] = []
+    chunk_of: list[np.ndarray] = []
+    chunks = twin_chunks_of(session, seed, frames_per_step, chunk_frames)
+    for batch in twin_batches(chunks, host, chain_cfg, batch_bytes=batch_bytes):
+        chunk_of.extend(np.full(ch.n_frames, ch.index) for ch in batch)
+        runs = [(ch.scene, ch.n_frames, ch.rng) for ch in batch]
+        per.append(run(simulate_adc_runs(host, runs, first_frame=batch[0].first_frame)))
+    return per, chunk_of
+
+
+def _shared_noise_parts(
+    session: Session,
+    host: Any,
+    seed: int,
+    frames_per_step: int,
+    chunk_frames: int | None,
+    run: Callable[[xr.Dataset], Any],
+    batch_bytes: int | None,
+) -> tuple[list[Any], list[np.ndarray]]:
+    """Every realisation through all steps with common noise; distinct frames only are run
+    through the chain (in batches), then every twin frame is picked from them in twin order."""
+    from radarlab.sim.ifsim import _adc_of
+    from radarlab.sim.stepsim import simulate_steps
+    from radarlab.sim.twin import TWIN_BATCH_BYTES, twin_realisations
+
+    w = host.waveform
+    limit = int(batch_bytes or TWIN_BATCH_BYTES)
+    frame_bytes = 8 * w.n_chirps * w.n_rx * w.n_samples
+    parts: list[Any] = []
+    pending: list[np.ndarray] = []
+    pending_active: list[np.ndarray] = []
+    n_done = 0
+    n_pending = 0
+    # per chunk: (chunk index, first twin frame, unique-frame ids, active count)
+    picks: list[tuple[int, int, np.ndarray, int]] = []
+
+    def flush() -> None:
+        nonlocal pending, pending_active, n_done, n_pending
+        if not pending:
+            return
+        cube = np.concatenate(pending)
+        frame_time = np.zeros(cube.shape[0])
+        adc = _adc_of(
+            host,
+            _named_scene(session),
+            cube,
+            frame_time,
+            np.concatenate(pending_active),
+            True,
+            True,
+            None,
+            frame=np.arange(n_done, n_done + cube.shape[0]),
+        )
+        parts.append(run(adc))
+        n_done += cube.shape[0]
+        pending, pending_active, n_pending = [], [], 0
+
+    for real in twin_realisations(
+        session, seed=seed, frames_per_step=frames_per_step, chunk_frames=chunk_frames
+    ):
+        sets = [ids for _, _, ids, _ in real.steps]
+        out = simulate_steps(host, real.scene, sets, n_frames=real.n_frames, rng=real.rng)
+        if n_pending and (n_pending + out.cube.shape[0]) * frame_bytes > limit:
+            flush()
+        base = n_done + n_pending
+        pending.append(out.cube)
+        # the active count a distinct frame is labelled with is irrelevant: it is relabelled below
+        pending_active.append(np.zeros(out.cube.shape[0], dtype=np.int32))
+        n_pending += out.cube.shape[0]
+        for s, (index, _, ids, first) in enumerate(real.steps):
+            picks.append((index, first, base + out.index[s], len(ids)))
+    flush()
+    picks.sort(key=lambda p: p[1])
+    order = np.concatenate([p[2] for p in picks])
+    frames = np.concatenate([np.arange(p[1], p[1] + p[2].size) for p in picks])
+    active = np.concatenate([np.full(p[2].size, p[3], dtype=np.int32) for p in picks])
+    chunk_of = [np.full(p[2].size, p[0]) for p in picks]
+
+    def pick(x: Any) -> Any:
+        x = x.isel(frame=order).assign_coords(frame=frames)
+        if "active_interferers" in x.coords:
+            x = x.assign_coords(active_interferers=("frame", active))
+        return x
+
+    if parts and isinstance(parts[0], list):
+        cols = []
+        for c in range(len(parts[0])):
+            col = [p[c] for p in parts]
+            if all(x is None for x in col):
+                cols.append(None)
+                continue
+            col = [
+                x if x is not None else xr.full_like(p[2], np.nan, dtype=float) for x, p in zip(col, parts)
+            ]
+            cols.append(pick(_concat_frames(col)))
+        return [tuple(cols)], chunk_of
+    return [pick(_concat_frames(parts))], chunk_of
+
+
+def _named_scene(session: Session) -> Any:
+    from radarlab.sim.ifsim import Scene
+
+    return Scene(name=session.name)
+
+
 def _concat_frames(parts: list[Any]) -> Any:
     return xr.concat(parts, dim="frame", coords="minimal", compat="override", combine_attrs="override")
 
@@ -34,37 +159,52 @@ def twin_curves(
     chain_cfg: Any,
     chunk_frames: int | None = None,
     progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
+    batch_bytes: int | None = None,
+    common_noise: bool = True,
 ) -> tuple[xr.Dataset, list[str]]:
     """The twin's curves and warnings (see :mod:`radarlab.sim.twin` for how it is drawn).
 
     Errors: frames of one chunk share a timing draw, so the twin's standard errors
     (``noise_rise_se_db``, ``snr_loss_se_db``; intervals = value +- 1.96 SE) come from the spread
     of the chunk means (:func:`analyses.uncertainty.chunk_errors`), and ``*_recording_sd_db``
-    says how far one recording of the chunk's length scatters around the expectation."""
+    says how far one recording of the chunk's length scatters around the expectation.
+
+    ``common_noise`` (the default): every step of a hardware realisation sees the same thermal
+    noise frame by frame (:func:`radarlab.sim.twin.twin_realisations`), and a frame whose
+    content repeats that of another step (no new interferer in band) is simulated and run
+    through the chain once (:func:`radarlab.sim.stepsim.simulate_steps`). Each step's frames
+    have the same distribution as with independent noise; the errors (step and reference
+    taken as independent) are then conservative. ``common_noise=False`` (and a ``fixed``
+    detector calibrated per call, :func:`radarlab.sim.twin.batch_safe`): every chunk its own
+    noise (:func:`radarlab.sim.twin.twin_chunks`).
+
+    Frames are simulated and run through the chain in batches of up to ``batch_bytes`` of ADC
+    cube per call (:data:`radarlab.sim.twin.TWIN_BATCH_BYTES`); every frame is the one it
+    would be alone, so the curves do not depend on the batching."""
     from radarlab.chain.pipeline import process
-    from radarlab.sim.ifsim import simulate_adc, simulate_detections
     from radarlab.sim.scenes import host_of
-    from radarlab.sim.twin import twin_chunks
 
     host = host_of(session)
     ranges = [t.range_m for t in session.targets] or None
-    per: list[Any] = []
-    chunk_of: list[np.ndarray] = []
-    for ch in twin_chunks(session, seed=seed, frames_per_step=frames_per_step, chunk_frames=chunk_frames):
-        chunk_of.append(np.full(ch.n_frames, ch.index))
-        frames = np.arange(ch.first_frame, ch.first_frame + ch.n_frames)
+
+    def run(adc: xr.Dataset) -> Any:
         if detections:
-            det = simulate_detections(host, ch.scene, n_frames=ch.n_frames, rng=ch.rng, config=chain_cfg)
-            part = [
-                x.assign_coords(frame=frames) if x is not None else None
-                for x in frame_association(det, session.targets, range_tol_m=cfg.gate_m)
-            ]
-        else:
-            adc = simulate_adc(host, ch.scene, n_frames=ch.n_frames, rng=ch.rng)
-            proc = process(adc, chain_cfg, target_ranges_m=ranges)["maps"].to_dataset()
-            keep = [v for v in ("noise_floor_db", "reference_snr_db", "range_doppler") if v in proc]
-            part = proc[keep].assign_coords(frame=frames).load()
-        per.append(part)
+            det = process(adc, chain_cfg)["detections"].to_dataset()
+            return list(frame_association(det, session.targets, range_tol_m=cfg.gate_m))
+        proc = process(adc, chain_cfg, target_ranges_m=ranges)["maps"].to_dataset()
+        keep = [v for v in ("noise_floor_db", "reference_snr_db", "range_doppler") if v in proc]
+        return proc[keep].load()
+
+    from radarlab.sim.twin import batch_safe
+
+    if common_noise and batch_safe(chain_cfg):
+        per, chunk_of = _shared_noise_parts(
+            session, host, seed, frames_per_step, chunk_frames, run, batch_bytes
+        )
+    else:
+        per, chunk_of = _chunk_parts(
+            session, host, seed, frames_per_step, chunk_frames, chain_cfg, run, batch_bytes
+        )
     chunk = np.concatenate(chunk_of)
     if detections:
         from analyses.snr import target_snr_from_log

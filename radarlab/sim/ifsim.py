@@ -30,7 +30,7 @@ from radarlab.datasets import adc_dataset
 from radarlab.physics import w_to_dbm
 from radarlab.sim.host import Host
 from radarlab.sim.interference import ReceivedInterferer, frame_carriers_hz, synthesize_interference
-from radarlab.sim.targets import PointTarget, synthesize_targets
+from radarlab.sim.targets import PointTarget, TargetEchoes, synthesize_targets
 
 __all__ = [
     "FrameStreams",
@@ -39,6 +39,7 @@ __all__ = [
     "frame_pair",
     "iter_frames",
     "simulate_adc",
+    "simulate_adc_runs",
     "simulate_detections",
     "thermal_noise",
 ]
@@ -163,11 +164,20 @@ def _finish(host: Host, cube: np.ndarray, rng: np.random.Generator | None, digit
 
 
 def _frame(
-    host: Host, scene: Scene, frame: int, streams: FrameStreams, *, noise: bool, interference: bool
+    host: Host,
+    scene: Scene,
+    frame: int,
+    streams: FrameStreams,
+    *,
+    noise: bool,
+    interference: bool,
+    echoes: TargetEchoes | None = None,
 ) -> tuple[np.ndarray, int]:
     start = host.frame_start_s(frame)
     active = scene.active_interferers(frame)
-    signal = synthesize_targets(host, scene.targets, frame_start_s=start, dtype=np.complex64)
+    if echoes is None:
+        echoes = TargetEchoes(host, scene.targets, dtype=np.complex64, cache=False)
+    signal = echoes(start)
     if interference and active:
         carriers = frame_carriers_hz(active, streams.interference(frame))
         synthesize_interference(host, active, frame_start_s=start, carriers_hz=carriers, out=signal)
@@ -221,8 +231,11 @@ def iter_frames(
         if rng is None:
             raise ValueError("give rng (a seeded numpy.random.Generator) or streams")
         streams = FrameStreams(rng)
+    echoes = TargetEchoes(host, scene.targets, dtype=np.complex64)
     for f in range(int(n_frames)) if frames is None else frames:
-        cube, n_active = _frame(host, scene, int(f), streams, noise=noise, interference=interference)
+        cube, n_active = _frame(
+            host, scene, int(f), streams, noise=noise, interference=interference, echoes=echoes
+        )
         yield int(f), cube, n_active
 
 
@@ -256,9 +269,12 @@ def simulate_adc(
         import dask.array as da
 
         streams = FrameStreams(rng)
+        echoes = TargetEchoes(host, scene.targets, dtype=np.complex64)
 
         def one(f: int) -> np.ndarray:
-            return _frame(host, scene, f, streams, noise=noise, interference=interference)[0][None]
+            return _frame(host, scene, f, streams, noise=noise, interference=interference, echoes=echoes)[0][
+                None
+            ]
 
         cube = da.concatenate(
             [
@@ -273,14 +289,43 @@ def simulate_adc(
         )
     else:
         cube = np.empty((n_frames, *first), dtype=np.complex64)
-        it: Iterable[tuple[int, np.ndarray, int]] = iter_frames(
-            host, scene, n_frames=n_frames, rng=rng, noise=noise, interference=interference
-        )
-        if progress is not None:
-            it = progress(it)
-        for f, frame_cube, _ in it:
-            cube[f] = frame_cube
+        _fill(cube, host, scene, rng, noise=noise, interference=interference, progress=progress)
     frame_time = np.array([host.frame_start_s(f) for f in range(n_frames)])
+    return _adc_of(host, scene, cube, frame_time, active, noise, interference, attrs)
+
+
+def _fill(
+    cube: np.ndarray,
+    host: Host,
+    scene: Scene,
+    rng: np.random.Generator,
+    *,
+    noise: bool,
+    interference: bool,
+    progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+) -> None:
+    """Simulate ``len(cube)`` frames of ``scene`` (frames 0, 1, ...) into ``cube``."""
+    it: Iterable[tuple[int, np.ndarray, int]] = iter_frames(
+        host, scene, n_frames=len(cube), rng=rng, noise=noise, interference=interference
+    )
+    if progress is not None:
+        it = progress(it)
+    for f, frame_cube, _ in it:
+        cube[f] = frame_cube
+
+
+def _adc_of(
+    host: Host,
+    scene: Scene,
+    cube: np.ndarray,
+    frame_time: np.ndarray,
+    active: np.ndarray,
+    noise: bool,
+    interference: bool,
+    attrs: dict[str, Any] | None,
+    frame: np.ndarray | None = None,
+) -> xr.Dataset:
+    w = host.waveform
     all_attrs = {
         "simulation_scene": scene.name,
         "noise_figure_db": host.noise_figure_db,
@@ -305,6 +350,7 @@ def simulate_adc(
     return adc_dataset(
         cube,
         w,
+        frame=frame,
         valid=np.ones(cube.shape[:2], dtype=bool),
         frame_time_s=frame_time,
         active_interferers=active,
@@ -313,6 +359,46 @@ def simulate_adc(
         format="simulation",
         source_files=(),
         attrs=all_attrs,
+    )
+
+
+def simulate_adc_runs(
+    host: Host,
+    runs: Sequence[tuple[Scene, int, np.random.Generator]],
+    *,
+    first_frame: int = 0,
+    noise: bool = True,
+    interference: bool = True,
+) -> xr.Dataset:
+    """Several independent runs ``(scene, n_frames, rng)`` in one ADC dataset, one after the
+    other along ``frame`` (numbered from ``first_frame``): run ``i``'s frames are exactly those
+    of ``simulate_adc(host, scene_i, n_frames=n_i, rng=rng_i)`` (each run starts at its own
+    time 0), so one chain call can process them all. Attributes are those of the first run."""
+    if not runs:
+        raise ValueError("simulate_adc_runs needs at least one run")
+    w = host.waveform
+    first = (w.n_loops, w.n_virtual, w.n_samples) if w.n_tx > 1 else (w.n_chirps, w.n_rx, w.n_samples)
+    sizes = [int(n) for _, n, _ in runs]
+    if any(n < 1 for n in sizes):
+        raise ValueError(f"every run needs n_frames >= 1, got {sizes}")
+    cube = np.empty((sum(sizes), *first), dtype=np.complex64)
+    times, active = [], []
+    a = 0
+    for (scene, _, rng), n in zip(runs, sizes, strict=True):
+        _fill(cube[a : a + n], host, scene, rng, noise=noise, interference=interference)
+        times.append([host.frame_start_s(f) for f in range(n)])
+        active.append([len(scene.active_ids(f)) for f in range(n)])
+        a += n
+    return _adc_of(
+        host,
+        runs[0][0],
+        cube,
+        np.concatenate(times),
+        np.concatenate(active).astype(np.int32),
+        noise,
+        interference,
+        None,
+        frame=np.arange(first_frame, first_frame + cube.shape[0]),
     )
 
 

@@ -259,6 +259,25 @@ def _carriers(interferers: Sequence[ReceivedInterferer], carriers_hz: Sequence[f
     return arr
 
 
+#: Slack of the band-reach bound (Hz), far above the float64 rounding of the beat frequencies.
+_REACH_MARGIN_HZ = 1e4
+
+
+def _may_reach(
+    host_rf_lo_hz: float, host_rf_hi_hz: float, carrier_hz: float, wi: Waveform, sup_lo: float, sup_hi: float
+) -> bool:
+    """False only when no beat of this interferer can fall inside the filter support in any
+    host chirp: the beat ``f_host - f_itf`` lies between (lowest host RF - highest interferer
+    RF) and (highest host RF - lowest interferer RF) whatever the timing, so an interferer whose
+    interval misses the support has no burst (an exact bound, with :data:`_REACH_MARGIN_HZ`)."""
+    swept = wi.slope_hz_per_s * wi.chirp_duration_s
+    itf_lo = carrier_hz + min(0.0, swept)
+    itf_hi = carrier_hz + max(0.0, swept)
+    beat_lo = host_rf_lo_hz - itf_hi - _REACH_MARGIN_HZ
+    beat_hi = host_rf_hi_hz - itf_lo + _REACH_MARGIN_HZ
+    return beat_hi >= sup_lo and beat_lo <= sup_hi
+
+
 def interference_bursts(
     host: Host,
     interferers: Sequence[ReceivedInterferer],
@@ -281,8 +300,13 @@ def interference_bursts(
     t0 = float(host_starts[0]) + u_first
     t1 = float(host_starts[-1]) + u_last + 1.0 / fs
     chunks, owners = [], []
+    host_rf = host.chirp_carriers_hz()
+    host_rf_lo = float(host_rf.min()) + min(w.slope_hz_per_s * u_first, w.slope_hz_per_s * u_last)
+    host_rf_hi = float(host_rf.max()) + max(w.slope_hz_per_s * u_first, w.slope_hz_per_s * u_last)
     for j, itf in enumerate(interferers):
         if itf.power_w <= 0:
+            continue
+        if not _may_reach(host_rf_lo, host_rf_hi, float(carriers[j]), itf.waveform, sup_lo, sup_hi):
             continue
         starts = interferer_chirp_starts_s(itf, t0, t1)
         if starts.size:

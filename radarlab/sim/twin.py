@@ -18,7 +18,7 @@ activation plan, drawn from its own seed, long enough to estimate each step's ex
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -42,15 +42,20 @@ from radarlab.sim.scenes import (
 __all__ = [
     "DEFAULT_TWIN_SEED",
     "DETECTION_RADARS",
+    "TWIN_BATCH_BYTES",
     "TWIN_CHUNK_FRAMES",
     "TwinChunk",
+    "TwinRealisation",
+    "batch_safe",
     "default_twin_frames_per_step",
     "expected_rise_db",
     "is_detection_radar",
     "simulate_twin",
+    "twin_batches",
     "twin_chain_config",
     "twin_chunks",
     "twin_detection_rates",
+    "twin_realisations",
     "twin_seed",
     "twin_session",
 ]
@@ -205,6 +210,78 @@ def twin_chunks(
             yield TwinChunk(k, j, frozenset(ids), offset, m, scene, rng, realisation=r)
             offset += m
             k += 1
+
+
+@dataclass(frozen=True)
+class TwinRealisation:
+    """Hardware realisation ``realisation`` of the twin through every activation step with
+    common random numbers (:func:`radarlab.sim.stepsim.simulate_steps`): its scene (every
+    interferer; the steps say which are on), ``n_frames`` frames per step drawn from ``rng``,
+    and per step ``(chunk index, step, ids, first twin frame)`` of the chunk it stands for."""
+
+    realisation: int
+    scene: Scene
+    n_frames: int
+    rng: np.random.Generator
+    steps: tuple[tuple[int, int, frozenset[int], int], ...]
+
+
+def twin_realisations(
+    session: Session, *, seed: int, frames_per_step: int, chunk_frames: int | None = None
+) -> list[TwinRealisation]:
+    """The twin of :func:`twin_chunks` grouped by hardware realisation, with common random
+    numbers: the chunks of realisation ``r`` in every step share their frames' generator, the
+    one :func:`twin_chunks` gives step 0's chunk ``r`` (so every step sees the same thermal
+    noise, frame by frame, and step 0 is unchanged). Same chunk indices, sizes and twin frame
+    positions as :func:`twin_chunks`."""
+    chunks = list(twin_chunks(session, seed=seed, frames_per_step=frames_per_step, chunk_frames=chunk_frames))
+    n_real = 1 + max(ch.realisation for ch in chunks)
+    _, frames_seq = _seed_sequences(seed)
+    seqs = frames_seq.spawn(n_real)
+    out = []
+    for r in range(n_real):
+        mine = [ch for ch in chunks if ch.realisation == r]
+        scene = replace(mine[0].scene, activation=None)
+        steps = tuple((ch.index, ch.step, ch.ids, ch.first_frame) for ch in mine)
+        out.append(TwinRealisation(r, scene, mine[0].n_frames, np.random.default_rng(seqs[r]), steps))
+    return out
+
+
+#: ADC cube bytes the twin simulates and runs through the chain per call (:func:`twin_batches`).
+TWIN_BATCH_BYTES = 96 * 2**20
+
+
+def batch_safe(chain_config: Any) -> bool:
+    """True when the chain gives every frame the same result however frames are grouped into
+    calls: not for a ``fixed`` detector whose level is calibrated on the first block of a call."""
+    return not (
+        getattr(chain_config, "detector", None) == "fixed"
+        and getattr(chain_config, "fixed_level_db", None) is None
+    )
+
+
+def twin_batches(
+    chunks: Iterable[TwinChunk], host: Any, chain_config: Any = None, *, batch_bytes: int | None = None
+) -> Iterator[list[TwinChunk]]:
+    """Consecutive chunks grouped into batches of at most ``batch_bytes`` (default
+    :data:`TWIN_BATCH_BYTES`) of complex64 ADC cube (at least one chunk each), to be simulated
+    and processed in one call; one chunk per batch where :func:`batch_safe` says grouping would
+    change the chain's results."""
+    w = host.waveform
+    frame_bytes = 8 * w.n_chirps * w.n_rx * w.n_samples
+    limit = int(batch_bytes or TWIN_BATCH_BYTES)
+    grouped = chain_config is None or batch_safe(chain_config)
+    batch: list[TwinChunk] = []
+    size = 0
+    for ch in chunks:
+        nbytes = ch.n_frames * frame_bytes
+        if batch and (not grouped or size + nbytes > limit):
+            yield batch
+            batch, size = [], 0
+        batch.append(ch)
+        size += nbytes
+    if batch:
+        yield batch
 
 
 def expected_rise_db(
