@@ -1,7 +1,9 @@
-"""The simulated twin's per-step curves: each chunk of :func:`radarlab.sim.twin.twin_chunks`
-through the chain (ADC sessions) or the chain's detector and the target association
-(detection-level sessions), only the per-frame results kept, then the same curves as the
-recording's with errors from the spread of the chunk means."""
+"""The simulated twin's per-step curves: the twin of :mod:`radarlab.sim.twin` (by default
+every hardware realisation through all its steps with common noise, distinct frames only,
+:func:`radarlab.sim.stepsim.simulate_steps`) through the chain in large batches (ADC sessions)
+or the chain's detector and the target association (detection-level sessions), only the
+per-frame results kept, then the same curves as the recording's with errors from the spread of
+the chunk means."""
 
 from __future__ import annotations
 
@@ -61,7 +63,7 @@ def _shared_noise_parts(
 ) -> tuple[list[Any], list[np.ndarray]]:
     """Every realisation through all steps with common noise; distinct frames only are run
     through the chain (in batches), then every twin frame is picked from them in twin order."""
-    from radarlab.sim.ifsim import _adc_of
+    from radarlab.sim.ifsim import simulated_adc_dataset
     from radarlab.sim.stepsim import simulate_steps
     from radarlab.sim.twin import TWIN_BATCH_BYTES, twin_realisations
 
@@ -82,15 +84,12 @@ def _shared_noise_parts(
             return
         cube = np.concatenate(pending)
         frame_time = np.zeros(cube.shape[0])
-        adc = _adc_of(
+        adc = simulated_adc_dataset(
             host,
             _named_scene(session),
             cube,
-            frame_time,
-            np.concatenate(pending_active),
-            True,
-            True,
-            None,
+            frame_time_s=frame_time,
+            active_interferers=np.concatenate(pending_active),
             frame=np.arange(n_done, n_done + cube.shape[0]),
         )
         parts.append(run(adc))

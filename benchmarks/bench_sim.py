@@ -2,7 +2,8 @@
 sparse synthesis against the dense reference in the same run (target: >= 10x); a whole
 anechoic frame (targets + noise + 30 interferers, dataset layout) against the frame period
 (real time, 66.7 ms; target >= 3x) and against a baseline in the same run (the earlier
-complex128 echoes and two-pass noise); and simulated frames per second for each preset.
+complex128 echoes and two-pass noise) and the bare noise draw, min / median / max of the
+repeats; and simulated frames per second for each preset.
 
 Run: ``python benchmarks/bench_sim.py [--repeats N]``. Timings are the best of N (the machine
 is shared); the ratios measured in one run are the headline.
@@ -135,22 +136,53 @@ def _baseline_frame(host: Host, scene, frame: int, streams: FrameStreams) -> np.
     return out + noise
 
 
-def anechoic_frame(repeats: int) -> None:
-    """A whole anechoic frame with all 30 interferers on, against real time and the baseline."""
-    from radarlab.sim.ifsim import _frame
+def _stats(times: list[float]) -> tuple[float, float, float]:
+    t = sorted(times)
+    return t[0], t[len(t) // 2], t[-1]
+
+
+def anechoic_frame(repeats: int, n_frames: int = 8) -> None:
+    """A whole anechoic frame with all 30 interferers on, as a run makes it (a run of
+    ``n_frames`` frames through :func:`iter_frames`: the static echoes are computed once per
+    run), against real time, the earlier single-frame path and the bare noise draw of one frame
+    (complex64 normals: the floor of any simulator that draws the thermal noise per sample).
+    Each of ``repeats`` runs gives one per-frame time; min / median / max are printed."""
+    from radarlab.sim.ifsim import _frame, thermal_noise
 
     lay = preset_session("anechoic")
     host = host_of(lay)
     scene = build_scene(lay, np.random.default_rng(0))
     scene = type(scene)(targets=scene.targets, interferers=scene.interferers, activation=None)
-    streams = FrameStreams(np.random.default_rng(2))
-    t_new = best_of(lambda: _frame(host, scene, 1, streams, noise=True, interference=True), repeats)
-    t_old = best_of(lambda: _baseline_frame(host, scene, 1, streams), repeats)
     period = host.waveform.frame_period_s
-    print("Anechoic frame, 512 chirps x 4 RX x 472 samples, 30 interferers on")
+    run, single, old, noise = [], [], [], []
+    for r in range(repeats):
+        streams = FrameStreams(np.random.default_rng(2 + r))
+        t0 = time.perf_counter()
+        for _ in iter_frames(host, scene, n_frames=n_frames, streams=streams):
+            pass
+        run.append((time.perf_counter() - t0) / n_frames)
+        single.append(best_of(lambda s=streams: _frame(host, scene, 1, s, noise=True, interference=True), 1))
+        old.append(best_of(lambda s=streams: _baseline_frame(host, scene, 1, s), 1))
+        noise.append(best_of(lambda s=streams: thermal_noise(host, s.noise(1)), 1))
     print(
-        f"  frame {t_new * 1e3:6.1f} ms ({period / t_new:4.1f}x real time)   baseline {t_old * 1e3:6.1f} ms "
-        f"({period / t_old:4.1f}x real time)   speed-up {t_old / t_new:4.2f}x"
+        f"Anechoic frame, 512 chirps x 4 RX x 472 samples, 30 interferers on; {repeats} runs min/median/max"
+    )
+    for label, t in (
+        (f"in a run of {n_frames}", run),
+        ("single frame", single),
+        ("earlier path", old),
+        ("noise draw alone", noise),
+    ):
+        lo, med, hi = _stats(t)
+        print(
+            f"  {label:<18} {lo * 1e3:7.1f} / {med * 1e3:7.1f} / {hi * 1e3:7.1f} ms   "
+            f"real time x {period / hi:4.1f} / {period / med:4.1f} / {period / lo:4.1f}"
+        )
+    ratio = [a / b for a, b in zip(run, noise, strict=True)]
+    speed = [b / a for a, b in zip(run, old, strict=True)]
+    print(
+        "  frame in a run / noise draw (same repeat): {:.2f} / {:.2f} / {:.2f};  "
+        "earlier path / frame in a run: {:.2f} / {:.2f} / {:.2f}".format(*_stats(ratio), *_stats(speed))
     )
 
 

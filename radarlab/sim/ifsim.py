@@ -40,6 +40,7 @@ __all__ = [
     "iter_frames",
     "simulate_adc",
     "simulate_adc_runs",
+    "simulated_adc_dataset",
     "simulate_detections",
     "thermal_noise",
 ]
@@ -359,6 +360,24 @@ def _adc_of(
         format="simulation",
         source_files=(),
         attrs=all_attrs,
+    )
+
+
+def simulated_adc_dataset(
+    host: Host,
+    scene: Scene,
+    cube: np.ndarray,
+    *,
+    frame_time_s: np.ndarray,
+    active_interferers: np.ndarray,
+    frame: np.ndarray | None = None,
+    noise: bool = True,
+    interference: bool = True,
+) -> xr.Dataset:
+    """The ADC dataset :func:`simulate_adc` returns, around frames the caller simulated
+    (``cube`` (frame, chirp, channel, sample) complex64 in the dataset layout)."""
+    return _adc_of(
+        host, scene, cube, frame_time_s, active_interferers, noise, interference, None, frame=frame
     )
 
 
