@@ -166,6 +166,23 @@ def test_steps_with_common_noise_equal_each_step_simulated_alone():
     assert out.n_active.tolist() == [0, 1, 2, 3]
 
 
+def test_steps_with_a_hopping_interferer_give_every_step_its_own_frames():
+    from radarlab.sim.stepsim import simulate_steps
+
+    host = Host(_waveform())
+    itfs = list(_interferers(host, np.random.default_rng(5)))
+    itfs[1] = replace(itfs[1], carrier_policy="hopping", carrier_band_hz=(76.9e9, 77.1e9))
+    scene = Scene(TARGETS, tuple(itfs))
+    sets = [frozenset(), frozenset({1}), frozenset({0, 1})]
+    out = simulate_steps(host, scene, sets, n_frames=3, rng=np.random.default_rng(8))
+    assert out.cube.shape[0] == len(sets) * 3
+    for s, ids in enumerate(sets):
+        alone = simulate_adc(
+            host, replace(scene, activation=((0, ids),)), n_frames=3, rng=np.random.default_rng(8)
+        )["adc"].values
+        assert np.array_equal(out.cube[out.index[s]], alone), s
+
+
 @pytest.mark.parametrize("common_noise", [False, True])
 @pytest.mark.parametrize("name", ["field-radar-b", "anechoic-radar-a"])
 def test_batched_twin_curves_equal_one_chunk_per_call(name, common_noise):
