@@ -12,7 +12,10 @@ is shared); the ratios measured in one run are the headline.
 from __future__ import annotations
 
 import argparse
+import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -29,6 +32,9 @@ from radarlab.sim.interference import (
 from radarlab.sim.presets import PRESETS, preset_session
 from radarlab.sim.scenes import build_scene, host_of
 from radarlab.waveform import RADAR_A, draw_waveform
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import Row, emit  # noqa: E402
 
 
 def best_of(fn, repeats: int) -> float:
@@ -81,6 +87,17 @@ def radar_a_frame(repeats: int) -> None:
         f"  sparse {t_sparse * 1e3:8.1f} ms   dense {t_dense * 1e3:8.1f} ms   "
         f"speed-up {t_dense / t_sparse:5.1f}x   relative difference {err:.1e}"
     )
+    emit(
+        [
+            Row(
+                "sparse synthesis: dense / sparse, Radar A frame",
+                t_dense / t_sparse,
+                "x",
+                ">= 10",
+                "30 interferers",
+            )
+        ]
+    )
 
 
 def radar_a_frame_all_hit(repeats: int) -> None:
@@ -108,6 +125,9 @@ def radar_a_frame_all_hit(repeats: int) -> None:
     t_sparse = best_of(lambda: synthesize_interference(host, itfs), repeats)
     t_dense = best_of(lambda: synthesize_interference_dense(host, itfs), max(1, repeats // 2))
     total = RADAR_A.n_chirps * RADAR_A.n_samples
+    emit(
+        [Row("sparse synthesis: dense / sparse, worst case", t_dense / t_sparse, "x", ">= 10", "all in band")]
+    )
     print("Same frame, worst case (all 30 interferers in band in every chirp)")
     print(
         f"  bursts {len(bursts)}, in-band samples {bursts.total_samples} "
@@ -183,6 +203,19 @@ def anechoic_frame(repeats: int, n_frames: int = 8) -> None:
     print(
         "  frame in a run / noise draw (same repeat): {:.2f} / {:.2f} / {:.2f};  "
         "earlier path / frame in a run: {:.2f} / {:.2f} / {:.2f}".format(*_stats(ratio), *_stats(speed))
+    )
+    emit(
+        [
+            Row(
+                "anechoic frame: frame period / simulation time",
+                period / statistics.median(run),
+                "x",
+                ">= 3",
+                "512 x 4 x 472, 30 interferers, median of the repeats; > 1 is faster than real time",
+            ),
+            Row("anechoic frame / its noise draw", statistics.median(ratio), "x", None, "same repeat"),
+            Row("earlier path / anechoic frame", statistics.median(speed), "x", None, "same repeat"),
+        ]
     )
 
 
