@@ -26,22 +26,20 @@ import numpy as np
 import xarray as xr
 
 from analyses.agreement import DEFAULT_TOLERANCE_DB, Agreement, agreement
-from analyses.association import frame_association
 from analyses.cache import Cache
-from analyses.compare_figures import compare_figures
 from analyses.curves import AnalysisConfig, adc_curves, detection_curves, detection_statistics, primary_loss
 from analyses.metrics import Metrics, SessionInfo, build_metrics
-from analyses.report import write_report
-from analyses.twin_curves import twin_curves
 from radarlab.datasets import is_adc
 from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.sim.twin import default_twin_frames_per_step, expected_rise_db, twin_chain_config, twin_seed
 
-__all__ = ["STAGES", "ComparisonResult", "cached_curves", "run_comparison", "twin_units"]
+__all__ = ["STAGES", "ComparisonResult", "cached_curves", "cached_figures", "run_comparison", "twin_units"]
 
 #: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
 CURVES_FORMAT = 5
+#: Version of the cached figures (their layout or captions); part of their cache key.
+FIGURES_FORMAT = 1
 #: Steps of the job, for the progress bar.
 STAGES = ("ingest", "measured curves", "simulated twin", "compare", "mitigation", "figures", "report")
 
@@ -64,25 +62,61 @@ class ComparisonResult:
         return self.metrics.get("passed")
 
 
+def _streamed_adc_curves(
+    ds: xr.Dataset,
+    session: Session,
+    cfg: AnalysisConfig,
+    chain_cfg: Any,
+    progress: Callable[[Iterable[Any], int], Iterable[Any]] | None,
+    scratch: Path | None,
+) -> tuple[xr.Dataset, list[str]]:
+    """The curves of an ADC recording, its chain streamed block by block
+    (:func:`radarlab.chain.pipeline.process_to_netcdf`) into a temporary netCDF file under
+    ``scratch`` (default: the system's temporary folder), deleted afterwards.
+
+    Only the per-frame results (floor, reference SNR, counts) are read into memory; the
+    range-Doppler map stays in the file, opened lazily, for the analyses to read. Same numbers
+    as :func:`radarlab.chain.pipeline.process` (the streamed file is the in-memory result)."""
+    import tempfile
+
+    from radarlab.chain.pipeline import process_to_netcdf
+
+    ranges = [t.range_m for t in session.targets] or None
+    if scratch is not None:
+        scratch.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="radarlab-compare-", dir=scratch) as tmp:
+        tree = process_to_netcdf(
+            ds, Path(tmp) / "measured.nc", chain_cfg, target_ranges_m=ranges, progress=progress
+        )
+        try:
+            maps = tree["maps"].to_dataset()
+            small = [n for n, v in maps.data_vars.items() if "range" not in v.dims]
+            maps = maps.assign({n: maps[n].load() for n in small})
+            curves, warns = adc_curves(maps, session, cfg)
+            curves = curves.load()
+        finally:
+            tree.close()
+    return curves, warns
+
+
 def _curves_of(
     ds: xr.Dataset,
     session: Session,
     cfg: AnalysisConfig,
     chain_cfg: Any,
     progress: Callable[[Iterable[Any], int], Iterable[Any]] | None,
+    scratch: Path | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
     if is_adc(ds):
-        from radarlab.chain.pipeline import process
-
-        ranges = [t.range_m for t in session.targets] or None
-        proc = process(ds, chain_cfg, target_ranges_m=ranges, progress=progress)["maps"].to_dataset()
-        return adc_curves(proc, session, cfg)
+        return _streamed_adc_curves(ds, session, cfg, chain_cfg, progress, scratch)
     if not session.targets:
         raise InputError(
             "a detection log can only be analysed against reference targets, and the session lists none",
             path=session.manifest,
             fix="add [[targets]] to the manifest",
         )
+    from analyses.association import frame_association
+
     detected, snr, n_false, noise = frame_association(ds, session.targets, range_tol_m=cfg.gate_m)
     return detection_curves(detected, snr, n_false, session, cfg, noise_db=noise)
 
@@ -150,6 +184,40 @@ def cached_curves(
         if back is not None:
             curves = back
     return curves, warns
+
+
+def _figures(*args: Any) -> list[Any]:
+    from analyses.compare_figures import compare_figures
+
+    return compare_figures(*args)
+
+
+def cached_figures(
+    cache: Cache, key: str, make: Callable[[list[str]], list[Any]], warns: list[str]
+) -> list[Any]:
+    """The report's figures under ``key`` (a JSON entry: id, caption and PNG of each, and the
+    notes the figure choice added to ``warns``): read back from the cache, else rendered with
+    ``make(notes)`` and stored. ``key`` is made from the keys of the curves the figures are
+    drawn from, so unchanged inputs reuse the rendered PNGs and a changed one renders again."""
+    from analyses.report import ReportFigure
+
+    stored = cache.get_json(key)
+    if stored is not None:
+        cache.hits += 1
+        warns += list(stored["warnings"])
+        return [ReportFigure(f["id"], f["caption"], f["png_base64"]) for f in stored["figures"]]
+    cache.misses += 1
+    notes: list[str] = []
+    figs = make(notes)
+    warns += notes
+    cache.put_json(
+        key,
+        {
+            "figures": [{"id": f.id, "caption": f.caption, "png_base64": f.png_base64} for f in figs],
+            "warnings": notes,
+        },
+    )
+    return figs
 
 
 def _curve_parts(curves: xr.Dataset, name: str) -> dict[str, xr.DataArray | None]:
@@ -304,12 +372,14 @@ def run_comparison(
     params = {"analysis": cfg.to_dict(), "chain": chain_cfg.to_json(), "format": CURVES_FORMAT}
 
     note("measured curves")
+    scratch = cache.root / "tmp" if cache.enabled else None
     key_m = cache.key("curves-measured", files=files, texts=[manifest_text], params=params)
     measured, w_m = cached_curves(
-        cache, key_m, lambda: _curves_of(ds, session, cfg, chain_cfg, frame_progress)
+        cache, key_m, lambda: _curves_of(ds, session, cfg, chain_cfg, frame_progress, scratch)
     )
     warns += w_m
     simulated = None
+    key_s = None
     agreements: list[Agreement] = []
     twin_fps = None
     if simulate:
@@ -328,6 +398,8 @@ def run_comparison(
         )
 
         def make_sim() -> tuple[xr.Dataset, list[str]]:
+            from analyses.twin_curves import twin_curves
+
             return twin_curves(
                 session,
                 seed=seed,
@@ -395,8 +467,21 @@ def run_comparison(
         note("report")
         return result
     note("figures")
-    figs = compare_figures(session, ds, measured, simulated, chain_cfg, warns, mitig)
+    key_f = cache.key(
+        "compare-figures",
+        params={
+            "measured": key_m,
+            "simulated": key_s if simulated is not None else None,
+            "mitigation": mitig is not None,
+            "format": FIGURES_FORMAT,
+        },
+    )
+    figs = cached_figures(
+        cache, key_f, lambda notes: _figures(session, ds, measured, simulated, chain_cfg, notes, mitig), warns
+    )
     note("report")
+    from analyses.report import write_report
+
     written = write_report(
         out_dir, metrics, figs, title=f"radarlab compare: {session.name}", curves=result.curves
     )

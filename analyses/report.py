@@ -23,11 +23,13 @@ import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
-from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 from radarlab.io import atomic_path
 from radarlab.jsonsafe import json_safe
@@ -58,6 +60,13 @@ class ReportFigure:
     id: str
     caption: str
     png_base64: str
+
+
+def _new_figure(**kw: Any) -> Figure:
+    """A matplotlib Figure (imported here: rendering HTML from cached figures needs no matplotlib)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kw)
 
 
 def figure_png_base64(fig: Figure, *, dpi: int = 90) -> str:
@@ -92,7 +101,7 @@ def curve_figure(
     with optional error bars: a symmetric error (DataArray) or an interval ``(low, high)`` of
     DataArrays in the curve's units."""
     if ax is None:
-        fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+        fig = _new_figure(figsize=(6.4, 4.0), layout="constrained")
         ax = fig.subplots()
     else:
         fig = ax.figure
@@ -150,7 +159,7 @@ def noise_rise_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Fig
     """Noise-floor rise per step (left: measured with its bootstrap interval, the simulated twin
     with its Monte Carlo interval and, where known, the simulator's closed-form expectation)
     and the recording's floor frame by frame (right), dB."""
-    fig = Figure(figsize=(12, 4.4), layout="constrained")
+    fig = _new_figure(figsize=(12, 4.4), layout="constrained")
     ax_rise, ax_frame = fig.subplots(1, 2, width_ratios=(1.0, 1.25))
     how = measured.attrs.get("averaging", "power")
     sim = simulated if simulated is not None and "noise_rise_db" in simulated else None
@@ -236,7 +245,7 @@ def snr_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
     targets = list(measured["target"].values)
     ncol = min(3, len(targets))
     nrow = int(np.ceil(len(targets) / ncol))
-    fig = Figure(figsize=(4.6 * ncol, 3.7 * nrow), layout="constrained")
+    fig = _new_figure(figsize=(4.6 * ncol, 3.7 * nrow), layout="constrained")
     axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
     for ax, name in zip(axes, targets):
         meas = measured["snr_loss_db"].sel(target=name)
@@ -277,7 +286,7 @@ def snr_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
 def mitigation_figure(ev: xr.Dataset) -> Figure:
     """Noise-floor rise (left) and reference-target SNR loss (right, mean over the targets) per
     activation step for each mitigation, both against the unmitigated clean step, dB."""
-    fig = Figure(figsize=(12, 4.2), layout="constrained")
+    fig = _new_figure(figsize=(12, 4.2), layout="constrained")
     ax_r, ax_s = fig.subplots(1, 2)
     n = ev["n_active"].values
     styles = {
@@ -309,7 +318,7 @@ def range_figure(measured: xr.Dataset, simulated: xr.Dataset | None) -> Figure:
     SE from the loss's error) and measured (the farthest target detected in enough frames,
     markers with their 95 % bootstrap interval), for both sources. The twin is drawn first
     and the recording's hollow markers on top, larger, so neither hides the other."""
-    fig = Figure(figsize=(11.5, 4.6), layout="constrained")
+    fig = _new_figure(figsize=(11.5, 4.6), layout="constrained")
     ax = fig.subplots()
     layers = (
         ("simulated twin", simulated, _SIM, 2, 6, 0.15),
@@ -377,7 +386,7 @@ def detection_rate_figure(measured: xr.Dataset, simulated: xr.Dataset | None) ->
     targets = list(measured["target"].values)
     ncol = min(3, len(targets))
     nrow = int(np.ceil(len(targets) / ncol))
-    fig = Figure(figsize=(4.6 * ncol, 3.3 * nrow), layout="constrained")
+    fig = _new_figure(figsize=(4.6 * ncol, 3.3 * nrow), layout="constrained")
     axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
     for ax, name in zip(axes, targets):
         for label, curves, style in (("twin", simulated, _SIM), ("measured", measured, _MEAS)):
@@ -428,7 +437,7 @@ def detection_rate_figure(measured: xr.Dataset, simulated: xr.Dataset | None) ->
 def detector_figure(curves: xr.Dataset) -> Figure:
     """False detections per frame (left) and reference-target detection rate (right) per step
     for each detector (CA-CFAR, fixed threshold)."""
-    fig = Figure(figsize=(12, 4.2), layout="constrained")
+    fig = _new_figure(figsize=(12, 4.2), layout="constrained")
     ax_fa, ax_pd = fig.subplots(1, 2)
     n = curves["n_active"].values
     for k, det in enumerate(curves["detector"].values):
