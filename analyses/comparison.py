@@ -17,7 +17,7 @@ other reference target is compared and reported too, for information.
 from __future__ import annotations
 
 import warnings as pywarnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,7 +34,17 @@ from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.sim.twin import default_twin_frames_per_step, expected_rise_db, twin_chain_config, twin_seed
 
-__all__ = ["STAGES", "ComparisonResult", "cached_curves", "cached_figures", "run_comparison", "twin_units"]
+__all__ = [
+    "STAGES",
+    "CampaignEntry",
+    "ComparisonResult",
+    "compare_campaign",
+    "compare_one",
+    "cached_curves",
+    "cached_figures",
+    "run_comparison",
+    "twin_units",
+]
 
 #: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
 CURVES_FORMAT = 5
@@ -496,3 +506,85 @@ def run_comparison(
         result.files["rrd"] = Path(out_dir) / f"{session.name}.rrd"
         write_rrd(ds, result.files["rrd"], session=session, options=ViewOptions(config=chain_cfg))
     return result
+
+
+@dataclass
+class CampaignEntry:
+    """One session of a campaign: its metrics, written files (paths as text) and the cache
+    hits and misses of its run."""
+
+    session: str
+    metrics: Metrics
+    files: dict[str, str]
+    hits: int
+    misses: int
+
+
+def compare_one(
+    session_path: str, out_dir: str, cache_root: str | None, cache_enabled: bool, options: dict[str, Any]
+) -> CampaignEntry:
+    """One session's comparison (:func:`run_comparison` with ``options``) written to
+    ``out_dir``, as a campaign runs it: a module-level function of plain arguments, so that a
+    dask worker can run it; only the metrics and the file names come back."""
+    cache = Cache(cache_root, enabled=cache_enabled)
+    result = run_comparison(session_path, out_dir=out_dir, cache=cache, **options)
+    return CampaignEntry(
+        session=result.metrics["session"]["name"],
+        metrics=result.metrics,
+        files={k: str(v) for k, v in result.files.items()},
+        hits=cache.hits,
+        misses=cache.misses,
+    )
+
+
+def compare_campaign(
+    jobs: Sequence[tuple[str | Path, str | Path]],
+    *,
+    cache_root: str | Path | None = None,
+    cache_enabled: bool = True,
+    client: Any = None,
+    done: Callable[[CampaignEntry], None] | None = None,
+    **options: Any,
+) -> list[CampaignEntry]:
+    """Compare several sessions, each ``(session, out_dir)`` of ``jobs`` with the same
+    ``options`` (keywords of :func:`run_comparison`), and return their entries in the order
+    of ``jobs``. ``done(entry)`` is called as each one finishes.
+
+    Locally the sessions run one after the other. With ``client`` (a
+    ``dask.distributed.Client``) each session is one task on the cluster, and at most one task
+    per worker is queued at a time, so a worker holds one comparison's memory, never several;
+    the cache folder must be reachable from the workers (a loopback or shared-filesystem
+    cluster). The numbers are those of the local run: each task is the same
+    :func:`compare_one` call."""
+    root = None if cache_root is None else str(cache_root)
+    args = [(str(s), str(o), root, bool(cache_enabled), dict(options)) for s, o in jobs]
+    note = done or (lambda entry: None)
+    if client is None:
+        out = []
+        for a in args:
+            out.append(compare_one(*a))
+            note(out[-1])
+        return out
+    from distributed import as_completed
+
+    n_workers = max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
+    entries: dict[int, CampaignEntry] = {}
+    queue = iter(enumerate(args))
+    index: dict[Any, int] = {}
+    running = as_completed()
+    for i, a in queue:
+        fut = client.submit(compare_one, *a, pure=False)
+        index[fut.key] = i
+        running.add(fut)
+        if len(index) - len(entries) >= n_workers:
+            break
+    for fut in running:
+        entries[index[fut.key]] = entry = fut.result()
+        note(entry)
+        nxt = next(queue, None)
+        if nxt is not None:
+            i, a = nxt
+            new = client.submit(compare_one, *a, pure=False)
+            index[new.key] = i
+            running.add(new)
+    return [entries[i] for i in range(len(args))]

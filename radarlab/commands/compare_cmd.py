@@ -19,7 +19,8 @@ from typing import Any
 import click
 
 from radarlab.commands.common import emit_json, json_option, output_path
-from radarlab.commands.progress import stages
+from radarlab.commands.progress import Bar, stages
+from radarlab.errors import InputError
 
 __all__ = ["compare", "reproduce"]
 
@@ -98,7 +99,7 @@ def cache_options(fn: Any) -> Any:
 
 
 @click.command("compare")
-@click.argument("session", type=click.Path(exists=True, path_type=Path))
+@click.argument("sessions", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
 @click.option(
     "-o",
     "--output",
@@ -106,7 +107,8 @@ def cache_options(fn: Any) -> Any:
     type=click.Path(file_okay=False, path_type=Path),
     callback=output_path,
     default=None,
-    help="Report folder (default: reports/<session name>).",
+    help="Report folder (default: reports/<session name>). With several SESSIONs (a campaign), the "
+    "folder that holds one report folder per session, OUTPUT/<session name> (default: reports).",
 )
 @click.option("--no-sim", is_flag=True, help="Analyse the measurement only; no simulated twin.")
 @click.option("--rerun", "with_rerun", is_flag=True, help="Also write an .rrd for the rerun viewer.")
@@ -116,7 +118,7 @@ def cache_options(fn: Any) -> Any:
     help="Exit with status 1 when the verdict on the primary curve is 'fail': some step differs from the "
     "twin by more than the tolerance plus two combined standard errors (measurement bootstrap and twin "
     "Monte Carlo). 'inconclusive' (beyond the tolerance but within the errors: the recording is too "
-    "short to tell) does not fail the check.",
+    "short to tell) does not fail the check. In a campaign: when any session fails.",
 )
 @click.option(
     "--tolerance",
@@ -147,10 +149,18 @@ def cache_options(fn: Any) -> Any:
     default=None,
     help="Interference mitigation applied before the range FFT: zero, taper or ar.",
 )
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDR",
+    help="Address of an existing dask scheduler (tcp://host:port): compare the sessions on its workers, "
+    "one task per session and at most one per worker at a time (the cache folder must be reachable "
+    "from the workers).",
+)
 @cache_options
 @json_option
 def compare(
-    session: Path,
+    sessions: tuple[Path, ...],
     out_dir: Path | None,
     no_sim: bool,
     with_rerun: bool,
@@ -159,55 +169,149 @@ def compare(
     seed: int | None,
     twin_frames_per_step: int | None,
     mitigate: str | None,
+    scheduler: str | None,
     cache_dir: Path | None,
     no_cache: bool,
     as_json: bool,
 ) -> None:
     """Measurement vs simulation of SESSION: curves with their errors, the agreement verdict
-    (pass / inconclusive / fail), the mitigation evaluation, report.html + metrics.json."""
-    from analyses.cache import Cache
-    from analyses.comparison import STAGES, run_comparison
-    from analyses.metrics import compare_json
-    from ingest.manifest import load_session, require_session
+    (pass / inconclusive / fail), the mitigation evaluation, report.html + metrics.json.
 
-    require_session(session)
+    Several SESSIONs (e.g. DIR/*/) are a campaign: each is compared in turn, or with
+    --scheduler on a dask cluster, into OUTPUT/<session name>/, then one line per session."""
+    from ingest.manifest import load_session, require_session
+    from radarlab.io import check_output, input_paths
+
+    for path in sessions:
+        require_session(path)
     if mitigate is not None:
         from radarlab.chain.mitigation import check_method
 
         check_method(mitigate)
+    names = [load_session(path).name for path in sessions]
+    campaign = len(sessions) > 1
+    if campaign:
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise InputError(
+                f"two sessions of the campaign are both named {twice[0]!r}: their reports would overwrite "
+                "each other",
+                fix="give each session its own name (name = ... in its session.toml)",
+            )
+        root = out_dir if out_dir is not None else Path("reports")
+        root.mkdir(exist_ok=True)  # the output's own folder (its parent was checked)
+        targets = [root / n for n in names]
+    else:
+        targets = [out_dir if out_dir is not None else Path("reports") / names[0]]
+    protected = [p for path in sessions for p in input_paths(path)]
+    for target in targets:
+        check_output(target, protected=protected, folder=True)
+    options = {
+        "simulate": not no_sim,
+        "seed": seed,
+        "tolerance_db": tolerance_db,
+        "mitigate": mitigate,
+        "twin_frames_per_step": twin_frames_per_step,
+        "rerun": with_rerun,
+    }
+    if not campaign and scheduler is None:
+        results = [_compare_here(sessions[0], targets[0], options, cache_dir, no_cache, as_json)]
+    else:
+        results = _campaign(sessions, targets, options, cache_dir, no_cache, scheduler, as_json)
+    failed = [m for m in results if m["verdict"] == "fail"]
+    if check and failed:
+        worst = max(failed, key=lambda m: m["max_abs_difference_db"])
+        which = f"{', '.join(m['session']['name'] for m in failed)}: " if campaign else ""
+        click.echo(
+            f"Error: {which}the recording disagrees with its twin beyond {tolerance_db:g} dB plus two "
+            f"combined standard errors (largest difference {worst['max_abs_difference_db']:.2f} dB)",
+            err=True,
+        )
+        sys.exit(1)
 
-    if out_dir is None:
-        out_dir = Path("reports") / load_session(session).name
-    from radarlab.io import check_output, input_paths
 
-    check_output(out_dir, protected=input_paths(session), folder=True)
+def _compare_here(
+    session: Path,
+    out_dir: Path,
+    options: dict[str, Any],
+    cache_dir: Path | None,
+    no_cache: bool,
+    as_json: bool,
+) -> None:
+    """One session, here, under a bar over its stages; prints its table or its JSON."""
+    from analyses.cache import Cache
+    from analyses.comparison import STAGES, run_comparison
+    from analyses.metrics import compare_json
+
     cache = Cache(cache_dir, enabled=not no_cache)
     with stages(list(STAGES), "compare") as bar:
-        result = run_comparison(
-            session,
-            out_dir=out_dir,
-            simulate=not no_sim,
-            seed=seed,
-            tolerance_db=tolerance_db,
-            mitigate=mitigate,
-            twin_frames_per_step=twin_frames_per_step,
-            rerun=with_rerun,
-            cache=cache,
-            step=bar.step,
-        )
+        result = run_comparison(session, out_dir=out_dir, cache=cache, step=bar.step, **options)
     metrics = result.metrics
     if as_json:
         emit_json(compare_json(metrics, result.files, cache))
     else:
         for line in _summary_lines(metrics, out_dir):
             click.echo(line)
-    if check and metrics["verdict"] == "fail":
-        click.echo(
-            f"Error: the recording disagrees with its twin beyond {tolerance_db:g} dB plus two combined "
-            f"standard errors (largest difference {metrics['max_abs_difference_db']:.2f} dB)",
-            err=True,
+    return metrics
+
+
+def _campaign(
+    sessions: tuple[Path, ...],
+    targets: list[Path],
+    options: dict[str, Any],
+    cache_dir: Path | None,
+    no_cache: bool,
+    scheduler: str | None,
+    as_json: bool,
+) -> list[Any]:
+    """Several sessions (:func:`analyses.comparison.compare_campaign`), here in turn or on the
+    cluster at ``scheduler``, under a bar over the sessions; prints each session's table and one
+    line per session (or, with ``as_json``, ``{"sessions": [...]}``); returns their metrics."""
+    from analyses.cache import default_cache_dir
+    from analyses.comparison import compare_campaign
+    from analyses.metrics import compare_json
+
+    cache_root = cache_dir if cache_dir is not None else default_cache_dir()
+    client = None
+    if scheduler is not None:
+        from radarlab.commands.process_cmd import _client
+
+        client = _client(scheduler)
+    try:
+        with Bar(len(sessions), "compare: sessions") as bar:
+            entries = compare_campaign(
+                list(zip(sessions, targets)),
+                cache_root=cache_root,
+                cache_enabled=not no_cache,
+                client=client,
+                done=lambda e: bar.update(1, e.session),
+                **options,
+            )
+    finally:
+        if client is not None:
+            client.close()
+    if as_json:
+        emit_json(
+            {
+                "sessions": [
+                    compare_json(e.metrics, {k: Path(v) for k, v in e.files.items()}, e) for e in entries
+                ]
+            }
         )
-        sys.exit(1)
+        return [e.metrics for e in entries]
+    for e, target in zip(entries, targets):
+        for line in _summary_lines(e.metrics, target):
+            click.echo(line)
+        click.echo("")
+    click.echo(f"campaign: {len(entries)} sessions")
+    for e, target in zip(entries, targets):
+        m = e.metrics
+        diff = m.get("max_abs_difference_db")
+        click.echo(
+            f"  {e.session:<28} {m['verdict'] or 'no twin':<13} "
+            f"{'' if diff is None else f'max|diff| {diff:.2f} dB':<20} {target / 'report.html'}"
+        )
+    return [e.metrics for e in entries]
 
 
 @click.command("reproduce")
