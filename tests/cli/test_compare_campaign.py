@@ -88,7 +88,14 @@ def test_one_session_on_the_scheduler_writes_its_own_folder(local, loopback_clus
     out, _ = local
     res = CliRunner().invoke(
         cli,
-        ["compare", str(FIXTURES / SESSIONS[0]), "-o", str(tmp_path / "one"), "--cache-dir", str(tmp_path / "c")]
+        [
+            "compare",
+            str(FIXTURES / SESSIONS[0]),
+            "-o",
+            str(tmp_path / "one"),
+            "--cache-dir",
+            str(tmp_path / "c"),
+        ]
         + [*TWIN, "--scheduler", loopback_cluster.scheduler_address],
     )
     assert res.exit_code == 0, res.output
