@@ -551,8 +551,9 @@ def compare_campaign(
     of ``jobs``. ``done(entry)`` is called as each one finishes.
 
     Locally the sessions run one after the other. With ``client`` (a
-    ``dask.distributed.Client``) each session is one task on the cluster, and at most one task
-    per worker is queued at a time, so a worker holds one comparison's memory, never several;
+    ``dask.distributed.Client``) each session is one task on the cluster, and no more tasks are
+    in flight than the cluster has workers, so a worker holds one comparison's memory (with
+    one thread per worker: never two at once);
     the cache folder must be reachable from the workers (a loopback or shared-filesystem
     cluster). The numbers are those of the local run: each task is the same
     :func:`compare_one` call."""

@@ -154,8 +154,8 @@ def cache_options(fn: Any) -> Any:
     default=None,
     metavar="ADDR",
     help="Address of an existing dask scheduler (tcp://host:port): compare the sessions on its workers, "
-    "one task per session and at most one per worker at a time (the cache folder must be reachable "
-    "from the workers).",
+    "one task per session, no more in flight than there are workers (the cache folder must be "
+    "reachable from the workers).",
 )
 @cache_options
 @json_option
