@@ -5,7 +5,9 @@
 and prints the agreement table at the end (or, with ``--json``, the headline numbers as one
 JSON object on stdout). ``--check`` exits with status 1 when the primary curve's verdict is
 ``fail`` (beyond the tolerance plus two combined standard errors); ``inconclusive`` (the
-recording is too short to tell) does not fail the check. ``reproduce`` runs the comparison of
+recording is too short to tell) does not fail the check. Several sessions are a campaign
+(:func:`analyses.comparison.compare_campaign`): each into ``-o``/<session name>, in turn or, with
+``--scheduler ADDR``, one task per session on a dask cluster. ``reproduce`` runs the comparison of
 every bundled session and
 writes the table of the paper's claims (:mod:`analyses.reproduction`).
 """
@@ -237,8 +239,9 @@ def _compare_here(
     cache_dir: Path | None,
     no_cache: bool,
     as_json: bool,
-) -> None:
-    """One session, here, under a bar over its stages; prints its table or its JSON."""
+) -> Any:
+    """One session, here, under a bar over its stages; prints its table or its JSON; returns
+    its metrics."""
     from analyses.cache import Cache
     from analyses.comparison import STAGES, run_comparison
     from analyses.metrics import compare_json
