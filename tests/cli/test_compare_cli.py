@@ -152,7 +152,7 @@ def test_second_run_reuses_the_cache_and_gives_the_same_numbers(reports, tmp_pat
     )
     assert res.exit_code == 0, res.output
     head = json.loads(res.stdout.strip().splitlines()[-1])
-    assert head["cache"] == {"hits": 3, "misses": 0}  # measured, twin, mitigation evaluation
+    assert head["cache"] == {"hits": 4, "misses": 0}  # measured, twin, mitigation evaluation, figures
     first = json.loads((out[name][0] / "metrics.json").read_text())
     again = json.loads((tmp_path / "again" / "metrics.json").read_text())
     assert again == first
