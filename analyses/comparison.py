@@ -3,10 +3,15 @@ simulate its twin (:mod:`radarlab.sim.twin`, curves by :mod:`analyses.twin_curve
 and write the report folder (figures by :mod:`analyses.compare_figures`, numbers in the
 :class:`analyses.metrics.Metrics` contract).
 
-The intermediate results (the per-step curves of each source, with their warnings) are kept in
-the content-addressed :class:`analyses.cache.Cache`, keyed on the session's files and manifest,
-the analysis and chain settings, the twin's seed and the radarlab version; a second run with
-the same inputs reads them back and reports the same numbers.
+The measured chain is streamed block by block to a temporary netCDF file, so the recording is
+never processed whole in memory. The intermediate results (the per-step curves of each source,
+with their warnings, and the rendered figures) are kept in the content-addressed
+:class:`analyses.cache.Cache`, keyed on the session's files and manifest, the analysis and
+chain settings, the twin's seed and the radarlab version; a second run with the same inputs
+reads them back, renders no figure and reports the same numbers.
+
+A campaign (:func:`compare_campaign`) compares several sessions, here in turn or one task per
+session on a dask cluster.
 
 What is judged (``passed``, ``--check``): the *primary* curve (:func:`analyses.curves.primary_loss`:
 the noise-floor rise for ADC sessions, the SNR loss of the reference target seen most often
