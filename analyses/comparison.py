@@ -3,10 +3,15 @@ simulate its twin (:mod:`radarlab.sim.twin`, curves by :mod:`analyses.twin_curve
 and write the report folder (figures by :mod:`analyses.compare_figures`, numbers in the
 :class:`analyses.metrics.Metrics` contract).
 
-The intermediate results (the per-step curves of each source, with their warnings) are kept in
-the content-addressed :class:`analyses.cache.Cache`, keyed on the session's files and manifest,
-the analysis and chain settings, the twin's seed and the radarlab version; a second run with
-the same inputs reads them back and reports the same numbers.
+The measured chain is streamed block by block to a temporary netCDF file, so the recording is
+never processed whole in memory. The intermediate results (the per-step curves of each source,
+with their warnings, and the rendered figures) are kept in the content-addressed
+:class:`analyses.cache.Cache`, keyed on the session's files and manifest, the analysis and
+chain settings, the twin's seed and the radarlab version; a second run with the same inputs
+reads them back, renders no figure and reports the same numbers.
+
+A campaign (:func:`compare_campaign`) compares several sessions, here in turn or one task per
+session on a dask cluster.
 
 What is judged (``passed``, ``--check``): the *primary* curve (:func:`analyses.curves.primary_loss`:
 the noise-floor rise for ADC sessions, the SNR loss of the reference target seen most often
@@ -17,7 +22,7 @@ other reference target is compared and reported too, for information.
 from __future__ import annotations
 
 import warnings as pywarnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,22 +31,30 @@ import numpy as np
 import xarray as xr
 
 from analyses.agreement import DEFAULT_TOLERANCE_DB, Agreement, agreement
-from analyses.association import frame_association
 from analyses.cache import Cache
-from analyses.compare_figures import compare_figures
 from analyses.curves import AnalysisConfig, adc_curves, detection_curves, detection_statistics, primary_loss
 from analyses.metrics import Metrics, SessionInfo, build_metrics
-from analyses.report import write_report
-from analyses.twin_curves import twin_curves
 from radarlab.datasets import is_adc
 from radarlab.errors import InputError
 from radarlab.session import Session
 from radarlab.sim.twin import default_twin_frames_per_step, expected_rise_db, twin_chain_config, twin_seed
 
-__all__ = ["STAGES", "ComparisonResult", "cached_curves", "run_comparison", "twin_units"]
+__all__ = [
+    "STAGES",
+    "CampaignEntry",
+    "ComparisonResult",
+    "compare_campaign",
+    "compare_one",
+    "cached_curves",
+    "cached_figures",
+    "run_comparison",
+    "twin_units",
+]
 
 #: Version of the cached curve datasets' layout; part of every cache key (bump when it changes).
-CURVES_FORMAT = 5
+CURVES_FORMAT = 6
+#: Version of the cached figures (their layout or captions); part of their cache key.
+FIGURES_FORMAT = 1
 #: Steps of the job, for the progress bar.
 STAGES = ("ingest", "measured curves", "simulated twin", "compare", "mitigation", "figures", "report")
 
@@ -64,25 +77,61 @@ class ComparisonResult:
         return self.metrics.get("passed")
 
 
+def _streamed_adc_curves(
+    ds: xr.Dataset,
+    session: Session,
+    cfg: AnalysisConfig,
+    chain_cfg: Any,
+    progress: Callable[[Iterable[Any], int], Iterable[Any]] | None,
+    scratch: Path | None,
+) -> tuple[xr.Dataset, list[str]]:
+    """The curves of an ADC recording, its chain streamed block by block
+    (:func:`radarlab.chain.pipeline.process_to_netcdf`) into a temporary netCDF file under
+    ``scratch`` (default: the system's temporary folder), deleted afterwards.
+
+    Only the per-frame results (floor, reference SNR, counts) are read into memory; the
+    range-Doppler map stays in the file, opened lazily, for the analyses to read. Same numbers
+    as :func:`radarlab.chain.pipeline.process` (the streamed file is the in-memory result)."""
+    import tempfile
+
+    from radarlab.chain.pipeline import process_to_netcdf
+
+    ranges = [t.range_m for t in session.targets] or None
+    if scratch is not None:
+        scratch.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="radarlab-compare-", dir=scratch) as tmp:
+        tree = process_to_netcdf(
+            ds, Path(tmp) / "measured.nc", chain_cfg, target_ranges_m=ranges, progress=progress
+        )
+        try:
+            maps = tree["maps"].to_dataset()
+            small = [n for n, v in maps.data_vars.items() if "range" not in v.dims]
+            maps = maps.assign({n: maps[n].load() for n in small})
+            curves, warns = adc_curves(maps, session, cfg)
+            curves = curves.load()
+        finally:
+            tree.close()
+    return curves, warns
+
+
 def _curves_of(
     ds: xr.Dataset,
     session: Session,
     cfg: AnalysisConfig,
     chain_cfg: Any,
     progress: Callable[[Iterable[Any], int], Iterable[Any]] | None,
+    scratch: Path | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
     if is_adc(ds):
-        from radarlab.chain.pipeline import process
-
-        ranges = [t.range_m for t in session.targets] or None
-        proc = process(ds, chain_cfg, target_ranges_m=ranges, progress=progress)["maps"].to_dataset()
-        return adc_curves(proc, session, cfg)
+        return _streamed_adc_curves(ds, session, cfg, chain_cfg, progress, scratch)
     if not session.targets:
         raise InputError(
             "a detection log can only be analysed against reference targets, and the session lists none",
             path=session.manifest,
             fix="add [[targets]] to the manifest",
         )
+    from analyses.association import frame_association
+
     detected, snr, n_false, noise = frame_association(ds, session.targets, range_tol_m=cfg.gate_m)
     return detection_curves(detected, snr, n_false, session, cfg, noise_db=noise)
 
@@ -150,6 +199,40 @@ def cached_curves(
         if back is not None:
             curves = back
     return curves, warns
+
+
+def _figures(*args: Any) -> list[Any]:
+    from analyses.compare_figures import compare_figures
+
+    return compare_figures(*args)
+
+
+def cached_figures(
+    cache: Cache, key: str, make: Callable[[list[str]], list[Any]], warns: list[str]
+) -> list[Any]:
+    """The report's figures under ``key`` (a JSON entry: id, caption and PNG of each, and the
+    notes the figure choice added to ``warns``): read back from the cache, else rendered with
+    ``make(notes)`` and stored. ``key`` is made from the keys of the curves the figures are
+    drawn from, so unchanged inputs reuse the rendered PNGs and a changed one renders again."""
+    from analyses.report import ReportFigure
+
+    stored = cache.get_json(key)
+    if stored is not None:
+        cache.hits += 1
+        warns += list(stored["warnings"])
+        return [ReportFigure(f["id"], f["caption"], f["png_base64"]) for f in stored["figures"]]
+    cache.misses += 1
+    notes: list[str] = []
+    figs = make(notes)
+    warns += notes
+    cache.put_json(
+        key,
+        {
+            "figures": [{"id": f.id, "caption": f.caption, "png_base64": f.png_base64} for f in figs],
+            "warnings": notes,
+        },
+    )
+    return figs
 
 
 def _curve_parts(curves: xr.Dataset, name: str) -> dict[str, xr.DataArray | None]:
@@ -304,12 +387,14 @@ def run_comparison(
     params = {"analysis": cfg.to_dict(), "chain": chain_cfg.to_json(), "format": CURVES_FORMAT}
 
     note("measured curves")
+    scratch = cache.root / "tmp" if cache.enabled else None
     key_m = cache.key("curves-measured", files=files, texts=[manifest_text], params=params)
     measured, w_m = cached_curves(
-        cache, key_m, lambda: _curves_of(ds, session, cfg, chain_cfg, frame_progress)
+        cache, key_m, lambda: _curves_of(ds, session, cfg, chain_cfg, frame_progress, scratch)
     )
     warns += w_m
     simulated = None
+    key_s = None
     agreements: list[Agreement] = []
     twin_fps = None
     if simulate:
@@ -328,6 +413,8 @@ def run_comparison(
         )
 
         def make_sim() -> tuple[xr.Dataset, list[str]]:
+            from analyses.twin_curves import twin_curves
+
             return twin_curves(
                 session,
                 seed=seed,
@@ -395,8 +482,21 @@ def run_comparison(
         note("report")
         return result
     note("figures")
-    figs = compare_figures(session, ds, measured, simulated, chain_cfg, warns, mitig)
+    key_f = cache.key(
+        "compare-figures",
+        params={
+            "measured": key_m,
+            "simulated": key_s if simulated is not None else None,
+            "mitigation": mitig is not None,
+            "format": FIGURES_FORMAT,
+        },
+    )
+    figs = cached_figures(
+        cache, key_f, lambda notes: _figures(session, ds, measured, simulated, chain_cfg, notes, mitig), warns
+    )
     note("report")
+    from analyses.report import write_report
+
     written = write_report(
         out_dir, metrics, figs, title=f"radarlab compare: {session.name}", curves=result.curves
     )
@@ -411,3 +511,86 @@ def run_comparison(
         result.files["rrd"] = Path(out_dir) / f"{session.name}.rrd"
         write_rrd(ds, result.files["rrd"], session=session, options=ViewOptions(config=chain_cfg))
     return result
+
+
+@dataclass
+class CampaignEntry:
+    """One session of a campaign: its metrics, written files (paths as text) and the cache
+    hits and misses of its run."""
+
+    session: str
+    metrics: Metrics
+    files: dict[str, str]
+    hits: int
+    misses: int
+
+
+def compare_one(
+    session_path: str, out_dir: str, cache_root: str | None, cache_enabled: bool, options: dict[str, Any]
+) -> CampaignEntry:
+    """One session's comparison (:func:`run_comparison` with ``options``) written to
+    ``out_dir``, as a campaign runs it: a module-level function of plain arguments, so that a
+    dask worker can run it; only the metrics and the file names come back."""
+    cache = Cache(cache_root, enabled=cache_enabled)
+    result = run_comparison(session_path, out_dir=out_dir, cache=cache, **options)
+    return CampaignEntry(
+        session=result.metrics["session"]["name"],
+        metrics=result.metrics,
+        files={k: str(v) for k, v in result.files.items()},
+        hits=cache.hits,
+        misses=cache.misses,
+    )
+
+
+def compare_campaign(
+    jobs: Sequence[tuple[str | Path, str | Path]],
+    *,
+    cache_root: str | Path | None = None,
+    cache_enabled: bool = True,
+    client: Any = None,
+    done: Callable[[CampaignEntry], None] | None = None,
+    **options: Any,
+) -> list[CampaignEntry]:
+    """Compare several sessions, each ``(session, out_dir)`` of ``jobs`` with the same
+    ``options`` (keywords of :func:`run_comparison`), and return their entries in the order
+    of ``jobs``. ``done(entry)`` is called as each one finishes.
+
+    Locally the sessions run one after the other. With ``client`` (a
+    ``dask.distributed.Client``) each session is one task on the cluster, and no more tasks are
+    in flight than the cluster has workers, so a worker holds one comparison's memory (with
+    one thread per worker: never two at once);
+    the cache folder must be reachable from the workers (a loopback or shared-filesystem
+    cluster). The numbers are those of the local run: each task is the same
+    :func:`compare_one` call."""
+    root = None if cache_root is None else str(cache_root)
+    args = [(str(s), str(o), root, bool(cache_enabled), dict(options)) for s, o in jobs]
+    note = done or (lambda entry: None)
+    if client is None:
+        out = []
+        for a in args:
+            out.append(compare_one(*a))
+            note(out[-1])
+        return out
+    from distributed import as_completed
+
+    n_workers = max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
+    entries: dict[int, CampaignEntry] = {}
+    queue = iter(enumerate(args))
+    index: dict[Any, int] = {}
+    running = as_completed()
+    for i, a in queue:
+        fut = client.submit(compare_one, *a, pure=False)
+        index[fut.key] = i
+        running.add(fut)
+        if len(index) - len(entries) >= n_workers:
+            break
+    for fut in running:
+        entries[index[fut.key]] = entry = fut.result()
+        note(entry)
+        nxt = next(queue, None)
+        if nxt is not None:
+            i, a = nxt
+            new = client.submit(compare_one, *a, pure=False)
+            index[new.key] = i
+            running.add(new)
+    return [entries[i] for i in range(len(args))]
