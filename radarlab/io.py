@@ -356,15 +356,20 @@ def no_distributed_probe() -> Iterator[None]:
     imported already. xarray's ``to_netcdf`` of dask-backed data imports dask.distributed only
     to ask whether a distributed Client is running (about 1 s at start-up); none can be unless
     the package is loaded, so the answer "no" is the same, without the import. A run that uses
-    a cluster (``process --scheduler``) has imported it and is not affected. dask's own
+    a cluster (``process --scheduler``) has imported it; its writes, too, are computed here on
+    threads, never shipped to the cluster's workers. dask's own
     ``compute`` asks the same question unless a scheduler is configured, so the threaded
     scheduler (dask's default for arrays when no Client runs) is configured meanwhile."""
     import sys
 
-    if "distributed" in sys.modules:
-        yield
-        return
     import dask
+
+    if "distributed" in sys.modules:
+        # a cluster run (or a task on a worker): the write still runs here, on threads; on the
+        # cluster, dask would have to pickle the HDF5 file object the chunks are stored into
+        with dask.config.set(scheduler="threads"):
+            yield
+        return
 
     sys.modules["distributed"] = None  # type: ignore[assignment]  # import -> ImportError
     try:

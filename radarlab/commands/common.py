@@ -6,6 +6,7 @@ command prints a warning (one line of at most :data:`radarlab.errors.MAX_ERROR_C
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +17,45 @@ from radarlab.errors import MAX_ERROR_CHARS, InputError, one_line
 from radarlab.io import json_default
 from radarlab.jsonsafe import json_safe
 
-__all__ = ["emit_json", "json_option", "opening_options", "output_path", "progress", "warn"]
+__all__ = [
+    "dask_client",
+    "emit_json",
+    "json_option",
+    "opening_options",
+    "output_path",
+    "progress",
+    "scheduler_option",
+    "warn",
+]
 
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print the headline numbers as one JSON object on stdout."
 )
+
+
+def scheduler_option(what: str) -> Callable[[Any], Any]:
+    """The ``--scheduler ADDR`` option (one definition for process, compare and highway);
+    ``what`` says what runs on the cluster's workers."""
+    return click.option(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help=f"Address of an existing dask scheduler (tcp://host:port): {what}.",
+    )
+
+
+def dask_client(address: str) -> Any:
+    """A dask.distributed client of the scheduler at ``address``; InputError naming it if none
+    answers within 10 s."""
+    from distributed import Client
+
+    try:
+        return Client(address, timeout=10)
+    except (OSError, TimeoutError) as err:
+        raise InputError(
+            f"no dask scheduler answers at {address} ({err})",
+            fix="start one (dask scheduler) or leave out --scheduler to run locally",
+        ) from None
 
 
 def emit_json(obj: Any) -> None:

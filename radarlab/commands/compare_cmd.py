@@ -20,7 +20,7 @@ from typing import Any
 
 import click
 
-from radarlab.commands.common import emit_json, json_option, output_path
+from radarlab.commands.common import dask_client, emit_json, json_option, output_path, scheduler_option
 from radarlab.commands.progress import Bar, stages
 from radarlab.errors import InputError
 
@@ -151,13 +151,9 @@ def cache_options(fn: Any) -> Any:
     default=None,
     help="Interference mitigation applied before the range FFT: zero, taper or ar.",
 )
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDR",
-    help="Address of an existing dask scheduler (tcp://host:port): compare the sessions on its workers, "
-    "one task per session, no more in flight than there are workers (the cache folder must be "
-    "reachable from the workers).",
+@scheduler_option(
+    "compare the sessions on its workers, one task per session, no more in flight than there are "
+    "workers (the cache folder must be reachable from the workers)"
 )
 @cache_options
 @json_option
@@ -277,9 +273,7 @@ def _campaign(
     cache_root = cache_dir if cache_dir is not None else default_cache_dir()
     client = None
     if scheduler is not None:
-        from radarlab.commands.process_cmd import _client
-
-        client = _client(scheduler)
+        client = dask_client(scheduler)
     try:
         with Bar(len(sessions), "compare: sessions") as bar:
             entries = compare_campaign(

@@ -11,7 +11,7 @@ from typing import Any
 import click
 import numpy as np
 
-from radarlab.commands.common import emit_json, json_option, output_path
+from radarlab.commands.common import emit_json, json_option, output_path, scheduler_option
 from radarlab.commands.progress import Bar
 from radarlab.errors import InputError
 from radarlab.sim.highway.mosarim import FREQUENCY_PLANS, TECHNIQUES
@@ -134,7 +134,7 @@ def _bar(stream: Iterable[Any], total: int, done: int) -> Iterator[Any]:
 @click.option(
     "--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: CPUs)."
 )
-@click.option("--scheduler", default=None, help="Address of an existing dask scheduler (tcp://host:port).")
+@scheduler_option("run the study's tasks on its workers instead of a local cluster")
 @click.option(
     "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of every random draw."
 )

@@ -15,13 +15,21 @@ valid emit no detections (one ``Warning:`` line on stderr says so).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 import numpy as np
 import xarray as xr
 
-from radarlab.commands.common import emit_json, json_option, opening_options, output_path, progress, warn
+from radarlab.commands.common import (
+    dask_client,
+    emit_json,
+    json_option,
+    opening_options,
+    output_path,
+    progress,
+    scheduler_option,
+    warn,
+)
 from radarlab.errors import InputError
 
 __all__ = ["process"]
@@ -133,12 +141,7 @@ def _open(path: Path, fmt: str | None, config_path: Path | None, partial: bool =
     help="Also write the complex range profile (frame, chirp, channel, range) to /maps: as large "
     "as the ADC cube (complex64), so off by default.",
 )
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDR",
-    help="Address of an existing dask scheduler (tcp://host:port): process the frame blocks on its workers.",
-)
+@scheduler_option("process the frame blocks on its workers")
 @json_option
 def process(
     path: Path,
@@ -194,7 +197,7 @@ def process(
             mitigation=mitigate,
             block_frames=block_frames,
         )
-        client = _client(scheduler) if scheduler else None
+        client = dask_client(scheduler) if scheduler else None
         try:
             result = process_to_netcdf(
                 ds,
@@ -255,17 +258,3 @@ def process(
                 ),
             }
         )
-
-
-def _client(address: str) -> Any:
-    """A dask.distributed client of the scheduler at ``address``; InputError naming it if none
-    answers."""
-    from distributed import Client
-
-    try:
-        return Client(address, timeout=10)
-    except (OSError, TimeoutError) as err:
-        raise InputError(
-            f"no dask scheduler answers at {address} ({err})",
-            fix="start one (dask scheduler) or leave out --scheduler to run locally",
-        ) from None
