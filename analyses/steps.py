@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import xarray as xr
 
 from radarlab.datasets import UNKNOWN_INTERFERERS
@@ -50,7 +51,9 @@ def frame_steps(obj: xr.Dataset | xr.DataArray) -> xr.DataArray:
     act = obj.coords["active_interferers"]
     if act.dims != ("frame",):
         raise InputError(f"'active_interferers' has dims {act.dims}, expected ('frame',)")
-    known = act.where(act != UNKNOWN_INTERFERERS, drop=True).astype(np.int64)
+    # positional selection on the numpy values (``where(drop=True)`` gives the same frames, slowly)
+    keep = np.flatnonzero(np.asarray(act.values) != UNKNOWN_INTERFERERS)
+    known = act.isel(frame=keep).astype(np.int64)
     if known.size == 0:
         raise InputError(
             "no frame has a known number of active interferers",
@@ -94,11 +97,16 @@ def per_step(da: xr.DataArray, reduce: Callable[[xr.DataArray], xr.DataArray]) -
     Frames whose interferer count is unknown are left out.
     """
     steps = frame_steps(da)
-    sel = da.sel(frame=steps.frame)
-    sel = sel.assign_coords(active_interferers=("frame", steps.values))
-    grouped = sel.groupby("active_interferers")
-    out = grouped.map(reduce)
-    _, n_frames = np.unique(steps.values, return_counts=True)
+    values = np.asarray(steps.values)
+    # the step of every frame is taken once in numpy; each step's frames are then picked by
+    # position (no xarray groupby, whose per-call set-up dominated for short reductions)
+    positions = np.flatnonzero(np.asarray(da.coords["active_interferers"].values) != UNKNOWN_INTERFERERS)
+    sel = da.isel(frame=positions).assign_coords(active_interferers=("frame", values))
+    levels, inverse, n_frames = np.unique(values, return_inverse=True, return_counts=True)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(n_frames)])
+    parts = [reduce(sel.isel(frame=order[bounds[k] : bounds[k + 1]])) for k in range(levels.size)]
+    out = xr.concat(parts, dim=pd.Index(levels, name="active_interferers"))
     out = out.assign_coords(n_frames=("active_interferers", n_frames.astype(np.int64)))
     out = out.rename({"active_interferers": "step"})
     out = out.assign_coords(n_active=("step", out["step"].values.astype(np.int64)))
