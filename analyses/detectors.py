@@ -11,7 +11,8 @@ dB, as the chain writes them (``range_doppler``):
   the level at which a Gamma(n_looks) noise cell exceeds it with the CFAR's design P_fa. When
   interference raises the floor, noise crosses it everywhere.
 
-Detected cells are grouped into peaks (:func:`radarlab.chain.peaks.group_peaks`). A peak
+Detected cells are grouped into peaks (those :func:`radarlab.chain.peaks.group_peaks` keeps,
+found by :func:`peak_cells` on the detected cells only). A peak
 within ``gate_m`` of a reference target's range belongs to that target (it is *detected* when
 such a peak lies within ``doppler_gate_bins`` of zero Doppler, the targets being static);
 every other peak is a false detection.
@@ -28,10 +29,9 @@ import xarray as xr
 from analyses.pd import binomial_se, detection_rate_steps, false_detections_steps
 from analyses.steps import baseline_step, frame_steps
 from radarlab.chain.cfar import ca_cfar
-from radarlab.chain.peaks import group_peaks
 from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
 
-__all__ = ["DETECTORS", "detector_outcomes", "detector_steps", "fixed_margin_db"]
+__all__ = ["DETECTORS", "detector_outcomes", "detector_steps", "fixed_margin_db", "peak_cells"]
 
 #: cells of the range-Doppler map processed at a time (bounds memory: ~50 MB of float64 at 2 M cells)
 _BLOCK_CELLS = 2_000_000
@@ -54,6 +54,37 @@ def _doppler_offsets(rd: xr.DataArray) -> np.ndarray:
         return np.arange(v.size) - int(np.argmin(np.abs(v)))
     n = rd.sizes["doppler"]
     return np.arange(n) - n // 2
+
+
+def peak_cells(mask: np.ndarray, power: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices (frame, doppler, range) of the peaks of a (frame, doppler, range) detection
+    ``mask`` on the linear ``power`` map: exactly the cells that
+    :func:`radarlab.chain.peaks.group_peaks` keeps with ``axes=(-2, -1)`` (a detected cell
+    holding the largest power among the detected cells of its 3x3 neighbourhood, Doppler
+    circular, range edges open), in C order.
+
+    Only the detected cells are visited (the masks are sparse), so the cost follows the
+    number of detections rather than the map's size."""
+    if mask.shape != power.shape or mask.ndim != 3:
+        raise ValueError(
+            f"mask {mask.shape} and power {power.shape} must be the same (frame, doppler, range)"
+        )
+    f, d, r = np.nonzero(mask)
+    n_dop, n_rng = mask.shape[1:]
+    value = power[f, d, r]
+    best = value.copy()
+    for dd in (-1, 0, 1):
+        dn = (d + dd) % n_dop
+        for dr in (-1, 0, 1):
+            if dd == 0 and dr == 0:
+                continue
+            rn = r + dr
+            inside = (rn >= 0) & (rn < n_rng)
+            rn = np.clip(rn, 0, n_rng - 1)
+            neighbour = np.where(inside & mask[f, dn, rn], power[f, dn, rn], -np.inf)
+            np.maximum(best, neighbour, out=best)
+    keep = value >= best
+    return f[keep], d[keep], r[keep]
 
 
 def detector_outcomes(
@@ -105,10 +136,13 @@ def detector_outcomes(
     # every step works frame by frame: take the map in blocks of frames, so that memory stays
     # bounded by the block (float64 power of the whole map is 8 bytes per cell)
     block = max(1, _BLOCK_CELLS // max(1, rd.sizes["doppler"] * rd.sizes["range"]))
+    off_target = ~on_target
     for lo in range(0, rd.sizes["frame"], block):
         sl = slice(lo, min(lo + block, rd.sizes["frame"]))
+        n_block = sl.stop - sl.start
         power_db = np.asarray(rd.isel(frame=sl).values, dtype=np.float64)
-        power = 10.0 ** (power_db / 10.0)
+        power = np.divide(power_db, 10.0)
+        np.power(10.0, power, out=power)  # the same ufunc as 10.0 ** (power_db / 10.0)
         masks = {
             "ca_cfar": ca_cfar(
                 power,
@@ -122,9 +156,11 @@ def detector_outcomes(
             "fixed": fixed_threshold(power_db, level),
         }
         for i, name in enumerate(DETECTORS):
-            peaks = group_peaks(masks[name], power, axes=(-2, -1))  # (frame, doppler, range)
-            n_false[i, sl] = peaks[:, :, ~on_target].sum(axis=(1, 2))
-            hit = peaks[:, slow, :].any(axis=1)  # (frame, range)
+            f, d, r = peak_cells(masks[name], power)  # the peaks group_peaks would keep
+            n_false[i, sl] = np.bincount(f[off_target[r]], minlength=n_block)
+            hit = np.zeros((n_block, ranges.size), dtype=bool)  # (frame, range)
+            low = slow[d]
+            hit[f[low], r[low]] = True
             detected[i, sl] = (hit[:, None, :] & near[None, :, :]).any(axis=2)  # (frame, target)
     frame_coords = {k: v for k, v in rd.coords.items() if v.dims == ("frame",)}
     return xr.Dataset(

@@ -72,3 +72,33 @@ def test_outcomes_taken_in_frame_blocks_equal_the_whole_map(rng, monkeypatch):
     blocked = detector_outcomes(rd, floor, [20.0, 50.0], pfa=1e-3)
     xr.testing.assert_identical(whole, blocked)
     assert whole["n_false"].sum() > 0 and whole["detected"].any()
+
+
+@pytest.mark.parametrize("shape", [(3, 8, 11), (2, 1, 5), (2, 2, 3), (1, 5, 1)])
+@pytest.mark.parametrize("density", [0.02, 0.3, 1.0])
+def test_peak_cells_keeps_exactly_the_cells_group_peaks_keeps(shape, density):
+    from analyses.detectors import peak_cells
+    from radarlab.chain.peaks import group_peaks
+
+    rng = np.random.default_rng(7)
+    mask = rng.random(shape) < density
+    power = rng.integers(0, 4, shape).astype(np.float64)  # few levels: many ties between neighbours
+    expected = np.nonzero(group_peaks(mask, power, axes=(-2, -1)))
+    got = peak_cells(mask, power)
+    for e, g in zip(expected, got):
+        np.testing.assert_array_equal(g, e)
+
+
+def test_peak_cells_known_answer_wraps_doppler_and_leaves_range_open():
+    from analyses.detectors import peak_cells
+
+    mask = np.zeros((1, 4, 5), dtype=bool)
+    power = np.zeros((1, 4, 5))
+    mask[0, [0, 3], 2] = True  # neighbours across the Doppler wrap: only the stronger is a peak
+    power[0, [0, 3], 2] = [5.0, 7.0]
+    mask[0, 1, 4] = True  # alone at the last range cell: a peak (nothing beyond the edge)
+    power[0, 1, 4] = 1.0
+    mask[0, 1, 0] = True  # range 0 does not wrap to range 4: a peak of its own
+    power[0, 1, 0] = 0.5
+    f, d, r = peak_cells(mask, power)
+    assert list(zip(f.tolist(), d.tolist(), r.tolist())) == [(0, 1, 0), (0, 1, 4), (0, 3, 2)]
