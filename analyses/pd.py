@@ -75,17 +75,23 @@ def false_detections_steps(n_false: xr.DataArray) -> xr.Dataset:
     if n_false.dims != ("frame",):
         raise ValueError(f"n_false must have the single dim 'frame', got {n_false.dims}")
     n = n_false.astype(float)
-    return xr.Dataset(
-        {
-            "false_per_frame": per_step(n, lambda x: x.mean("frame")).assign_attrs(
-                units="1", long_name="false detections per frame"
-            ),
-            "false_per_frame_std": per_step(n, lambda x: x.std("frame")).assign_attrs(units="1"),
-            "false_per_frame_se": per_step(
-                n, lambda x: x.std("frame", ddof=1) / np.sqrt(x.sizes["frame"])
-            ).assign_attrs(units="1", long_name="standard error of the false detections per frame"),
-            "frames_with_false": per_step(n, lambda x: (x > 0).mean("frame")).assign_attrs(
-                units="1", long_name="fraction of frames with a false detection"
-            ),
-        }
-    )
+
+    def stats(x: xr.DataArray) -> xr.Dataset:
+        return xr.Dataset(
+            {
+                "false_per_frame": x.mean("frame"),
+                "false_per_frame_std": x.std("frame"),
+                "false_per_frame_se": x.std("frame", ddof=1) / np.sqrt(x.sizes["frame"]),
+                "frames_with_false": (x > 0).mean("frame"),
+            }
+        )
+
+    out = per_step(n, stats)  # one pass over the steps for all four
+    out["false_per_frame"].attrs = {"units": "1", "long_name": "false detections per frame"}
+    out["false_per_frame_std"].attrs = {"units": "1"}
+    out["false_per_frame_se"].attrs = {
+        "units": "1",
+        "long_name": "standard error of the false detections per frame",
+    }
+    out["frames_with_false"].attrs = {"units": "1", "long_name": "fraction of frames with a false detection"}
+    return out

@@ -90,11 +90,13 @@ def baseline_step(obj: xr.Dataset | xr.DataArray, baseline: str | int = "clean")
     raise ValueError(f"baseline must be 'clean', 'lowest' or an int, got {baseline!r}")
 
 
-def per_step(da: xr.DataArray, reduce: Callable[[xr.DataArray], xr.DataArray]) -> xr.DataArray:
-    """Apply ``reduce`` (a function of one step's frames, reducing dim ``frame``) to every step.
+def per_step(da: xr.DataArray, reduce: Callable[[xr.DataArray], Any]) -> Any:
+    """Apply ``reduce`` (a function of one step's frames, reducing dim ``frame``; it returns a
+    DataArray, or a Dataset of several reductions at once) to every step.
 
-    Returns the result with dim ``step``, coord ``n_active`` (ascending) and ``n_frames``.
-    Frames whose interferer count is unknown are left out.
+    Returns the result (DataArray or Dataset, as ``reduce``) with dim ``step``, coord
+    ``n_active`` (ascending) and ``n_frames``. Frames whose interferer count is unknown are
+    left out.
     """
     steps = frame_steps(da)
     values = np.asarray(steps.values)
