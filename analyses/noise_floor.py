@@ -74,24 +74,41 @@ def noise_floor_steps(
     if noise_floor_db.dims != ("frame",):
         raise ValueError(f"noise_floor_db must have the single dim 'frame', got {noise_floor_db.dims}")
     ref = baseline_step(noise_floor_db, baseline)
-    floor = per_step(noise_floor_db, lambda x: average_db(x, "frame", how))
-    out = xr.Dataset(
+
+    def stats(x: xr.DataArray) -> xr.Dataset:
+        return xr.Dataset(
+            {
+                "noise_floor_db": average_db(x, "frame", how),
+                "noise_floor_std_db": x.std("frame", skipna=True),
+                "noise_floor_min_db": x.min("frame", skipna=True),
+                "noise_floor_max_db": x.max("frame", skipna=True),
+                "noise_floor_se_db": _mean_se_db(x, how),
+            }
+        )
+
+    out = per_step(noise_floor_db, stats)  # one pass over the steps for all five
+    out["noise_floor_db"].attrs.update({"units": "dB", "long_name": f"noise floor ({how}-averaged)"})
+    out["noise_floor_std_db"].attrs.update(
+        {"units": "dB", "long_name": "spread of the per-frame floor (1 sigma)"}
+    )
+    out["noise_floor_min_db"].attrs.update({"units": "dB"})
+    out["noise_floor_max_db"].attrs.update({"units": "dB"})
+    out["noise_floor_se_db"].attrs.update(
         {
-            "noise_floor_db": floor.assign_attrs(units="dB", long_name=f"noise floor ({how}-averaged)"),
-            "noise_floor_std_db": per_step(
-                noise_floor_db, lambda x: x.std("frame", skipna=True)
-            ).assign_attrs(units="dB", long_name="spread of the per-frame floor (1 sigma)"),
-            "noise_floor_min_db": per_step(
-                noise_floor_db, lambda x: x.min("frame", skipna=True)
-            ).assign_attrs(units="dB"),
-            "noise_floor_max_db": per_step(
-                noise_floor_db, lambda x: x.max("frame", skipna=True)
-            ).assign_attrs(units="dB"),
+            "units": "dB",
+            "long_name": "standard error of the step's floor (frames independent)",
         }
     )
-    out["noise_floor_se_db"] = per_step(noise_floor_db, lambda x: _mean_se_db(x, how)).assign_attrs(
-        units="dB", long_name="standard error of the step's floor (frames independent)"
-    )
+    # variables in the order they always had (the standard error was added last)
+    out = out[
+        [
+            "noise_floor_db",
+            "noise_floor_std_db",
+            "noise_floor_min_db",
+            "noise_floor_max_db",
+            "noise_floor_se_db",
+        ]
+    ]
     ref_floor = out["noise_floor_db"].where(out["n_active"] == ref, drop=True).item()
     out["noise_rise_db"] = (out["noise_floor_db"] - ref_floor).assign_attrs(
         units="dB",

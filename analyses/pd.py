@@ -87,11 +87,15 @@ def false_detections_steps(n_false: xr.DataArray) -> xr.Dataset:
         )
 
     out = per_step(n, stats)  # one pass over the steps for all four
-    out["false_per_frame"].attrs = {"units": "1", "long_name": "false detections per frame"}
-    out["false_per_frame_std"].attrs = {"units": "1"}
-    out["false_per_frame_se"].attrs = {
-        "units": "1",
-        "long_name": "standard error of the false detections per frame",
-    }
-    out["frames_with_false"].attrs = {"units": "1", "long_name": "fraction of frames with a false detection"}
+    out["false_per_frame"].attrs.update({"units": "1", "long_name": "false detections per frame"})
+    out["false_per_frame_std"].attrs.update({"units": "1"})
+    out["false_per_frame_se"].attrs.update(
+        {
+            "units": "1",
+            "long_name": "standard error of the false detections per frame",
+        }
+    )
+    out["frames_with_false"].attrs.update(
+        {"units": "1", "long_name": "fraction of frames with a false detection"}
+    )
     return out

@@ -43,23 +43,30 @@ def snr_steps(
         raise ValueError(f"snr_db must have dims ('frame', '{target_dim}'), got {snr_db.dims}")
     snr_db = snr_db.transpose("frame", target_dim)
     ref = baseline_step(snr_db, baseline)
-    snr = per_step(snr_db, lambda x: average_db(x, "frame", how))
-    out = xr.Dataset(
+
+    def stats(x: xr.DataArray) -> xr.Dataset:
+        return xr.Dataset(
+            {
+                "snr_db": average_db(x, "frame", how),
+                "snr_std_db": x.std("frame", skipna=True),
+                "seen_fraction": np.isfinite(x).mean("frame"),
+                "n_seen": np.isfinite(x).sum("frame"),
+            }
+        )
+
+    out = per_step(snr_db, stats)  # one pass over the steps for all four
+    out["snr_db"].attrs.update(
         {
-            "snr_db": snr.assign_attrs(
-                units="dB",
-                reference="the frame's noise floor",
-                long_name=f"reference-target SNR ({how}-averaged)",
-            ),
-            "snr_std_db": per_step(snr_db, lambda x: x.std("frame", skipna=True)).assign_attrs(units="dB"),
-            "seen_fraction": per_step(snr_db, lambda x: np.isfinite(x).mean("frame")).assign_attrs(
-                units="1", long_name="fraction of frames with an SNR for the target"
-            ),
-            "n_seen": per_step(snr_db, lambda x: np.isfinite(x).sum("frame")).assign_attrs(
-                units="1", long_name="frames with an SNR for the target"
-            ),
+            "units": "dB",
+            "reference": "the frame's noise floor",
+            "long_name": f"reference-target SNR ({how}-averaged)",
         }
     )
+    out["snr_std_db"].attrs.update({"units": "dB"})
+    out["seen_fraction"].attrs.update(
+        {"units": "1", "long_name": "fraction of frames with an SNR for the target"}
+    )
+    out["n_seen"].attrs.update({"units": "1", "long_name": "frames with an SNR for the target"})
     out["seen_fraction_se"] = binomial_se(out["seen_fraction"], out["n_frames"]).assign_attrs(
         units="1", long_name="binomial standard error of the seen fraction"
     )
