@@ -26,8 +26,8 @@ import numpy as np
 import scipy.special as sps
 import xarray as xr
 
-from analyses.pd import binomial_se, detection_rate_steps, false_detections_steps
-from analyses.steps import baseline_step, frame_steps
+from analyses.pd import binomial_se
+from analyses.steps import baseline_step, frame_steps, per_step
 from radarlab.chain.cfar import ca_cfar
 from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
 
@@ -197,28 +197,28 @@ def detector_steps(outcomes: xr.Dataset) -> xr.Dataset:
     """Per detector and step: ``det_false_per_frame`` (detector, step) with its standard error
     ``det_false_per_frame_se`` and ``det_detection_rate`` (detector, step, target) with its
     binomial standard error ``det_detection_rate_se``, from :func:`detector_outcomes`."""
-    false_rows = []
-    false_se_rows = []
-    rate_rows = []
-    for det in outcomes["detector"].values:
-        n_false = outcomes["n_false"].sel(detector=det, drop=True)
-        fa = false_detections_steps(n_false)
-        false_rows.append(fa["false_per_frame"])
-        false_se_rows.append(fa["false_per_frame_se"])
-        rate_rows.append(detection_rate_steps(outcomes["detected"].sel(detector=det, drop=True)))
-    out = xr.Dataset(
-        {
-            "det_false_per_frame": xr.concat(false_rows, dim="detector").assign_attrs(
-                units="1", long_name="false detections per frame"
-            ),
-            "det_false_per_frame_se": xr.concat(false_se_rows, dim="detector").assign_attrs(
-                units="1", long_name="standard error of the false detections per frame"
-            ),
-            "det_detection_rate": xr.concat(rate_rows, dim="detector").assign_attrs(
-                units="1", long_name="reference-target detection rate"
-            ),
-        }
+
+    def stats(x: xr.Dataset) -> xr.Dataset:
+        # the reductions of false_detections_steps and detection_rate_steps, for every detector
+        # at once; the SD row by row, as a 2-D reduction may sum in another order
+        n_false = x["n_false"].astype(float)
+        sd = xr.concat([row.std("frame", ddof=1) for row in n_false], dim="detector")
+        return xr.Dataset(
+            {
+                "det_false_per_frame": n_false.mean("frame"),
+                "det_false_per_frame_se": sd / np.sqrt(n_false.sizes["frame"]),
+                "det_detection_rate": x["detected"].astype(float).mean("frame"),
+            }
+        )
+
+    fields = outcomes[["n_false", "detected"]].transpose("detector", "frame", "target")
+    out = per_step(fields, stats)  # one pass over the steps for both detectors
+    out = out.transpose("detector", "step", "target")
+    out["det_false_per_frame"].attrs.update({"units": "1", "long_name": "false detections per frame"})
+    out["det_false_per_frame_se"].attrs.update(
+        {"units": "1", "long_name": "standard error of the false detections per frame"}
     )
+    out["det_detection_rate"].attrs.update({"units": "1", "long_name": "reference-target detection rate"})
     out["det_detection_rate_se"] = binomial_se(out["det_detection_rate"], out["n_frames"]).assign_attrs(
         units="1", long_name="binomial standard error of the detection rate"
     )
