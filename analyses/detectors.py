@@ -69,19 +69,24 @@ def peak_cells(mask: np.ndarray, power: np.ndarray) -> tuple[np.ndarray, np.ndar
         raise ValueError(
             f"mask {mask.shape} and power {power.shape} must be the same (frame, doppler, range)"
         )
-    f, d, r = np.nonzero(mask)
     n_dop, n_rng = mask.shape[1:]
-    value = power[f, d, r]
+    flat_mask = mask.reshape(-1)
+    flat_power = power.reshape(-1)
+    cell = np.flatnonzero(flat_mask)  # detected cells, C order (as np.nonzero gives them)
+    fd, r = np.divmod(cell, n_rng)
+    f, d = np.divmod(fd, n_dop)
+    value = flat_power[cell]
     best = value.copy()
     for dd in (-1, 0, 1):
-        dn = (d + dd) % n_dop
+        # the neighbouring Doppler row (circular), as a flat offset to the row start
+        row = (f * n_dop + (d + dd) % n_dop) * n_rng
         for dr in (-1, 0, 1):
             if dd == 0 and dr == 0:
                 continue
             rn = r + dr
             inside = (rn >= 0) & (rn < n_rng)
-            rn = np.clip(rn, 0, n_rng - 1)
-            neighbour = np.where(inside & mask[f, dn, rn], power[f, dn, rn], -np.inf)
+            other = row + np.clip(rn, 0, n_rng - 1)
+            neighbour = np.where(inside & flat_mask[other], flat_power[other], -np.inf)
             np.maximum(best, neighbour, out=best)
     keep = value >= best
     return f[keep], d[keep], r[keep]
