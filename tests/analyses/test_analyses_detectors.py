@@ -102,3 +102,32 @@ def test_peak_cells_known_answer_wraps_doppler_and_leaves_range_open():
     power[0, 1, 0] = 0.5
     f, d, r = peak_cells(mask, power)
     assert list(zip(f.tolist(), d.tolist(), r.tolist())) == [(0, 1, 0), (0, 1, 4), (0, 3, 2)]
+
+
+def test_outcomes_equal_a_frame_by_frame_reference_with_group_peaks(rng):
+    """detector_outcomes against the plain definition: per frame, the chain's CA-CFAR and fixed
+    masks, group_peaks, peaks off every target's gate counted, target hit at |Doppler| <= 1 bin."""
+    from radarlab.chain.cfar import ca_cfar
+    from radarlab.chain.peaks import group_peaks
+    from radarlab.chain.threshold import fixed_threshold
+
+    rd, floor, _ = _maps(rng, rise_db=12.0, target_db=20.0)
+    out = detector_outcomes(rd, floor, [20.0, 50.0], pfa=1e-3)
+    ranges = rd["range_m"].values
+    near = np.abs(ranges[None, :] - np.array([20.0, 50.0])[:, None]) <= 1.5
+    slow = np.abs(np.arange(rd.sizes["doppler"]) - 16) <= 1
+    for k in range(rd.sizes["frame"]):
+        power_db = rd.values[k].astype(np.float64)
+        power = 10.0 ** (power_db / 10.0)
+        masks = [
+            ca_cfar(power, guard=(2, 2), train=(4, 8), pfa=1e-3, axes=(-2, -1))[0],
+            fixed_threshold(power_db, out.attrs["fixed_level_db"]),
+        ]
+        for i, mask in enumerate(masks):
+            peaks = group_peaks(mask, power, axes=(-2, -1))
+            assert out["n_false"].values[i, k] == peaks[:, ~near.any(axis=0)].sum()
+            for j in range(2):
+                assert out["detected"].values[i, k, j] == peaks[np.ix_(slow, near[j])].any()
+    assert (
+        out["n_false"].values.sum() > 0 and out["detected"].values.any() and not out["detected"].values.all()
+    )
