@@ -12,7 +12,7 @@ dB, as the chain writes them (``range_doppler``):
   interference raises the floor, noise crosses it everywhere.
 
 Detected cells are grouped into peaks (those :func:`radarlab.chain.peaks.group_peaks` keeps,
-found by :func:`peak_cells` on the detected cells only). A peak
+found by :func:`radarlab.chain.peaks.peak_cells` on the detected cells only). A peak
 within ``gate_m`` of a reference target's range belongs to that target (it is *detected* when
 such a peak lies within ``doppler_gate_bins`` of zero Doppler, the targets being static);
 every other peak is a false detection.
@@ -29,9 +29,10 @@ import xarray as xr
 from analyses.pd import binomial_se
 from analyses.steps import baseline_step, frame_steps, per_step
 from radarlab.chain.cfar import ca_cfar
+from radarlab.chain.peaks import peak_cells
 from radarlab.chain.threshold import calibrate_fixed_threshold, fixed_threshold
 
-__all__ = ["DETECTORS", "detector_outcomes", "detector_steps", "fixed_margin_db", "peak_cells"]
+__all__ = ["DETECTORS", "detector_outcomes", "detector_steps", "fixed_margin_db"]
 
 #: cells of the range-Doppler map processed at a time (bounds memory: ~50 MB of float64 at 2 M cells)
 _BLOCK_CELLS = 2_000_000
@@ -54,42 +55,6 @@ def _doppler_offsets(rd: xr.DataArray) -> np.ndarray:
         return np.arange(v.size) - int(np.argmin(np.abs(v)))
     n = rd.sizes["doppler"]
     return np.arange(n) - n // 2
-
-
-def peak_cells(mask: np.ndarray, power: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices (frame, doppler, range) of the peaks of a (frame, doppler, range) detection
-    ``mask`` on the linear ``power`` map: exactly the cells that
-    :func:`radarlab.chain.peaks.group_peaks` keeps with ``axes=(-2, -1)`` (a detected cell
-    holding the largest power among the detected cells of its 3x3 neighbourhood, Doppler
-    circular, range edges open), in C order.
-
-    Only the detected cells are visited (the masks are sparse), so the cost follows the
-    number of detections rather than the map's size."""
-    if mask.shape != power.shape or mask.ndim != 3:
-        raise ValueError(
-            f"mask {mask.shape} and power {power.shape} must be the same (frame, doppler, range)"
-        )
-    n_dop, n_rng = mask.shape[1:]
-    flat_mask = mask.reshape(-1)
-    flat_power = power.reshape(-1)
-    cell = np.flatnonzero(flat_mask)  # detected cells, C order (as np.nonzero gives them)
-    fd, r = np.divmod(cell, n_rng)
-    f, d = np.divmod(fd, n_dop)
-    value = flat_power[cell]
-    best = value.copy()
-    for dd in (-1, 0, 1):
-        # the neighbouring Doppler row (circular), as a flat offset to the row start
-        row = (f * n_dop + (d + dd) % n_dop) * n_rng
-        for dr in (-1, 0, 1):
-            if dd == 0 and dr == 0:
-                continue
-            rn = r + dr
-            inside = (rn >= 0) & (rn < n_rng)
-            other = row + np.clip(rn, 0, n_rng - 1)
-            neighbour = np.where(inside & flat_mask[other], flat_power[other], -np.inf)
-            np.maximum(best, neighbour, out=best)
-    keep = value >= best
-    return f[keep], d[keep], r[keep]
 
 
 def detector_outcomes(

@@ -1,4 +1,6 @@
-"""Peak grouping: keep the detected cells that are local maxima among detected cells."""
+"""Peak grouping: keep the detected cells that are local maxima among detected cells, as a
+mask (:func:`group_peaks`, any axes) or as the indices of a (frame, doppler, range) map's peaks
+(:func:`peak_cells`, the same rule visiting only the detected cells; tested equal)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from typing import Any
 import numpy as np
 import scipy.ndimage as ndi
 
-__all__ = ["group_peaks"]
+__all__ = ["group_peaks", "peak_cells"]
 
 
 def group_peaks(
@@ -34,3 +36,39 @@ def group_peaks(
     masked = np.where(m, p if p.dtype.kind == "f" else p.astype(np.float64), -np.inf)
     local_max = ndi.maximum_filter(masked, size=size, mode=modes, cval=-np.inf)
     return m & (masked >= local_max)
+
+
+def peak_cells(mask: np.ndarray, power: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices (frame, doppler, range) of the peaks of a (frame, doppler, range) detection
+    ``mask`` on the linear ``power`` map: exactly the cells that
+    :func:`radarlab.chain.peaks.group_peaks` keeps with ``axes=(-2, -1)`` (a detected cell
+    holding the largest power among the detected cells of its 3x3 neighbourhood, Doppler
+    circular, range edges open), in C order.
+
+    Only the detected cells are visited (the masks are sparse), so the cost follows the
+    number of detections rather than the map's size."""
+    if mask.shape != power.shape or mask.ndim != 3:
+        raise ValueError(
+            f"mask {mask.shape} and power {power.shape} must be the same (frame, doppler, range)"
+        )
+    n_dop, n_rng = mask.shape[1:]
+    flat_mask = mask.reshape(-1)
+    flat_power = power.reshape(-1)
+    cell = np.flatnonzero(flat_mask)  # detected cells, C order (as np.nonzero gives them)
+    fd, r = np.divmod(cell, n_rng)
+    f, d = np.divmod(fd, n_dop)
+    value = flat_power[cell]
+    best = value.copy()
+    for dd in (-1, 0, 1):
+        # the neighbouring Doppler row (circular), as a flat offset to the row start
+        row = (f * n_dop + (d + dd) % n_dop) * n_rng
+        for dr in (-1, 0, 1):
+            if dd == 0 and dr == 0:
+                continue
+            rn = r + dr
+            inside = (rn >= 0) & (rn < n_rng)
+            other = row + np.clip(rn, 0, n_rng - 1)
+            neighbour = np.where(inside & flat_mask[other], flat_power[other], -np.inf)
+            np.maximum(best, neighbour, out=best)
+    keep = value >= best
+    return f[keep], d[keep], r[keep]

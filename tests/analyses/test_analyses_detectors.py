@@ -77,8 +77,7 @@ def test_outcomes_taken_in_frame_blocks_equal_the_whole_map(rng, monkeypatch):
 @pytest.mark.parametrize("shape", [(3, 8, 11), (2, 1, 5), (2, 2, 3), (1, 5, 1)])
 @pytest.mark.parametrize("density", [0.02, 0.3, 1.0])
 def test_peak_cells_keeps_exactly_the_cells_group_peaks_keeps(shape, density):
-    from analyses.detectors import peak_cells
-    from radarlab.chain.peaks import group_peaks
+    from radarlab.chain.peaks import group_peaks, peak_cells
 
     rng = np.random.default_rng(7)
     mask = rng.random(shape) < density
@@ -90,7 +89,7 @@ def test_peak_cells_keeps_exactly_the_cells_group_peaks_keeps(shape, density):
 
 
 def test_peak_cells_known_answer_wraps_doppler_and_leaves_range_open():
-    from analyses.detectors import peak_cells
+    from radarlab.chain.peaks import peak_cells
 
     mask = np.zeros((1, 4, 5), dtype=bool)
     power = np.zeros((1, 4, 5))
