@@ -116,7 +116,25 @@ def per_step(da: xr.DataArray, reduce: Callable[[xr.DataArray], Any]) -> Any:
     out["n_active"].attrs = {"units": "1", "long_name": "active interferers"}
     out["n_frames"].attrs = {"units": "1", "long_name": "frames in the step"}
     out["step"].attrs = {"units": "1"}
-    return out
+    # a DataArray's groupby(...).map puts ``step`` where ``frame`` was; a Dataset's does not
+    return _step_where_frame_was(out, tuple(da.dims)) if isinstance(da, xr.DataArray) else out
+
+
+def _step_where_frame_was(out: Any, frame_dims: tuple) -> Any:
+    """Dims in the order of the input: ``step`` where ``frame`` was, the input's other dims in
+    their order, dims the reduction added last (the order xarray's ``groupby(...).map`` gives)."""
+
+    def axis(dim: Any) -> float:
+        name = "frame" if dim == "step" else dim
+        return frame_dims.index(name) if name in frame_dims else 1e6
+
+    def ordered(v: Any) -> Any:
+        dims = tuple(sorted(v.dims, key=axis))
+        return v if dims == v.dims else v.transpose(*dims)
+
+    if isinstance(out, xr.Dataset):
+        return out.map(ordered, keep_attrs=True)
+    return ordered(out)
 
 
 def step_summary(maps: xr.Dataset, n_detections: np.ndarray | None = None) -> list[dict[str, Any]]:

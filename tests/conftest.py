@@ -26,3 +26,16 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="module")
+def loopback_cluster():
+    """A dask.distributed cluster of 2 worker processes on 127.0.0.1, no dashboard."""
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+    )
+    try:
+        yield cluster
+    finally:
+        cluster.close()

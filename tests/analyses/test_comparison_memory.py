@@ -5,13 +5,11 @@ hard data limit, with no more private memory than the original length."""
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+from _limits import run_cli_limited
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE = ROOT / "fixtures" / "anechoic-radar-a"
@@ -51,43 +49,11 @@ def tiled_session(src: Path, dest: Path, times: int) -> Path:
     return dest
 
 
-_CHILD = """
-import resource, sys, threading, time
-resource.setrlimit(resource.RLIMIT_DATA, ({limit}, {limit}))
-peak = [0]
-def watch():  # peak private (anonymous) memory; file pages of the memory-mapped capture excluded
-    while True:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("RssAnon:"):
-                    peak[0] = max(peak[0], int(line.split()[1]))
-        time.sleep(0.02)
-threading.Thread(target=watch, daemon=True).start()
-from radarlab.cli import main
-rc = main(sys.argv[1:])
-print("MAXRSS_KIB", peak[0], file=sys.stderr)
-sys.exit(rc)
-"""
-
-
-def _clean_env() -> dict[str, str]:
-    keep = ("PATH", "HOME", "PYTHONPATH", "LANG", "TMPDIR", "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
-    return {k: os.environ[k] for k in keep if k in os.environ}
-
-
 def _compare_limited(session: Path, out: Path, cache: Path) -> int:
     """Peak private memory (bytes) of ``radarlab compare`` on ``session`` in a child under a
     1 GiB data limit (a small twin: the measured side is what grows with the capture)."""
     args = ["compare", str(session), "-o", str(out), "--cache-dir", str(cache), "--twin-frames-per-step", "8"]
-    res = subprocess.run(
-        [sys.executable, "-c", _CHILD.format(limit=LIMIT_BYTES), *args],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        env=_clean_env(),
-    )
-    assert res.returncode == 0, res.stderr[-2000:]
-    return int(res.stderr.rsplit("MAXRSS_KIB", 1)[1].split()[0]) * 1024
+    return run_cli_limited(args, LIMIT_BYTES)[0]
 
 
 def test_compare_keeps_memory_flat_as_the_capture_grows_4x(tmp_path):

@@ -5,15 +5,13 @@ and gives the same file on a loopback dask cluster."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
 from _chain_signals import complex_noise, point_target
+from _limits import run_cli_limited
 from click.testing import CliRunner
 
 from radarlab.chain.pipeline import ChainConfig, open_processed, process, process_to_netcdf
@@ -109,57 +107,13 @@ def _sparse_capture(folder: Path, gib: float) -> Path:
     return path
 
 
-_CHILD = """
-import resource, sys, threading, time
-resource.setrlimit(resource.RLIMIT_DATA, ({limit}, {limit}))
-peak = [0]
-def watch():  # peak private (anonymous) memory; file pages of the memory-mapped capture excluded
-    while True:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("RssAnon:"):
-                    peak[0] = max(peak[0], int(line.split()[1]))
-        time.sleep(0.02)
-threading.Thread(target=watch, daemon=True).start()
-from radarlab.cli import main
-rc = main(sys.argv[1:])
-print("MAXRSS_KIB", peak[0], file=sys.stderr)
-sys.exit(rc)
-"""
-
-
-def _clean_env() -> dict[str, str]:
-    """The child's environment: only what locates Python and radarlab (variables other tests
-    set, e.g. for dask or rerun, must not change what is measured)."""
-    keep = ("PATH", "HOME", "PYTHONPATH", "LANG", "TMPDIR", "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
-    return {k: os.environ[k] for k in keep if k in os.environ}
-
-
 def _process_limited(capture: Path, out: Path) -> tuple[int, str]:
     """``radarlab process`` on ``capture`` in a child under a 600 MiB data limit: (peak private
     resident memory in bytes, sampled every 20 ms, and stderr). Private memory is what grows
     with a chain that keeps every frame; the pages of the memory-mapped capture that the
     kernel leaves resident are shared file pages and are not counted."""
-    res = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            _CHILD.format(limit=LIMIT_BYTES),
-            "process",
-            str(capture),
-            "--config",
-            str(capture.parent / "profile.cfg"),
-            "-o",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        env=_clean_env(),
-    )
-    assert res.returncode == 0, res.stderr[-2000:]
-    kib = int(res.stderr.rsplit("MAXRSS_KIB", 1)[1].split()[0])
-    return kib * 1024, res.stderr
+    args = ["process", str(capture), "--config", str(capture.parent / "profile.cfg"), "-o", str(out)]
+    return run_cli_limited(args, LIMIT_BYTES)
 
 
 def test_process_keeps_memory_flat_as_the_capture_grows_4x_to_2_gib(tmp_path):
@@ -179,16 +133,6 @@ def test_process_keeps_memory_flat_as_the_capture_grows_4x_to_2_gib(tmp_path):
 
 
 # --- the same on a dask.distributed cluster --------------------------------------------------
-@pytest.fixture(scope="module")
-def loopback_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
-    )
-    try:
-        yield cluster
-    finally:
-        cluster.close()
 
 
 def test_scheduler_gives_the_local_result(tmp_path, ds, loopback_cluster):

@@ -11,10 +11,10 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
+from _procs import alive, wait_gone
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -43,26 +43,6 @@ PARENT = textwrap.dedent(
 )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie (not yet reaped by its dead parent's reaper) counts as gone
-        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
-def _wait_gone(pid: int, limit_s: float = 15.0) -> bool:
-    end = time.monotonic() + limit_s
-    while time.monotonic() < end:
-        if not _alive(pid):
-            return True
-        time.sleep(0.05)
-    return False
-
-
 @pytest.fixture()
 def fake(tmp_path):
     binary = tmp_path / "rerun"
@@ -84,15 +64,15 @@ def test_the_server_dies_with_radarlab(fake, sig):
         assert parent.stdout.readline().strip() == "serving"
         child_pid, bind = info.read_text().split()
         assert bind == "127.0.0.1"
-        assert _alive(int(child_pid))
+        assert alive(int(child_pid))
         parent.send_signal(sig)
         parent.wait(timeout=30)
         assert parent.returncode == -sig  # radarlab still ends as the signal asks
-        assert _wait_gone(int(child_pid)), f"the server {child_pid} outlived radarlab after {sig.name}"
+        assert wait_gone(int(child_pid)), f"the server {child_pid} outlived radarlab after {sig.name}"
     finally:
         if parent.poll() is None:
             parent.kill()
         if info.exists():
             pid = int(info.read_text().split()[0])
-            if _alive(pid):
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)

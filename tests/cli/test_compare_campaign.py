@@ -41,18 +41,6 @@ def local(tmp_path_factory):
     return base / "out", json.loads(res.stdout.strip().splitlines()[-1])
 
 
-@pytest.fixture(scope="module")
-def loopback_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
-    )
-    try:
-        yield cluster
-    finally:
-        cluster.close()
-
-
 def test_campaign_writes_one_report_folder_per_session(local):
     out, printed = local
     assert sorted(p.name for p in out.iterdir()) == SESSIONS

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -17,6 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from _procs import free_udp_port
 
 from ingest.replay import load_replay_source
 from ingest.replay import replay as send
@@ -38,12 +38,6 @@ def _fixture_facts() -> tuple[int, int, int, list[int]]:
         ds = open_recording(FIELD)
     starts = [st.start_frame for st in load_session(FIELD).activation]
     return int(ds.attrs["packets"]), int(ds.attrs["lost_packets"]), int(ds.sizes["frame"]), starts
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _start_live(out: Path, port: int, *extra: str) -> subprocess.Popen:
@@ -78,7 +72,7 @@ def _finish(proc: subprocess.Popen, timeout_s: float = 60) -> dict:
 
 
 def test_live_command_receives_a_replay_into_a_session(tmp_path):
-    port = _free_udp_port()
+    port = free_udp_port()
     proc = _start_live(tmp_path / "s", port, "--idle-stop", "1.0")
     try:
         rep = send(load_replay_source(FIELD), ("127.0.0.1", port), rate=4.0)
@@ -95,7 +89,7 @@ def test_live_command_receives_a_replay_into_a_session(tmp_path):
 
 @pytest.mark.parametrize(("sig", "reason"), [(signal.SIGTERM, "SIGTERM"), (signal.SIGINT, "Ctrl-C")])
 def test_a_signal_midstream_finalises_the_session_and_exits(tmp_path, sig, reason):
-    port = _free_udp_port()
+    port = free_udp_port()
     proc = _start_live(tmp_path / "s", port)
     try:
         src = load_replay_source(FIELD)

@@ -11,8 +11,6 @@ cache entries (their keys include the whole manifest text). About 50 s."""
 from __future__ import annotations
 
 import json
-import os
-import socket
 import subprocess
 import sys
 import threading
@@ -20,6 +18,7 @@ import time
 from pathlib import Path
 
 import xarray as xr
+from _procs import child_env, free_udp_port
 
 from ingest.manifest import load_session
 from radarlab.cli import main
@@ -27,16 +26,6 @@ from radarlab.io import read_netcdf
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE = ROOT / "fixtures" / "field-radar-a"
-
-
-def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _live_session(tmp: Path) -> Path:
@@ -51,12 +40,12 @@ def _live_session(tmp: Path) -> Path:
         )
     )
     out = tmp / "live-session"
-    port = _free_udp_port()
+    port = free_udp_port()
     cmd = [sys.executable, "-m", "radarlab.cli", "live", "--config", str(SOURCE / "profile.cfg"), "-o", str(out),
            "--port", str(port), "--setup", str(SOURCE / "session.toml"), "--marks", str(marks), "--no-keys",
            "--idle-stop", "1.5", "--duration", "120", "--json"]  # fmt: skip
     live = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, env=_env()
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, env=child_env()
     )
     lines: list[str] = []
     threading.Thread(target=lambda: lines.extend(b.decode() for b in live.stderr), daemon=True).start()
@@ -79,7 +68,7 @@ def _live_session(tmp: Path) -> Path:
                 "--rate",
                 "x4",
             ],  # fmt: skip
-            env=_env(),
+            env=child_env(),
             capture_output=True,
             timeout=120,
         )

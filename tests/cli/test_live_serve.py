@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _procs import alive, child_env, free_udp_port, wait_gone
 
 from radarlab.errors import InputError
 
@@ -33,36 +34,6 @@ def _rerun() -> Path:
         return rerun_binary()
     except (ImportError, InputError) as err:
         pytest.skip(f"the rerun viewer binary is not installed ({err})")
-
-
-def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie (its dead parent not yet reaped by init) counts as gone
-        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
-def _wait_gone(pid: int, limit_s: float = 20.0) -> bool:
-    end = time.monotonic() + limit_s
-    while time.monotonic() < end:
-        if not _alive(pid):
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def _children(pid: int) -> list[int]:
@@ -106,7 +77,7 @@ def _start_live(out: Path, port: int) -> tuple[subprocess.Popen, list[str], str]
            "--port", str(port), "--setup", str(FIELD / "session.toml"), "--no-keys", "--serve",
            "--duration", "60", "--json"]  # fmt: skip
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, env=_env()
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, env=child_env()
     )
     lines: list[str] = []
 
@@ -137,7 +108,7 @@ def _replay(port: int) -> subprocess.Popen:
         "--rate",
         "x4",
     ]
-    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env())
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=child_env())
 
 
 def _noise_floor_rows(rerun: Path, rrd: Path) -> int:
@@ -152,7 +123,7 @@ def _noise_floor_rows(rerun: Path, rrd: Path) -> int:
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_live_serve_is_loopback_only_gets_the_data_and_dies_with_radarlab(tmp_path, sig):
     rerun = _rerun()
-    port = _free_udp_port()
+    port = free_udp_port()
     proc, lines, url = _start_live(tmp_path / "s", port)
     reader = None
     server_pid = None
@@ -184,7 +155,7 @@ def test_live_serve_is_loopback_only_gets_the_data_and_dies_with_radarlab(tmp_pa
             proc.kill()
             proc.wait(timeout=30)
             sender.wait(timeout=60)
-            assert _wait_gone(server_pid), f"rerun {server_pid} outlived radarlab after SIGKILL"
+            assert wait_gone(server_pid), f"rerun {server_pid} outlived radarlab after SIGKILL"
             assert _port_free(grpc_port) and _port_free(web_port)
             return
         assert sender.wait(timeout=60) == 0, sender.stderr.read().decode()
@@ -194,7 +165,7 @@ def test_live_serve_is_loopback_only_gets_the_data_and_dies_with_radarlab(tmp_pa
         assert proc.returncode == 0, "".join(lines)
         result = json.loads(out.decode().strip().splitlines()[-1])
         assert result["stopped_by"].startswith("SIGTERM")
-        assert _wait_gone(server_pid), f"rerun {server_pid} outlived radarlab after SIGTERM"
+        assert wait_gone(server_pid), f"rerun {server_pid} outlived radarlab after SIGTERM"
         assert _port_free(grpc_port) and _port_free(web_port)
         try:
             reader.wait(timeout=10)  # its stream ended with the server
@@ -210,5 +181,5 @@ def test_live_serve_is_loopback_only_gets_the_data_and_dies_with_radarlab(tmp_pa
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait(timeout=10)
-        if server_pid is not None and _alive(server_pid):
+        if server_pid is not None and alive(server_pid):
             os.kill(server_pid, signal.SIGKILL)

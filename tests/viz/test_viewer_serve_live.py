@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _procs import alive
 
 import radarlab.viz.viewer as viewer
 
@@ -33,17 +34,6 @@ FAKE_RERUN = textwrap.dedent(
     http.server.HTTPServer((bind, port), http.server.SimpleHTTPRequestHandler).serve_forever()
     """
 )
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie counts as gone
-        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 @pytest.fixture()
@@ -105,17 +95,17 @@ def test_serve_live_dies_with_its_parent_on_sigkill(fake):
     try:
         assert parent.stdout.readline().strip() == "serving"
         pid = json.loads(info.read_text())["pid"]
-        assert _alive(pid)
+        assert alive(pid)
         parent.send_signal(signal.SIGKILL)
         parent.wait(timeout=30)
         end = time.monotonic() + 15
-        while _alive(pid) and time.monotonic() < end:
+        while alive(pid) and time.monotonic() < end:
             time.sleep(0.05)
-        assert not _alive(pid), "the live server outlived its SIGKILLed parent"
+        assert not alive(pid), "the live server outlived its SIGKILLed parent"
     finally:
         if parent.poll() is None:
             parent.kill()
         if info.exists():
             pid = json.loads(info.read_text())["pid"]
-            if _alive(pid):
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)
