@@ -10,7 +10,7 @@ from typing import Any
 import click
 
 from radarlab import __version__
-from radarlab.errors import MAX_ERROR_CHARS, RadarlabError, error_line, one_line  # noqa: F401 (re-exported)
+from radarlab.errors import MAX_ERROR_CHARS, RadarlabError, cut_line, error_line, one_line  # noqa: F401 (re-exported)
 
 #: command name -> "module:attribute" of its click command
 COMMANDS: dict[str, str] = {
@@ -134,11 +134,6 @@ def _error(message: str) -> None:
     click.echo(one_line(f"Error: {message}"), err=True)
 
 
-def _cap(line: str, limit: int = MAX_ERROR_CHARS) -> str:
-    """``line`` (no line break in it) cut to ``limit`` characters, the end elided with "..."."""
-    return line if len(line) <= limit else line[: limit - 3].rstrip() + "..."
-
-
 class CappedLines:
     """A text stream that passes everything to ``stream`` but cuts each complete line written
     through it to :data:`MAX_ERROR_CHARS` characters: the sink behind every warning and error
@@ -165,7 +160,7 @@ class CappedLines:
                 and "\r" not in piece
                 and (self._prefixes is None or piece.lstrip().lower().startswith(self._prefixes))
             ):
-                piece = _cap(piece)
+                piece = cut_line(piece)
             out.append(piece)
         if pieces[-1] or len(pieces) > 1:
             self._at_line_start = pieces[-1] == ""

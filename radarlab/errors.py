@@ -13,12 +13,14 @@ from pathlib import Path
 MAX_ERROR_CHARS = 300
 
 
+def cut_line(line: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """``line`` (no line break in it) cut to ``limit`` characters, the end elided with "..."."""
+    return line if len(line) <= limit else line[: limit - 3].rstrip() + "..."
+
+
 def one_line(text: str, limit: int = MAX_ERROR_CHARS) -> str:
     """``text`` folded onto one line (line breaks become "; ") and cut to ``limit`` characters."""
-    flat = "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
-    if len(flat) > limit:
-        flat = flat[: limit - 3].rstrip() + "..."
-    return flat
+    return cut_line("; ".join(part.strip() for part in str(text).splitlines() if part.strip()), limit)
 
 
 def error_line(err: BaseException, limit: int = MAX_ERROR_CHARS, prefix: str = "Error: ") -> str:

@@ -6,23 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import xarray as xr
+from _adc_waveforms import SMALL_MIMO
 
 from ingest.backends import Dca1000Backend, MmwcasBackend, PcapBackend, SessionBackend
 from ingest.dca1000_writer import write_dca1000, write_mmwcas, write_pcap
-from radarlab.waveform import Waveform
 
-WF = Waveform(
-    carrier_hz=77e9,
-    slope_hz_per_s=30e12,
-    sample_rate_hz=10e6,
-    n_samples=64,
-    chirp_duration_s=10e-6,
-    pri_s=20e-6,
-    n_chirps=8,
-    frame_rate_hz=10.0,
-    n_rx=4,
-    n_tx=2,
-)
+WF = SMALL_MIMO
 
 
 @pytest.fixture()

@@ -10,6 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
+from _adc_waveforms import SMALL_MIMO
 
 from ingest.dca1000 import open_dca1000, rollover_files
 from ingest.dca1000_writer import write_dca1000
@@ -17,18 +18,7 @@ from radarlab.datasets import validate_adc
 from radarlab.errors import InputError
 from radarlab.waveform import Waveform
 
-WF = Waveform(
-    carrier_hz=77e9,
-    slope_hz_per_s=30e12,
-    sample_rate_hz=10e6,
-    n_samples=64,
-    chirp_duration_s=10e-6,
-    pri_s=20e-6,
-    n_chirps=8,
-    frame_rate_hz=10.0,
-    n_rx=4,
-    n_tx=2,
-)
+WF = SMALL_MIMO
 FRAME_BYTES = 8 * 4 * 64 * 4  # chirps x RX x samples x (I, Q int16)
 
 

@@ -10,6 +10,7 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
+from _adc_waveforms import SMALL_MIMO
 
 from ingest.dca1000 import open_dca1000
 from ingest.dca1000_writer import write_dca1000, write_mmwcas
@@ -21,18 +22,7 @@ from radarlab.errors import InputError
 from radarlab.io import write_netcdf
 from radarlab.waveform import Waveform
 
-WF = Waveform(
-    carrier_hz=77e9,
-    slope_hz_per_s=30e12,
-    sample_rate_hz=10e6,
-    n_samples=64,
-    chirp_duration_s=10e-6,
-    pri_s=20e-6,
-    n_chirps=8,
-    frame_rate_hz=10.0,
-    n_rx=4,
-    n_tx=2,
-)
+WF = SMALL_MIMO
 #: OpenRadar's stated parameters: 2500 ksps, 60 MHz/us, 128 samples, start 77.4201 GHz, idle 30 us,
 #: ramp end 62 us, 128 chirps (loops), 2 TX, 4 RX
 OPENRADAR = Waveform(

@@ -8,24 +8,13 @@ import struct
 
 import numpy as np
 import pytest
+from _adc_waveforms import SMALL_MIMO
 
 from ingest.dca1000_writer import encode_stream, write_pcap
 from ingest.pcap import open_pcap, read_dca_packets
 from radarlab.errors import InputError
-from radarlab.waveform import Waveform
 
-WF = Waveform(
-    carrier_hz=77e9,
-    slope_hz_per_s=30e12,
-    sample_rate_hz=10e6,
-    n_samples=64,
-    chirp_duration_s=10e-6,
-    pri_s=20e-6,
-    n_chirps=8,
-    frame_rate_hz=10.0,
-    n_rx=4,
-    n_tx=2,
-)
+WF = SMALL_MIMO
 CHIRP_BYTES = 4 * 64 * 4
 
 
