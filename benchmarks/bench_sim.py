@@ -3,7 +3,7 @@ sparse synthesis against the dense reference in the same run (target: >= 10x); a
 anechoic frame (targets + noise + 30 interferers, dataset layout) against the frame period
 (real time, 66.7 ms; target >= 3x) and against a baseline in the same run (the earlier
 complex128 echoes and two-pass noise) and the bare noise draw, min / median / max of the
-repeats; and simulated frames per second for each preset.
+repeats; the noise draw (Box-Muller in polar form) against numpy's ziggurat normals for I and Q; and simulated frames per second for each preset.
 
 Run: ``python benchmarks/bench_sim.py [--repeats N]``. Timings are the best of N (the machine
 is shared); the ratios measured in one run are the headline.
@@ -174,7 +174,8 @@ def anechoic_frame(repeats: int, n_frames: int = 8) -> None:
     scene = build_scene(lay, np.random.default_rng(0))
     scene = type(scene)(targets=scene.targets, interferers=scene.interferers, activation=None)
     period = host.waveform.frame_period_s
-    run, single, old, noise = [], [], [], []
+    run, single, old, noise, zig = [], [], [], [], []
+    buf = np.empty(host.waveform.n_chirps * host.waveform.n_rx * host.waveform.n_samples * 2, np.float32)
     for r in range(repeats):
         streams = FrameStreams(np.random.default_rng(2 + r))
         t0 = time.perf_counter()
@@ -184,6 +185,7 @@ def anechoic_frame(repeats: int, n_frames: int = 8) -> None:
         single.append(best_of(lambda s=streams: _frame(host, scene, 1, s, noise=True, interference=True), 1))
         old.append(best_of(lambda s=streams: _baseline_frame(host, scene, 1, s), 1))
         noise.append(best_of(lambda s=streams: thermal_noise(host, s.noise(1)), 1))
+        zig.append(best_of(lambda s=streams: s.noise(1).standard_normal(dtype=np.float32, out=buf), 1))
     print(
         f"Anechoic frame, 512 chirps x 4 RX x 472 samples, 30 interferers on; {repeats} runs min/median/max"
     )
@@ -215,6 +217,13 @@ def anechoic_frame(repeats: int, n_frames: int = 8) -> None:
             ),
             Row("anechoic frame / its noise draw", statistics.median(ratio), "x", None, "same repeat"),
             Row("earlier path / anechoic frame", statistics.median(speed), "x", None, "same repeat"),
+            Row(
+                "numpy ziggurat I and Q / thermal_noise",
+                statistics.median([z / n for z, n in zip(zig, noise, strict=True)]),
+                "x",
+                None,
+                "one frame's noise, same repeat (Box-Muller in polar form)",
+            ),
         ]
     )
 

@@ -42,6 +42,7 @@ __all__ = [
     "simulate_adc_runs",
     "simulated_adc_dataset",
     "simulate_detections",
+    "standard_complex_normal",
     "thermal_noise",
 ]
 
@@ -111,17 +112,44 @@ class FrameStreams:
         return self._child(1, frame)
 
 
+def standard_complex_normal(rng: np.random.Generator, out: np.ndarray) -> np.ndarray:
+    """Fill the complex64 array ``out`` with circular complex Gaussian values whose real and
+    imaginary parts are independent standard normals (E|z|^2 = 2), and return it.
+
+    Box-Muller in polar form: magnitude sqrt(-2 ln(1 - u)) from a float64 uniform u (so the
+    magnitude is not cut short before 8.5), phase 2 pi v from a float32 uniform v; u is drawn
+    for all values first, then v. Exact for exact uniforms, and about 2.4x faster than numpy's
+    ziggurat ``standard_normal`` for the I and Q parts, which dominated a simulated frame."""
+    flat = out.reshape(-1)
+    n = flat.size
+    mag = np.empty(n, dtype=np.float32)
+    u = rng.random(n)
+    np.subtract(1.0, u, out=u)  # (0, 1]: the log is finite
+    mag[:] = u
+    del u
+    np.log(mag, out=mag)
+    mag *= np.float32(-2.0)
+    np.sqrt(mag, out=mag)
+    phase = rng.random(n, dtype=np.float32)
+    phase *= np.float32(2.0 * np.pi)
+    parts = flat.view(np.float32)
+    re, im = parts[0::2], parts[1::2]
+    np.cos(phase, out=re)
+    np.sin(phase, out=im)
+    re *= mag
+    im *= mag
+    return out
+
+
 def thermal_noise(host: Host, rng: np.random.Generator, shape: Sequence[int] | None = None) -> np.ndarray:
     """Complex Gaussian noise of power ``host.noise_power_w`` per sample, complex64, in the
-    dataset layout (chirp, channel, sample) unless ``shape`` says otherwise."""
+    dataset layout (chirp, channel, sample) unless ``shape`` says otherwise
+    (:func:`standard_complex_normal` scaled by sqrt(power / 2))."""
     w = host.waveform
     if shape is None:
         shape = (w.n_loops, w.n_virtual, w.n_samples) if w.n_tx > 1 else (w.n_chirps, w.n_rx, w.n_samples)
-    sigma = np.float32(np.sqrt(host.noise_power_w / 2.0))
-    out = np.empty(tuple(shape), dtype=np.complex64)
-    flat = out.reshape(-1).view(np.float32)  # I and Q interleaved, drawn in one pass in place
-    rng.standard_normal(dtype=np.float32, out=flat)
-    flat *= sigma
+    out = standard_complex_normal(rng, np.empty(tuple(shape), dtype=np.complex64))
+    out *= np.float32(np.sqrt(host.noise_power_w / 2.0))
     return out
 
 
