@@ -21,12 +21,21 @@ Without standard errors (None) the errors count as zero: pass or fail on the tol
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import xarray as xr
 
-__all__ = ["DEFAULT_TOLERANCE_DB", "VERDICTS", "Agreement", "agreement", "step_verdicts"]
+__all__ = [
+    "DEFAULT_TOLERANCE_DB",
+    "VERDICTS",
+    "Agreement",
+    "agreement",
+    "inconclusive_reason",
+    "step_verdicts",
+]
 
 #: The verdicts, best first.
 VERDICTS = ("pass", "inconclusive", "fail")
@@ -195,3 +204,46 @@ def agreement(
         missing_in_simulation=tuple(int(v) for v in m_only),
         missing_in_measurement=tuple(int(v) for v in s_only),
     )
+
+
+def _join(values: list[float], fmt: str = "{:.2f}") -> str:
+    return ", ".join(fmt.format(v) for v in values)
+
+
+def inconclusive_reason(summary: Mapping) -> str | None:
+    """One sentence on the inconclusive steps of a curve (``summary``: :meth:`Agreement.summary`,
+    or a metrics.json agreement entry): where |difference| falls between the tolerance and the
+    tolerance + 2 combined SE, and which error makes that band: the recording's own
+    (``measured_se_db``: more frames per step would tell) or the twin's scatter of one recording
+    of this length (``recording_sd_db``: the interferers' timing draw, shared by a step's frames,
+    so more frames of the same step shrink it little). None when no step is inconclusive."""
+    steps = [s for s in summary["steps"] if s.get("verdict") == "inconclusive"]
+    if not steps:
+        return None
+    tol = float(summary["tolerance_db"])
+
+    def val(s: Mapping, key: str) -> float:
+        v = s.get(key)
+        return float(v) if v is not None and math.isfinite(float(v)) else 0.0
+
+    timing = [s for s in steps if val(s, "recording_sd_db") > val(s, "measured_se_db")]
+    frames = [s for s in steps if s not in timing]
+    head = (
+        f"inconclusive at {_join([s['n_active'] for s in steps], '{}')} active: |measured - twin| "
+        f"{_join([abs(val(s, 'difference_db')) for s in steps])} dB, beyond the {tol:g} dB tolerance "
+        f"but within it + 2 combined SE ({_join([val(s, 'combined_se_db') for s in steps])} dB)"
+    )
+    why = []
+    if timing:
+        why.append(
+            f"at {_join([s['n_active'] for s in timing], '{}')} that error is mostly the twin's scatter "
+            f"of one recording this long ({_join([val(s, 'recording_sd_db') for s in timing])} dB: the "
+            "interferers' timing, shared by the frames of a step, so more frames of the same step "
+            "shrink it little)"
+        )
+    if frames:
+        why.append(
+            f"at {_join([s['n_active'] for s in frames], '{}')} it is mostly the recording's frame-to-frame "
+            f"error ({_join([val(s, 'measured_se_db') for s in frames])} dB: more frames per step would tell)"
+        )
+    return head + "; " + "; ".join(why) + "."

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from analyses.agreement import agreement
+from analyses.agreement import agreement, inconclusive_reason
 from analyses.cache import Cache
 
 
@@ -86,3 +86,21 @@ def test_verdict_weighs_the_combined_standard_error():
     assert b.summary()["steps"][2]["verdict"] == "inconclusive"
     # without errors, 2.5 dB against 1.5 dB fails outright
     assert agreement(m[:3], s[:3]).verdict == "fail"
+
+
+def test_inconclusive_reason_names_the_error_that_makes_the_band():
+    """Step 10: |diff| 2.0 > 1.5 but < 1.5 + 2 * 0.5 with the measurement's own SE (0.5)
+    larger than the twin's scatter (0.2): frames would tell. Step 15: |diff| 1.8 with the
+    twin's recording scatter (0.6) the larger: the timing. Step 5 passes and is not named."""
+    m = _curve([0.0, 1.0, 7.0, 9.8], [0, 5, 10, 15])
+    s = _curve([0.0, 1.2, 5.0, 8.0], [0, 5, 10, 15])
+    se_m = _curve([0.0, 0.1, 0.5, 0.1], [0, 5, 10, 15])
+    sd = _curve([0.0, 0.1, 0.2, 0.6], [0, 5, 10, 15])
+    a = agreement(m, s, measured_se_db=se_m, recording_sd_db=sd)
+    assert [str(v) for v in a.table["verdict"].values] == ["pass", "pass", "inconclusive", "inconclusive"]
+    text = inconclusive_reason(a.summary())
+    assert text.startswith("inconclusive at 10, 15 active: |measured - twin| 2.00, 1.80 dB")
+    assert "within it + 2 combined SE (0.50, 0.60 dB)" in text
+    assert "at 15 that error is mostly the twin's scatter of one recording this long (0.60 dB" in text
+    assert "at 10 it is mostly the recording's frame-to-frame error (0.50 dB" in text
+    assert inconclusive_reason(agreement(m, m).summary()) is None
