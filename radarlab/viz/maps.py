@@ -119,6 +119,12 @@ class FrameMaps:
         }[name]
 
 
+def _values(ds: xr.Dataset, name: str, dims: tuple[str, ...]) -> np.ndarray:
+    """The values of variable ``name`` with its dimensions in the order ``dims`` (a view where
+    they already are; transposing the Variable, not a DataArray with all its coordinates)."""
+    return np.asarray(ds.variables[name].transpose(*dims).values)
+
+
 def frame_blocks(n: int, block: int) -> Iterator[slice]:
     """Consecutive slices of at most ``block`` positions covering ``range(n)``."""
     if block < 1:
@@ -195,10 +201,10 @@ def channel_range_profile(
         )
     plan = plan_chain(ds, cfg)
     idx = np.arange(ds.sizes["frame"]) if positions is None else np.asarray(positions, dtype=np.int64)
-    adc = ds["adc"].transpose("frame", "chirp", "channel", "sample")
-    x = np.asarray(adc.values[idx, :, channel, :], dtype=np.complex64)
+    adc = _values(ds, "adc", ("frame", "chirp", "channel", "sample"))
+    x = np.asarray(adc[idx, :, channel, :], dtype=np.complex64)
     if "valid" in ds.variables:
-        valid = np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)[idx]
+        valid = np.asarray(_values(ds, "valid", ("frame", "chirp")), dtype=bool)[idx]
         if not valid.all():
             x = np.where(valid[:, :, None], x, np.complex64(0)).astype(np.complex64)
     return apply_fft(
@@ -241,15 +247,14 @@ def maps_of_result(
     rc_db *= np.float32(10.0)
     rc_db = rc_db.astype(np.float32, copy=False)
     range_m = np.asarray(proc["range_m"].values)
-    adc = ds["adc"].transpose("frame", "chirp", "channel", "sample").values
+    adc = _values(ds, "adc", ("frame", "chirp", "channel", "sample"))
     mag = np.abs(adc[idx, :, channel, :]).astype(np.float32, copy=False)
     valid = (
-        np.asarray(ds["valid"].transpose("frame", "chirp").values, dtype=bool)
-        if "valid" in ds.variables
-        else None
+        np.asarray(_values(ds, "valid", ("frame", "chirp")), dtype=bool) if "valid" in ds.variables else None
     )
-    # everything per frame is sliced from arrays taken once (xarray indexing per frame costs
-    # more than the maps themselves)
+    # everything per frame is sliced from arrays taken once, and each frame's DataArrays are
+    # shallow copies of one template per map (building a DataArray and its indexes per frame
+    # costs more than the maps themselves)
     chirp, chirp_t = ds["chirp"].values, ds["chirp_time_s"].values
     sample, fast_t = ds["sample"].values, ds["fast_time_s"].values
     rd_var = proc["range_doppler"]
@@ -268,30 +273,37 @@ def maps_of_result(
     det_vars = {k: np.asarray(v.values) for k, v in det.data_vars.items() if v.dims == ("detection",)}
     det_frame = np.asarray(det["detection_frame"].values)
     out = []
+    if not idx:
+        return out
+    i0 = idx[0]
+    tc_template = xr.DataArray(
+        mag[0],
+        dims=("chirp", "sample"),
+        coords={
+            "chirp": chirp,
+            "chirp_time_s": ("chirp", chirp_t),
+            "sample": sample,
+            "fast_time_s": ("sample", fast_t),
+        },
+        name="time_chirp",
+        attrs={"units": "1", "long_name": "|ADC|"},
+    )
+    rc_template = xr.DataArray(
+        rc_db[0],
+        dims=("chirp", "range"),
+        coords={"chirp": chirp, "chirp_time_s": ("chirp", chirp_t), "range_m": ("range", range_m)},
+        name="range_chirp_db",
+        attrs={"units": "dB", "reference": RANGE_CHIRP_REFERENCE, "long_name": "range profile power"},
+    )
+    rd_template = xr.DataArray(
+        rd_all[i0], dims=("doppler", "range"), coords=rd_coords, name=rd_var.name, attrs=dict(rd_var.attrs)
+    )
     for k, i in enumerate(idx):
         frame = int(frames[i])
-        tc = xr.DataArray(
-            mag[k],
-            dims=("chirp", "sample"),
-            coords={
-                "chirp": chirp,
-                "chirp_time_s": ("chirp", chirp_t),
-                "sample": sample,
-                "fast_time_s": ("sample", fast_t),
-            },
-            name="time_chirp",
-            attrs={"units": "1", "long_name": "|ADC|"},
-        )
-        rc = xr.DataArray(
-            rc_db[k],
-            dims=("chirp", "range"),
-            coords={"chirp": chirp, "chirp_time_s": ("chirp", chirp_t), "range_m": ("range", range_m)},
-            name="range_chirp_db",
-            attrs={"units": "dB", "reference": RANGE_CHIRP_REFERENCE, "long_name": "range profile power"},
-        )
-        rd = xr.DataArray(
-            rd_all[i], dims=("doppler", "range"), coords=rd_coords, name=rd_var.name, attrs=dict(rd_var.attrs)
-        )
+        # deep=False: the coordinates are shared, the attrs copied per frame
+        tc = tc_template.copy(deep=False, data=mag[k])
+        rc = rc_template.copy(deep=False, data=rc_db[k])
+        rd = rd_template.copy(deep=False, data=rd_all[i])
         rows = np.flatnonzero(det_frame == frame)
         detections = xr.Dataset(
             {key: ("detection", val[rows], det[key].attrs) for key, val in det_vars.items()}, attrs=det.attrs
@@ -414,12 +426,15 @@ def colour_index(img: np.ndarray, limits: tuple[float, float], n_colours: int = 
     x = np.asarray(img, dtype=np.float32)
     norm = np.subtract(x, np.float32(lo), dtype=np.float32)
     norm *= np.float32(1.0 / (hi - lo))
-    np.clip(norm, np.float32(0.0), np.float32(1.0), out=norm)
+    # clip to [0, 1] with NaN to 0 in two in-place passes: fmax / fmin return the number where
+    # the other operand is NaN (np.clip would keep the NaN)
+    np.fmax(norm, np.float32(0.0), out=norm)
+    np.fmin(norm, np.float32(1.0), out=norm)
     norm *= np.float32(n_colours)
-    np.nan_to_num(norm, copy=False, nan=0.0)
-    idx = norm.astype(np.intp)
-    np.minimum(idx, n_colours - 1, out=idx)
-    return idx.astype(np.uint8 if n_colours <= 256 else np.uint16)
+    # floor(min(v, N - 1)) = min(floor(v), N - 1) for v >= 0: cap on the floats, then one
+    # truncating cast straight to the small integer type
+    np.fmin(norm, np.float32(n_colours - 1), out=norm)
+    return norm.astype(np.uint8 if n_colours <= 256 else np.uint16)
 
 
 def colorize(img: np.ndarray, limits: tuple[float, float], cmap: str = "turbo") -> np.ndarray:

@@ -454,8 +454,8 @@ def _log_placed_image(
     log: _Logger,
     entity: str,
     values: np.ndarray,
-    x_centres: np.ndarray,
-    y_centres: np.ndarray,
+    x_centres: np.ndarray | None,
+    y_centres: np.ndarray | None,
     limits: tuple[float, float],
     cmap: str,
     unit: str,
@@ -670,7 +670,8 @@ def _log_maps(
     extents = {} if extents is None else extents
     for stage in ("time_chirp", "range_chirp"):
         m = maps.stage(stage)
-        x, y, xt, yt = map_axes(stage, m)
+        # the pixel centres only place the image (static, logged once)
+        x, y, xt, yt = map_axes(stage, m) if placement else (None, None, "", "")
         _log_placed_image(
             log,
             f"{prefix}/{stage}",
