@@ -80,6 +80,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 import xarray as xr
+from rerun.encodings import ChannelDatatype
 
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.chain.result import DB_REFERENCES
@@ -247,6 +248,8 @@ class _Logger:
     def __init__(self, rec: rr.RecordingStream, strict: bool | None):
         self.rec = rec
         self.strict = strict
+        #: map rows logged frame by frame and not yet flushed (see :func:`_log_map_frames`)
+        self.map_rows_pending = False
 
     def log(self, path: str, *entities: Any, static: bool = False) -> None:
         self.rec.log(path, *entities, static=static, strict=self.strict)
@@ -271,10 +274,18 @@ def _filled_times(t: np.ndarray) -> np.ndarray:
     return np.interp(idx, idx[ok], t[ok])
 
 
-def _indexes(frames: np.ndarray, times: np.ndarray, active: np.ndarray | None) -> list[Any]:
+def _indexes(
+    frames: np.ndarray, times: np.ndarray, active: np.ndarray | None, *, rounded: bool = False
+) -> list[Any]:
+    """The time columns of per-frame rows (``times`` in s). ``rounded``: the durations rounded
+    to the nearest ns, as :meth:`_Logger.at` (``set_time``) stores them, rather than truncated
+    (what a float column gives), for rows that must match rows logged frame by frame."""
     idx = [rr.TimeColumn("frame", sequence=np.asarray(frames, dtype=np.int64))]
     if np.isfinite(times).all():
-        idx.append(rr.TimeColumn("time", duration=np.asarray(times, dtype=np.float64)))
+        t = np.asarray(times, dtype=np.float64)
+        if rounded:
+            t = np.round(1e9 * t).astype(np.int64).astype("timedelta64[ns]")
+        idx.append(rr.TimeColumn("time", duration=t))
     if active is not None:
         idx.append(rr.TimeColumn("active_interferers", sequence=np.asarray(active, dtype=np.int64)))
     return idx
@@ -739,6 +750,124 @@ def _log_maps(
         )
 
 
+def _log_map_frames(
+    log: _Logger,
+    frames: list[FrameMaps],
+    scales: MapScales,
+    options: ViewOptions,
+    placement: bool,
+    extents: dict[str, Any],
+    known: bool,
+) -> None:
+    """The maps of consecutive frames at ``frame/...`` and ``data/range_doppler_db``, each on
+    its own time (frame, time and, where ``known``, active interferers): the same rows as
+    :func:`_log_maps` frame by frame (the first with the static placement when
+    ``placement``), but the images and the range-profile lines of the frames after the first
+    go out as one :meth:`rerun.RecordingStream.send_columns` per entity (per-call overhead
+    once per block). Frames without a finite time stamp or noise floor take the frame-by-frame
+    path (their rows carry the time cursor / clearing line of the frame-by-frame logs)."""
+    if not _columnar(frames):
+        first, rest = frames, []
+    elif placement:
+        first, rest = frames[:1], frames[1:]
+    else:
+        first, rest = [], frames
+    for n, maps in enumerate(first):
+        log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
+        _log_maps(
+            log, "frame", "data/range_doppler_db", maps, scales, options, False, placement and n == 0, extents
+        )
+        log.map_rows_pending = True
+    if not rest:
+        return
+    if log.map_rows_pending:
+        # rows logged one by one wait in rerun's batcher, columns go straight out: flush so that
+        # every entity's rows stay in the order they were logged (frame order within a block)
+        log.rec.flush()
+        log.map_rows_pending = False
+    idx = _indexes(
+        np.array([m.frame for m in rest]),
+        np.array([m.frame_time_s for m in rest], dtype=np.float64),
+        np.array([m.active_interferers for m in rest]) if known else None,
+        rounded=True,
+    )
+    lut_n = colour_table(options.cmap).shape[0]
+    for stage in STAGES:
+        images = [colour_index(np.asarray(m.stage(stage).values), scales.of(stage), lut_n) for m in rest]
+        h, w = images[0].shape
+        fmt = rr.components.ImageFormat(
+            width=w, height=h, channel_datatype=ChannelDatatype.from_np_dtype(images[0].dtype)
+        )
+        log.columns(
+            f"frame/{stage}/image",
+            idx,
+            rr.SegmentationImage.columns(
+                buffer=[im.tobytes() for im in images], format=[fmt] * len(rest), opacity=[1.0] * len(rest)
+            ),
+        )
+    refs = [str(m.range_doppler_db.attrs.get("reference", DB_REFERENCES["range_doppler"])) for m in rest]
+    lines: dict[str, list[tuple[np.ndarray, str]]] = {
+        "zero_doppler": [],
+        "doppler_mean": [],
+        "noise_floor": [],
+    }
+    for maps, reference in zip(rest, refs):
+        rd = maps.range_doppler_db
+        r = np.asarray(rd["range_m"].values, dtype=np.float64)
+        v = np.asarray(rd["velocity_mps"].values, dtype=np.float64)
+        # the per-frame logs that are not columns: detections (a varying number of points)
+        # and the value tensor (rerun sends tensors one per row)
+        log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
+        det = maps.detections
+        _log_detections(
+            log,
+            "frame/range_doppler/detections",
+            _det_arrays(det if det is not None else _concat_detections([])),
+            static=False,
+        )
+        log.log(
+            "data/range_doppler_db",
+            rr.Tensor(
+                np.asarray(rd.values, dtype=np.float32),
+                dim_names=["doppler", "range"],
+                value_range=list(scales.range_doppler_db),
+            ),
+        )
+        for name, prof in range_profiles(rd.values, v).items():
+            lines[name].append((_profile_points(r, prof), f"{_PROFILE_TEXT[name]} ({reference})"))
+        nf = float(maps.noise_floor_db)
+        x0, x1 = float(r.min()), float(r.max())
+        lines["noise_floor"].append(
+            (
+                np.array([[x0, nf], [x1, nf]], dtype=np.float32),
+                f"noise floor {nf:.1f} ({reference})",
+            )
+        )
+    for name, rows in lines.items():
+        log.columns(
+            f"frame/range_profile/plot/{name}",
+            idx,
+            rr.LineStrips2D.columns(
+                strips=[xy for xy, _ in rows],
+                radii=[rr.components.Radius.ui_points(1.0)] * len(rows),
+                colors=[_PROFILE_RGB[name]] * len(rows),
+                labels=[label for _, label in rows],
+            ),
+        )
+
+
+def _columnar(frames: list[FrameMaps]) -> bool:
+    """Whether these frames' rows can go out as columns: every time stamp and floor finite."""
+    return all(np.isfinite(m.frame_time_s) and np.isfinite(m.noise_floor_db) for m in frames)
+
+
+def _profile_points(range_m: np.ndarray, power_db: np.ndarray) -> np.ndarray:
+    """(n, 2) float32 points (range m, power dB) of a profile line, as :func:`log_range_profile` draws it."""
+    r = np.asarray(range_m, dtype=np.float64).reshape(-1)
+    p = np.asarray(power_db, dtype=np.float64).reshape(-1)
+    return np.stack([r, p], axis=-1).astype(np.float32)
+
+
 def _entity_name(name: str) -> str:
     """``name`` usable as one entity-path part (letters, digits, ``_``, ``-``, ``.``)."""
     return re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_"
@@ -911,25 +1040,13 @@ def _scan_adc(
                     summary.scales = scales
                 if i in pinned:
                     candidates.keep(i, maps)
-            for j, maps in zip(keep, block_maps):
-                if not want_map[j]:
-                    continue
+            to_log = [maps for j, maps in zip(keep, block_maps) if want_map[j]]
+            if to_log:
                 assert scales is not None  # the reference block went first
-                log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
-                _log_maps(
-                    log,
-                    "frame",
-                    "data/range_doppler_db",
-                    maps,
-                    scales,
-                    options,
-                    False,
-                    not placed,
-                    summary.extents,
-                )
-                summary.db_reference = str(maps.range_doppler_db.attrs.get("reference", ""))
+                _log_map_frames(log, to_log, scales, options, not placed, summary.extents, known)
+                summary.db_reference = str(to_log[-1].range_doppler_db.attrs.get("reference", ""))
                 placed = True
-                summary.map_frames.append(maps.frame)
+                summary.map_frames.extend(m.frame for m in to_log)
         del sub, proc
     summary.map_frames.sort()
     assert reference is not None and scales is not None
