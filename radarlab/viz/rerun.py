@@ -400,6 +400,16 @@ def _log_axes(
     labels (the values in the entity's own coordinates) along the x axis at the bottom of the
     screen and the y axis at the left, and the two axis titles. ``y_up``: the entity's y axis
     is drawn upwards (a parent flips it), so the screen's bottom is ``y_lim[0]``."""
+    key = (tuple(float(v) for v in x_lim), tuple(float(v) for v in y_lim), x_title, y_title, bool(y_up))
+    log.log(f"{entity}/axes", *_axes_archetypes(*key), static=True)
+
+
+@functools.lru_cache(maxsize=64)
+def _axes_archetypes(
+    x_lim: tuple[float, float], y_lim: tuple[float, float], x_title: str, y_title: str, y_up: bool
+) -> tuple[rr.LineStrips2D, rr.Points2D]:
+    """The frame, ticks and labels of :func:`_log_axes`, built once per extent and titles (the
+    live frame and the two pinned frames share them)."""
     (x0, x1), (y0, y1) = x_lim, y_lim
     span = max(x1 - x0, y1 - y0)
     tick = 0.015 * span
@@ -419,8 +429,7 @@ def _log_axes(
     labels.append(x_title)
     pts.append([x0 - 12.0 * tick, (y0 + y1) / 2.0])
     labels.append(y_title)
-    log.log(
-        f"{entity}/axes",
+    return (
         rr.LineStrips2D(
             [s.astype(np.float32) for s in strips],
             radii=rr.components.Radius.ui_points(1.0),
@@ -433,7 +442,6 @@ def _log_axes(
             labels=labels,
             show_labels=True,
         ),
-        static=True,
     )
 
 
