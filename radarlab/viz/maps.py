@@ -246,7 +246,8 @@ def maps_of_result(
     np.log10(rc_db, out=rc_db)
     rc_db *= np.float32(10.0)
     rc_db = rc_db.astype(np.float32, copy=False)
-    range_m = np.asarray(proc["range_m"].values)
+    var = proc.variables  # Variables, not DataArrays: no coordinates assembled per lookup
+    range_m = np.asarray(var["range_m"].values)
     adc = _values(ds, "adc", ("frame", "chirp", "channel", "sample"))
     mag = np.abs(adc[idx, :, channel, :]).astype(np.float32, copy=False)
     valid = (
@@ -255,23 +256,27 @@ def maps_of_result(
     # everything per frame is sliced from arrays taken once, and each frame's DataArrays are
     # shallow copies of one template per map (building a DataArray and its indexes per frame
     # costs more than the maps themselves)
-    chirp, chirp_t = ds["chirp"].values, ds["chirp_time_s"].values
-    sample, fast_t = ds["sample"].values, ds["fast_time_s"].values
+    ds_var = ds.variables
+    chirp, chirp_t = ds_var["chirp"].values, ds_var["chirp_time_s"].values
+    sample, fast_t = ds_var["sample"].values, ds_var["fast_time_s"].values
     rd_var = proc["range_doppler"]
     rd_all = np.asarray(rd_var.values, dtype=np.float32)
     rd_coords = {
-        "doppler": proc["doppler"].values,
-        "velocity_mps": ("doppler", proc["velocity_mps"].values, proc["velocity_mps"].attrs),
-        "range": proc["range"].values,
-        "range_m": ("range", range_m, proc["range_m"].attrs),
+        "doppler": var["doppler"].values,
+        "velocity_mps": ("doppler", var["velocity_mps"].values, var["velocity_mps"].attrs),
+        "range": var["range"].values,
+        "range_m": ("range", range_m, var["range_m"].attrs),
     }
-    frames = np.asarray(ds["frame"].values)
-    times = np.asarray(ds["frame_time_s"].values, dtype=np.float64)
-    active = np.asarray(ds["active_interferers"].values)
-    floors = np.asarray(proc["noise_floor_db"].values, dtype=np.float64)
-    channel_number = int(ds["channel"].values[channel])
-    det_vars = {k: np.asarray(v.values) for k, v in det.data_vars.items() if v.dims == ("detection",)}
-    det_frame = np.asarray(det["detection_frame"].values)
+    frames = np.asarray(ds_var["frame"].values)
+    times = np.asarray(ds_var["frame_time_s"].values, dtype=np.float64)
+    active = np.asarray(ds_var["active_interferers"].values)
+    floors = np.asarray(var["noise_floor_db"].values, dtype=np.float64)
+    channel_number = int(ds_var["channel"].values[channel])
+    det_var = det.variables
+    det_keys = [k for k in det.data_vars if det_var[k].dims == ("detection",)]
+    det_vars = {k: np.asarray(det_var[k].values) for k in det_keys}
+    det_attrs = {k: det_var[k].attrs for k in det_keys}
+    det_frame = np.asarray(det_var["detection_frame"].values)
     out = []
     if not idx:
         return out
@@ -306,7 +311,7 @@ def maps_of_result(
         rd = rd_template.copy(deep=False, data=rd_all[i])
         rows = np.flatnonzero(det_frame == frame)
         detections = xr.Dataset(
-            {key: ("detection", val[rows], det[key].attrs) for key, val in det_vars.items()}, attrs=det.attrs
+            {key: ("detection", val[rows], det_attrs[key]) for key, val in det_vars.items()}, attrs=det.attrs
         )
         out.append(
             FrameMaps(
