@@ -57,6 +57,13 @@ bounded by one block whatever the length of the session. The block holding the r
 goes first (it sets the colour limits), and the maps of the frame that will be pinned as the
 interfered one are kept as the floors go by, so no frame is read twice.
 
+Cost: the static items (transforms, annotation contexts, axes, built once per extent) are
+logged once; the map frames of a block after the first go out as one
+:meth:`rerun.RecordingStream.send_columns` per image and profile-line entity, with the same
+rows as logging them frame by frame (durations rounded to the ns as ``set_time`` rounds
+them; frames without a finite time or floor are logged frame by frame); the series are
+columns too.
+
 Colour limits are fixed once per recording (:func:`radarlab.viz.maps.map_scales`) from the
 first interference-free frame with every chirp received.
 
