@@ -431,13 +431,13 @@ def colour_index(img: np.ndarray, limits: tuple[float, float], n_colours: int = 
     x = np.asarray(img, dtype=np.float32)
     norm = np.subtract(x, np.float32(lo), dtype=np.float32)
     norm *= np.float32(1.0 / (hi - lo))
-    # clip to [0, 1] with NaN to 0 in two in-place passes: fmax / fmin return the number where
-    # the other operand is NaN (np.clip would keep the NaN)
+    # clip below at 0 with NaN to 0 in one in-place pass: fmax returns the number where the
+    # other operand is NaN (np.clip would keep the NaN)
     np.fmax(norm, np.float32(0.0), out=norm)
-    np.fmin(norm, np.float32(1.0), out=norm)
     norm *= np.float32(n_colours)
-    # floor(min(v, N - 1)) = min(floor(v), N - 1) for v >= 0: cap on the floats, then one
-    # truncating cast straight to the small integer type
+    # the clip at 1 and the top value's move into the last entry in one cap: for v >= 0,
+    # floor(min(v, N - 1)) = min(floor(min(v / N, 1) * N), N - 1) (any v > N, inf included,
+    # lands on N - 1 either way); then one truncating cast straight to the small integer type
     np.fmin(norm, np.float32(n_colours - 1), out=norm)
     return norm.astype(np.uint8 if n_colours <= 256 else np.uint16)
 

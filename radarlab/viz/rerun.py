@@ -583,7 +583,10 @@ def _log_detections(log: _Logger, path: str, det: dict[str, np.ndarray], *, stat
                 colors=[_DETECTION_RGB],
                 labels=[
                     f"{r:.1f} m, {v:+.2f} m/s, SNR {s:.1f} dB re floor"
-                    for r, v, s in zip(det["range_m"], det["velocity_mps"], det["snr_db"])
+                    # Python floats format as numpy's do, three times faster
+                    for r, v, s in zip(
+                        det["range_m"].tolist(), det["velocity_mps"].tolist(), det["snr_db"].tolist()
+                    )
                 ],
             ),
             static=static,
@@ -1196,14 +1199,24 @@ def _log_top_detections(log: _Logger, per: _PerFrame, limits: tuple[float, float
         np.searchsorted(frames_of, per.frames, side="left"),
         np.searchsorted(frames_of, per.frames, side="right"),
     )
-    for k, frame in enumerate(per.frames):
-        rows = order[bounds[0][k] : bounds[1][k]]
-        log.at(int(frame), float(per.times[k]), None if per.active is None else int(per.active[k]))
-        pos = _top_xy(det["range_m"][rows], det["azimuth_deg"][rows])
-        log.log(
-            "top_view/detections",
-            rr.Points2D(pos, radii=0.15, colors=_snr_colors(det["snr_db"][rows], limits, cmap)),
-        )
+    # one row per frame (none where it has no detection), sent as columns: positions and
+    # colours partitioned by the frame's count, one radius per row
+    counts = (bounds[1] - bounds[0]).astype(np.int64)
+    rows = (
+        np.concatenate([order[a:b] for a, b in zip(bounds[0], bounds[1])])
+        if per.frames.size
+        else np.zeros(0, dtype=np.int64)
+    )
+    pos = _top_xy(det["range_m"][rows], det["azimuth_deg"][rows])
+    colours = _snr_colors(det["snr_db"][rows], limits, cmap)
+    log.columns(
+        "top_view/detections",
+        _indexes(per.frames, per.times, per.active, rounded=True),
+        [
+            *rr.Points2D.columns(positions=pos, colors=colours).partition(counts),
+            *rr.Points2D.columns(radii=np.full(per.frames.size, 0.15, dtype=np.float32)),
+        ],
+    )
 
 
 def _snr_limits(snr_db: np.ndarray) -> tuple[float, float]:
