@@ -57,6 +57,13 @@ bounded by one block whatever the length of the session. The block holding the r
 goes first (it sets the colour limits), and the maps of the frame that will be pinned as the
 interfered one are kept as the floors go by, so no frame is read twice.
 
+Cost: the static items (transforms, annotation contexts, axes, built once per extent) are
+logged once; the map frames of a block after the first go out as one
+:meth:`rerun.RecordingStream.send_columns` per image and profile-line entity, with the same
+rows as logging them frame by frame (durations rounded to the ns as ``set_time`` rounds
+them; frames without a finite time or floor are logged frame by frame); the series are
+columns too.
+
 Colour limits are fixed once per recording (:func:`radarlab.viz.maps.map_scales`) from the
 first interference-free frame with every chirp received.
 
@@ -80,6 +87,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 import xarray as xr
+from rerun.encodings import ChannelDatatype
 
 from radarlab.chain.pipeline import ChainConfig, process
 from radarlab.chain.result import DB_REFERENCES
@@ -247,6 +255,8 @@ class _Logger:
     def __init__(self, rec: rr.RecordingStream, strict: bool | None):
         self.rec = rec
         self.strict = strict
+        #: map rows logged frame by frame and not yet flushed (see :func:`_log_map_frames`)
+        self.map_rows_pending = False
 
     def log(self, path: str, *entities: Any, static: bool = False) -> None:
         self.rec.log(path, *entities, static=static, strict=self.strict)
@@ -271,10 +281,18 @@ def _filled_times(t: np.ndarray) -> np.ndarray:
     return np.interp(idx, idx[ok], t[ok])
 
 
-def _indexes(frames: np.ndarray, times: np.ndarray, active: np.ndarray | None) -> list[Any]:
+def _indexes(
+    frames: np.ndarray, times: np.ndarray, active: np.ndarray | None, *, rounded: bool = False
+) -> list[Any]:
+    """The time columns of per-frame rows (``times`` in s). ``rounded``: the durations rounded
+    to the nearest ns, as :meth:`_Logger.at` (``set_time``) stores them, rather than truncated
+    (what a float column gives), for rows that must match rows logged frame by frame."""
     idx = [rr.TimeColumn("frame", sequence=np.asarray(frames, dtype=np.int64))]
     if np.isfinite(times).all():
-        idx.append(rr.TimeColumn("time", duration=np.asarray(times, dtype=np.float64)))
+        t = np.asarray(times, dtype=np.float64)
+        if rounded:
+            t = np.round(1e9 * t).astype(np.int64).astype("timedelta64[ns]")
+        idx.append(rr.TimeColumn("time", duration=t))
     if active is not None:
         idx.append(rr.TimeColumn("active_interferers", sequence=np.asarray(active, dtype=np.int64)))
     return idx
@@ -389,6 +407,16 @@ def _log_axes(
     labels (the values in the entity's own coordinates) along the x axis at the bottom of the
     screen and the y axis at the left, and the two axis titles. ``y_up``: the entity's y axis
     is drawn upwards (a parent flips it), so the screen's bottom is ``y_lim[0]``."""
+    key = (tuple(float(v) for v in x_lim), tuple(float(v) for v in y_lim), x_title, y_title, bool(y_up))
+    log.log(f"{entity}/axes", *_axes_archetypes(*key), static=True)
+
+
+@functools.lru_cache(maxsize=64)
+def _axes_archetypes(
+    x_lim: tuple[float, float], y_lim: tuple[float, float], x_title: str, y_title: str, y_up: bool
+) -> tuple[rr.LineStrips2D, rr.Points2D]:
+    """The frame, ticks and labels of :func:`_log_axes`, built once per extent and titles (the
+    live frame and the two pinned frames share them)."""
     (x0, x1), (y0, y1) = x_lim, y_lim
     span = max(x1 - x0, y1 - y0)
     tick = 0.015 * span
@@ -408,8 +436,7 @@ def _log_axes(
     labels.append(x_title)
     pts.append([x0 - 12.0 * tick, (y0 + y1) / 2.0])
     labels.append(y_title)
-    log.log(
-        f"{entity}/axes",
+    return (
         rr.LineStrips2D(
             [s.astype(np.float32) for s in strips],
             radii=rr.components.Radius.ui_points(1.0),
@@ -422,7 +449,6 @@ def _log_axes(
             labels=labels,
             show_labels=True,
         ),
-        static=True,
     )
 
 
@@ -454,8 +480,8 @@ def _log_placed_image(
     log: _Logger,
     entity: str,
     values: np.ndarray,
-    x_centres: np.ndarray,
-    y_centres: np.ndarray,
+    x_centres: np.ndarray | None,
+    y_centres: np.ndarray | None,
     limits: tuple[float, float],
     cmap: str,
     unit: str,
@@ -557,7 +583,10 @@ def _log_detections(log: _Logger, path: str, det: dict[str, np.ndarray], *, stat
                 colors=[_DETECTION_RGB],
                 labels=[
                     f"{r:.1f} m, {v:+.2f} m/s, SNR {s:.1f} dB re floor"
-                    for r, v, s in zip(det["range_m"], det["velocity_mps"], det["snr_db"])
+                    # Python floats format as numpy's do, three times faster
+                    for r, v, s in zip(
+                        det["range_m"].tolist(), det["velocity_mps"].tolist(), det["snr_db"].tolist()
+                    )
                 ],
             ),
             static=static,
@@ -670,7 +699,8 @@ def _log_maps(
     extents = {} if extents is None else extents
     for stage in ("time_chirp", "range_chirp"):
         m = maps.stage(stage)
-        x, y, xt, yt = map_axes(stage, m)
+        # the pixel centres only place the image (static, logged once)
+        x, y, xt, yt = map_axes(stage, m) if placement else (None, None, "", "")
         _log_placed_image(
             log,
             f"{prefix}/{stage}",
@@ -736,6 +766,124 @@ def _log_maps(
             placement=placement and k == 0,
             strict=log.strict,
         )
+
+
+def _log_map_frames(
+    log: _Logger,
+    frames: list[FrameMaps],
+    scales: MapScales,
+    options: ViewOptions,
+    placement: bool,
+    extents: dict[str, Any],
+    known: bool,
+) -> None:
+    """The maps of consecutive frames at ``frame/...`` and ``data/range_doppler_db``, each on
+    its own time (frame, time and, where ``known``, active interferers): the same rows as
+    :func:`_log_maps` frame by frame (the first with the static placement when
+    ``placement``), but the images and the range-profile lines of the frames after the first
+    go out as one :meth:`rerun.RecordingStream.send_columns` per entity (per-call overhead
+    once per block). Frames without a finite time stamp or noise floor take the frame-by-frame
+    path (their rows carry the time cursor / clearing line of the frame-by-frame logs)."""
+    if not _columnar(frames):
+        first, rest = frames, []
+    elif placement:
+        first, rest = frames[:1], frames[1:]
+    else:
+        first, rest = [], frames
+    for n, maps in enumerate(first):
+        log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
+        _log_maps(
+            log, "frame", "data/range_doppler_db", maps, scales, options, False, placement and n == 0, extents
+        )
+        log.map_rows_pending = True
+    if not rest:
+        return
+    if log.map_rows_pending:
+        # rows logged one by one wait in rerun's batcher, columns go straight out: flush so that
+        # every entity's rows stay in the order they were logged (frame order within a block)
+        log.rec.flush()
+        log.map_rows_pending = False
+    idx = _indexes(
+        np.array([m.frame for m in rest]),
+        np.array([m.frame_time_s for m in rest], dtype=np.float64),
+        np.array([m.active_interferers for m in rest]) if known else None,
+        rounded=True,
+    )
+    lut_n = colour_table(options.cmap).shape[0]
+    for stage in STAGES:
+        images = [colour_index(np.asarray(m.stage(stage).values), scales.of(stage), lut_n) for m in rest]
+        h, w = images[0].shape
+        fmt = rr.components.ImageFormat(
+            width=w, height=h, channel_datatype=ChannelDatatype.from_np_dtype(images[0].dtype)
+        )
+        log.columns(
+            f"frame/{stage}/image",
+            idx,
+            rr.SegmentationImage.columns(
+                buffer=[im.tobytes() for im in images], format=[fmt] * len(rest), opacity=[1.0] * len(rest)
+            ),
+        )
+    refs = [str(m.range_doppler_db.attrs.get("reference", DB_REFERENCES["range_doppler"])) for m in rest]
+    lines: dict[str, list[tuple[np.ndarray, str]]] = {
+        "zero_doppler": [],
+        "doppler_mean": [],
+        "noise_floor": [],
+    }
+    for maps, reference in zip(rest, refs):
+        rd = maps.range_doppler_db
+        r = np.asarray(rd["range_m"].values, dtype=np.float64)
+        v = np.asarray(rd["velocity_mps"].values, dtype=np.float64)
+        # the per-frame logs that are not columns: detections (a varying number of points)
+        # and the value tensor (rerun sends tensors one per row)
+        log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
+        det = maps.detections
+        _log_detections(
+            log,
+            "frame/range_doppler/detections",
+            _det_arrays(det if det is not None else _concat_detections([])),
+            static=False,
+        )
+        log.log(
+            "data/range_doppler_db",
+            rr.Tensor(
+                np.asarray(rd.values, dtype=np.float32),
+                dim_names=["doppler", "range"],
+                value_range=list(scales.range_doppler_db),
+            ),
+        )
+        for name, prof in range_profiles(rd.values, v).items():
+            lines[name].append((_profile_points(r, prof), f"{_PROFILE_TEXT[name]} ({reference})"))
+        nf = float(maps.noise_floor_db)
+        x0, x1 = float(r.min()), float(r.max())
+        lines["noise_floor"].append(
+            (
+                np.array([[x0, nf], [x1, nf]], dtype=np.float32),
+                f"noise floor {nf:.1f} ({reference})",
+            )
+        )
+    for name, rows in lines.items():
+        log.columns(
+            f"frame/range_profile/plot/{name}",
+            idx,
+            rr.LineStrips2D.columns(
+                strips=[xy for xy, _ in rows],
+                radii=[rr.components.Radius.ui_points(1.0)] * len(rows),
+                colors=[_PROFILE_RGB[name]] * len(rows),
+                labels=[label for _, label in rows],
+            ),
+        )
+
+
+def _columnar(frames: list[FrameMaps]) -> bool:
+    """Whether these frames' rows can go out as columns: every time stamp and floor finite."""
+    return all(np.isfinite(m.frame_time_s) and np.isfinite(m.noise_floor_db) for m in frames)
+
+
+def _profile_points(range_m: np.ndarray, power_db: np.ndarray) -> np.ndarray:
+    """(n, 2) float32 points (range m, power dB) of a profile line, as :func:`log_range_profile` draws it."""
+    r = np.asarray(range_m, dtype=np.float64).reshape(-1)
+    p = np.asarray(power_db, dtype=np.float64).reshape(-1)
+    return np.stack([r, p], axis=-1).astype(np.float32)
 
 
 def _entity_name(name: str) -> str:
@@ -910,25 +1058,13 @@ def _scan_adc(
                     summary.scales = scales
                 if i in pinned:
                     candidates.keep(i, maps)
-            for j, maps in zip(keep, block_maps):
-                if not want_map[j]:
-                    continue
+            to_log = [maps for j, maps in zip(keep, block_maps) if want_map[j]]
+            if to_log:
                 assert scales is not None  # the reference block went first
-                log.at(maps.frame, maps.frame_time_s, maps.active_interferers if known else None)
-                _log_maps(
-                    log,
-                    "frame",
-                    "data/range_doppler_db",
-                    maps,
-                    scales,
-                    options,
-                    False,
-                    not placed,
-                    summary.extents,
-                )
-                summary.db_reference = str(maps.range_doppler_db.attrs.get("reference", ""))
+                _log_map_frames(log, to_log, scales, options, not placed, summary.extents, known)
+                summary.db_reference = str(to_log[-1].range_doppler_db.attrs.get("reference", ""))
                 placed = True
-                summary.map_frames.append(maps.frame)
+                summary.map_frames.extend(m.frame for m in to_log)
         del sub, proc
     summary.map_frames.sort()
     assert reference is not None and scales is not None
@@ -1063,14 +1199,24 @@ def _log_top_detections(log: _Logger, per: _PerFrame, limits: tuple[float, float
         np.searchsorted(frames_of, per.frames, side="left"),
         np.searchsorted(frames_of, per.frames, side="right"),
     )
-    for k, frame in enumerate(per.frames):
-        rows = order[bounds[0][k] : bounds[1][k]]
-        log.at(int(frame), float(per.times[k]), None if per.active is None else int(per.active[k]))
-        pos = _top_xy(det["range_m"][rows], det["azimuth_deg"][rows])
-        log.log(
-            "top_view/detections",
-            rr.Points2D(pos, radii=0.15, colors=_snr_colors(det["snr_db"][rows], limits, cmap)),
-        )
+    # one row per frame (none where it has no detection), sent as columns: positions and
+    # colours partitioned by the frame's count, one radius per row
+    counts = (bounds[1] - bounds[0]).astype(np.int64)
+    rows = (
+        np.concatenate([order[a:b] for a, b in zip(bounds[0], bounds[1])])
+        if per.frames.size
+        else np.zeros(0, dtype=np.int64)
+    )
+    pos = _top_xy(det["range_m"][rows], det["azimuth_deg"][rows])
+    colours = _snr_colors(det["snr_db"][rows], limits, cmap)
+    log.columns(
+        "top_view/detections",
+        _indexes(per.frames, per.times, per.active, rounded=True),
+        [
+            *rr.Points2D.columns(positions=pos, colors=colours).partition(counts),
+            *rr.Points2D.columns(radii=np.full(per.frames.size, 0.15, dtype=np.float32)),
+        ],
+    )
 
 
 def _snr_limits(snr_db: np.ndarray) -> tuple[float, float]:
