@@ -412,11 +412,31 @@ def _common(curves: list[xr.Dataset]) -> xr.Dataset:
     return xr.merge(curves, compat="override", join="outer", combine_attrs="drop_conflicts")
 
 
+def _expand_frames(outcomes: xr.Dataset, index: np.ndarray, like: xr.DataArray) -> xr.Dataset:
+    """Per-frame ``outcomes`` of distinct maps laid out as the frames of ``like``: frame ``i``
+    takes the row ``index[i]``, with the frame coordinates of ``like``."""
+    out = outcomes.isel(frame=np.asarray(index))
+    names = [k for k, v in out.coords.items() if v.dims == ("frame",) and k in like.coords]
+    return out.assign_coords({k: like[k].variable for k in names})
+
+
 def adc_curves(
-    processed: xr.Dataset, session: Any, cfg: AnalysisConfig | None = None
+    processed: xr.Dataset,
+    session: Any,
+    cfg: AnalysisConfig | None = None,
+    *,
+    maps: xr.DataArray | None = None,
+    map_index: np.ndarray | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
-    """All per-step curves of a processed ADC session (the chain's output), and warnings."""
+    """All per-step curves of a processed ADC session (the chain's output), and warnings.
+
+    ``maps`` with ``map_index``: the range-Doppler maps (dB) of distinct frames only, frame ``i``
+    of ``processed`` having the map ``maps[map_index[i]]`` (the twin, whose steps share many
+    frames); ``processed`` then needs no ``range_doppler``. The detectors run on each distinct
+    map once; every detector works frame by frame, so the curves are those of the full maps."""
     cfg = cfg or AnalysisConfig()
+    if (maps is None) != (map_index is None):
+        raise ValueError("adc_curves takes maps and map_index together")
     warnings: list[str] = []
     frame_det = None
     floor = processed["noise_floor_db"]
@@ -435,7 +455,7 @@ def adc_curves(
         snr = snr.assign_coords(target=names)
         parts.append(snr_steps(snr, how=cfg.snr_averaging, baseline=base))
         outcomes = detector_outcomes(
-            processed["range_doppler"],
+            processed["range_doppler"] if maps is None else maps,
             floor,
             snr["target_range_m"].values,
             target_names=names,
@@ -447,6 +467,8 @@ def adc_curves(
             doppler_gate_bins=cfg.doppler_gate_bins,
             baseline=base,
         )
+        if map_index is not None:
+            outcomes = _expand_frames(outcomes, map_index, floor)
         frame_det = outcomes["detected"].sel(detector="ca_cfar", drop=True)
         det = detector_steps(outcomes)
         attrs["fixed_level_db"] = float(outcomes.attrs["fixed_level_db"])

@@ -8,6 +8,7 @@ the chunk means."""
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -123,6 +124,12 @@ def _shared_noise_parts(
             x = x.assign_coords(active_interferers=("frame", active))
         return x
 
+    if parts and isinstance(parts[0], xr.Dataset) and "range_doppler" in parts[0]:
+        # the maps stay distinct (the detectors run on each distinct frame once, see
+        # analyses.curves.adc_curves); only the per-frame results are laid out in twin order
+        distinct = _concat_frames(parts)
+        full = pick(distinct.drop_vars("range_doppler"))
+        return [DistinctMaps(full, distinct["range_doppler"], order)], chunk_of
     if parts and isinstance(parts[0], list):
         cols = []
         for c in range(len(parts[0])):
@@ -136,6 +143,17 @@ def _shared_noise_parts(
             cols.append(pick(_concat_frames(col)))
         return [tuple(cols)], chunk_of
     return [pick(_concat_frames(parts))], chunk_of
+
+
+@dataclass(frozen=True)
+class DistinctMaps:
+    """The chain's per-frame results of every twin frame (``per_frame``: ``noise_floor_db``,
+    ``reference_snr_db``, in twin order) with the range-Doppler maps of the distinct frames only
+    (``maps``, dB): frame ``i`` of ``per_frame`` has the map ``maps[index[i]]``."""
+
+    per_frame: xr.Dataset
+    maps: xr.DataArray
+    index: np.ndarray
 
 
 def _named_scene(session: Session) -> Any:
@@ -186,11 +204,15 @@ def twin_curves(
     host = host_of(session)
     ranges = [t.range_m for t in session.targets] or None
 
+    # an ADC twin keeps only the maps, floors and SNRs, which do not depend on the chain's
+    # detector: skip its detections (the curves run their own detectors on the maps)
+    maps_cfg = chain_cfg if detections else replace(chain_cfg, detector="none")
+
     def run(adc: xr.Dataset) -> Any:
         if detections:
             det = process(adc, chain_cfg)["detections"].to_dataset()
             return list(frame_association(det, session.targets, range_tol_m=cfg.gate_m))
-        proc = process(adc, chain_cfg, target_ranges_m=ranges)["maps"].to_dataset()
+        proc = process(adc, maps_cfg, target_ranges_m=ranges)["maps"].to_dataset()
         keep = [v for v in ("noise_floor_db", "reference_snr_db", "range_doppler") if v in proc]
         return proc[keep].load()
 
@@ -212,9 +234,13 @@ def twin_curves(
         joined = [None if col[0] is None else _concat_frames(list(col)) for col in cols]
         curves, warns = detection_curves(joined[0], joined[1], joined[2], session, cfg, noise_db=joined[3])
         floor, snr = joined[3], target_snr_from_log(joined[0], joined[1])
+    elif len(per) == 1 and isinstance(per[0], DistinctMaps):
+        proc = per[0].per_frame
+        curves, warns = adc_curves(proc, session, cfg, maps=per[0].maps, map_index=per[0].index)
     else:
         proc = _concat_frames(per)
         curves, warns = adc_curves(proc, session, cfg)
+    if not detections:
         floor = proc["noise_floor_db"]
         snr = proc["reference_snr_db"] if "reference_snr_db" in proc else None
         if snr is not None:

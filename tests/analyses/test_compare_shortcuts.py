@@ -1,0 +1,77 @@
+"""The shortcuts that make ``radarlab compare`` fast give the numbers of the long way, bit for
+bit: the detectors run once per distinct twin frame (:func:`analyses.curves.adc_curves` with
+``maps`` / ``map_index``) and the mitigation evaluation in large frame blocks."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import xarray as xr
+
+from analyses.curves import adc_curves
+from radarlab.chain.pipeline import ChainConfig, process
+from radarlab.datasets import adc_dataset
+from radarlab.physics import SPEED_OF_LIGHT_M_PER_S
+from radarlab.waveform import Waveform
+
+WF = Waveform(
+    carrier_hz=76.889e9,
+    slope_hz_per_s=26e12,
+    sample_rate_hz=25e6,
+    n_samples=128,
+    chirp_duration_s=18.88e-6,
+    pri_s=27.4e-6,
+    n_chirps=32,
+    frame_rate_hz=15.0,
+    n_rx=2,
+)
+TARGET_M = 20.0
+
+
+def _distinct_maps(rng: np.random.Generator) -> xr.Dataset:
+    """The chain's maps of 8 frames: 4 of noise and a target, 4 with the noise 6 dB up (their
+    ``active_interferers`` labels are left at 0, as the twin's distinct frames are)."""
+    n = 8
+    scale = np.sqrt(np.where(np.arange(n) >= 4, 10**0.6, 1.0))[:, None, None, None]
+    shape = (n, WF.n_chirps, 2, WF.n_samples)
+    noise = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2) * scale
+    beat_hz = 2 * TARGET_M * WF.slope_hz_per_s / SPEED_OF_LIGHT_M_PER_S
+    tone = 0.4 * np.exp(2j * np.pi * beat_hz * np.arange(WF.n_samples) / WF.sample_rate_hz)
+    ds = adc_dataset((noise + tone).astype(np.complex64), WF, active_interferers=np.zeros(n, np.int32))
+    proc = process(ds, ChainConfig(), target_ranges_m=[TARGET_M])["maps"].to_dataset()
+    return proc[["noise_floor_db", "reference_snr_db", "range_doppler"]].load()
+
+
+def test_curves_from_distinct_maps_equal_the_curves_from_every_map(rng):
+    distinct = _distinct_maps(rng)
+    # 30 frames in twin order: 15 clean ones repeating the 4 clean maps, 15 with 5 active
+    # repeating the 4 noisy ones, in an order that is not sorted
+    index = np.r_[rng.integers(0, 4, 15), rng.integers(4, 8, 15)]
+    active = np.r_[np.zeros(15, np.int32), np.full(15, 5, np.int32)]
+    full = distinct.isel(frame=index).assign_coords(
+        frame=np.arange(100, 130), active_interferers=("frame", active)
+    )
+    session = SimpleNamespace(targets=[SimpleNamespace(name="cr")], waveform=WF, interferers=())
+
+    long_way, w_long = adc_curves(full, session)
+    short, w_short = adc_curves(
+        full.drop_vars("range_doppler"), session, maps=distinct["range_doppler"], map_index=index
+    )
+
+    assert w_short == w_long
+    assert short.identical(long_way)
+    # and the step the shortcut must get right is there: 5 active raise the floor by 6 dB
+    assert abs(float(short["noise_rise_db"].sel(step=1)) - 6.0) < 0.5
+    assert short["det_false_per_frame"].sizes["detector"] == 2
+
+
+def test_maps_without_their_index_are_refused(rng):
+    distinct = _distinct_maps(rng)
+    session = SimpleNamespace(targets=[SimpleNamespace(name="cr")], waveform=WF, interferers=())
+    try:
+        adc_curves(distinct, session, maps=distinct["range_doppler"])
+    except ValueError as err:
+        assert "map_index" in str(err)
+    else:
+        raise AssertionError("maps without map_index were accepted")
