@@ -55,6 +55,10 @@ __all__ = [
 CURVES_FORMAT = 6
 #: Version of the cached figures (their layout or captions); part of their cache key.
 FIGURES_FORMAT = 1
+#: Bytes of complex64 ADC cube per block of the mitigation evaluation: every step of it works
+#: frame by frame (same numbers for any block), and blocks of a few MiB spend least time per
+#: frame (16-frame blocks took 1.7 times as long on field-radar-a, whole recordings longer too).
+MITIGATION_BLOCK_BYTES = 8 * 2**20
 #: Steps of the job, for the progress bar.
 STAGES = ("ingest", "measured curves", "simulated twin", "compare", "mitigation", "figures", "report")
 
@@ -318,12 +322,13 @@ def _mitigation_eval(
         cache.hits += 1
         return stored
     cache.misses += 1
+    frame_bytes = 8 * int(np.prod([ds["adc"].sizes[d] for d in ("chirp", "channel", "sample")]))
     out = evaluate_mitigation(
         ds,
         target_ranges_m=[t.range_m for t in session.targets],
         methods=EVAL_METHODS,
         baseline=cfg.baseline if cfg.baseline in ("clean", "lowest") else "lowest",
-        frames_per_block=16,
+        frames_per_block=max(1, MITIGATION_BLOCK_BYTES // frame_bytes),
     )
     out = out.assign_coords(target=[t.name for t in session.targets])
     if cache.enabled:

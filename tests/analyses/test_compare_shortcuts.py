@@ -75,3 +75,29 @@ def test_maps_without_their_index_are_refused(rng):
         assert "map_index" in str(err)
     else:
         raise AssertionError("maps without map_index were accepted")
+
+
+def test_mitigation_frames_do_not_depend_on_the_block_size():
+    """compare evaluates the mitigations in blocks of several MiB (analyses.comparison); every
+    method, the burst mask and the floor work frame by frame, so one frame per block and all
+    frames in one block give the same numbers, bit for bit; and they show the mitigations at
+    work (where the interference raised the floor by over 3 dB, every method lowers it by over
+    3 dB)."""
+    from analyses.mitigation_eval import EVAL_METHODS, mitigation_frames
+    from tests._mitigation_sim import TARGET_RANGE_M as CR_M
+    from tests._mitigation_sim import scene, simulate, small_host, usrr_interferers
+
+    host = small_host(n_chirps=16)
+    itf = usrr_interferers(host, [28e12, 30e12, 32e12], inr_db=30.0)
+    ds, _ = simulate(host, scene(itf, clean_frames=2), n_frames=6)
+    one = mitigation_frames(ds, target_ranges_m=[CR_M], frames_per_block=1)
+    some = mitigation_frames(ds, target_ranges_m=[CR_M], frames_per_block=4)
+    whole = mitigation_frames(ds, target_ranges_m=[CR_M], frames_per_block=6)
+    assert list(one["mitigation"].values) == list(EVAL_METHODS)
+    assert one.identical(some) and one.identical(whole)
+    floor = one["noise_floor_db"].values  # (mitigation, frame), dB
+    clean = floor[0, :2].max()
+    hit = floor[0] > clean + 3.0  # frames whose unmitigated floor rose by more than 3 dB
+    assert hit.sum() >= 2
+    for k, m in enumerate(EVAL_METHODS[1:], start=1):
+        assert (floor[k, hit] < floor[0, hit] - 3.0).all(), m
