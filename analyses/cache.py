@@ -184,6 +184,11 @@ class Cache:
             self._discard(path, f"cannot be read ({type(err).__name__}: {err})")
             return None
 
+    def has_json(self, key: str) -> bool:
+        """Whether a JSON entry is stored under ``key`` (its checksum is not checked: a cheap
+        look, e.g. to decide early whether a value will be computed; :meth:`get_json` decides)."""
+        return self.enabled and self._path(key, ".json").is_file()
+
     def put_json(self, key: str, value: Any) -> Path | None:
         """Store a JSON-serialisable value under ``key`` (atomically), then its checksum."""
         if not self.enabled:

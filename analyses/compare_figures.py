@@ -1,10 +1,22 @@
 """The figures of the compare report, chosen by what the session's curves hold: noise-floor
 rise, reference-target SNR loss, maximum range, detector comparison, mitigation, signal maps of
 the clean and the most interfered frame (:func:`radarlab.viz.maps.pick_compare_frames`, the
-same pick as the rerun viewer's) and the set-up seen from above."""
+same pick as the rerun viewer's) and the set-up seen from above.
+
+Rendering them (matplotlib's layout and PNG encoding) is a large part of a cold compare, so the
+figures that need only the recording (:func:`measured_figure_jobs`: detectors, signal maps,
+set-up) can be drawn by :class:`BackgroundFigures` in a forked child process while the twin is
+simulated: the same code on the same inputs, so the same PNGs; where a child cannot be used
+(no ``fork``, other Python threads running, the child failed) they are drawn in this process.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import os
+import pickle
+import threading
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -27,20 +39,30 @@ from radarlab.viz.maps import complete_frames, pick_compare_frames
 __all__ = ["compare_figures"]
 
 
-def compare_figures(
-    session: Session,
-    ds: xr.Dataset,
-    measured: xr.Dataset,
-    simulated: xr.Dataset | None,
-    chain_cfg: Any,
-    extra_warnings: list[str],
-    mitig: xr.Dataset | None = None,
-) -> list[ReportFigure]:
-    """The report's figures; a note goes to ``extra_warnings`` for each one left out."""
-    figs: list[ReportFigure] = []
+#: The report's figures in page order (a figure the curves do not support is left out).
+FIGURE_ORDER = (
+    "fig-noise-floor",
+    "fig-snr",
+    "fig-detection-rate",
+    "fig-range",
+    "fig-detectors",
+    "fig-mitigation",
+    "fig-signal-maps",
+    "fig-setup",
+)
+
+Job = Callable[[], ReportFigure]
+
+
+def twin_figure_jobs(
+    measured: xr.Dataset, simulated: xr.Dataset | None, mitig: xr.Dataset | None = None
+) -> list[Job]:
+    """The figures drawn from the curves of both sources and from the mitigation evaluation:
+    one function per figure, each returning its :class:`ReportFigure` when called."""
+    jobs: list[Job] = []
     if "noise_rise_db" in measured:
-        figs.append(
-            ReportFigure(
+        jobs.append(
+            lambda: ReportFigure(
                 "fig-noise-floor",
                 "Left: noise-floor rise per activation step in dB re the clean-step floor, the recording "
                 "(blue, bars: bootstrap interval "
@@ -51,8 +73,8 @@ def compare_figures(
             )
         )
     if "snr_db" in measured:
-        figs.append(
-            ReportFigure(
+        jobs.append(
+            lambda: ReportFigure(
                 "fig-snr",
                 "Reference-target SNR loss per activation step, dB re the clean-step SNR, the recording "
                 "(bootstrap interval) against the twin (Monte Carlo interval).",
@@ -60,8 +82,8 @@ def compare_figures(
             )
         )
     if "detection_rate" in measured:
-        figs.append(
-            ReportFigure(
+        jobs.append(
+            lambda: ReportFigure(
                 "fig-detection-rate",
                 "Detection rate of each reference target per activation step, the recording (hollow blue, "
                 "95 % Wilson interval over its frames) against the twin (red, interval over its chunks); "
@@ -75,8 +97,8 @@ def compare_figures(
             if "max_range_predicted_m" in measured
             else None
         )
-        figs.append(
-            ReportFigure(
+        jobs.append(
+            lambda: ReportFigure(
                 "fig-range",
                 "Maximum detection range, m: the radar equation (lines; "
                 + (f"from the {basis}; " if basis else "")
@@ -86,26 +108,38 @@ def compare_figures(
                 figure_png_base64(range_figure(measured, simulated)),
             )
         )
-    if "det_false_per_frame" in measured:
-        figs.append(
-            ReportFigure(
-                "fig-detectors",
-                "Detector comparison on the measured maps: CA-CFAR against a "
-                "fixed threshold calibrated on the interference-free frames.",
-                figure_png_base64(detector_figure(measured)),
-            )
-        )
     if mitig is not None:
-        figs.append(
-            ReportFigure(
+        jobs.append(
+            lambda: ReportFigure(
                 "fig-mitigation",
                 "Noise-floor rise and reference-target SNR loss of the recording per activation step, "
                 "without mitigation and with each mitigation, against the unmitigated clean step.",
                 figure_png_base64(mitigation_figure(mitig)),
             )
         )
-    from radarlab.viz import figures as vizfig
+    return jobs
 
+
+def measured_figure_jobs(
+    session: Session, ds: xr.Dataset, measured: xr.Dataset, chain_cfg: Any, extra_warnings: list[str]
+) -> list[Job]:
+    """The figures that need only the recording (detector comparison, signal maps of the clean
+    and the most interfered frame, set-up): one function per figure. The two frames' maps are
+    computed here, so the functions read nothing from the recording's files; a note goes to
+    ``extra_warnings`` for a figure left out."""
+    from radarlab.viz import figures as vizfig
+    from radarlab.viz.maps import frame_maps
+
+    jobs: list[Job] = []
+    if "det_false_per_frame" in measured:
+        jobs.append(
+            lambda: ReportFigure(
+                "fig-detectors",
+                "Detector comparison on the measured maps: CA-CFAR against a "
+                "fixed threshold calibrated on the interference-free frames.",
+                figure_png_base64(detector_figure(measured)),
+            )
+        )
     if is_adc(ds):
         floor = measured["frame_noise_floor_db"].values if "frame_noise_floor_db" in measured else None
         act = ds["active_interferers"].values
@@ -113,29 +147,172 @@ def compare_figures(
             floor = None
         clean, hit = pick_compare_frames(act, floor, complete_frames(ds))
         if clean is not None and hit is not None:
-            fig = vizfig.signal_maps_figure(
-                ds,
-                ds,
-                config=chain_cfg,
-                clean_frame=clean,
-                interfered_frame=hit,
-                target_ranges_m=[t.range_m for t in session.targets] or None,
-            )
-            figs.append(
-                ReportFigure(
+            ranges = [t.range_m for t in session.targets] or None
+            # what signal_maps_figure computes from an ADC dataset and a frame position
+            maps = [
+                frame_maps(ds.isel(frame=[f]), chain_cfg, channel=0, target_ranges_m=ranges)[0]
+                for f in (clean, hit)
+            ]
+            jobs.append(
+                lambda: ReportFigure(
                     "fig-signal-maps",
                     "Signal maps of one interference-free and one interfered "
                     "frame: after sampling, after the range FFT, after the Doppler FFT.",
-                    figure_png_base64(fig),
+                    figure_png_base64(
+                        vizfig.signal_maps_figure(
+                            maps[0],
+                            maps[1],
+                            config=chain_cfg,
+                            clean_frame=clean,
+                            interfered_frame=hit,
+                            target_ranges_m=ranges,
+                        )
+                    ),
                 )
             )
         else:
             extra_warnings.append("no pair of interference-free and interfered frames: signal maps left out")
-    figs.append(
-        ReportFigure(
+    jobs.append(
+        lambda: ReportFigure(
             "fig-setup",
             "The session's set-up seen from above (host at the origin).",
             figure_png_base64(vizfig.top_view_figure(session)),
         )
     )
-    return figs
+    return jobs
+
+
+def _in_order(figs: list[ReportFigure]) -> list[ReportFigure]:
+    return sorted(figs, key=lambda f: FIGURE_ORDER.index(f.id))
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to kill this (child) process when its parent dies (no-op elsewhere)."""
+    with contextlib.suppress(Exception):
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+
+
+def can_fork() -> bool:
+    """True where a child process can render figures safely: POSIX ``fork`` and no Python
+    thread but this one (a thread holding a lock at the fork would leave the child stuck)."""
+    return (
+        hasattr(os, "fork")
+        and threading.current_thread() is threading.main_thread()
+        and threading.active_count() == 1
+    )
+
+
+class BackgroundFigures:
+    """Figures rendered by ``jobs`` (see :func:`measured_figure_jobs`) in a forked child while
+    this process goes on; :meth:`result` collects them. Where no child can be used
+    (:func:`can_fork` false, ``background=False``, the fork, the child or its reply failed)
+    :meth:`result` renders them here: the same figures either way. :meth:`close` (or the
+    ``with`` block) ends and reaps a child whose figures were never collected."""
+
+    def __init__(self, jobs: list[Job], notes: list[str], *, background: bool = True):
+        self.jobs = jobs
+        self.notes = list(notes)
+        self._pid: int | None = None
+        self._fd: int | None = None
+        if background and jobs and can_fork():
+            self._start()
+
+    def _start(self) -> None:
+        read_fd, write_fd = os.pipe()
+        try:
+            pid = os.fork()
+        except OSError:
+            os.close(read_fd)
+            os.close(write_fd)
+            return
+        if pid == 0:  # the child: render, send the figures, leave without cleaning up after the parent
+            code = 1
+            try:
+                os.close(read_fd)
+                _die_with_parent()
+                payload = pickle.dumps([job() for job in self.jobs], protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(write_fd, "wb") as pipe:
+                    pipe.write(payload)
+                code = 0
+            finally:
+                os._exit(code)
+        os.close(write_fd)
+        self._pid, self._fd = pid, read_fd
+
+    @property
+    def in_background(self) -> bool:
+        """Whether a child process is rendering the figures."""
+        return self._pid is not None
+
+    def _collect(self) -> list[ReportFigure] | None:
+        chunks = []
+        assert self._fd is not None and self._pid is not None
+        with os.fdopen(self._fd, "rb") as pipe:
+            self._fd = None
+            for block in iter(lambda: pipe.read(1 << 20), b""):
+                chunks.append(block)
+        _, status = os.waitpid(self._pid, 0)
+        self._pid = None
+        if not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
+            return None
+        try:
+            figs = pickle.loads(b"".join(chunks))
+        except Exception:
+            return None
+        ok = isinstance(figs, list) and len(figs) == len(self.jobs)
+        return figs if ok and all(isinstance(f, ReportFigure) for f in figs) else None
+
+    def result(self) -> list[ReportFigure]:
+        """The rendered figures (from the child, else rendered here)."""
+        figs = self._collect() if self.in_background else None
+        return figs if figs is not None else [job() for job in self.jobs]
+
+    def close(self) -> None:
+        """End and reap the child if its figures were not collected."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        if self._pid is not None:
+            with contextlib.suppress(OSError):
+                os.kill(self._pid, 9)
+                os.waitpid(self._pid, 0)
+            self._pid = None
+
+    def __enter__(self) -> BackgroundFigures:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def compare_figures(
+    session: Session,
+    ds: xr.Dataset,
+    measured: xr.Dataset,
+    simulated: xr.Dataset | None,
+    chain_cfg: Any,
+    extra_warnings: list[str],
+    mitig: xr.Dataset | None = None,
+    measured_part: BackgroundFigures | None = None,
+    *,
+    background: bool = False,
+) -> list[ReportFigure]:
+    """The report's figures in page order; a note goes to ``extra_warnings`` for each one left
+    out. ``measured_part``: the recording-only figures, already started
+    (:class:`BackgroundFigures` of :func:`measured_figure_jobs`); None: drawn here.
+    ``background``: every second figure of both sources is drawn by a child process
+    while this one draws the others (same figures)."""
+    if measured_part is None:
+        notes: list[str] = []
+        jobs = measured_figure_jobs(session, ds, measured, chain_cfg, notes)
+        measured_part = BackgroundFigures(jobs, notes, background=False)
+    jobs = twin_figure_jobs(measured, simulated, mitig)
+    with BackgroundFigures(jobs[1::2], [], background=background) as half:
+        figs = [job() for job in jobs[0::2]]
+        figs += half.result()
+    figs += measured_part.result()
+    extra_warnings += measured_part.notes
+    return _in_order(figs)

@@ -21,6 +21,7 @@ other reference target is compared and reported too, for information.
 
 from __future__ import annotations
 
+import contextlib
 import warnings as pywarnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -205,10 +206,10 @@ def cached_curves(
     return curves, warns
 
 
-def _figures(*args: Any) -> list[Any]:
+def _figures(*args: Any, **kwargs: Any) -> list[Any]:
     from analyses.compare_figures import compare_figures
 
-    return compare_figures(*args)
+    return compare_figures(*args, **kwargs)
 
 
 def cached_figures(
@@ -350,6 +351,7 @@ def run_comparison(
     cache: Cache | None = None,
     step: Progress | None = None,
     frame_progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
+    background_figures: bool = True,
 ) -> ComparisonResult:
     """Run the comparison of one session and (with ``out_dir``) write the report folder:
     ``report.html``, ``metrics.json``, ``curves_measured.nc`` / ``curves_simulated.nc`` and,
@@ -359,7 +361,54 @@ def run_comparison(
     ``twin_frames_per_step`` frames in every activation step (default
     :func:`default_twin_frames_per_step`); its per-step Monte Carlo errors and the recording's
     bootstrap errors decide the verdicts (:mod:`analyses.agreement`). ``evaluate_mitigations``
-    adds, for ADC sessions with reference targets, the rise and SNR loss with each mitigation."""
+    adds, for ADC sessions with reference targets, the rise and SNR loss with each mitigation.
+    ``background_figures``: draw the figures that need only the recording in a child process
+    while the twin is simulated, and half of the others in a child beside this process
+    (:class:`analyses.compare_figures.BackgroundFigures`; same figures, and where no child
+    can be used they are drawn here)."""
+    with contextlib.ExitStack() as stack:
+        return _run_comparison(
+            session_path,
+            out_dir=out_dir,
+            simulate=simulate,
+            seed=seed,
+            tolerance_db=tolerance_db,
+            mitigate=mitigate,
+            twin_frames_per_step=twin_frames_per_step,
+            evaluate_mitigations=evaluate_mitigations,
+            rerun=rerun,
+            cache=cache,
+            step=step,
+            frame_progress=frame_progress,
+            background_figures=background_figures,
+            stack=stack,
+        )
+
+
+def _figures_key(cache: Cache, key_m: str, key_s: str | None, mitigation: bool) -> str:
+    """Cache key of the report's figures: the keys of the curves they are drawn from."""
+    params = {"measured": key_m, "simulated": key_s, "mitigation": mitigation, "format": FIGURES_FORMAT}
+    return cache.key("compare-figures", params=params)
+
+
+def _run_comparison(
+    session_path: str | Path,
+    *,
+    out_dir: str | Path | None,
+    simulate: bool,
+    seed: int | None,
+    tolerance_db: float,
+    mitigate: str | None,
+    twin_frames_per_step: int | None,
+    evaluate_mitigations: bool,
+    rerun: bool,
+    cache: Cache | None,
+    step: Progress | None,
+    frame_progress: Callable[[Iterable[Any], int], Iterable[Any]] | None,
+    background_figures: bool,
+    stack: contextlib.ExitStack,
+) -> ComparisonResult:
+    """:func:`run_comparison`; a child process it starts is ended by ``stack``'s close."""
     from ingest.manifest import load_session
     from ingest.recording import open_session
 
@@ -402,6 +451,7 @@ def run_comparison(
     key_s = None
     agreements: list[Agreement] = []
     twin_fps = None
+    early = None
     if simulate:
         note("simulated twin")
         n_steps = int(measured.sizes["step"])
@@ -430,6 +480,15 @@ def run_comparison(
                 chunk_frames=rec_fps,
             )
 
+        if out_dir is not None and not any(
+            cache.has_json(_figures_key(cache, key_m, key_s, m)) for m in (True, False)
+        ):
+            # the figures will be rendered: start those of the recording alone beside the twin
+            from analyses.compare_figures import BackgroundFigures, measured_figure_jobs
+
+            early_notes: list[str] = []
+            jobs = measured_figure_jobs(session, ds, measured, chain_cfg, early_notes)
+            early = stack.enter_context(BackgroundFigures(jobs, early_notes, background=background_figures))
         simulated, w_s = cached_curves(cache, key_s, make_sim)
         simulated = twin_units(simulated, cfg)
         if "noise_rise_db" in simulated and session.activation and is_adc(ds):
@@ -487,17 +546,14 @@ def run_comparison(
         note("report")
         return result
     note("figures")
-    key_f = cache.key(
-        "compare-figures",
-        params={
-            "measured": key_m,
-            "simulated": key_s if simulated is not None else None,
-            "mitigation": mitig is not None,
-            "format": FIGURES_FORMAT,
-        },
-    )
+    key_f = _figures_key(cache, key_m, key_s if simulated is not None else None, mitig is not None)
     figs = cached_figures(
-        cache, key_f, lambda notes: _figures(session, ds, measured, simulated, chain_cfg, notes, mitig), warns
+        cache,
+        key_f,
+        lambda notes: _figures(
+            session, ds, measured, simulated, chain_cfg, notes, mitig, early, background=background_figures
+        ),
+        warns,
     )
     note("report")
     from analyses.report import write_report

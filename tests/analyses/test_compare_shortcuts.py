@@ -101,3 +101,75 @@ def test_mitigation_frames_do_not_depend_on_the_block_size():
     assert hit.sum() >= 2
     for k, m in enumerate(EVAL_METHODS[1:], start=1):
         assert (floor[k, hit] < floor[0, hit] - 3.0).all(), m
+
+
+def _figure_job(label: str, *, fail_in_child_of: int | None = None):
+    """A job drawing one small figure whose PNG depends on ``label``; with ``fail_in_child_of``
+    (a pid), it raises in any other process (a child that cannot render)."""
+    import os
+
+    from analyses.report import ReportFigure, _new_figure, figure_png_base64
+
+    def job() -> ReportFigure:
+        if fail_in_child_of is not None and os.getpid() != fail_in_child_of:
+            raise RuntimeError("no rendering in the child")
+        fig = _new_figure(figsize=(2, 1.5))
+        ax = fig.subplots()
+        ax.plot([0, 1, 2], [0, len(label), 1])
+        ax.set_title(label)
+        return ReportFigure(f"fig-{label}", f"caption {label}", figure_png_base64(fig))
+
+    return job
+
+
+def test_figures_drawn_in_a_child_are_the_figures_drawn_here():
+    import os
+
+    from analyses.compare_figures import BackgroundFigures, can_fork
+
+    jobs = [_figure_job("a"), _figure_job("bb"), _figure_job("ccc")]
+    here = [job() for job in jobs]
+    with BackgroundFigures(jobs, ["a note"]) as bg:
+        assert bg.in_background == can_fork()
+        pid = bg._pid
+        got = bg.result()
+    assert got == here  # ids, captions and PNG bytes
+    assert len({f.png_base64 for f in got}) == 3
+    assert bg.notes == ["a note"]
+    if pid is not None:  # the child was reaped
+        try:
+            os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            pass
+        else:
+            raise AssertionError("the child process was not reaped")
+
+
+def test_a_child_that_fails_leaves_the_figures_to_this_process():
+    import os
+
+    from analyses.compare_figures import BackgroundFigures
+
+    jobs = [_figure_job("a", fail_in_child_of=os.getpid()), _figure_job("b")]
+    with BackgroundFigures(jobs, []) as bg:
+        got = bg.result()
+    assert [f.id for f in got] == ["fig-a", "fig-b"]
+    assert got == [job() for job in jobs]
+
+
+def test_figures_never_collected_are_ended_with_their_child():
+    import os
+
+    from analyses.compare_figures import BackgroundFigures
+
+    bg = BackgroundFigures([_figure_job("a")], [])
+    pid = bg._pid
+    bg.close()
+    assert bg._pid is None and bg._fd is None
+    if pid is not None:
+        try:
+            os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            pass
+        else:
+            raise AssertionError("the child process was not reaped")
