@@ -166,6 +166,10 @@ class Cache:
             self._discard(path, f"cannot be read ({type(err).__name__}: {err})")
             return None
 
+    def has_dataset(self, key: str) -> bool:
+        """Whether a dataset entry is stored under ``key`` (not checked; see :meth:`has_json`)."""
+        return self.enabled and self._path(key, ".nc").is_file()
+
     def put_dataset(self, key: str, ds: xr.Dataset) -> Path | None:
         """Store ``ds`` under ``key`` (atomically), then its checksum."""
         if not self.enabled:

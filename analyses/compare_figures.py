@@ -8,6 +8,8 @@ figures that need only the recording (:func:`measured_figure_jobs`: detectors, s
 set-up) can be drawn by :class:`BackgroundFigures` in a forked child process while the twin is
 simulated: the same code on the same inputs, so the same PNGs; where a child cannot be used
 (no ``fork``, other Python threads running, the child failed) they are drawn in this process.
+:class:`BackgroundJobs` is that mechanism for any job with a picklable result (compare runs its
+mitigation evaluation with it too).
 """
 
 from __future__ import annotations
@@ -205,20 +207,28 @@ def can_fork() -> bool:
     )
 
 
-class BackgroundFigures:
-    """Figures rendered by ``jobs`` (see :func:`measured_figure_jobs`) in a forked child while
-    this process goes on; :meth:`result` collects them. Where no child can be used
-    (:func:`can_fork` false, ``background=False``, the fork, the child or its reply failed)
-    :meth:`result` renders them here: the same figures either way. :meth:`close` (or the
-    ``with`` block) ends and reaps a child whose figures were never collected."""
+class BackgroundJobs:
+    """The results of ``jobs`` (functions of no argument returning picklable values) computed in
+    a forked child while this process goes on; :meth:`result` collects them. Where no child
+    can be used (:func:`can_fork` false, ``background=False``, the fork, the child or its reply
+    failed) :meth:`result` computes them here: the same results either way (a job that raises
+    raises here). :meth:`close` (or the ``with`` block) ends and reaps a child whose results
+    were never collected."""
 
-    def __init__(self, jobs: list[Job], notes: list[str], *, background: bool = True):
+    def __init__(self, jobs: list[Callable[[], Any]], *, background: bool = True):
         self.jobs = jobs
-        self.notes = list(notes)
         self._pid: int | None = None
         self._fd: int | None = None
         if background and jobs and can_fork():
+            self._prepare()
             self._start()
+
+    def _prepare(self) -> None:
+        """Work done here, before the fork, that the child then shares (nothing by default)."""
+
+    def _valid(self, value: Any) -> bool:
+        """Whether one result from the child is of the expected kind (any by default)."""
+        return True
 
     def _start(self) -> None:
         read_fd, write_fd = os.pipe()
@@ -228,7 +238,7 @@ class BackgroundFigures:
             os.close(read_fd)
             os.close(write_fd)
             return
-        if pid == 0:  # the child: render, send the figures, leave without cleaning up after the parent
+        if pid == 0:  # the child: compute, send the results, leave without cleaning up after the parent
             code = 1
             try:
                 os.close(read_fd)
@@ -244,10 +254,10 @@ class BackgroundFigures:
 
     @property
     def in_background(self) -> bool:
-        """Whether a child process is rendering the figures."""
+        """Whether a child process is computing the results."""
         return self._pid is not None
 
-    def _collect(self) -> list[ReportFigure] | None:
+    def _collect(self) -> list[Any] | None:
         chunks = []
         assert self._fd is not None and self._pid is not None
         with os.fdopen(self._fd, "rb") as pipe:
@@ -259,19 +269,19 @@ class BackgroundFigures:
         if not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
             return None
         try:
-            figs = pickle.loads(b"".join(chunks))
+            values = pickle.loads(b"".join(chunks))
         except Exception:
             return None
-        ok = isinstance(figs, list) and len(figs) == len(self.jobs)
-        return figs if ok and all(isinstance(f, ReportFigure) for f in figs) else None
+        ok = isinstance(values, list) and len(values) == len(self.jobs)
+        return values if ok and all(self._valid(v) for v in values) else None
 
-    def result(self) -> list[ReportFigure]:
-        """The rendered figures (from the child, else rendered here)."""
-        figs = self._collect() if self.in_background else None
-        return figs if figs is not None else [job() for job in self.jobs]
+    def result(self) -> list[Any]:
+        """The results, in the order of the jobs (from the child, else computed here)."""
+        values = self._collect() if self.in_background else None
+        return values if values is not None else [job() for job in self.jobs]
 
     def close(self) -> None:
-        """End and reap the child if its figures were not collected."""
+        """End and reap the child if its results were not collected."""
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
@@ -281,11 +291,29 @@ class BackgroundFigures:
                 os.waitpid(self._pid, 0)
             self._pid = None
 
-    def __enter__(self) -> BackgroundFigures:
+    def __enter__(self) -> BackgroundJobs:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class BackgroundFigures(BackgroundJobs):
+    """Figures rendered by ``jobs`` (see :func:`measured_figure_jobs`) in a forked child
+    (:class:`BackgroundJobs`), with the ``notes`` their choice gave."""
+
+    def __init__(self, jobs: list[Job], notes: list[str], *, background: bool = True):
+        self.notes = list(notes)
+        super().__init__(list(jobs), background=background)
+
+    def _prepare(self) -> None:
+        # matplotlib imported once, here: every child (and this process, which draws figures
+        # too) shares that import instead of paying for its own
+        import matplotlib.backends.backend_agg  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+
+    def _valid(self, value: Any) -> bool:
+        return isinstance(value, ReportFigure)
 
 
 def compare_figures(

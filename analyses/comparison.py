@@ -306,32 +306,56 @@ def _agreements(measured: xr.Dataset, simulated: xr.Dataset, tolerance_db: float
     return [a for a in out if a is not None]
 
 
+def _mitigation_key(cache: Cache, files: list[Path], texts: list[str]) -> str:
+    from analyses.mitigation_eval import EVAL_METHODS
+
+    params = {"methods": list(EVAL_METHODS), "v": 1}
+    return cache.key("mitigation-eval", files=files, texts=texts, params=params)
+
+
+def _mitigation_job(ds: xr.Dataset, session: Session, cfg: AnalysisConfig) -> Callable[[], xr.Dataset]:
+    """The mitigation evaluation of the recording as a function of no argument (run here or
+    in a child, :class:`analyses.compare_figures.BackgroundJobs`)."""
+
+    def job() -> xr.Dataset:
+        from analyses.mitigation_eval import EVAL_METHODS, evaluate_mitigation
+
+        frame_bytes = 8 * int(np.prod([ds["adc"].sizes[d] for d in ("chirp", "channel", "sample")]))
+        out = evaluate_mitigation(
+            ds,
+            target_ranges_m=[t.range_m for t in session.targets],
+            methods=EVAL_METHODS,
+            baseline=cfg.baseline if cfg.baseline in ("clean", "lowest") else "lowest",
+            frames_per_block=max(1, MITIGATION_BLOCK_BYTES // frame_bytes),
+        )
+        return out.assign_coords(target=[t.name for t in session.targets])
+
+    return job
+
+
 def _mitigation_eval(
-    ds: xr.Dataset, session: Session, cfg: AnalysisConfig, cache: Cache, files: list[Path], texts: list[str]
+    ds: xr.Dataset,
+    session: Session,
+    cfg: AnalysisConfig,
+    cache: Cache,
+    files: list[Path],
+    texts: list[str],
+    pending: Any = None,
+    key: str | None = None,
 ) -> xr.Dataset | None:
     """Noise-floor rise and reference-target SNR per step with and without every mitigation
-    (:func:`analyses.mitigation_eval.evaluate_mitigation`) on the measured ADC data, cached."""
-    from analyses.mitigation_eval import EVAL_METHODS, evaluate_mitigation
-
+    (:func:`analyses.mitigation_eval.evaluate_mitigation`) on the measured ADC data, cached.
+    ``pending``: the evaluation already started (a :class:`analyses.compare_figures.BackgroundJobs`
+    of :func:`_mitigation_job`); None: computed here. ``key``: its cache key, if already made."""
     if not is_adc(ds) or not session.targets:
         return None
-    key = cache.key(
-        "mitigation-eval", files=files, texts=texts, params={"methods": list(EVAL_METHODS), "v": 1}
-    )
+    key = key or _mitigation_key(cache, files, texts)
     stored = cache.get_dataset(key)
     if stored is not None:
         cache.hits += 1
         return stored
     cache.misses += 1
-    frame_bytes = 8 * int(np.prod([ds["adc"].sizes[d] for d in ("chirp", "channel", "sample")]))
-    out = evaluate_mitigation(
-        ds,
-        target_ranges_m=[t.range_m for t in session.targets],
-        methods=EVAL_METHODS,
-        baseline=cfg.baseline if cfg.baseline in ("clean", "lowest") else "lowest",
-        frames_per_block=max(1, MITIGATION_BLOCK_BYTES // frame_bytes),
-    )
-    out = out.assign_coords(target=[t.name for t in session.targets])
+    out = pending.result()[0] if pending is not None else _mitigation_job(ds, session, cfg)()
     if cache.enabled:
         cache.put_dataset(key, out)
     return out
@@ -351,7 +375,7 @@ def run_comparison(
     cache: Cache | None = None,
     step: Progress | None = None,
     frame_progress: Callable[[Iterable[Any], int], Iterable[Any]] | None = None,
-    background_figures: bool = True,
+    background: bool = True,
 ) -> ComparisonResult:
     """Run the comparison of one session and (with ``out_dir``) write the report folder:
     ``report.html``, ``metrics.json``, ``curves_measured.nc`` / ``curves_simulated.nc`` and,
@@ -362,10 +386,10 @@ def run_comparison(
     :func:`default_twin_frames_per_step`); its per-step Monte Carlo errors and the recording's
     bootstrap errors decide the verdicts (:mod:`analyses.agreement`). ``evaluate_mitigations``
     adds, for ADC sessions with reference targets, the rise and SNR loss with each mitigation.
-    ``background_figures``: draw the figures that need only the recording in a child process
-    while the twin is simulated, and half of the others in a child beside this process
-    (:class:`analyses.compare_figures.BackgroundFigures`; same figures, and where no child
-    can be used they are drawn here)."""
+    ``background``: evaluate the mitigations and draw the figures that need only the
+    recording in child processes while the curves and the twin are made, and draw half of the
+    other figures in a child beside this process (:class:`analyses.compare_figures.BackgroundJobs`;
+    the same results, and where no child can be used everything is done here)."""
     with contextlib.ExitStack() as stack:
         return _run_comparison(
             session_path,
@@ -380,7 +404,7 @@ def run_comparison(
             cache=cache,
             step=step,
             frame_progress=frame_progress,
-            background_figures=background_figures,
+            background=background,
             stack=stack,
         )
 
@@ -405,7 +429,7 @@ def _run_comparison(
     cache: Cache | None,
     step: Progress | None,
     frame_progress: Callable[[Iterable[Any], int], Iterable[Any]] | None,
-    background_figures: bool,
+    background: bool,
     stack: contextlib.ExitStack,
 ) -> ComparisonResult:
     """:func:`run_comparison`; a child process it starts is ended by ``stack``'s close."""
@@ -439,6 +463,14 @@ def _run_comparison(
     if session.recording and session.recording.waveform_file:
         files.append(session.recording.waveform_file)
     params = {"analysis": cfg.to_dict(), "chain": chain_cfg.to_json(), "format": CURVES_FORMAT}
+    pending_mitig = None
+    wants_mitig = evaluate_mitigations and is_adc(ds) and bool(session.targets)
+    key_mitig = _mitigation_key(cache, files, [manifest_text]) if wants_mitig else None
+    if key_mitig is not None and background and not cache.has_dataset(key_mitig):
+        # it needs only the recording: evaluate it in a child beside the curves and the twin
+        from analyses.compare_figures import BackgroundJobs
+
+        pending_mitig = stack.enter_context(BackgroundJobs([_mitigation_job(ds, session, cfg)]))
 
     note("measured curves")
     scratch = cache.root / "tmp" if cache.enabled else None
@@ -488,7 +520,7 @@ def _run_comparison(
 
             early_notes: list[str] = []
             jobs = measured_figure_jobs(session, ds, measured, chain_cfg, early_notes)
-            early = stack.enter_context(BackgroundFigures(jobs, early_notes, background=background_figures))
+            early = stack.enter_context(BackgroundFigures(jobs, early_notes, background=background))
         simulated, w_s = cached_curves(cache, key_s, make_sim)
         simulated = twin_units(simulated, cfg)
         if "noise_rise_db" in simulated and session.activation and is_adc(ds):
@@ -508,7 +540,8 @@ def _run_comparison(
     note("mitigation")
     if evaluate_mitigations and is_adc(ds):
         try:
-            mitig = _mitigation_eval(ds, session, cfg, cache, files, [manifest_text])
+            texts = [manifest_text]
+            mitig = _mitigation_eval(ds, session, cfg, cache, files, texts, pending_mitig, key_mitig)
         except InputError as err:
             warns.append(f"mitigation evaluation left out: {err}")
     metrics = build_metrics(
@@ -551,7 +584,7 @@ def _run_comparison(
         cache,
         key_f,
         lambda notes: _figures(
-            session, ds, measured, simulated, chain_cfg, notes, mitig, early, background=background_figures
+            session, ds, measured, simulated, chain_cfg, notes, mitig, early, background=background
         ),
         warns,
     )
