@@ -166,6 +166,10 @@ class Cache:
             self._discard(path, f"cannot be read ({type(err).__name__}: {err})")
             return None
 
+    def has_dataset(self, key: str) -> bool:
+        """Whether a dataset entry is stored under ``key`` (not checked; see :meth:`has_json`)."""
+        return self.enabled and self._path(key, ".nc").is_file()
+
     def put_dataset(self, key: str, ds: xr.Dataset) -> Path | None:
         """Store ``ds`` under ``key`` (atomically), then its checksum."""
         if not self.enabled:
@@ -183,6 +187,11 @@ class Cache:
         except (OSError, ValueError) as err:
             self._discard(path, f"cannot be read ({type(err).__name__}: {err})")
             return None
+
+    def has_json(self, key: str) -> bool:
+        """Whether a JSON entry is stored under ``key`` (its checksum is not checked: a cheap
+        look, e.g. to decide early whether a value will be computed; :meth:`get_json` decides)."""
+        return self.enabled and self._path(key, ".json").is_file()
 
     def put_json(self, key: str, value: Any) -> Path | None:
         """Store a JSON-serialisable value under ``key`` (atomically), then its checksum."""
