@@ -213,37 +213,37 @@ def _join(values: list[float], fmt: str = "{:.2f}") -> str:
 def inconclusive_reason(summary: Mapping) -> str | None:
     """One sentence on the inconclusive steps of a curve (``summary``: :meth:`Agreement.summary`,
     or a metrics.json agreement entry): where |difference| falls between the tolerance and the
-    tolerance + 2 combined SE, and which error makes that band: the recording's own
-    (``measured_se_db``: more frames per step would tell) or the twin's scatter of one recording
-    of this length (``recording_sd_db``: the interferers' timing draw, shared by a step's frames,
-    so more frames of the same step shrink it little). None when no step is inconclusive."""
+    tolerance + 2 combined SE, and the two errors that make that band, the recording's own
+    (``measured_se_db``, which more frames per step shrink) and the twin's scatter of one
+    recording of this length (``recording_sd_db``: the interferers' timing draw, shared by a
+    step's frames, which more frames of the same step shrink little). None when no step is
+    inconclusive."""
     steps = [s for s in summary["steps"] if s.get("verdict") == "inconclusive"]
     if not steps:
         return None
     tol = float(summary["tolerance_db"])
 
-    def val(s: Mapping, key: str) -> float:
-        v = s.get(key)
-        return float(v) if v is not None and math.isfinite(float(v)) else 0.0
+    def col(key: str) -> str:
+        vals = []
+        for s in steps:
+            v = s.get(key)
+            vals.append(float(v) if v is not None and math.isfinite(float(v)) else float("nan"))
+        return _join([abs(v) for v in vals])
 
-    timing = [s for s in steps if val(s, "recording_sd_db") > val(s, "measured_se_db")]
-    frames = [s for s in steps if s not in timing]
-    head = (
+    twin = [
+        s["n_active"] for s in steps if (s.get("recording_sd_db") or 0.0) > (s.get("measured_se_db") or 0.0)
+    ]
+    own = [s["n_active"] for s in steps if s["n_active"] not in twin]
+    larger = [
+        f"at {_join(n, '{}')} the {who} is the larger"
+        for n, who in ((own, "recording's"), (twin, "twin's"))
+        if n
+    ]
+    return (
         f"inconclusive at {_join([s['n_active'] for s in steps], '{}')} active: |measured - twin| "
-        f"{_join([abs(val(s, 'difference_db')) for s in steps])} dB, beyond the {tol:g} dB tolerance "
-        f"but within it + 2 combined SE ({_join([val(s, 'combined_se_db') for s in steps])} dB)"
+        f"{col('difference_db')} dB, beyond the {tol:g} dB tolerance but within it + 2 combined SE "
+        f"({col('combined_se_db')} dB). That error is the larger of the recording's frame error "
+        f"({col('measured_se_db')} dB; more frames per step shrink it) and the twin's scatter of one "
+        f"recording this long ({col('recording_sd_db')} dB: the interferers' timing, shared by a step's "
+        f"frames, which more frames of the same step shrink little); {', '.join(larger)}."
     )
-    why = []
-    if timing:
-        why.append(
-            f"at {_join([s['n_active'] for s in timing], '{}')} that error is mostly the twin's scatter "
-            f"of one recording this long ({_join([val(s, 'recording_sd_db') for s in timing])} dB: the "
-            "interferers' timing, shared by the frames of a step, so more frames of the same step "
-            "shrink it little)"
-        )
-    if frames:
-        why.append(
-            f"at {_join([s['n_active'] for s in frames], '{}')} it is mostly the recording's frame-to-frame "
-            f"error ({_join([val(s, 'measured_se_db') for s in frames])} dB: more frames per step would tell)"
-        )
-    return head + "; " + "; ".join(why) + "."

@@ -31,6 +31,7 @@ import xarray as xr
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+from analyses.agreement import inconclusive_reason
 from radarlab.io import atomic_path
 from radarlab.jsonsafe import json_safe
 
@@ -798,9 +799,15 @@ def render_html(metrics: Mapping[str, Any], figures: Sequence[ReportFigure], *, 
             f"{_fmt(metrics.get('tolerance_db'))} dB; twin of "
             f"{metrics.get('twin_frames_per_step')} frames per step). "
             "A step passes within the tolerance, fails beyond the tolerance plus two combined standard "
-            "errors of measurement and twin, and is <em>inconclusive</em> in between: the recording is too "
-            "short to tell.</p>"
+            "errors of measurement and twin, and is <em>inconclusive</em> in between: this recording "
+            "cannot tell.</p>"
         )
+        for a in metrics.get("agreement", []):
+            reason = inconclusive_reason(a)
+            if reason:
+                parts.append(
+                    f'<p class="why">{html.escape(curve_label(str(a["name"])))}: {html.escape(reason)}</p>'
+                )
     for w in metrics.get("warnings", []):
         parts.append(f'<div class="warn">⚠ {html.escape(str(w))}</div>')
     if metrics.get("findings"):

@@ -4,8 +4,9 @@
 ``compare`` runs :func:`analyses.comparison.run_comparison` under one progress bar (stderr)
 and prints the agreement table at the end (or, with ``--json``, the headline numbers as one
 JSON object on stdout). ``--check`` exits with status 1 when the primary curve's verdict is
-``fail`` (beyond the tolerance plus two combined standard errors); ``inconclusive`` (the
-recording is too short to tell) does not fail the check. Several sessions are a campaign
+``fail`` (beyond the tolerance plus two combined standard errors); ``inconclusive`` (this
+recording cannot tell; the report says whether its own error or the twin's scatter of one
+recording of its length makes it so) does not fail the check. Several sessions are a campaign
 (:func:`analyses.comparison.compare_campaign`): each into ``-o``/<session name>, in turn or, with
 ``--scheduler ADDR``, one task per session on a dask cluster. ``reproduce`` runs the comparison of
 every bundled session and
@@ -28,6 +29,8 @@ __all__ = ["compare", "reproduce"]
 
 
 def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
+    from analyses.agreement import inconclusive_reason
+
     s = metrics["session"]
     lines = [
         f"{s['name']}: {s['environment']} session, radar {s['radar']}, {s['kind']} data, "
@@ -59,8 +62,12 @@ def _summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
         lines.append(
             f"agreement on {metrics['primary_curve']}: {metrics['verdict']} (tolerance "
             f"{metrics['tolerance_db']:g} dB; fail = beyond tolerance + 2 combined SE, inconclusive = "
-            "recording too short to tell)"
+            "this recording cannot tell)"
         )
+        for a in metrics["agreement"]:
+            reason = inconclusive_reason(a)
+            if reason:
+                lines.append(f"  {a['name']}: {reason}")
     else:
         lines.append("no simulated curve to compare with")
     rows = metrics.get("findings") or []
@@ -119,8 +126,9 @@ def cache_options(fn: Any) -> Any:
     is_flag=True,
     help="Exit with status 1 when the verdict on the primary curve is 'fail': some step differs from the "
     "twin by more than the tolerance plus two combined standard errors (measurement bootstrap and twin "
-    "Monte Carlo). 'inconclusive' (beyond the tolerance but within the errors: the recording is too "
-    "short to tell) does not fail the check. In a campaign: when any session fails.",
+    "Monte Carlo, or the twin's scatter of one recording this long). 'inconclusive' (beyond the "
+    "tolerance but within the errors: this recording cannot tell) does not fail the check. In a "
+    "campaign: when any session fails.",
 )
 @click.option(
     "--tolerance",

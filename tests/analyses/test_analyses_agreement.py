@@ -101,6 +101,7 @@ def test_inconclusive_reason_names_the_error_that_makes_the_band():
     text = inconclusive_reason(a.summary())
     assert text.startswith("inconclusive at 10, 15 active: |measured - twin| 2.00, 1.80 dB")
     assert "within it + 2 combined SE (0.50, 0.60 dB)" in text
-    assert "at 15 that error is mostly the twin's scatter of one recording this long (0.60 dB" in text
-    assert "at 10 it is mostly the recording's frame-to-frame error (0.50 dB" in text
+    assert "the recording's frame error (0.50, 0.10 dB; more frames per step shrink it)" in text
+    assert "the twin's scatter of one recording this long (0.20, 0.60 dB" in text
+    assert text.endswith("at 10 the recording's is the larger, at 15 the twin's is the larger.")
     assert inconclusive_reason(agreement(m, m).summary()) is None
