@@ -8,16 +8,12 @@ figures that need only the recording (:func:`measured_figure_jobs`: detectors, s
 set-up) can be drawn by :class:`BackgroundFigures` in a forked child process while the twin is
 simulated: the same code on the same inputs, so the same PNGs; where a child cannot be used
 (no ``fork``, other Python threads running, the child failed) they are drawn in this process.
-:class:`BackgroundJobs` is that mechanism for any job with a picklable result (compare runs its
-mitigation evaluation with it too).
+:class:`radarlab.children.BackgroundJobs` is that mechanism for any job with a picklable result
+(compare runs its mitigation evaluation with it too).
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import pickle
-import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -34,6 +30,7 @@ from analyses.report import (
     range_figure,
     snr_figure,
 )
+from radarlab.children import BackgroundJobs
 from radarlab.datasets import is_adc
 from radarlab.session import Session
 from radarlab.viz.maps import complete_frames, pick_compare_frames
@@ -186,116 +183,6 @@ def measured_figure_jobs(
 
 def _in_order(figs: list[ReportFigure]) -> list[ReportFigure]:
     return sorted(figs, key=lambda f: FIGURE_ORDER.index(f.id))
-
-
-def _die_with_parent() -> None:
-    """Ask Linux to kill this (child) process when its parent dies (no-op elsewhere)."""
-    with contextlib.suppress(Exception):
-        import ctypes
-        import signal
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
-
-
-def can_fork() -> bool:
-    """True where a child process can render figures safely: POSIX ``fork`` and no Python
-    thread but this one (a thread holding a lock at the fork would leave the child stuck)."""
-    return (
-        hasattr(os, "fork")
-        and threading.current_thread() is threading.main_thread()
-        and threading.active_count() == 1
-    )
-
-
-class BackgroundJobs:
-    """The results of ``jobs`` (functions of no argument returning picklable values) computed in
-    a forked child while this process goes on; :meth:`result` collects them. Where no child
-    can be used (:func:`can_fork` false, ``background=False``, the fork, the child or its reply
-    failed) :meth:`result` computes them here: the same results either way (a job that raises
-    raises here). :meth:`close` (or the ``with`` block) ends and reaps a child whose results
-    were never collected."""
-
-    def __init__(self, jobs: list[Callable[[], Any]], *, background: bool = True):
-        self.jobs = jobs
-        self._pid: int | None = None
-        self._fd: int | None = None
-        if background and jobs and can_fork():
-            self._prepare()
-            self._start()
-
-    def _prepare(self) -> None:
-        """Work done here, before the fork, that the child then shares (nothing by default)."""
-
-    def _valid(self, value: Any) -> bool:
-        """Whether one result from the child is of the expected kind (any by default)."""
-        return True
-
-    def _start(self) -> None:
-        read_fd, write_fd = os.pipe()
-        try:
-            pid = os.fork()
-        except OSError:
-            os.close(read_fd)
-            os.close(write_fd)
-            return
-        if pid == 0:  # the child: compute, send the results, leave without cleaning up after the parent
-            code = 1
-            try:
-                os.close(read_fd)
-                _die_with_parent()
-                payload = pickle.dumps([job() for job in self.jobs], protocol=pickle.HIGHEST_PROTOCOL)
-                with os.fdopen(write_fd, "wb") as pipe:
-                    pipe.write(payload)
-                code = 0
-            finally:
-                os._exit(code)
-        os.close(write_fd)
-        self._pid, self._fd = pid, read_fd
-
-    @property
-    def in_background(self) -> bool:
-        """Whether a child process is computing the results."""
-        return self._pid is not None
-
-    def _collect(self) -> list[Any] | None:
-        chunks = []
-        assert self._fd is not None and self._pid is not None
-        with os.fdopen(self._fd, "rb") as pipe:
-            self._fd = None
-            for block in iter(lambda: pipe.read(1 << 20), b""):
-                chunks.append(block)
-        _, status = os.waitpid(self._pid, 0)
-        self._pid = None
-        if not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
-            return None
-        try:
-            values = pickle.loads(b"".join(chunks))
-        except Exception:
-            return None
-        ok = isinstance(values, list) and len(values) == len(self.jobs)
-        return values if ok and all(self._valid(v) for v in values) else None
-
-    def result(self) -> list[Any]:
-        """The results, in the order of the jobs (from the child, else computed here)."""
-        values = self._collect() if self.in_background else None
-        return values if values is not None else [job() for job in self.jobs]
-
-    def close(self) -> None:
-        """End and reap the child if its results were not collected."""
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
-        if self._pid is not None:
-            with contextlib.suppress(OSError):
-                os.kill(self._pid, 9)
-                os.waitpid(self._pid, 0)
-            self._pid = None
-
-    def __enter__(self) -> BackgroundJobs:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 class BackgroundFigures(BackgroundJobs):

@@ -315,7 +315,7 @@ def _mitigation_key(cache: Cache, files: list[Path], texts: list[str]) -> str:
 
 def _mitigation_job(ds: xr.Dataset, session: Session, cfg: AnalysisConfig) -> Callable[[], xr.Dataset]:
     """The mitigation evaluation of the recording as a function of no argument (run here or
-    in a child, :class:`analyses.compare_figures.BackgroundJobs`)."""
+    in a child, :class:`radarlab.children.BackgroundJobs`)."""
 
     def job() -> xr.Dataset:
         from analyses.mitigation_eval import EVAL_METHODS, evaluate_mitigation
@@ -345,7 +345,7 @@ def _mitigation_eval(
 ) -> xr.Dataset | None:
     """Noise-floor rise and reference-target SNR per step with and without every mitigation
     (:func:`analyses.mitigation_eval.evaluate_mitigation`) on the measured ADC data, cached.
-    ``pending``: the evaluation already started (a :class:`analyses.compare_figures.BackgroundJobs`
+    ``pending``: the evaluation already started (a :class:`radarlab.children.BackgroundJobs`
     of :func:`_mitigation_job`); None: computed here. ``key``: its cache key, if already made."""
     if not is_adc(ds) or not session.targets:
         return None
@@ -388,7 +388,7 @@ def run_comparison(
     adds, for ADC sessions with reference targets, the rise and SNR loss with each mitigation.
     ``background``: evaluate the mitigations and draw the figures that need only the
     recording in child processes while the curves and the twin are made, and draw half of the
-    other figures in a child beside this process (:class:`analyses.compare_figures.BackgroundJobs`;
+    other figures in a child beside this process (:class:`radarlab.children.BackgroundJobs`;
     the same results, and where no child can be used everything is done here)."""
     with contextlib.ExitStack() as stack:
         return _run_comparison(
@@ -468,7 +468,7 @@ def _run_comparison(
     key_mitig = _mitigation_key(cache, files, [manifest_text]) if wants_mitig else None
     if key_mitig is not None and background and not cache.has_dataset(key_mitig):
         # it needs only the recording: evaluate it in a child beside the curves and the twin
-        from analyses.compare_figures import BackgroundJobs
+        from radarlab.children import BackgroundJobs
 
         pending_mitig = stack.enter_context(BackgroundJobs([_mitigation_job(ds, session, cfg)]))
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import functools
 import os
 import re
 import shutil
@@ -34,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from radarlab.children import die_with_parent
 from radarlab.errors import InputError
 
 __all__ = [
@@ -229,23 +231,10 @@ def _serve(
     return served
 
 
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
 def _die_with_parent(parent_pid: int) -> Callable[[], None]:
-    """A ``preexec_fn`` that makes the child receive SIGTERM when its parent dies (Linux
-    ``prctl(PR_SET_PDEATHSIG)``), and exit at once if the parent is already gone."""
-
-    def preexec() -> None:
-        with contextlib.suppress(Exception):  # not Linux: the signal handlers and atexit remain
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-        if os.getppid() != parent_pid:  # the parent died before prctl took effect
-            os._exit(1)
-
-    return preexec
+    """A ``preexec_fn`` that makes the child receive SIGTERM when its parent dies
+    (:func:`radarlab.children.die_with_parent`)."""
+    return functools.partial(die_with_parent, parent_pid, signal.SIGTERM)
 
 
 class _Stop(Exception):

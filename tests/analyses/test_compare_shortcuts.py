@@ -125,7 +125,8 @@ def _figure_job(label: str, *, fail_in_child_of: int | None = None):
 def test_figures_drawn_in_a_child_are_the_figures_drawn_here():
     import os
 
-    from analyses.compare_figures import BackgroundFigures, can_fork
+    from analyses.compare_figures import BackgroundFigures
+    from radarlab.children import can_fork
 
     jobs = [_figure_job("a"), _figure_job("bb"), _figure_job("ccc")]
     here = [job() for job in jobs]
