@@ -33,11 +33,7 @@ from typing import Any
 
 import numpy as np
 import scipy.fft
-import scipy.integrate
-import scipy.optimize
-import scipy.stats
 import xarray as xr
-from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.ndimage import maximum_filter1d
 from scipy.special import gammainccinv, gammaincinv
 
@@ -597,6 +593,8 @@ def cluster_interferers(
         if values.size == 1:
             groups = np.zeros(1, dtype=np.int64)
         else:
+            from scipy.cluster.hierarchy import fcluster, linkage  # here: only this function needs it
+
             z = linkage((values * res)[:, None], method="complete")
             groups = fcluster(z, t=tolerance_hz_per_s, criterion="distance") - 1
         member_group = groups[inverse]
