@@ -1,25 +1,58 @@
 """Highway study benchmark: the cost of the full study's tasks, the speed-up from 1 to 2 dask
-workers on the same tasks (against the same tasks run in one process), and the full study's
-wall time (estimated from a measured sample; ``--run-full`` runs it).
+workers on the same tasks (against the same tasks run in one process), the full study's
+wall time (estimated from a measured sample; ``--run-full`` runs it), and the wall time of
+``radarlab highway --quick`` against the in-process cost of its tasks.
 
-Run: ``python benchmarks/bench_highway.py [--sample N] [--tasks N] [--repeat K] [--run-full DIR]``.
-Ratios are against baselines measured in the same run. A task is one batch of 50 full-size
-dwells of one drop for one (configuration, technique) at all 11 penetrations.
+Run: ``python benchmarks/bench_highway.py [--sample N] [--tasks N] [--repeat K] [--quick-drops N]
+[--quick-inproc-drops N] [--no-quick] [--run-full DIR]``. Ratios are against baselines measured
+in the same run. A full-study task is one batch of 50 full-size dwells of one drop for one
+(configuration, technique) at all 11 penetrations; a ``--quick`` task is one drop's 8 reduced
+dwells at 3 penetrations.
+
+Smaller default: the whole ``--quick`` study (24 drops, 3240 tasks) takes 100 s on an idle
+machine and 6 min at load 10, which would make one run of this benchmark 8 min; by default it
+runs ``radarlab highway --quick --drops 4`` (the first 4 drops, 540 tasks: the same tasks, each
+built and run as in the whole study), so a run takes about 2-3 min. ``--quick-drops 24`` times
+the whole ``--quick`` study; ``--no-quick`` skips it.
+
+Rows (``BENCH-ROW``, see ``_common.py``), targets from issue 15: the full study's wall time on 2
+workers (estimated from the sample at the 2-worker efficiency measured, not run) ``<= 30`` min;
+the 1 -> 2 worker speed-up ``>= 1.7``; reported only: a full-size task's in-process time, the
+2-worker and the two-plain-process speed-ups over in-process (the latter the machine's ceiling
+at the time), the ``--quick --drops N`` wall time, a ``--quick`` task's in-process time (all
+tasks of its first ``--quick-inproc-drops`` drops) and the wall time over the in-process cost
+of all its tasks (0.5 would be perfect on 2 cores).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from radarlab.sim.highway.dwell import simulate_dwells
-from radarlab.sim.highway.sweep import SweepSpec, expected_tasks, full_spec, quick_spec, run_sweep, task_keys
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import Row, emit  # noqa: E402
+
+from radarlab.sim.highway.dwell import simulate_dwells  # noqa: E402
+from radarlab.sim.highway.sweep import (  # noqa: E402
+    SweepSpec,
+    expected_tasks,
+    full_spec,
+    quick_spec,
+    run_sweep,
+    task_keys,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run_keys(keys: list, spec: SweepSpec) -> int:
@@ -97,6 +130,36 @@ def cluster_time(spec: SweepSpec, workers: int) -> tuple[float, float]:
         return t2 - t0, t2 - t1
 
 
+def quick_task_time(spec: SweepSpec, n_drops: int) -> tuple[float, int]:
+    """In-process time of every task of the first ``n_drops`` drops of a ``--quick`` spec (each
+    drop built once, inside the time, as a worker builds it), s, and the tasks run."""
+    per_drop = spec.settings.batches_per_drop
+    keys = [k for k in task_keys(spec) if k.batch // per_drop < n_drops]
+    _run_keys(keys[-1:], spec)  # warm-up (imports, caches that do not depend on the drop)
+    t0 = time.perf_counter()
+    _run_keys(keys, spec)
+    return time.perf_counter() - t0, len(keys)
+
+
+def quick_wall_time(drops: int) -> float:
+    """Wall time of ``radarlab highway --quick --drops N --json`` in a fresh interpreter
+    (start-up, local cluster, tasks, dataset, figures), s."""
+    with tempfile.TemporaryDirectory(prefix="bench-highway-") as tmp:
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        cmd = [sys.executable, "-m", "radarlab.cli", "highway", "--quick", "--drops", str(drops), "--json"]
+        t0 = time.perf_counter()
+        proc = subprocess.run(
+            [*cmd, "-o", f"{tmp}/quick.nc"], cwd=ROOT, env=env, capture_output=True, text=True, check=False
+        )
+        wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+        raise SystemExit(f"bench_highway: {' '.join(cmd[2:])} failed: {last}")
+    tasks = json.loads(proc.stdout)["tasks"]
+    print(f"radarlab highway --quick --drops {drops}: {wall:.1f} s wall for {tasks} tasks")
+    return wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sample", type=int, default=16, help="full-study tasks timed in-process")
@@ -106,12 +169,17 @@ def main() -> None:
         "--run-full", type=Path, default=None, metavar="DIR", help="run and time the whole full study"
     )
     parser.add_argument("--measure-config", type=int, default=None, metavar="INDEX")
+    parser.add_argument(
+        "--quick-drops", type=int, default=4, help="drops of the --quick run (24: the whole --quick study)"
+    )
+    parser.add_argument("--quick-inproc-drops", type=int, default=2, help="of these, drops timed in-process")
+    parser.add_argument("--no-quick", action="store_true", help="skip the radarlab highway --quick run")
     args = parser.parse_args()
     if args.run_full is not None:
         run_full(args.run_full)
         return
     full = full_spec(5)
-    quick = quick_spec(5)
+    quick = quick_spec(0)  # the seed of `radarlab highway --quick`
     n_full = expected_tasks(full)
     print(f"full study: {n_full} tasks; quick study: {expected_tasks(quick)} tasks")
 
@@ -131,6 +199,8 @@ def main() -> None:
     serial_full = busy * per_task
     print(f"full study estimate: {serial_full / 60:.1f} min of in-process compute")
 
+    rows = [Row("full-size task in-process", per_task, "s", None, f"mean of {len(keys)} sampled tasks")]
+    speedups: dict[str, list[float]] = {"1->2": [], "2/in": [], "two/in": [], "est": []}
     sub_keys = sample_keys(full, args.tasks, seed=9)
     configs = tuple(sorted({k.config for k in sub_keys}))[:4]
     for r in range(args.repeat):
@@ -156,6 +226,39 @@ def main() -> None:
             f"  full study on 2 workers at this efficiency: {serial_full * t2 / t_in / 60:.1f} min "
             "(estimated from the measured sample, not run)"
         )
+        for key, value in (("1->2", t1 / t2), ("2/in", t_in / t2), ("two/in", t_in / t_two)):
+            speedups[key].append(value)
+        speedups["est"].append(serial_full * t2 / t_in / 60)
+    med = {k: statistics.median(v) for k, v in speedups.items()}
+    n_sub = f"{expected_tasks(sub)} tasks, drops built, median of {args.repeat}"
+    rows += [
+        Row("full study on 2 workers (estimate)", med["est"], "min", "<= 30", "from the sample, not run"),
+        Row("1 -> 2 workers speed-up", med["1->2"], "x", ">= 1.7", n_sub),
+        Row("2 workers / in-process speed-up", med["2/in"], "x", None, "same tasks"),
+        Row("two plain processes / in-process", med["two/in"], "x", None, "the machine's ceiling now"),
+    ]
+    if not args.no_quick:
+        qspec = quick_spec(0, drops=args.quick_drops)  # seed 0: that of `radarlab highway --quick`
+        n_q = expected_tasks(qspec)
+        inproc_drops = min(args.quick_inproc_drops, args.quick_drops)
+        t_drops, n_tasks = quick_task_time(qspec, inproc_drops)
+        per_quick = t_drops / n_tasks
+        compute = per_quick * n_q
+        print(
+            f"--quick tasks in-process: {per_quick * 1e3:.1f} ms per task ({n_tasks} tasks in "
+            f"{t_drops:.1f} s) "
+            f"-> {compute:.0f} s for the {n_q} tasks of {args.quick_drops} drops"
+        )
+        wall = quick_wall_time(args.quick_drops)
+        run_name = f"highway --quick --drops {args.quick_drops}"
+        rows += [
+            Row(
+                f"{run_name} wall time", wall, "s", None, f"{n_q} of {expected_tasks(quick)} tasks, 2 workers"
+            ),
+            Row("--quick task in-process", per_quick * 1e3, "ms", None, f"all tasks of {inproc_drops} drops"),
+            Row(f"{run_name} wall / in-process cost", wall / compute, "x", None, "0.5: perfect on 2 cores"),
+        ]
+    emit(rows)
 
     if args.measure_config is not None:
         measure_config(args.measure_config)

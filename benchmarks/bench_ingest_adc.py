@@ -9,6 +9,11 @@ the same run.
    ``np.fromfile`` + reshape + complex arithmetic + ``np.fft.fft`` version; the two spectra are
    checked to agree.
 
+Rows (``BENCH-ROW``, see ``_common.py``), all reported only (no issue states a target for
+them): per layout scheme the decode time over the memory-copy time of the same bytes (x) and
+the decode rate (M complex samples/s), the memory copy's rate, and the end-to-end speed-up
+(numpy time / radarlab time). Times are the best of ``--repeat`` runs.
+
 Run: ``python benchmarks/bench_ingest_adc.py [--mib 256] [--repeat 3]``.
 """
 
@@ -25,6 +30,9 @@ import numpy as np
 import scipy.fft
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import Row, emit  # noqa: E402
 
 from ingest.dca1000 import open_dca1000  # noqa: E402
 from ingest.dca1000_writer import write_dca1000  # noqa: E402
@@ -81,6 +89,8 @@ def main() -> None:
         f"{n_complex / 1e6:.1f} M complex samples, {n_frames * frame_bytes / 2**20:.0f} MiB; "
         f"{os.cpu_count()} CPUs"
     )
+    rows: list[Row] = []
+    size = f"{n_frames * frame_bytes / 2**20:.0f} MiB"
     with tempfile.TemporaryDirectory() as tmp:
         for scheme in ("two_lane", "four_lane", "iq_pairs"):
             path = Path(tmp) / f"{scheme}.bin"
@@ -101,6 +111,14 @@ def main() -> None:
                 f"({dec_s:.3f} s); memory copy {n_complex / copy_s / 1e6:7.1f} M complex-equivalent/s "
                 f"({copy_s:.3f} s); decode/copy time {dec_s / copy_s:.2f}x"
             )
+            rows += [
+                Row(f"decode {scheme} / memory copy", dec_s / copy_s, "x", None, f"time ratio, same {size}"),
+                Row(f"decode {scheme}", n_complex / dec_s / 1e6, "M complex/s", None, "into complex64"),
+            ]
+            if scheme == "two_lane":
+                rows.append(
+                    Row("memory copy", n_complex / copy_s / 1e6, "M complex/s", None, "memmap -> numpy")
+                )
             del mm
 
         path = Path(tmp) / "two_lane.bin"
@@ -141,6 +159,16 @@ def main() -> None:
             f"np.fromfile + reshape + np.fft {base_s:.3f} s ({n_complex / base_s / 1e6:.1f} M complex/s): "
             f"speed-up {base_s / ours_s:.2f}x (spectra agree to 1e-3, tone at bin 26)"
         )
+        rows.append(
+            Row(
+                "numpy / radarlab, ingest + range FFT",
+                base_s / ours_s,
+                "x",
+                None,
+                f"np.fromfile + np.fft baseline, {size} two_lane",
+            )
+        )
+    emit(rows)
 
 
 if __name__ == "__main__":

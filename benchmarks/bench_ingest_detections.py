@@ -8,12 +8,16 @@ than detections, also against ``select`` plus the few numpy lines that flatten t
 into a detection list. The target is a ratio of at most 1.5 (ingest / library alone). The
 machine is shared: the two sides of each ratio alternate so that load hits both alike.
 
+Rows (``BENCH-ROW``, see ``_common.py``): the worst CPU-time ratio over the six comparisons,
+target ``<= 1.5`` (the check); each comparison's CPU-time and wall-time ratios, reported only.
+
 Run: ``python benchmarks/bench_ingest_detections.py [--n 1000000] [--repeat 7]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 import warnings
@@ -22,6 +26,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import Row, emit  # noqa: E402
 
 N_SLOTS = 64
 QUANTITIES = {"range": "m", "azimuth": "deg", "velocity": "m/s", "snr": "dB"}
@@ -124,7 +131,8 @@ def main() -> None:
             )
             rows.append(
                 (
-                    f"CSV ({engine} engine), {n_det} detections, {csv.stat().st_size / 1e6:.0f} MB",
+                    f"CSV ({engine} engine)",
+                    f"{n_det} detections, {csv.stat().st_size / 1e6:.0f} MB",
                     "pandas.read_csv",
                     *times,
                 )
@@ -162,7 +170,8 @@ def main() -> None:
             )
             rows.append(
                 (
-                    f"MDF4 {layout} layout ({len(names)} signals), {n_det} detections",
+                    f"MDF4 {layout} layout",
+                    f"{len(names)} signals, {n_det} detections",
                     "asammdf select",
                     *times,
                 )
@@ -170,16 +179,44 @@ def main() -> None:
             times = compare(
                 plain_list, lambda path=path: open_mdf4([path], options={"columns": MDF_COLUMNS}), args.repeat
             )
-            rows.append((f"MDF4 {layout} layout, as a detection list", "select+flatten", *times))
+            rows.append(
+                (
+                    f"MDF4 {layout} layout, as a detection list",
+                    f"{n_det} detections",
+                    "select+flatten",
+                    *times,
+                )
+            )
     print(f"{'log':52s} {'baseline':>15s} {'wall s':>13s} {'ratio':>6s} {'CPU s':>13s} {'ratio':>6s}")
-    worst = 0.0
-    for what, baseline, base_w, ours_w, base_c, ours_c in rows:
-        worst = max(worst, ours_c / base_c)
+    worst, worst_of = 0.0, ""
+    out: list[Row] = []
+    for what, detail, baseline, base_w, ours_w, base_c, ours_c in rows:
+        if ours_c / base_c > worst:
+            worst, worst_of = ours_c / base_c, what
         print(
-            f"{what:52s} {baseline:>15s} {base_w:6.3f} {ours_w:6.3f} {ours_w / base_w:6.2f} "
+            f"{what + ', ' + detail:52s} {baseline:>15s} {base_w:6.3f} {ours_w:6.3f} {ours_w / base_w:6.2f} "
             f"{base_c:6.3f} {ours_c:6.3f} {ours_c / base_c:6.2f}"
         )
-    print(f"worst CPU-time ratio {worst:.2f} (target <= 1.5): {'OK' if worst <= 1.5 else 'TOO SLOW'}")
+        out += [
+            Row(f"{what}: CPU time / {baseline}", ours_c / base_c, "x", None, detail),
+            Row(f"{what}: wall time / {baseline}", ours_w / base_w, "x", None, "best of the repeats"),
+        ]
+    print(
+        f"worst CPU-time ratio {worst:.2f} ({worst_of}; target <= 1.5): "
+        f"{'OK' if worst <= 1.5 else 'TOO SLOW'}"
+    )
+    emit(
+        [
+            Row(
+                "worst CPU-time ratio, ingest / library alone",
+                worst,
+                "x",
+                "<= 1.5",
+                f"max over the {len(rows)} comparisons below",
+            ),
+            *out,
+        ]
+    )
 
 
 if __name__ == "__main__":

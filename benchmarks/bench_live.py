@@ -10,13 +10,21 @@
    xWR capture (256 samples x 128 chirps x 4 RX, 30 frames/s), one frame per call and 8 per
    call (the live monitor batches the frames waiting), against the radar's frame rate.
 
-Run: ``python benchmarks/bench_live.py [--mib 64] [--rates 25,50,100,200,400,max]``.
+Rows (``BENCH-ROW``, see ``_common.py``): the highest zero-loss rate (the lowest rate actually
+sent, over the trials, at the highest paced rate that lost nothing in any trial; 0 if none), MB/s
+of payload, target ``>= 100`` (issue 19: the DCA1000's gigabit line rate, about 100 MB/s); that
+rate over the unpaced sender's (the most this benchmark can show, measured in the same run);
+and the chain's frames per second over the radar's frame rate for each profile and batch
+(reported only: the monitor processes every N-th frame when it falls behind, and says so).
+
+Run: ``python benchmarks/bench_live.py [--mib 64] [--rates 50,100,150,200,max] [--trials 3]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import statistics
 import sys
 import tempfile
 import time
@@ -25,6 +33,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import Row, emit  # noqa: E402
 
 from ingest.dca1000_udp import DcaReceiver, RawCaptureWriter  # noqa: E402
 from ingest.replay import ReplaySource, replay  # noqa: E402
@@ -109,7 +120,7 @@ def chain_rate(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mib", type=int, default=64, help="stream size per rate, MiB")
-    ap.add_argument("--rates", default="25,50,100,200,400,max", help="MB/s of payload, comma-separated")
+    ap.add_argument("--rates", default="50,100,150,200,max", help="MB/s of payload, comma-separated")
     ap.add_argument("--repeat", type=int, default=3, help="chain timing runs (best kept)")
     ap.add_argument("--trials", type=int, default=3, help="reception runs per rate")
     args = ap.parse_args()
@@ -122,12 +133,27 @@ def main() -> None:
     for r in rows:
         by_rate.setdefault(r["rate"], []).append(r)
     clean = {k: v for k, v in by_rate.items() if all(r["lost"] == 0 and r["gaps"] == 0 for r in v)}
+    low = 0.0
     if clean:
         k = max(clean, key=lambda k: min(r["sent_MB_s"] for r in clean[k]))
         low = min(r["sent_MB_s"] for r in clean[k])
         print(f"highest zero-loss rate (all {args.trials} trials): {low:.1f} MB/s of payload ({k})")
     else:
         print("no rate was received without loss in every trial")
+    rows = [
+        Row(
+            "highest zero-loss rate",
+            low,
+            "MB/s",
+            ">= 100",
+            f"payload on loopback, {args.mib} MiB per trial, {args.trials} trials per rate",
+        )
+    ]
+    if "max" in by_rate:
+        unpaced = statistics.median(r["sent_MB_s"] for r in by_rate["max"])
+        rows.append(
+            Row("zero-loss rate / unpaced sender rate", low / unpaced, "x", None, "one Python sender")
+        )
     print("chain (radarlab.chain.pipeline.process, best of runs):")
     for name, (s, c, r, fr) in {
         "bundled profile 472x16x1 @ 15 Hz": (472, 16, 1, 15.0),
@@ -138,6 +164,8 @@ def main() -> None:
             print(
                 f"  {name}, {batch} frame(s) per call: {fps:7.1f} frames/s ({fps / fr:.1f}x the radar's rate)"
             )
+            rows.append(Row(f"chain frames/s / radar frame rate, {name}, {batch} per call", fps / fr, "x"))
+    emit(rows)
 
 
 if __name__ == "__main__":
