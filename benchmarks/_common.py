@@ -16,7 +16,10 @@ i.e. the prefix ``BENCH-ROW`` and one JSON object with
 * ``unit`` (str): ``"x"`` for ratios, else the unit (``"ms"``, ``"MiB"``, ``"M samples/s"``);
 * ``target`` (str or null): the stated target as ``"<= 1.5"``, ``">= 5"``, ``"< 2"`` or
   ``"> 1"``, checked by ``run.py --check`` on the median of the runs; null: reported only;
-* ``note`` (str, optional): one short line (what the baseline is, the data size).
+* ``note`` (str, optional): one short line (what the baseline is, the data size);
+* ``headline`` (bool, optional, default false): show this row in the README's one-line summary
+  of the benchmark even without a target (rows with a target are always shown; a benchmark
+  with neither shows its first three rows).
 
 Use :func:`emit` to print rows; :func:`parse_rows` reads them back; :func:`meets` checks one.
 """
@@ -45,6 +48,7 @@ class Row:
     unit: str = "x"
     target: str | None = None
     note: str = ""
+    headline: bool = False
 
 
 def emit(rows: Iterable[Row]) -> None:
@@ -59,7 +63,9 @@ def parse_rows(text: str) -> list[Row]:
     for line in text.splitlines():
         if line.startswith(PREFIX):
             d = json.loads(line[len(PREFIX) :])
-            out.append(Row(**{k: d[k] for k in ("metric", "value", "unit", "target", "note") if k in d}))
+            out.append(
+                Row(**{k: d[k] for k in ("metric", "value", "unit", "target", "note", "headline") if k in d})
+            )
     return out
 
 

@@ -199,7 +199,16 @@ def main() -> None:
     serial_full = busy * per_task
     print(f"full study estimate: {serial_full / 60:.1f} min of in-process compute")
 
-    rows = [Row("full-size task in-process", per_task, "s", None, f"mean of {len(keys)} sampled tasks")]
+    rows = [
+        Row(
+            "full-size task in-process",
+            per_task,
+            "s",
+            None,
+            f"mean of {len(keys)} sampled tasks",
+            headline=True,
+        )
+    ]
     speedups: dict[str, list[float]] = {"1->2": [], "2/in": [], "two/in": [], "est": []}
     sub_keys = sample_keys(full, args.tasks, seed=9)
     configs = tuple(sorted({k.config for k in sub_keys}))[:4]
@@ -253,9 +262,21 @@ def main() -> None:
         run_name = f"highway --quick --drops {args.quick_drops}"
         rows += [
             Row(
-                f"{run_name} wall time", wall, "s", None, f"{n_q} of {expected_tasks(quick)} tasks, 2 workers"
+                f"{run_name} wall time",
+                wall,
+                "s",
+                None,
+                f"{n_q} of {expected_tasks(quick)} tasks, 2 workers",
+                headline=True,
             ),
-            Row("--quick task in-process", per_quick * 1e3, "ms", None, f"all tasks of {inproc_drops} drops"),
+            Row(
+                "--quick task in-process",
+                per_quick * 1e3,
+                "ms",
+                None,
+                f"all tasks of {inproc_drops} drops",
+                headline=True,
+            ),
             Row(f"{run_name} wall / in-process cost", wall / compute, "x", None, "0.5: perfect on 2 cores"),
         ]
     emit(rows)

@@ -74,6 +74,10 @@ CASES: dict[str, list[str]] = {
 }
 
 
+#: the cases the README's summary line shows (all are in RESULTS.md)
+HEADLINES = ("import radarlab.cli", "radarlab --help", "radarlab process fixtures/field-radar-a --frames 0:8")
+
+
 def _once(args: list[str], tree: Path) -> float:
     """Wall time of one fresh interpreter running ``args`` in ``tree``, s."""
     env = dict(os.environ, PYTHONPATH=str(tree))
@@ -116,8 +120,9 @@ def main() -> None:
         OUT.unlink(missing_ok=True)
     base = min(this[BASELINE])
     rows = [
-        Row(f"{BASELINE} (baseline)", base, "s", None, f"min of {args.runs} fresh interpreters"),
-        Row(PASS, min(this[PASS]), "s", None, "interpreter start-up, for scale"),
+        Row(
+            f"{BASELINE} (baseline)", base, "s", None, f"min of {args.runs} fresh interpreters", headline=True
+        )
     ]
     for name in names:
         print(f"{name:55s} this     {_stats(this[name])}  (n={args.runs})")
@@ -125,7 +130,11 @@ def main() -> None:
             ratio = min(this[name]) / min(other[name])
             print(f"{'':55s} other    {_stats(other[name])}  ratio of minima {ratio:.2f}")
         if name not in (PASS, BASELINE):
-            rows.append(Row(f"{name} / {BASELINE}", min(this[name]) / base, "x", None, "ratio of minima"))
+            headline = name in HEADLINES
+            rows.append(
+                Row(f"{name} / {BASELINE}", min(this[name]) / base, "x", None, "ratio of minima", headline)
+            )
+    rows.append(Row(PASS, min(this[PASS]), "s", None, "interpreter start-up, for scale"))
     emit(rows)
 
 

@@ -14,7 +14,10 @@ them): per layout scheme the decode time over the memory-copy time of the same b
 the decode rate (M complex samples/s), the memory copy's rate, and the end-to-end speed-up
 (numpy time / radarlab time). Times are the best of ``--repeat`` runs.
 
-Run: ``python benchmarks/bench_ingest_adc.py [--mib 256] [--repeat 3]``.
+Run: ``python benchmarks/bench_ingest_adc.py [--mib 128] [--repeat 3]``. The default capture is
+128 MiB (it was 256): the numpy baseline holds the capture as complex128 about three times
+over (~3 GiB at 256 MiB) and a run took ~100 s on this shared machine; 128 MiB is still far
+beyond every cache and takes about half of that.
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ def _make(path: Path, n_frames: int, scheme: str) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mib", type=int, default=256, help="size of the generated capture, MiB")
+    parser.add_argument("--mib", type=int, default=128, help="size of the generated capture, MiB")
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     frame_bytes = N_CHIRPS * N_RX * N_SAMPLES * 4
@@ -112,7 +115,14 @@ def main() -> None:
                 f"({copy_s:.3f} s); decode/copy time {dec_s / copy_s:.2f}x"
             )
             rows += [
-                Row(f"decode {scheme} / memory copy", dec_s / copy_s, "x", None, f"time ratio, same {size}"),
+                Row(
+                    f"decode {scheme} / memory copy",
+                    dec_s / copy_s,
+                    "x",
+                    None,
+                    f"time ratio, same {size}",
+                    headline=scheme == "two_lane",
+                ),
                 Row(f"decode {scheme}", n_complex / dec_s / 1e6, "M complex/s", None, "into complex64"),
             ]
             if scheme == "two_lane":
@@ -166,6 +176,7 @@ def main() -> None:
                 "x",
                 None,
                 f"np.fromfile + np.fft baseline, {size} two_lane",
+                headline=True,
             )
         )
     emit(rows)

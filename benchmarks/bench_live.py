@@ -17,7 +17,7 @@ rate over the unpaced sender's (the most this benchmark can show, measured in th
 and the chain's frames per second over the radar's frame rate for each profile and batch
 (reported only: the monitor processes every N-th frame when it falls behind, and says so).
 
-Run: ``python benchmarks/bench_live.py [--mib 64] [--rates 50,100,150,200,max] [--trials 3]``.
+Run: ``python benchmarks/bench_live.py [--mib 64] [--rates 50,100,120,150,200,max] [--trials 3]``.
 """
 
 from __future__ import annotations
@@ -120,7 +120,7 @@ def chain_rate(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mib", type=int, default=64, help="stream size per rate, MiB")
-    ap.add_argument("--rates", default="50,100,150,200,max", help="MB/s of payload, comma-separated")
+    ap.add_argument("--rates", default="50,100,120,150,200,max", help="MB/s of payload, comma-separated")
     ap.add_argument("--repeat", type=int, default=3, help="chain timing runs (best kept)")
     ap.add_argument("--trials", type=int, default=3, help="reception runs per rate")
     args = ap.parse_args()
@@ -164,7 +164,8 @@ def main() -> None:
             print(
                 f"  {name}, {batch} frame(s) per call: {fps:7.1f} frames/s ({fps / fr:.1f}x the radar's rate)"
             )
-            rows.append(Row(f"chain frames/s / radar frame rate, {name}, {batch} per call", fps / fr, "x"))
+            metric = f"chain frames/s / radar frame rate, {name}, {batch} per call"
+            rows.append(Row(metric, fps / fr, "x", headline=batch > 1))
     emit(rows)
 
 

@@ -85,7 +85,12 @@ def time_twins(names: list[str], factor: int) -> list[Row]:
         rows += [
             Row(f"{name}: twin, independent / common noise", out[False] / out[True], "x", None, detail),
             Row(
-                f"{name}: twin (common noise) / measured curves", out[True] / measured_s[0], "x", None, detail
+                f"{name}: twin (common noise) / measured curves",
+                out[True] / measured_s[0],
+                "x",
+                None,
+                detail,
+                headline=True,
             ),
         ]
     return rows

@@ -17,8 +17,9 @@ target is missed or a benchmark failed in this run.
 
 The README's "Benchmarks" section holds a generated block between the lines
 ``<!-- benchmarks:begin -->`` and ``<!-- benchmarks:end -->``: one line per benchmark with its
-headline metrics (those with a target, else its first rows): median, min-max, target and
-whether it is met, and a link to ``RESULTS.md``. ``run.py`` rewrites that block together with
+headline metrics (those with a target or marked ``headline``, else its first three): median,
+min-max, target and whether it is met (or by how much it is missed), and a link to
+``RESULTS.md``. ``run.py`` rewrites that block together with
 ``RESULTS.md``; ``--render`` rewrites both from ``results.json`` without running anything
 (e.g. after merging ``results.json`` entries from several branches). Never edit either by
 hand. ``--skip`` of a benchmark that is not in this tree is ignored with a note, so one
@@ -47,7 +48,7 @@ README = HERE.parent / "README.md"
 BEGIN = "<!-- benchmarks:begin -->"
 END = "<!-- benchmarks:end -->"
 #: rows shown in the README for a benchmark none of whose metrics has a target
-UNTARGETED_HEADLINES = 2
+UNTARGETED_HEADLINES = 3
 
 
 def discover(only: list[str], skip: list[str]) -> list[Path]:
@@ -105,7 +106,7 @@ def summarize(entry: dict) -> list[dict]:
     for rows in entry["runs"]:
         for r in rows:
             m = by_metric.setdefault(
-                r["metric"], {"values": [], **{k: r.get(k) for k in ("unit", "target", "note")}}
+                r["metric"], {"values": [], **{k: r.get(k) for k in ("unit", "target", "note", "headline")}}
             )
             m["values"].append(float(r["value"]))
     out = []
@@ -123,6 +124,7 @@ def summarize(entry: dict) -> list[dict]:
                 "target": m["target"],
                 "met": meets(med, m["target"]),
                 "note": m["note"] or "",
+                "headline": bool(m["headline"]),
             }
         )
     return out
@@ -176,16 +178,21 @@ def render(results: dict) -> str:
 
 
 def _headlines(rows: list[dict]) -> list[dict]:
-    """The metrics the README shows: those with a target, else the first few."""
-    targeted = [r for r in rows if r["target"] is not None]
-    return targeted or rows[:UNTARGETED_HEADLINES]
+    """The metrics the README shows: those with a target or marked as headline, else the first
+    few."""
+    shown = [r for r in rows if r["target"] is not None or r["headline"]]
+    return shown or rows[:UNTARGETED_HEADLINES]
 
 
 def _metric_text(r: dict) -> str:
     unit = "x" if r["unit"] == "x" else f" {r['unit']}"
     text = f"{r['metric']} {_fmt(r['median'])}{unit} ({_fmt(r['min'])}-{_fmt(r['max'])}"
     if r["target"] is not None:
-        text += f"; target {r['target']}: {'met' if r['met'] else '**missed**'}"
+        text += f"; target {r['target']}: "
+        if r["met"]:
+            text += "met"
+        else:
+            text += f"**missed** by {_fmt(abs(r['median'] - float(r['target'].split()[1])))}"
     return text + ")"
 
 
@@ -205,9 +212,13 @@ def render_readme_block(results: dict) -> str:
         entry = results[name]
         runs = entry.get("runs", [])
         loads = [x for x in entry.get("load_before", []) if x is not None]
-        load = f", load {min(loads):.1f}-{max(loads):.1f}" if loads else ""
+        load = ""
+        if loads:
+            low, high = f"{min(loads):.1f}", f"{max(loads):.1f}"
+            load = f", load {low}" + (f"-{high}" if high != low else "")
         date = entry.get("date_utc", "?")[:10]
-        head = f"- **{name.removeprefix('bench_')}** ({date}, {len(runs)} runs{load}): "
+        n_runs = f"{len(runs)} run" + ("" if len(runs) == 1 else "s")
+        head = f"- **{name.removeprefix('bench_')}** ({date}, {n_runs}{load}): "
         bad = [c for c in entry.get("returncodes", []) if c != 0]
         parts = []
         if bad:

@@ -47,12 +47,25 @@ FAKE = {
                 {"metric": "base", "value": 12.0, "unit": "ms", "target": None, "note": ""},
                 {"metric": "r1", "value": 0.5, "unit": "x", "target": None, "note": ""},
                 {"metric": "r2", "value": 7.0, "unit": "x", "target": None, "note": ""},
+                {"metric": "r3", "value": 8.0, "unit": "x", "target": None, "note": ""},
             ]
         ],
         "returncodes": [0],
         "load_before": [None],
         "date_utc": "2026-12-16 09:00",
         "machine": "m",
+    },
+    "bench_d": {
+        "runs": [
+            [
+                {"metric": "d", "value": 4.0, "unit": "x", "target": ">= 5", "note": ""},
+                {"metric": "hidden", "value": 1.0, "unit": "x", "target": None, "note": ""},
+                {"metric": "shown", "value": 0.25, "unit": "s", "target": None, "note": "", "headline": True},
+            ]
+        ],
+        "returncodes": [0],
+        "load_before": [2.0],
+        "date_utc": "2026-12-14 07:00",
     },
     "bench_c": {
         "runs": [[], []],
@@ -72,9 +85,10 @@ FAKE_BLOCK = "\n".join(
         "measured in the same run. Every metric, its note and the machine's load are in",
         "[`benchmarks/RESULTS.md`](benchmarks/RESULTS.md).",
         "",
-        "- **a** (2026-12-16, 1 runs): base 12 ms (12-12); r1 0.5x (0.5-0.5).",
+        "- **a** (2026-12-16, 1 run): base 12 ms (12-12); r1 0.5x (0.5-0.5); r2 7x (7-7).",
         "- **b** (2026-12-17, 3 runs, load 0.5-2.2): b / base 2x (1-3; target <= 2: met).",
         "- **c** (2026-12-15, 2 runs, load 3.0-4.0): **failed** in 1 of 2 runs; no `BENCH-ROW` output.",
+        "- **d** (2026-12-14, 1 run, load 2.0): d 4x (4-4; target >= 5: **missed** by 1); shown 0.25 s (0.25-0.25).",
         run.END,
     ]
 )
@@ -97,7 +111,7 @@ def test_every_benchmark_emits_shared_rows() -> None:
 
 
 def test_parse_rows_reads_only_prefixed_lines(capsys: pytest.CaptureFixture[str]) -> None:
-    rows = [common.Row("a / b", 1.25, "x", "<= 1.5", "note"), common.Row("t", 3.0, "ms")]
+    rows = [common.Row("a / b", 1.25, "x", "<= 1.5", "note"), common.Row("t", 3.0, "ms", headline=True)]
     print("human text BENCH-ROW not at the start")
     common.emit(rows)
     text = "header\n" + capsys.readouterr().out + "footer\n"
