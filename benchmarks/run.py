@@ -33,9 +33,11 @@ import datetime as dt
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -79,22 +81,44 @@ def _load() -> float | None:
         return None
 
 
-def run_bench(path: Path, runs: int, extra: list[str]) -> dict:
-    """Run one benchmark ``runs`` times; its rows per run, exit codes and loads."""
+def _run_once(cmd: list[str], env: dict, timeout_s: float) -> tuple[int, str, str]:
+    """(exit code, stdout, stderr) of one benchmark process. It runs in its own process group,
+    which is killed whole (its dask workers and sender processes too) on a timeout or when
+    run.py itself is interrupted; a timeout gives exit code -9 and says so on stderr."""
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=HERE.parent,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+        return proc.returncode, out, err
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        return -9, out, err + f"\ntimed out after {timeout_s:.0f} s (run.py --timeout)"
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise
+
+
+def run_bench(path: Path, runs: int, extra: list[str], timeout_s: float = 900.0) -> dict:
+    """Run one benchmark ``runs`` times; its rows per run, exit codes, loads before each run
+    and wall times (s)."""
     env = dict(os.environ)
     root = str(HERE.parent)
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    entry: dict = {"runs": [], "returncodes": [], "load_before": []}
+    entry: dict = {"runs": [], "returncodes": [], "load_before": [], "run_s": []}
     for i in range(runs):
         entry["load_before"].append(_load())
         print(f"run.py: {path.name} run {i + 1}/{runs} ...", file=sys.stderr, flush=True)
-        res = subprocess.run(
-            [sys.executable, str(path), *extra], capture_output=True, text=True, env=env, cwd=HERE.parent
-        )
-        entry["returncodes"].append(res.returncode)
-        entry["runs"].append([r.__dict__ for r in parse_rows(res.stdout)])
-        if res.returncode != 0:
-            entry["error"] = (res.stderr.strip().splitlines() or ["(no message)"])[-1][:300]
+        t0 = time.perf_counter()
+        code, out, err = _run_once([sys.executable, str(path), *extra], env, timeout_s)
+        entry["run_s"].append(round(time.perf_counter() - t0, 1))
+        entry["returncodes"].append(code)
+        entry["runs"].append([r.__dict__ for r in parse_rows(out)])
+        if code != 0:
+            entry["error"] = (err.strip().splitlines() or ["(no message)"])[-1][:300]
     entry["date_utc"] = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M")
     entry["machine"] = f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
     return entry
@@ -153,7 +177,12 @@ def render(results: dict) -> str:
             f"## {name}",
             "",
             f"{entry.get('date_utc', '?')} UTC, {entry.get('machine', '?')}, "
-            f"{len(entry.get('runs', []))} runs, load average before each: {', '.join(loads) or 'n/a'}",
+            f"{len(entry.get('runs', []))} runs, load average before each: {', '.join(loads) or 'n/a'}"
+            + (
+                f"; each run took {', '.join(f'{t:.0f}' for t in entry['run_s'])} s"
+                if entry.get("run_s")
+                else ""
+            ),
             "",
         ]
         rows = summarize(entry)
@@ -168,13 +197,18 @@ def render(results: dict) -> str:
             "|---|---|---|---|---|---|---|---|",
         ]
         for r in rows:
-            met = "" if r["met"] is None else ("yes" if r["met"] else "**no**")
+            met = "" if r["met"] is None else ("yes" if r["met"] else f"**no** (by {_miss(r)})")
             lines.append(
                 f"| {r['metric']} | {_fmt(r['min'])} | {_fmt(r['median'])} | {_fmt(r['max'])} | {r['unit']} "
                 f"| {r['target'] or ''} | {met} | {r['note']} |"
             )
         lines.append("")
     return "\n".join(lines)
+
+
+def _miss(r: dict) -> str:
+    """How far the median is from the target, in the metric's unit."""
+    return _fmt(abs(r["median"] - float(r["target"].split()[1])))
 
 
 def _headlines(rows: list[dict]) -> list[dict]:
@@ -192,7 +226,7 @@ def _metric_text(r: dict) -> str:
         if r["met"]:
             text += "met"
         else:
-            text += f"**missed** by {_fmt(abs(r['median'] - float(r['target'].split()[1])))}"
+            text += f"**missed** by {_miss(r)}"
     return text + ")"
 
 
@@ -288,6 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", default=[], help="run only these benchmarks (e.g. chain viz)")
     parser.add_argument("--skip", nargs="*", default=[], help="do not run these")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--timeout", type=float, default=900.0, help="seconds before one run is killed")
     parser.add_argument(
         "--render",
         action="store_true",
@@ -309,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     failed = []
     for path in discover(args.only, args.skip):
-        entry = run_bench(path, args.runs, args.bench_args.split())
+        entry = run_bench(path, args.runs, args.bench_args.split(), args.timeout)
         results[path.stem] = entry
         rows = summarize(entry)
         missed = [r["metric"] for r in rows if r["met"] is False]

@@ -9,6 +9,7 @@ import ast
 import importlib.util
 import json
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -191,3 +192,30 @@ def test_skip_of_an_absent_benchmark_is_ignored_but_only_is_checked(
     ]
     with pytest.raises(SystemExit, match="no benchmark 'no_such_bench'"):
         run.discover(["no_such_bench"], [])
+
+
+def test_run_bench_reads_rows_and_kills_a_hung_benchmark(tmp_path: Path) -> None:
+    ok = tmp_path / "bench_ok.py"
+    ok.write_text(
+        "import sys\n"
+        "print('human line')\n"
+        f"print('BENCH-ROW ' + '{json.dumps({'metric': 'm', 'value': 2.5, 'unit': 'x', 'target': '<= 3'})}')\n"
+    )
+    entry = run.run_bench(ok, 2, [], timeout_s=60)
+    assert entry["returncodes"] == [0, 0] and len(entry["run_s"]) == 2 and "error" not in entry
+    assert (
+        entry["runs"]
+        == [[{"metric": "m", "value": 2.5, "unit": "x", "target": "<= 3", "note": "", "headline": False}]] * 2
+    )
+    hung = tmp_path / "bench_hung.py"
+    marker = tmp_path / "child_alive"
+    # the benchmark starts a child of its own, as bench_live and bench_highway do; both must go
+    child = f"import time; time.sleep(1.5); open({json.dumps(str(marker))}, 'w')"
+    hung.write_text(
+        f"import subprocess, sys, time\nsubprocess.Popen([sys.executable, '-c', {child!r}])\ntime.sleep(60)\n"
+    )
+    entry = run.run_bench(hung, 1, [], timeout_s=1)
+    assert entry["returncodes"] == [-9] and entry["runs"] == [[]]
+    assert "timed out after 1 s" in entry["error"]
+    time.sleep(2.5)
+    assert not marker.exists(), "the benchmark's own child outlived the timeout"
