@@ -314,13 +314,19 @@ def write_outputs(results: dict, *, with_json: bool = True) -> None:
     write_atomic(README, new_readme)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """run.py's command line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--check", action="store_true", help="exit 1 if a target is missed or a benchmark fails"
     )
-    parser.add_argument("--only", nargs="*", default=[], help="run only these benchmarks (e.g. chain viz)")
-    parser.add_argument("--skip", nargs="*", default=[], help="do not run these")
+    # "extend": `--skip a --skip b` skips both (the default "store" would keep only the last)
+    parser.add_argument(
+        "--only", nargs="*", action="extend", default=[], help="run only these benchmarks (e.g. chain viz)"
+    )
+    parser.add_argument(
+        "--skip", nargs="*", action="extend", default=[], help="do not run these (repeatable)"
+    )
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds before one run is killed")
     parser.add_argument(
@@ -331,7 +337,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--bench-args", default="", help="extra arguments for every benchmark (e.g. '--repeat 5')"
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         results = json.loads(RESULTS_JSON.read_text()) if RESULTS_JSON.is_file() else {}
     except json.JSONDecodeError as err:

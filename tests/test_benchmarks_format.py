@@ -219,3 +219,11 @@ def test_run_bench_reads_rows_and_kills_a_hung_benchmark(tmp_path: Path) -> None
     assert "timed out after 1 s" in entry["error"]
     time.sleep(2.5)
     assert not marker.exists(), "the benchmark's own child outlived the timeout"
+
+
+def test_repeated_skip_and_only_accumulate() -> None:
+    args = run.build_parser().parse_args(
+        ["--skip", "compare_memory", "--skip", "compare", "viz", "--skip", "sim"]
+    )
+    assert args.skip == ["compare_memory", "compare", "viz", "sim"] and args.only == []
+    assert run.build_parser().parse_args(["--only", "chain", "--only", "live"]).only == ["chain", "live"]
