@@ -3,7 +3,8 @@ sparse synthesis against the dense reference in the same run (target: >= 10x); a
 anechoic frame (targets + noise + 30 interferers, dataset layout) against the frame period
 (real time, 66.7 ms; target >= 3x) and against a baseline in the same run (the earlier
 complex128 echoes and two-pass noise) and the bare noise draw, min / median / max of the
-repeats; the noise draw (Box-Muller in polar form) against numpy's ziggurat normals for I and Q; and simulated frames per second for each preset.
+repeats; the noise draw (Box-Muller in polar form) against numpy's ziggurat normals for I and
+Q; and simulated frames per second for each preset.
 
 Run: ``python benchmarks/bench_sim.py [--repeats N]``. Timings are the best of N (the machine
 is shared); the ratios measured in one run are the headline.
