@@ -25,6 +25,7 @@ __all__ = [
     "NOISE_METHODS",
     "average_noise_floor_db",
     "estimator_bias",
+    "floor_db_of_cells",
     "noise_cell_mask",
     "noise_floor_db",
     "reference_snr_db",
@@ -130,6 +131,22 @@ def _reduce(cells: np.ndarray, method: str, trim: float) -> np.ndarray:
     return part.mean(axis=-1)
 
 
+def floor_db_of_cells(cells: np.ndarray, *, method: str, n_looks: int, trim: float = 0.1) -> np.ndarray:
+    """Noise floor, dB (of the map's power unit), of the noise cells gathered on the last axis
+    of ``cells`` (linear power, any leading dims): the estimator ``method`` over the cells,
+    divided by its bias for ``n_looks``. What :func:`noise_floor_db` computes once it has
+    picked the cells; for callers that cache the cells' positions. ValueError on NaN/inf."""
+    if not np.all(np.isfinite(cells)):
+        raise ValueError("rd_power contains NaN or infinite values in the noise cells")
+    if method == "mean":  # float64 accumulation, as for a float64 map
+        level = cells.mean(axis=-1, dtype=np.float64)
+    else:
+        level = _reduce(cells.astype(np.float64, copy=False), method, trim)
+    value = level / estimator_bias(method, n_looks, trim)
+    with np.errstate(divide="ignore"):
+        return 10.0 * np.log10(value)
+
+
 def noise_floor_db(
     rd_power: xr.DataArray,
     *,
@@ -169,15 +186,7 @@ def noise_floor_db(
     if arr.dtype.kind != "f":
         arr = arr.astype(np.float64)
     cells = arr[..., mask.values]  # in the map's own dtype: one copy of the noise cells only
-    if not np.all(np.isfinite(cells)):
-        raise ValueError("rd_power contains NaN or infinite values in the noise cells")
-    if method == "mean":  # float64 accumulation, as for a float64 map
-        level = cells.mean(axis=-1, dtype=np.float64)
-    else:
-        level = _reduce(cells.astype(np.float64, copy=False), method, trim)
-    value = level / estimator_bias(method, looks, trim)
-    with np.errstate(divide="ignore"):
-        db = 10.0 * np.log10(value)
+    db = floor_db_of_cells(cells, method=method, n_looks=looks, trim=trim)
     coords = {k: v for k, v in rd_power.coords.items() if set(v.dims) <= set(lead)}
     return xr.DataArray(
         db,

@@ -39,7 +39,7 @@ from radarlab.chain.angle import virtual_order
 from radarlab.chain.cfar import ca_cfar, os_cfar
 from radarlab.chain.detections import detection_columns
 from radarlab.chain.fft import apply_fft, doppler_axis_mps, range_axis_m, scaled_window
-from radarlab.chain.noise import NOISE_METHODS, noise_floor_db, reference_snr_db
+from radarlab.chain.noise import NOISE_METHODS, floor_db_of_cells, noise_cell_mask, reference_snr_db
 from radarlab.chain.peaks import group_peaks
 from radarlab.chain.result import (
     DETECTION_COLUMNS,
@@ -190,8 +190,11 @@ def range_doppler_block(
     spec = scipy.fft.fft(spec, n=doppler_n_fft, axis=1, workers=workers, overwrite_x=True)
     # |X|^2 summed over channels on the float32 (re, im) view: one pass, no temporaries
     flat = spec.view(np.float32)
-    power = np.einsum("fdcr,fdcr->fdr", flat, flat)
-    power = power.reshape(*power.shape[:-1], -1, 2).sum(axis=-1) / np.float32(spec.shape[2])
+    both = np.einsum("fdcr,fdcr->fdr", flat, flat)
+    # re^2 + im^2 of each cell: a strided add of the interleaved halves (a sum over a length-2
+    # axis is the same two-term float32 sum, ~15x slower in numpy's reduction)
+    power = np.add(both[..., 0::2], both[..., 1::2])
+    power /= np.float32(spec.shape[2])
     return spec, scipy.fft.fftshift(power, axes=1)
 
 
@@ -380,6 +383,18 @@ class ChainPlan:
             "edge_fraction": cfg.edge_fraction,
         }
 
+    @functools.cached_property
+    def noise_cells(self) -> np.ndarray:
+        """Flat (doppler * range) positions of the map cells the noise floor uses
+        (:func:`radarlab.chain.noise.noise_cell_mask` with :attr:`noise_kw`), in C order."""
+        kw = {k: v for k, v in self.noise_kw.items() if k != "method"}
+        shape = (self.doppler_bins.size, self.n_range)
+        template = xr.DataArray(np.broadcast_to(np.float32(0), shape), dims=("doppler", "range"))
+        template = template.assign_coords({k: v for k, v in self.map_coords.items()})
+        cells = np.flatnonzero(noise_cell_mask(template, **kw).values)
+        cells.flags.writeable = False
+        return cells
+
 
 def plan_chain(
     ds: xr.Dataset,
@@ -533,13 +548,12 @@ def process_block(
     power_db = np.maximum(power, np.finfo(np.float32).tiny)
     np.log10(power_db, out=power_db)
     power_db *= np.float32(10.0)
-    rd = xr.DataArray(
-        power,
-        dims=("frame", "doppler", "range"),
-        coords=plan.map_coords,
-        attrs={"units": "1", "n_looks": plan.n_looks},
+    # the floor of noise_floor_db, on the plan's cached noise cells (no DataArray, no mask)
+    cells = np.take(power.reshape(n, -1), plan.noise_cells, axis=-1)
+    floor = np.asarray(
+        floor_db_of_cells(cells, method=cfg.noise_method, n_looks=plan.n_looks), dtype=np.float64
     )
-    floor = np.asarray(noise_floor_db(rd, **plan.noise_kw).values, dtype=np.float64)
+    del cells
     level = fixed_level_db
     if cfg.detector == "fixed" and level is None:
         if cfg.fixed_level_db is not None:
@@ -573,6 +587,12 @@ def process_block(
         floor[withheld] = np.nan
     snr = None
     if plan.target_ranges_m is not None:
+        rd = xr.DataArray(
+            power,
+            dims=("frame", "doppler", "range"),
+            coords=plan.map_coords,
+            attrs={"units": "1", "n_looks": plan.n_looks},
+        )
         snr = reference_snr_db(
             rd, plan.target_ranges_m, noise_floor_db=xr.DataArray(floor, dims=("frame",))
         ).values
