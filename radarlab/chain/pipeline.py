@@ -387,13 +387,36 @@ class ChainPlan:
     def noise_cells(self) -> np.ndarray:
         """Flat (doppler * range) positions of the map cells the noise floor uses
         (:func:`radarlab.chain.noise.noise_cell_mask` with :attr:`noise_kw`), in C order."""
-        kw = {k: v for k, v in self.noise_kw.items() if k != "method"}
-        shape = (self.doppler_bins.size, self.n_range)
-        template = xr.DataArray(np.broadcast_to(np.float32(0), shape), dims=("doppler", "range"))
-        template = template.assign_coords({k: v for k, v in self.map_coords.items()})
-        cells = np.flatnonzero(noise_cell_mask(template, **kw).values)
-        cells.flags.writeable = False
-        return cells
+        kw = tuple((k, v) for k, v in self.noise_kw.items() if k != "method")
+        return _noise_cells(
+            tuple(self.doppler_bins.tolist()),
+            tuple(self.velocity_mps.tolist()),
+            tuple(self.range_m.tolist()),
+            kw,
+        )
+
+
+@functools.lru_cache(maxsize=32)
+def _noise_cells(
+    doppler_bins: tuple[int, ...],
+    velocity_mps: tuple[float, ...],
+    range_m: tuple[float, ...],
+    noise_kw: tuple[tuple[str, Any], ...],
+) -> np.ndarray:
+    """Flat positions of the noise cells of a map with these axes (read-only; cached: the
+    template map costs milliseconds of xarray per call and depends only on the axes)."""
+    template = xr.DataArray(
+        np.broadcast_to(np.float32(0), (len(doppler_bins), len(range_m))),
+        dims=("doppler", "range"),
+        coords={
+            "doppler": ("doppler", np.asarray(doppler_bins, dtype=np.int64)),
+            "velocity_mps": ("doppler", np.asarray(velocity_mps, dtype=np.float64)),
+            "range_m": ("range", np.asarray(range_m, dtype=np.float64)),
+        },
+    )
+    cells = np.flatnonzero(noise_cell_mask(template, **dict(noise_kw)).values)
+    cells.flags.writeable = False
+    return cells
 
 
 def plan_chain(
