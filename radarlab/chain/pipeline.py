@@ -40,7 +40,7 @@ from radarlab.chain.cfar import ca_cfar, os_cfar
 from radarlab.chain.detections import detection_columns
 from radarlab.chain.fft import apply_fft, doppler_axis_mps, range_axis_m, scaled_window
 from radarlab.chain.noise import NOISE_METHODS, floor_db_of_cells, noise_cell_mask, reference_snr_db
-from radarlab.chain.peaks import group_peaks
+from radarlab.chain.peaks import group_peaks, peak_cells
 from radarlab.chain.result import (
     DETECTION_COLUMNS,
     BlockResult,
@@ -511,6 +511,17 @@ def _detect(
     return mask
 
 
+def _grouped(mask: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """:func:`group_peaks` of a (frame, doppler, range) mask: on a sparse mask (a CFAR's,
+    under 1/16 of the cells) through :func:`peak_cells`, which keeps exactly the same cells
+    visiting only the detected ones; on a dense one the full-map maximum filter is cheaper."""
+    if np.count_nonzero(mask) * 16 > mask.size:
+        return group_peaks(mask, power)
+    peaks = np.zeros_like(mask)
+    peaks[peak_cells(mask, power)] = True
+    return peaks
+
+
 def process_block(
     x: np.ndarray,
     plan: ChainPlan,
@@ -589,7 +600,7 @@ def process_block(
     if withheld is not None and withheld.any():
         mask[withheld] = False
     if cfg.group_peaks and mask.any():
-        mask = group_peaks(mask, power)
+        mask = _grouped(mask, power)
     cols = detection_columns(
         power,
         mask,
