@@ -773,7 +773,10 @@ def _impossible_rows(values: Mapping[str, np.ndarray], path: Path | None) -> np.
     out = None
     for name, (lo, hi) in _BOUNDS.items():
         v = values.get(name)
-        if v is None or v.dtype.kind != "f":
+        if v is None or v.dtype.kind != "f" or not v.shape[0]:
+            continue
+        # two NaN-skipping reductions (no temporaries) decide whether a mask is needed at all
+        if lo <= np.fmin.reduce(v) and np.fmax.reduce(v) <= hi:
             continue
         with np.errstate(invalid="ignore"):
             mask = (v < lo) | (v > hi)

@@ -161,9 +161,12 @@ def _read_one_unguarded(path: Path, opts: ColumnOptions) -> ColumnTable:
             sigs = _select(mdf, sel + ([count_name] if count_name else []), path)
             _same_length(sigs, sel + ([count_name] if count_name else []), path)
             by_name = dict(zip(sel, sigs))
+            # (n_slots, n_frames) stacked row by row (contiguous copies), used through its
+            # transpose: column_stack writes each slot with a stride of n_slots elements, 5x slower
+            cols = {b: [np.asarray(by_name[slots[b][k]].samples) for k in sorted(slots[b])] for b in use}
             mats = {
-                b: np.column_stack([np.asarray(by_name[slots[b][k]].samples) for k in sorted(slots[b])])
-                for b in use
+                b: np.stack(c).T if all(a.ndim == 1 for a in c) else np.column_stack(c)
+                for b, c in cols.items()
             }
             units = {b: str(by_name[slots[b][min(slots[b])]].unit) for b in use}
         widths = {n: m.shape[1] for n, m in mats.items()}
