@@ -326,15 +326,24 @@ def detection_dataset(
     frames = np.unique(det_frame) if frame is None else _as_array("frame", frame, None, np.int64)
     if np.any(np.diff(frames) <= 0):
         raise SchemaError("frame numbers must be strictly increasing")
-    # one binary search gives both the membership test and each detection's frame position
-    pos = np.searchsorted(frames, det_frame)
-    if n:
-        inside = pos < frames.shape[0]
-        member = np.zeros(n, dtype=bool)
-        member[inside] = frames[pos[inside]] == det_frame[inside]
-        if not member.all():
-            bad = det_frame[~member][0]
-            raise SchemaError(f"detection_frame {bad} is not one of the dataset's frames")
+    if frames.shape[0] and int(frames[-1]) - int(frames[0]) + 1 == frames.shape[0]:
+        # consecutive frame numbers (the usual log): a detection's position is its offset
+        pos = det_frame - frames[0]
+        if n:
+            outside = (pos < 0) | (pos >= frames.shape[0])
+            if outside.any():
+                bad = det_frame[outside][0]
+                raise SchemaError(f"detection_frame {bad} is not one of the dataset's frames")
+    else:
+        # one binary search gives both the membership test and each detection's frame position
+        pos = np.searchsorted(frames, det_frame)
+        if n:
+            inside = pos < frames.shape[0]
+            member = np.zeros(n, dtype=bool)
+            member[inside] = frames[pos[inside]] == det_frame[inside]
+            if not member.all():
+                bad = det_frame[~member][0]
+                raise SchemaError(f"detection_frame {bad} is not one of the dataset's frames")
     counts = np.bincount(pos, minlength=frames.shape[0]).astype(np.int32)
     if frame_time_s is None:
         if time_s is None:

@@ -111,3 +111,35 @@ def test_map_validator_names_the_first_problem():
         validate_maps(bad)
     with pytest.raises(SchemaError, match="no map found"):
         validate_maps(rd.rename(range_doppler="rd"))
+
+
+@pytest.mark.parametrize("frames", [[3, 4, 5, 6], [3, 5, 6, 9]])
+def test_detection_frame_positions_by_hand(frames):
+    """Consecutive frame numbers (offset path) and gapped ones (binary search) give each
+    detection its frame: per-frame counts and times by hand; a frame outside is refused."""
+    det_frame = [frames[2], frames[0], frames[2], frames[3]]
+    ds = detection_dataset(
+        det_frame,
+        range_m=[1.0, 2.0, 3.0, 4.0],
+        azimuth_deg=[0.0] * 4,
+        velocity_mps=[0.0] * 4,
+        snr_db=[1.0] * 4,
+        frame=frames,
+        time_s=[0.2, 0.0, 0.2, 0.3],
+    )
+    assert ds["n_detections"].values.tolist() == [1, 0, 2, 1]
+    ft = ds["frame_time_s"].values
+    assert ft[0] == 0.0 and np.isnan(ft[1]) and ft[2] == 0.2 and ft[3] == 0.3
+    for outside in (frames[0] - 1, frames[-1] + 1):
+        with pytest.raises(
+            SchemaError, match=f"detection_frame {outside} is not one of the dataset's frames"
+        ):
+            detection_dataset(
+                [frames[0], outside],
+                range_m=[1.0, 1.0],
+                azimuth_deg=[0.0, 0.0],
+                velocity_mps=[0.0, 0.0],
+                snr_db=[1.0, 1.0],
+                frame=frames,
+                frame_time_s=[0.0, 0.1, 0.2, 0.3],
+            )
