@@ -654,14 +654,14 @@ def log_range_profile(
             f"power ({reference})",
             y_up=True,
         )
-    text = _PROFILE_TEXT.get(name, name)
+    points, label = _profile_line(r, p, name, reference)
     log.log(
         f"{plot}/{_entity_name(name)}",
         rr.LineStrips2D(
-            [np.stack([r, p], axis=-1).astype(np.float32)],
+            [points],
             radii=rr.components.Radius.ui_points(1.0),
             colors=[_PROFILE_RGB.get(name, (255, 255, 255))],
-            labels=[f"{text} ({reference})"],
+            labels=[label],
         ),
         static=static,
     )
@@ -669,14 +669,14 @@ def log_range_profile(
         if not static:  # no floor for this frame (withheld): clear the previous frame's line
             log.log(f"{plot}/noise_floor", rr.LineStrips2D(np.zeros((0, 2, 2), np.float32)))
     elif noise_floor_db is not None:
-        x0, x1 = float(r.min()), float(r.max())
+        points, label = _floor_line(r, float(noise_floor_db), reference)
         log.log(
             f"{plot}/noise_floor",
             rr.LineStrips2D(
-                [np.array([[x0, noise_floor_db], [x1, noise_floor_db]], dtype=np.float32)],
+                [points],
                 radii=rr.components.Radius.ui_points(1.0),
                 colors=[_PROFILE_RGB["noise_floor"]],
-                labels=[f"noise floor {noise_floor_db:.1f} ({reference})"],
+                labels=[label],
             ),
             static=static,
         )
@@ -852,15 +852,8 @@ def _log_map_frames(
             ),
         )
         for name, prof in range_profiles(rd.values, v).items():
-            lines[name].append((_profile_points(r, prof), f"{_PROFILE_TEXT[name]} ({reference})"))
-        nf = float(maps.noise_floor_db)
-        x0, x1 = float(r.min()), float(r.max())
-        lines["noise_floor"].append(
-            (
-                np.array([[x0, nf], [x1, nf]], dtype=np.float32),
-                f"noise floor {nf:.1f} ({reference})",
-            )
-        )
+            lines[name].append(_profile_line(r, prof, name, reference))
+        lines["noise_floor"].append(_floor_line(r, float(maps.noise_floor_db), reference))
     for name, rows in lines.items():
         log.columns(
             f"frame/range_profile/plot/{name}",
@@ -879,11 +872,22 @@ def _columnar(frames: list[FrameMaps]) -> bool:
     return all(np.isfinite(m.frame_time_s) and np.isfinite(m.noise_floor_db) for m in frames)
 
 
-def _profile_points(range_m: np.ndarray, power_db: np.ndarray) -> np.ndarray:
-    """(n, 2) float32 points (range m, power dB) of a profile line, as :func:`log_range_profile` draws it."""
+def _profile_line(
+    range_m: np.ndarray, power_db: np.ndarray, name: str, reference: str
+) -> tuple[np.ndarray, str]:
+    """The (n, 2) float32 points (range m, power dB) and the label of the profile line ``name``."""
     r = np.asarray(range_m, dtype=np.float64).reshape(-1)
     p = np.asarray(power_db, dtype=np.float64).reshape(-1)
-    return np.stack([r, p], axis=-1).astype(np.float32)
+    return np.stack([r, p], axis=-1).astype(np.float32), f"{_PROFILE_TEXT.get(name, name)} ({reference})"
+
+
+def _floor_line(range_m: np.ndarray, floor_db: float, reference: str) -> tuple[np.ndarray, str]:
+    """The two float32 points and the label of the horizontal noise-floor line over the profile's ranges."""
+    x0, x1 = float(np.min(range_m)), float(np.max(range_m))
+    return (
+        np.array([[x0, floor_db], [x1, floor_db]], dtype=np.float32),
+        f"noise floor {floor_db:.1f} ({reference})",
+    )
 
 
 def _entity_name(name: str) -> str:
